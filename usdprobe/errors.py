@@ -1,0 +1,21 @@
+"""The one exception root of usdprobe and the few kinds a caller needs to tell apart."""
+
+
+class UsdProbeError(Exception):
+    """Root of every error usdprobe raises on purpose (bad input, bad argument, bad setup).
+
+    The message is written for the user: it names the bad value, where it is and what
+    would be valid. The CLI prints it as one line and exits 2; anything else is a bug.
+    """
+
+
+class UsageError(UsdProbeError):
+    """A bad argument or option value (unknown rule, malformed frame range, ...)."""
+
+
+class InputError(UsdProbeError):
+    """A file that cannot be opened, read or written as asked."""
+
+
+class RegistrationError(UsdProbeError):
+    """The usdprobe schemas are not known to USD's schema registry in this process."""
