@@ -1,0 +1,115 @@
+"""The sink: the only module that writes bake results into USD (SPEC §2 binding, §5).
+
+Writes go through the Sdf API on the stage's edit target, so callers can batch them in one
+`Sdf.ChangeBlock` (one change notice however many prims are written).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pxr import Sdf, Usd, Vt
+
+from .scene import BINDING_API
+
+PROBES_REL = "reflectionProbe:probes"
+WEIGHTS = "primvars:reflectionProbe:weights"
+SKY_WEIGHT = "primvars:reflectionProbe:skyWeight"
+RULE = "reflectionProbe:rule"
+
+
+@dataclass(frozen=True, slots=True)
+class BindingValues:
+    """What one prim's binding holds: targets in slot order and per-point weights."""
+
+    path: str
+    probes: tuple[str, ...]
+    weights: np.ndarray  # (n, k) effective weights, k = len(probes)
+    sky: np.ndarray  # (n,)
+    rule: str
+
+
+def collapse(values: np.ndarray) -> tuple[np.ndarray, str]:
+    """(float32 values, interpolation): one row and ``constant`` when every row agrees."""
+    v = np.asarray(values, dtype=np.float32)
+    rows = v.reshape(len(v), -1)
+    if len(rows) and np.all(rows == rows[0]):
+        return rows[:1].copy(), "constant"
+    return rows, "vertex"
+
+
+def _attribute_spec(prim_spec: Sdf.PrimSpec, name: str, type_name,
+                    variability=Sdf.VariabilityVarying) -> Sdf.AttributeSpec:
+    spec = prim_spec.attributes.get(name)
+    if spec is not None and (spec.typeName != type_name or spec.variability != variability):
+        prim_spec.RemoveProperty(spec)
+        spec = None
+    if spec is None:
+        spec = Sdf.AttributeSpec(prim_spec, name, type_name, variability, declaresCustom=False)
+    return spec
+
+
+def _apply_binding_api(prim_spec: Sdf.PrimSpec) -> None:
+    ops = prim_spec.GetInfo("apiSchemas")
+    if BINDING_API in ops.GetAddedOrExplicitItems():
+        return
+    if ops.isExplicit:
+        ops.explicitItems = list(ops.explicitItems) + [BINDING_API]
+    else:
+        ops.prependedItems = list(ops.prependedItems) + [BINDING_API]
+    prim_spec.SetInfo("apiSchemas", ops)
+
+
+def _write_primvar(prim_spec: Sdf.PrimSpec, name: str, values: np.ndarray,
+                   element_size: int) -> str:
+    data, interpolation = collapse(values)
+    spec = _attribute_spec(prim_spec, name, Sdf.ValueTypeNames.FloatArray)
+    spec.default = Vt.FloatArray.FromNumpy(data.reshape(-1))
+    spec.SetInfo("interpolation", interpolation)
+    if element_size > 1:
+        spec.SetInfo("elementSize", element_size)
+    elif spec.HasInfo("elementSize"):
+        spec.ClearInfo("elementSize")
+    return interpolation
+
+
+def write_binding(stage: Usd.Stage, binding: BindingValues) -> str:
+    """Author ReflectionProbeBindingAPI on the prim at ``binding.path`` in the edit target.
+
+    A prim no probe affects gets an empty relationship, no weights (a weaker layer's are
+    blocked) and a constant sky weight of 1. Returns the interpolation written for weights
+    (``none`` when there are no probes). Uses only the Sdf API, so it is safe inside a
+    ChangeBlock.
+    """
+    prim = stage.GetPrimAtPath(binding.path)
+    weaker = prim.GetAttribute(WEIGHTS) if prim else None
+    block_weaker = bool(weaker and weaker.HasAuthoredValue()) and not binding.probes
+    target = stage.GetEditTarget()
+    layer = target.GetLayer()
+    spec_path = target.MapToSpecPath(Sdf.Path(binding.path))
+    prim_spec = layer.GetPrimAtPath(spec_path) or Sdf.CreatePrimInLayer(layer, spec_path)
+    _apply_binding_api(prim_spec)
+
+    rel = prim_spec.relationships.get(PROBES_REL)
+    if rel is None:
+        rel = Sdf.RelationshipSpec(prim_spec, PROBES_REL, custom=False)
+    rel.targetPathList.ClearEditsAndMakeExplicit()
+    rel.targetPathList.explicitItems = [Sdf.Path(p) for p in binding.probes]
+
+    rule = _attribute_spec(prim_spec, RULE, Sdf.ValueTypeNames.Token, Sdf.VariabilityUniform)
+    rule.default = binding.rule
+
+    k = len(binding.probes)
+    if k:
+        interpolation = _write_primvar(prim_spec, WEIGHTS, binding.weights, k)
+    else:
+        interpolation = "none"
+        existing = prim_spec.attributes.get(WEIGHTS)
+        if existing is not None:
+            prim_spec.RemoveProperty(existing)
+        if block_weaker:
+            spec = _attribute_spec(prim_spec, WEIGHTS, Sdf.ValueTypeNames.FloatArray)
+            spec.default = Sdf.ValueBlock()
+    _write_primvar(prim_spec, SKY_WEIGHT, binding.sky, 1)
+    return interpolation

@@ -1,0 +1,151 @@
+"""The ``usdprobe`` command: parse arguments, call the library, render, map errors to exits.
+
+Exit codes: 0 done; 2 a usage error or a file that cannot be opened or written (one
+message on stderr, no traceback); 1 an internal error (a bug: set USDPROBE_DEBUG=1 for the
+traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+from . import __version__, plugin_path
+from .errors import UsageError, UsdProbeError
+
+EXIT_OK, EXIT_INTERNAL, EXIT_USAGE = 0, 1, 2
+
+
+def _rules_help() -> str:
+    from .rules import RULES
+
+    return "; ".join(f"{r.name}: {r.description}" for r in RULES.values())
+
+
+def _run_bake(args: argparse.Namespace) -> int:
+    from .bake import BakeOptions
+    from .layers import check_output_path, open_layer, output_layer, save_in_place, save_output
+
+    options = BakeOptions(rule=args.rule, rotation=args.rotation, time=args.time,
+                          max_probes=args.max_probes)
+    options.validate()
+    if args.in_place == bool(args.output):
+        raise UsageError("give either -o OUTPUT (a new layer over INPUT) or --in-place")
+    if args.output:
+        check_output_path(args.output, args.input)
+    layer = open_layer(args.input)
+    target = layer if args.in_place else output_layer(layer, args.output)
+    report = _bake_layer(target, options, quiet=args.quiet)
+    if args.in_place:
+        save_in_place(layer)
+    else:
+        save_output(target, layer, args.output)
+    report.input = args.input
+    report.output = args.input if args.in_place else args.output
+    if args.json:
+        print(json.dumps(report.to_json(), indent=2))
+    elif not args.quiet:
+        for note in report.skipped:
+            print(f"skipped {note.path}: {note.reason}", file=sys.stderr)
+        for note in report.probes_excluded + report.probe_warnings:
+            print(f"probe {note.path}: {note.reason}", file=sys.stderr)
+        print(report.summary())
+    return EXIT_OK
+
+
+def _bake_layer(layer, options, quiet: bool):
+    """Bake a stage on ``layer``; the stage is gone on return, so the layer can be re-pointed
+    (relative sublayer path) without USD recomposing it."""
+    from .bake import bake_stage
+    from .layers import open_stage
+    from .progress import ProgressBar
+
+    stage = open_stage(layer)
+    bar = None if quiet else ProgressBar("baking")
+    try:
+        return bake_stage(stage, options, progress=bar)
+    finally:
+        if bar:
+            bar.close()
+
+
+def _run_plugin_path(args: argparse.Namespace) -> int:
+    print(plugin_path())
+    return EXIT_OK
+
+
+def _frame_time(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"time {text!r} is not a number (e.g. 1 or 24.5)") from None
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number ≥ 1")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="usdprobe",
+        description="Reflection probes for USD: bake per-point probe weights the way "
+                    "Unity URP selects and blends probes.")
+    parser.add_argument("--version", action="version", version=f"usdprobe {__version__}")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    bake = commands.add_parser(
+        "bake", help="bake probe weights into a new layer over INPUT (or in place)",
+        description="Select probes per mesh and write per-point weights as primvars "
+                    "(primvars:reflectionProbe:weights / skyWeight) into OUTPUT, a new layer "
+                    "whose first sublayer is INPUT.",
+        epilog="example: usdprobe bake samples/room.usda -o room.probes.usda --rule urp")
+    bake.add_argument("input", metavar="INPUT", help="the stage to bake (.usda, .usdc, .usd, .usdz)")
+    bake.add_argument("-o", "--output", metavar="OUTPUT",
+                      help="the layer to write (.usda, .usdc or .usd); INPUT is not modified")
+    bake.add_argument("--in-place", action="store_true",
+                      help="author into INPUT's root layer instead of a new layer")
+    bake.add_argument("--rule", default="urp", metavar="RULE",
+                      help=f"engine rule (default urp). {_rules_help()}")
+    bake.add_argument("--rotation", default="ignore", metavar="MODE",
+                      help="ignore (default, Unity ≤ 6.2: world-aligned boxes) or honor "
+                           "(oriented boxes, Unity 6.3's rotation option)")
+    bake.add_argument("--time", type=_frame_time, default=None, metavar="T",
+                      help="time code to evaluate at (default: the earliest time)")
+    bake.add_argument("--max-probes", type=_positive_int, default=None, metavar="N",
+                      help="at most N probes per prim (urp binds at most 2 anyway)")
+    bake.add_argument("--json", action="store_true", help="print the bake report as JSON on stdout")
+    bake.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    bake.set_defaults(run=_run_bake)
+
+    path = commands.add_parser(
+        "plugin-path", help="print the folder to add to PXR_PLUGINPATH_NAME",
+        description="Print the folder holding usdprobe's plugInfo.json, for hosts (usdview, "
+                    "DCCs) that should know the schemas without importing usdprobe.")
+    path.set_defaults(run=_run_plugin_path)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except UsdProbeError as exc:
+        print(f"usdprobe: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("usdprobe: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a bug: say so in one line unless debugging
+        if os.environ.get("USDPROBE_DEBUG"):
+            raise
+        print(f"usdprobe: internal error: {type(exc).__name__}: {exc} "
+              "(set USDPROBE_DEBUG=1 for a traceback)", file=sys.stderr)
+        return EXIT_INTERNAL

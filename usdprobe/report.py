@@ -1,0 +1,81 @@
+"""What a bake did, as data: baked prims, skipped prims with reasons, probes, timings."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True, slots=True)
+class BakedPrim:
+    path: str
+    kind: str  # "mesh"
+    points: int
+    probes: tuple[str, ...]
+    interpolation: str  # of the weights: "vertex", "constant" or "none" (no probe)
+
+
+@dataclass(frozen=True, slots=True)
+class Note:
+    """A prim or probe the bake skipped or treated specially, with the reason."""
+
+    path: str
+    reason: str
+
+
+@dataclass(slots=True)
+class BakeReport:
+    rule: str
+    rotation: str
+    time: float | str
+    baked: list[BakedPrim] = field(default_factory=list)
+    skipped: list[Note] = field(default_factory=list)
+    probes: list[str] = field(default_factory=list)  # probes that took part
+    probes_excluded: list[Note] = field(default_factory=list)
+    probe_warnings: list[Note] = field(default_factory=list)
+    timings: dict[str, float] = field(default_factory=dict)
+    input: str | None = None
+    output: str | None = None
+
+    @property
+    def probes_used(self) -> list[str]:
+        """Probes bound to at least one prim, in stage order."""
+        used = {p for prim in self.baked for p in prim.probes}
+        return [p for p in self.probes if p in used]
+
+    def to_json(self) -> dict:
+        """The ``--json`` report (stable keys; see the README's Output section)."""
+        return {
+            "input": self.input,
+            "output": self.output,
+            "rule": self.rule,
+            "rotation": self.rotation,
+            "time": self.time,
+            "counts": {
+                "meshes": sum(1 for p in self.baked if p.kind == "mesh"),
+                "baked": len(self.baked),
+                "skipped": len(self.skipped),
+                "points": sum(p.points for p in self.baked),
+                "probes": len(self.probes),
+                "probesUsed": len(self.probes_used),
+                "probesExcluded": len(self.probes_excluded),
+            },
+            "prims": [
+                {"path": p.path, "kind": p.kind, "points": p.points, "probes": list(p.probes),
+                 "interpolation": p.interpolation}
+                for p in self.baked
+            ],
+            "skipped": [{"path": n.path, "reason": n.reason} for n in self.skipped],
+            "probes": {
+                "used": self.probes_used,
+                "excluded": [{"path": n.path, "reason": n.reason} for n in self.probes_excluded],
+                "warnings": [{"path": n.path, "reason": n.reason} for n in self.probe_warnings],
+            },
+            "timings": {k: round(v, 6) for k, v in self.timings.items()},
+        }
+
+    def summary(self) -> str:
+        """One line for people."""
+        where = f" → {self.output}" if self.output else ""
+        return (f"baked {len(self.baked)} prim(s) with rule {self.rule} (rotation {self.rotation}), "
+                f"{len(self.probes_used)} of {len(self.probes)} probe(s) used, "
+                f"{len(self.skipped)} prim(s) skipped in {self.timings.get('total', 0.0):.2f} s{where}")

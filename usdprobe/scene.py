@@ -1,0 +1,188 @@
+"""The scene source: the only module that reads a Usd.Stage into probe volumes and surfaces.
+
+Everything downstream (selection, rules, weights) gets plain numpy arrays and frozen
+records from here. Reading is per prim and per time; nothing here authors.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+from pxr import Usd, UsdGeom
+
+from .selection import ProbeSet
+from .surface import Surface
+from .topology import TopologyError, fan_triangulate
+from .volumes import VolumeIssue, probe_volume
+
+PROBE_API = "ReflectionProbeAPI"
+BINDING_API = "ReflectionProbeBindingAPI"
+
+# The schema's fallbacks (schema/schema.usda), used when an attribute has no value: the
+# registry supplies them too, but only when usdprobe was registered in time. A test keeps
+# these equal to the registry's.
+PROBE_FALLBACKS = {
+    "reflectionProbe:importance": 1,
+    "reflectionProbe:blendDistance": 1.0,
+    "reflectionProbe:boxSize": (10.0, 10.0, 10.0),
+    "reflectionProbe:boxOffset": (0.0, 0.0, 0.0),
+    "reflectionProbe:boxProjection": False,
+    "reflectionProbe:intensity": 1.0,
+}
+
+_RENDERED_PURPOSES = (UsdGeom.Tokens.default_, UsdGeom.Tokens.render)
+
+
+@dataclass(frozen=True, slots=True)
+class SkippedPrim:
+    """A prim the bake leaves alone, and why (shown in the report)."""
+
+    path: str
+    reason: str
+
+
+def bake_time(time: float | None) -> Usd.TimeCode:
+    """The time code a bake evaluates at: ``time`` or the stage's earliest time."""
+    return Usd.TimeCode.EarliestTime() if time is None else Usd.TimeCode(time)
+
+
+def has_probe_api(prim: Usd.Prim) -> bool:
+    """Whether ReflectionProbeAPI is applied, registered or not (the type info always knows)."""
+    return PROBE_API in prim.GetPrimTypeInfo().GetAppliedAPISchemas()
+
+
+def _value(prim: Usd.Prim, name: str, time: Usd.TimeCode):
+    attr = prim.GetAttribute(name)
+    value = attr.Get(time) if attr else None
+    return PROBE_FALLBACKS[name] if value is None else value
+
+
+def _number(prim: Usd.Prim, name: str, time: Usd.TimeCode, shape: tuple[int, ...]):
+    value = _value(prim, name, time)
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        array = None
+    if array is None or array.shape != shape:
+        kind = "a number" if shape == () else f"{shape[0]} numbers"
+        raise ValueError(f"{name} is {value!r}; expected {kind}")
+    return array
+
+
+def probe_prims(stage: Usd.Stage) -> Iterator[Usd.Prim]:
+    """Active, loaded, defined prims with ReflectionProbeAPI, inside instances too."""
+    predicate = Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)
+    for prim in Usd.PrimRange.Stage(stage, predicate):
+        if has_probe_api(prim):
+            yield prim
+
+
+def read_probes(stage: Usd.Stage, time: Usd.TimeCode, rotation: str,
+                xform_cache: UsdGeom.XformCache | None = None) -> tuple[ProbeSet, list[VolumeIssue]]:
+    """The probes that take part at ``time``, and every probe left out or altered, with why.
+
+    Invisible probes take no part (not reported: hiding is a deliberate choice); probes
+    that are not Xformable, have unreadable values or degenerate boxes are reported.
+    """
+    cache = xform_cache or UsdGeom.XformCache(time)
+    volumes, issues = [], []
+    for prim in probe_prims(stage):
+        path = str(prim.GetPath())
+        xformable = UsdGeom.Xformable(prim)
+        if not xformable:
+            issues.append(VolumeIssue(path, f"ReflectionProbeAPI on a {prim.GetTypeName() or 'typeless'} "
+                                            "prim, which is not Xformable", True))
+            continue
+        if UsdGeom.Imageable(prim).ComputeVisibility(time) == UsdGeom.Tokens.invisible:
+            continue
+        try:
+            size = _number(prim, "reflectionProbe:boxSize", time, (3,))
+            offset = _number(prim, "reflectionProbe:boxOffset", time, (3,))
+            importance = _number(prim, "reflectionProbe:importance", time, ())
+            blend = _number(prim, "reflectionProbe:blendDistance", time, ())
+        except ValueError as exc:
+            issues.append(VolumeIssue(path, str(exc), True))
+            continue
+        if importance != np.round(importance):
+            issues.append(VolumeIssue(path, f"reflectionProbe:importance is {importance:g}; "
+                                            "expected an integer", True))
+            continue
+        matrix = np.array(cache.GetLocalToWorldTransform(prim))
+        volume, issue = probe_volume(path, matrix, size, offset, int(importance), float(blend),
+                                     rotation)
+        if issue:
+            issues.append(issue)
+        if volume:
+            volumes.append(volume)
+    return ProbeSet(tuple(volumes)), issues
+
+
+def renderable_meshes(stage: Usd.Stage, time: Usd.TimeCode) -> tuple[list[Usd.Prim], list[SkippedPrim]]:
+    """The meshes a bake binds (SPEC §5) and the prims it deliberately leaves out.
+
+    Walks the composed stage (references, loaded payloads, selected variants). Meshes with
+    purpose guide or proxy, invisible meshes, PointInstancer prototypes and the insides of
+    native instances are not baked as themselves.
+    """
+    meshes: list[Usd.Prim] = []
+    skipped: list[SkippedPrim] = []
+    prototypes: set = set()
+    it = iter(Usd.PrimRange.Stage(stage, Usd.PrimDefaultPredicate))
+    for prim in it:
+        path = prim.GetPath()
+        if path in prototypes:
+            it.PruneChildren()
+            continue
+        if prim.IsA(UsdGeom.PointInstancer):
+            targets = UsdGeom.PointInstancer(prim).GetPrototypesRel().GetForwardedTargets()
+            prototypes.update(targets)
+            skipped.append(SkippedPrim(str(path), "PointInstancer: per-instance baking is not "
+                                                  "supported yet; its prototypes are not baked"))
+            continue
+        if prim.IsInstance():
+            skipped.append(SkippedPrim(str(path), "native instance: per-instance baking is not "
+                                                  "supported yet; set instanceable = false to bake it"))
+            it.PruneChildren()
+            continue
+        if not prim.IsA(UsdGeom.Mesh):
+            continue
+        imageable = UsdGeom.Imageable(prim)
+        purpose = imageable.ComputePurpose()
+        if purpose not in _RENDERED_PURPOSES:
+            skipped.append(SkippedPrim(str(path), f"purpose is {purpose}: only default and "
+                                                  "render meshes are baked"))
+            continue
+        if imageable.ComputeVisibility(time) == UsdGeom.Tokens.invisible:
+            skipped.append(SkippedPrim(str(path), "invisible at the bake time"))
+            continue
+        meshes.append(prim)
+    return meshes, skipped
+
+
+def read_surface(prim: Usd.Prim, time: Usd.TimeCode, xform_cache: UsdGeom.XformCache) -> Surface:
+    """World-space points and fan triangles of a mesh; ValueError says what is wrong."""
+    mesh = UsdGeom.Mesh(prim)
+    points = mesh.GetPointsAttr().Get(time)
+    if points is None:
+        raise ValueError("points has no value at the bake time")
+    local = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(local) == 0:
+        raise ValueError("points is empty")
+    if not np.isfinite(local).all():
+        bad = int(np.flatnonzero(~np.isfinite(local).all(axis=1))[0])
+        raise ValueError(f"points[{bad}] is not finite ({local[bad].tolist()})")
+    counts = mesh.GetFaceVertexCountsAttr().Get(time)
+    indices = mesh.GetFaceVertexIndicesAttr().Get(time)
+    holes = mesh.GetHoleIndicesAttr().Get(time)
+    try:
+        corners = fan_triangulate(counts if counts is not None else [],
+                                  indices if indices is not None else [],
+                                  len(local), holes if holes is not None else [])
+    except TopologyError as exc:
+        raise ValueError(str(exc)) from None
+    matrix = np.array(xform_cache.GetLocalToWorldTransform(prim))
+    world = local @ matrix[:3, :3] + matrix[3, :3]
+    triangles = np.asarray(indices, dtype=np.int64)[corners] if len(corners) else np.zeros((0, 3), np.int64)
+    return Surface(str(prim.GetPath()), world, triangles)

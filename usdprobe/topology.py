@@ -1,0 +1,47 @@
+"""Polygon topology to triangles: fan triangulation from each face's first corner (SPEC §4)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class TopologyError(ValueError):
+    """The face arrays do not describe a mesh over the given points."""
+
+
+def fan_triangulate(face_vertex_counts, face_vertex_indices, point_count: int,
+                    hole_indices=()) -> np.ndarray:
+    """Corners (m, 3) of the fan triangles of every face, as indices into faceVertexIndices.
+
+    Face f with c corners starting at corner s gives (s, s+i, s+i+1) for i in 1..c-2, so
+    the first corner is shared, as URP's mesh import and the SPEC's area rule triangulate.
+    Corner indices (not point indices) are returned so that faceVarying data can be looked
+    up with the same triangles; point indices are ``face_vertex_indices[corners]``.
+    Faces with fewer than 3 corners and faces listed in ``hole_indices`` give no triangles.
+    Raises TopologyError when the arrays are inconsistent.
+    """
+    counts = np.asarray(face_vertex_counts, dtype=np.int64).reshape(-1)
+    indices = np.asarray(face_vertex_indices, dtype=np.int64).reshape(-1)
+    if np.any(counts < 0):
+        raise TopologyError("faceVertexCounts has negative entries")
+    if counts.sum() != len(indices):
+        raise TopologyError(
+            f"faceVertexCounts sums to {int(counts.sum())} but faceVertexIndices has "
+            f"{len(indices)} entries"
+        )
+    if len(indices) and (indices.min() < 0 or indices.max() >= point_count):
+        bad = int(indices[(indices < 0) | (indices >= point_count)][0])
+        raise TopologyError(
+            f"faceVertexIndices holds {bad}, outside the {point_count} points (0..{point_count - 1})"
+        )
+    tris_per_face = np.maximum(counts - 2, 0)
+    holes = np.asarray(hole_indices, dtype=np.int64).reshape(-1)
+    holes = holes[(holes >= 0) & (holes < len(counts))]
+    tris_per_face[holes] = 0
+    starts = np.cumsum(counts) - counts
+    total = int(tris_per_face.sum())
+    face_of_tri = np.repeat(np.arange(len(counts)), tris_per_face)
+    first_of_face = np.cumsum(tris_per_face) - tris_per_face
+    i = np.arange(total) - first_of_face[face_of_tri] + 1
+    s = starts[face_of_tri]
+    return np.stack([s, s + i, s + i + 1], axis=1)

@@ -1,0 +1,163 @@
+"""Probe volumes in world space (SPEC §3): the box a probe influences, as plain numbers.
+
+A `ProbeVolume` is built from the probe's local-to-world matrix and its schema values by
+`probe_volume`; it knows nothing of USD. Both rotation modes share one representation: a
+point's coordinates in the box frame are ``(p - origin) @ axes.T`` and the box spans
+``[lo, hi]`` there. For ``ignore`` the frame is the world itself (origin 0, identity axes,
+lo/hi the world AABB), so the weight is computed exactly as the URP shader does,
+``min(p - boxMin, boxMax - p)``; for ``honor`` the frame is the probe's oriented box.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+ROTATION_MODES = ("ignore", "honor")
+
+# Rows of a transform whose pairwise |cos| exceeds this are sheared (not a rotation).
+_SHEAR_TOLERANCE = 1e-6
+
+
+@dataclass(frozen=True, slots=True)
+class ProbeVolume:
+    """One probe's influence box in world space, with the values the rules rank by."""
+
+    path: str
+    importance: int
+    blend_distance: float
+    origin: np.ndarray  # (3,) frame origin in world space
+    axes: np.ndarray  # (3, 3) rows: the frame's unit axes in world space
+    lo: np.ndarray  # (3,) box minimum in the frame
+    hi: np.ndarray  # (3,) box maximum in the frame
+    aligned: bool  # frame is the world frame (rotation ignored or none present)
+    world_lo: np.ndarray = field(init=False)  # (3,) world AABB of the box
+    world_hi: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        if self.aligned:
+            world_lo, world_hi = self.lo, self.hi
+        else:
+            centre = self.origin + ((self.lo + self.hi) / 2) @ self.axes
+            reach = np.abs(self.axes).T @ ((self.hi - self.lo) / 2)
+            world_lo, world_hi = centre - reach, centre + reach
+        object.__setattr__(self, "world_lo", world_lo)
+        object.__setattr__(self, "world_hi", world_hi)
+
+    @property
+    def size(self) -> np.ndarray:
+        return self.hi - self.lo
+
+    @property
+    def volume(self) -> float:
+        """Product of the three world sizes (the CPU ranking key)."""
+        return float(np.prod(self.size))
+
+    @property
+    def diagonal_squared(self) -> float:
+        """|diagonal|², the size measure the URP shader and Forward+ sort use."""
+        return float(self.size @ self.size)
+
+    @property
+    def centre(self) -> np.ndarray:
+        return self.origin + ((self.lo + self.hi) / 2) @ self.axes
+
+    def to_frame(self, points: np.ndarray) -> np.ndarray:
+        """World points (n, 3) in the box frame, where the box is ``[lo, hi]``."""
+        if self.aligned:
+            return points
+        return (points - self.origin) @ self.axes.T
+
+
+@dataclass(frozen=True, slots=True)
+class VolumeIssue:
+    """Why a probe takes no part, or was taken differently than authored."""
+
+    path: str
+    reason: str
+    excluded: bool  # True: the probe takes no part in the bake
+
+
+def probe_volume(
+    path: str,
+    matrix: np.ndarray,
+    box_size,
+    box_offset,
+    importance: int,
+    blend_distance: float,
+    rotation: str = "ignore",
+) -> tuple[ProbeVolume | None, VolumeIssue | None]:
+    """The world volume of a probe (SPEC §3) and, when there is one, what is wrong with it.
+
+    ``matrix`` is the 4×4 local-to-world transform with row vectors, as Gf gives it.
+    Policies: a box with a world size ≤ 0 (or NaN) on any axis is excluded and reported;
+    a negative blend distance is excluded and reported; with ``rotation="honor"`` a
+    sheared transform is reported and its volume taken as with ``ignore``.
+    """
+    if rotation not in ROTATION_MODES:
+        raise ValueError(f"unknown rotation mode {rotation!r}; available: {', '.join(ROTATION_MODES)}")
+    m = np.asarray(matrix, dtype=np.float64)
+    rows = m[:3, :3]
+    translation = m[3, :3]
+    scale = np.linalg.norm(rows, axis=1)
+    box_size = np.asarray(box_size, dtype=np.float64)
+    box_offset = np.asarray(box_offset, dtype=np.float64)
+    world_size = scale * box_size
+    if not np.all(np.isfinite(world_size)) or np.any(world_size <= 0):
+        sizes = ", ".join(f"{v:g}" for v in world_size)
+        return None, VolumeIssue(
+            path, f"box size in world space is ({sizes}): every axis must be > 0", True
+        )
+    if not np.isfinite(blend_distance) or blend_distance < 0:
+        return None, VolumeIssue(path, f"blendDistance {blend_distance:g} must be ≥ 0", True)
+
+    issue = None
+    if rotation == "honor":
+        axes = rows / scale[:, None]
+        cosines = np.abs(axes @ axes.T - np.eye(3))
+        if cosines.max() <= _SHEAR_TOLERANCE:
+            half = world_size / 2
+            origin = box_offset @ rows + translation
+            return (
+                ProbeVolume(path, int(importance), float(blend_distance), origin, axes,
+                            -half, half, aligned=False),
+                None,
+            )
+        issue = VolumeIssue(path, "transform is sheared: its rotation is ignored", False)
+
+    centre = translation + scale * box_offset
+    half = world_size / 2
+    volume = ProbeVolume(path, int(importance), float(blend_distance), np.zeros(3),
+                         np.eye(3), centre - half, centre + half, aligned=True)
+    return volume, issue
+
+
+def overlaps_aabb(volume: ProbeVolume, lo: np.ndarray, hi: np.ndarray) -> bool:
+    """Whether the probe's box meets the world AABB [lo, hi] (closed intervals).
+
+    Oriented boxes use the exact separating-axis test: the 3 world axes, the 3 box axes and
+    their 9 cross products.
+    """
+    if np.any(volume.world_hi < lo) or np.any(volume.world_lo > hi):
+        return False
+    if volume.aligned:
+        return True
+    a_centre = (lo + hi) / 2
+    a_half = (hi - lo) / 2
+    b_centre = volume.centre
+    b_half = (volume.hi - volume.lo) / 2
+    b_axes = volume.axes
+    axes = [np.eye(3)[i] for i in range(3)] + [b_axes[i] for i in range(3)]
+    for i in range(3):
+        for j in range(3):
+            c = np.cross(np.eye(3)[i], b_axes[j])
+            if c @ c > 1e-12:
+                axes.append(c)
+    d = b_centre - a_centre
+    for axis in axes:
+        ra = a_half @ np.abs(axis)
+        rb = b_half @ np.abs(b_axes @ axis)
+        if abs(d @ axis) > ra + rb:
+            return False
+    return True

@@ -1,0 +1,28 @@
+"""The per-point weight of one probe box (SPEC §4, URP ``CalculateProbeWeight``)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .volumes import ProbeVolume
+
+
+def face_distance(points: np.ndarray, volume: ProbeVolume) -> np.ndarray:
+    """Distance (n,) from each point to the nearest face of the box; negative outside."""
+    q = volume.to_frame(np.asarray(points, dtype=np.float64))
+    return np.minimum(q - volume.lo, volume.hi - q).min(axis=1)
+
+
+def probe_weight(points: np.ndarray, volume: ProbeVolume) -> np.ndarray:
+    """Weight a (n,) of the probe at world points (n, 3).
+
+    a = clamp(min(d₀, d₁, d₂) / blendDistance, 0, 1) inside the box, 0 outside. With a
+    blend distance of 0 the edge is hard: 1 strictly inside, 0 on or outside the faces
+    (the shader divides by zero there; on a face that is 0/0, which saturates to 0).
+    NaN points get weight 0.
+    """
+    d = face_distance(points, volume)
+    if volume.blend_distance == 0:
+        return (d > 0).astype(np.float64)
+    a = np.clip(d / volume.blend_distance, 0.0, 1.0)
+    return np.nan_to_num(a, nan=0.0)
