@@ -109,7 +109,7 @@ def forward_plus_select(surface: Surface, probes: ProbeSet,
     candidates = [i for i in probes.forward_plus_order if i in overlapping][:max_probes]
     w, _ = forward_plus_weights(surface.points, [probes.volumes[i] for i in candidates])
     used = w.max(axis=0, initial=0.0) > 0 if len(w) else np.zeros(len(candidates), bool)
-    return tuple(i for i, keep in zip(candidates, used) if keep)
+    return tuple(i for i, keep in zip(candidates, used, strict=True) if keep)
 
 
 RULES: dict[str, Rule] = {

@@ -1,0 +1,97 @@
+"""Small real USD scenes for tests, written to disk with the Usd API."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from pxr import Gf, Sdf, Usd, UsdGeom
+
+
+def new_stage(path: Path) -> Usd.Stage:
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    world = UsdGeom.Xform.Define(stage, "/World")
+    stage.SetDefaultPrim(world.GetPrim())
+    return stage
+
+
+def add_probe(stage: Usd.Stage, path: str, lo, hi, importance: int = 1, blend: float = 1.0,
+              translate=None, **extra) -> Usd.Prim:
+    """An axis-aligned probe whose world box is [lo, hi] (the Xform sits at the centre)."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    xform = UsdGeom.Xform.Define(stage, path)
+    centre = (lo + hi) / 2 if translate is None else np.asarray(translate, float)
+    xform.AddTranslateOp().Set(Gf.Vec3d(*centre))
+    prim = xform.GetPrim()
+    prim.ApplyAPI("ReflectionProbeAPI")
+    prim.GetAttribute("reflectionProbe:boxSize").Set(Gf.Vec3f(*(hi - lo)))
+    prim.GetAttribute("reflectionProbe:importance").Set(importance)
+    prim.GetAttribute("reflectionProbe:blendDistance").Set(blend)
+    if translate is not None:
+        prim.GetAttribute("reflectionProbe:boxOffset").Set(Gf.Vec3f(*((lo + hi) / 2 - centre)))
+    for name, value in extra.items():
+        prim.GetAttribute(f"reflectionProbe:{name}").Set(value)
+    return prim
+
+
+def grid_points(x0: float, x1: float, nx: int, z0: float, z1: float, nz: int, y: float = 0.0):
+    """Points of an nx × nz grid in the plane y = const, row-major in z."""
+    xs, zs = np.linspace(x0, x1, nx), np.linspace(z0, z1, nz)
+    gx, gz = np.meshgrid(xs, zs)
+    return np.stack([gx.ravel(), np.full(gx.size, y), gz.ravel()], axis=1)
+
+
+def grid_faces(nx: int, nz: int):
+    """Quad faces of an nx × nz point grid."""
+    faces = []
+    for j in range(nz - 1):
+        for i in range(nx - 1):
+            a = j * nx + i
+            faces.append([a, a + 1, a + nx + 1, a + nx])
+    return [4] * len(faces), [v for f in faces for v in f]
+
+
+def add_mesh(stage: Usd.Stage, path: str, points, counts, indices, **kw) -> UsdGeom.Mesh:
+    mesh = UsdGeom.Mesh.Define(stage, path)
+    mesh.GetPointsAttr().Set([Gf.Vec3f(*map(float, p)) for p in points])
+    mesh.GetFaceVertexCountsAttr().Set(list(counts))
+    mesh.GetFaceVertexIndicesAttr().Set(list(indices))
+    mesh.GetSubdivisionSchemeAttr().Set(UsdGeom.Tokens.none)
+    for name, value in kw.items():
+        mesh.GetPrim().GetAttribute(name).Set(value)
+    return mesh
+
+
+def add_grid(stage: Usd.Stage, path: str, x0=0.0, x1=10.0, nx=11, z0=0.0, z1=10.0, nz=11,
+             y=0.0) -> UsdGeom.Mesh:
+    counts, indices = grid_faces(nx, nz)
+    return add_mesh(stage, path, grid_points(x0, x1, nx, z0, z1, nz, y), counts, indices)
+
+
+def weights_of(prim: Usd.Prim):
+    """(targets, weights (n, k) expanded, sky (n,) expanded) read back from a baked prim."""
+    n = len(UsdGeom.Mesh(prim).GetPointsAttr().Get())
+    targets = [str(t) for t in prim.GetRelationship("reflectionProbe:probes").GetTargets()]
+    api = UsdGeom.PrimvarsAPI(prim)
+
+    def expand(name):
+        pv = api.GetPrimvar(name)
+        if not pv or not pv.HasAuthoredValue():
+            return None
+        a = np.array(pv.ComputeFlattened(), float)
+        rows = np.tile(a, n) if pv.GetInterpolation() == "constant" else a
+        return rows.reshape(n, -1)
+
+    weights = expand("reflectionProbe:weights")
+    sky = expand("reflectionProbe:skyWeight")
+    return targets, weights, None if sky is None else sky[:, 0]
+
+
+def interpolation(prim: Usd.Prim, name: str) -> str:
+    return UsdGeom.PrimvarsAPI(prim).GetPrimvar(name).GetInterpolation()
+
+
+def layer_text(path: Path) -> str:
+    return Sdf.Layer.FindOrOpen(str(path)).ExportToString()

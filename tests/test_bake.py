@@ -1,0 +1,274 @@
+"""bake_stage on real USD stages: what it binds, what it writes, what it skips."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pxr import Gf, Sdf, Usd, UsdGeom
+from scenes import add_grid, add_mesh, add_probe, interpolation, new_stage, weights_of
+
+from usdprobe.bake import BakeOptions, bake_stage
+from usdprobe.errors import UsageError
+
+
+@pytest.fixture
+def one_probe(tmp_path):
+    """A 11 × 11 grid on y = 0 over x, z ∈ [0, 10] and one probe [0,10] × [-1,1] × [0,10]."""
+    stage = new_stage(tmp_path / "scene.usda")
+    add_grid(stage, "/World/Floor")
+    add_probe(stage, "/World/Probes/P", (0, -1, 0), (10, 1, 10), blend=2.0)
+    stage.Save()
+    return stage
+
+
+def test_per_point_weights_follow_the_blend_ramp(one_probe):
+    report = bake_stage(one_probe)
+    prim = one_probe.GetPrimAtPath("/World/Floor")
+    targets, w, sky = weights_of(prim)
+    assert targets == ["/World/Probes/P"]
+    points = np.array(UsdGeom.Mesh(prim).GetPointsAttr().Get(), float)
+    # d = min(x, 10 - x, z, 10 - z, y + 1, 1 - y) with y = 0, so d ≤ 1 and blend 2:
+    # a = min(x, 10-x, z, 10-z, 1) / 2. On the border a = 0; inside the grid a = 1/2.
+    d = np.minimum.reduce([points[:, 0], 10 - points[:, 0], points[:, 2], 10 - points[:, 2],
+                           np.ones(len(points))])
+    a = d / 2
+    np.testing.assert_allclose(w[:, 0], np.where(a > 0.01, a, 0), atol=1e-7)
+    np.testing.assert_allclose(sky, 1 - a, atol=1e-7)  # a < 0.99 everywhere
+    assert interpolation(prim, "reflectionProbe:weights") == "vertex"
+    assert prim.GetAttribute("primvars:reflectionProbe:weights").GetMetadata("elementSize") is None
+    assert prim.GetAttribute("reflectionProbe:rule").Get() == "urp"
+    assert prim.GetAttribute("reflectionProbe:rule").GetVariability() == Sdf.VariabilityUniform
+    assert "ReflectionProbeBindingAPI" in prim.GetAppliedSchemas()
+    assert [p.path for p in report.baked] == ["/World/Floor"]
+    assert report.baked[0].points == 121
+
+
+def test_constant_when_every_point_agrees(tmp_path):
+    stage = new_stage(tmp_path / "s.usda")
+    add_grid(stage, "/World/Floor", 4, 6, 3, 4, 6, 3)  # far from every face of [0, 10]³
+    add_probe(stage, "/World/Probes/A", (0, -5, 0), (10, 5, 10))
+    add_probe(stage, "/World/Probes/B", (0, -5, 0), (10, 5, 10))
+    bake_stage(stage)
+    prim = stage.GetPrimAtPath("/World/Floor")
+    targets, w, sky = weights_of(prim)
+    # Identical boxes, equal importance: a tie, both a = 1 → T = 2 → 0.5 / 0.5, sky 0.
+    assert targets == ["/World/Probes/A", "/World/Probes/B"]  # area tie → path order
+    assert interpolation(prim, "reflectionProbe:weights") == "constant"
+    assert interpolation(prim, "reflectionProbe:skyWeight") == "constant"
+    assert prim.GetAttribute("primvars:reflectionProbe:weights").Get() == [0.5, 0.5]
+    assert prim.GetAttribute("primvars:reflectionProbe:weights").GetMetadata("elementSize") == 2
+    np.testing.assert_array_equal(sky, 0)
+
+
+def test_prim_outside_every_probe_gets_sky_only(tmp_path):
+    stage = new_stage(tmp_path / "s.usda")
+    add_grid(stage, "/World/Floor", 20, 30, 3, 20, 30, 3)
+    add_probe(stage, "/World/Probes/P", (0, -1, 0), (10, 1, 10))
+    bake_stage(stage)
+    prim = stage.GetPrimAtPath("/World/Floor")
+    rel = prim.GetRelationship("reflectionProbe:probes")
+    assert rel.HasAuthoredTargets() and rel.GetTargets() == []
+    assert not prim.GetAttribute("primvars:reflectionProbe:weights").HasAuthoredValue()
+    assert prim.GetAttribute("primvars:reflectionProbe:skyWeight").Get() == [1.0]
+    assert interpolation(prim, "reflectionProbe:skyWeight") == "constant"
+
+
+def test_forward_plus_binds_every_contributing_probe_in_stage_order(tmp_path):
+    stage = new_stage(tmp_path / "s.usda")
+    add_grid(stage, "/World/Floor", 4, 6, 3, 4, 6, 3)
+    # Nested, equal importance: Forward+ orders by |diagonal|² ascending: Small, Mid, Big.
+    add_probe(stage, "/World/Probes/Big", (-10, -10, -10), (20, 10, 20), blend=0)
+    add_probe(stage, "/World/Probes/Small", (3, -1, 3), (7, 1, 7), blend=0)
+    add_probe(stage, "/World/Probes/Mid", (2, -2, 2), (8, 2, 8), blend=0)
+    bake_stage(stage, BakeOptions(rule="urp-forward-plus"))
+    prim = stage.GetPrimAtPath("/World/Floor")
+    targets, w, sky = weights_of(prim)
+    # Small fills 1 (hard edge, strictly inside) and the walk stops: Mid and Big weigh 0
+    # everywhere and are not bound.
+    assert targets == ["/World/Probes/Small"]
+    np.testing.assert_array_equal(w, 1)
+    np.testing.assert_array_equal(sky, 0)
+    assert prim.GetAttribute("reflectionProbe:rule").Get() == "urp-forward-plus"
+
+
+def test_max_probes_limits_the_slots(tmp_path):
+    stage = new_stage(tmp_path / "s.usda")
+    add_grid(stage, "/World/Floor", 4, 6, 3, 4, 6, 3)
+    add_probe(stage, "/World/Probes/A", (0, -5, 0), (10, 5, 10), importance=2)
+    add_probe(stage, "/World/Probes/B", (0, -5, 0), (10, 5, 10))
+    bake_stage(stage, BakeOptions(max_probes=1))
+    targets, w, sky = weights_of(stage.GetPrimAtPath("/World/Floor"))
+    assert targets == ["/World/Probes/A"]
+    np.testing.assert_array_equal(w, 1)
+
+
+def test_composed_meshes_are_baked_in_the_composed_namespace(tmp_path):
+    asset = new_stage(tmp_path / "asset.usda")
+    add_grid(asset, "/World/Geo", 1, 2, 2, 1, 2, 2)
+    vset = asset.GetPrimAtPath("/World").GetVariantSets().AddVariantSet("size")
+    for name, scale in (("small", 1.0), ("big", 3.0)):
+        vset.AddVariant(name)
+        vset.SetVariantSelection(name)
+        with vset.GetVariantEditContext():
+            UsdGeom.Xformable(asset.GetPrimAtPath("/World/Geo")).AddScaleOp().Set(
+                Gf.Vec3f(scale, 1, scale))
+    vset.SetVariantSelection("small")
+    asset.Save()
+    stage = new_stage(tmp_path / "shot.usda")
+    ref = stage.DefinePrim("/World/ByRef")
+    ref.GetReferences().AddReference("./asset.usda")
+    ref.GetVariantSet("size").SetVariantSelection("big")
+    stage.DefinePrim("/World/ByPayload").GetPayloads().AddPayload("./asset.usda")
+    add_probe(stage, "/World/Probes/P", (0, -1, 0), (10, 1, 10), blend=0)
+    stage.Save()
+    stage = Usd.Stage.Open(str(tmp_path / "shot.usda"))
+    report = bake_stage(stage)
+    assert sorted(p.path for p in report.baked) == ["/World/ByPayload/Geo", "/World/ByRef/Geo"]
+    # The variant scales the big grid by 3: x ∈ [3, 6], still inside the hard-edged box.
+    points = UsdGeom.Mesh(stage.GetPrimAtPath("/World/ByRef/Geo")).GetPointsAttr().Get()
+    bounds = UsdGeom.Imageable(stage.GetPrimAtPath("/World/ByRef/Geo")).ComputeWorldBound(
+        Usd.TimeCode.Default(), "default").ComputeAlignedRange()
+    assert bounds.GetMax()[0] == pytest.approx(6) and len(points) == 4
+    for path in ("/World/ByRef/Geo", "/World/ByPayload/Geo"):
+        targets, w, sky = weights_of(stage.GetPrimAtPath(path))
+        assert targets == ["/World/Probes/P"]
+        np.testing.assert_array_equal(w, 1)
+
+
+def test_probe_exclusions_and_mesh_skips_are_reported(tmp_path):
+    stage = new_stage(tmp_path / "s.usda")
+    add_grid(stage, "/World/Floor", 4, 6, 3, 4, 6, 3)
+    add_grid(stage, "/World/Guide", 4, 6, 3, 4, 6, 3)
+    UsdGeom.Imageable(stage.GetPrimAtPath("/World/Guide")).CreatePurposeAttr("guide")
+    add_grid(stage, "/World/Hidden", 4, 6, 3, 4, 6, 3)
+    UsdGeom.Imageable(stage.GetPrimAtPath("/World/Hidden")).MakeInvisible()
+    add_mesh(stage, "/World/Broken", [(0, 0, 0), (1, 0, 0), (0, 0, 1)], [3], [0, 1, 7])
+    add_probe(stage, "/World/Probes/Good", (0, -5, 0), (10, 5, 10), importance=1)
+    add_probe(stage, "/World/Probes/Flat", (0, 0, 0), (10, 0, 10), importance=9)
+    add_probe(stage, "/World/Probes/Hidden", (0, -5, 0), (10, 5, 10), importance=9)
+    UsdGeom.Imageable(stage.GetPrimAtPath("/World/Probes/Hidden")).MakeInvisible()
+    add_probe(stage, "/World/Probes/Off", (0, -5, 0), (10, 5, 10), importance=9).SetActive(False)
+    add_probe(stage, "/World/Probes/NegBlend", (0, -5, 0), (10, 5, 10), importance=9, blend=-1)
+    report = bake_stage(stage)
+    assert report.probes == ["/World/Probes/Good"]
+    excluded = {n.path: n.reason for n in report.probes_excluded}
+    assert set(excluded) == {"/World/Probes/Flat", "/World/Probes/NegBlend"}
+    assert "(10, 0, 10)" in excluded["/World/Probes/Flat"]
+    assert "blendDistance -1" in excluded["/World/Probes/NegBlend"]
+    skipped = {n.path: n.reason for n in report.skipped}
+    assert set(skipped) == {"/World/Guide", "/World/Hidden", "/World/Broken"}
+    assert "guide" in skipped["/World/Guide"]
+    assert "7" in skipped["/World/Broken"] and "3 points" in skipped["/World/Broken"]
+    assert [p.path for p in report.baked] == ["/World/Floor"]
+    assert weights_of(stage.GetPrimAtPath("/World/Floor"))[0] == ["/World/Probes/Good"]
+    assert not stage.GetPrimAtPath("/World/Broken").HasAPI("ReflectionProbeBindingAPI")
+
+
+def test_probe_scale_and_offset_through_parents(tmp_path):
+    stage = new_stage(tmp_path / "s.usda")
+    add_mesh(stage, "/World/Pt", [(9, 0, 0), (9.5, 0, 0), (9, 0, 0.5)], [3], [0, 1, 2])
+    rig = UsdGeom.Xform.Define(stage, "/World/Rig")
+    rig.AddTranslateOp().Set(Gf.Vec3d(2, 0, 0))
+    rig.AddScaleOp().Set(Gf.Vec3f(2, 1, 1))
+    probe = add_probe(stage, "/World/Rig/P", (-1, -1, -1), (1, 1, 1), blend=1)
+    probe.GetAttribute("reflectionProbe:boxSize").Set(Gf.Vec3f(4, 2, 2))
+    probe.GetAttribute("reflectionProbe:boxOffset").Set(Gf.Vec3f(1, 0, 0))
+    # probe translate (0,0,0) from add_probe centre; world: t = (2,0,0), s = (2,1,1):
+    # centre = t + s⊙offset = (4, 0, 0), size = s⊙boxSize = (8, 2, 2) → x ∈ [0, 8]. The
+    # mesh at x ≥ 9 lies outside: no candidate.
+    report = bake_stage(stage)
+    assert weights_of(stage.GetPrimAtPath("/World/Pt"))[0] == []
+    probe.GetAttribute("reflectionProbe:boxOffset").Set(Gf.Vec3f(1.5, 0, 0))
+    # centre x = 2 + 2 × 1.5 = 5 → x ∈ [1, 9]; the point (9, 0, 0) is on the face (a = 0),
+    # (9.5, 0, 0) is outside, (9, 0, 0.5): d = min(0, ...) = 0.
+    report = bake_stage(stage)
+    targets, w, sky = weights_of(stage.GetPrimAtPath("/World/Pt"))
+    assert targets == ["/World/Rig/P"] and report.probes == ["/World/Rig/P"]
+    np.testing.assert_array_equal(w[:, 0], [0, 0, 0])
+
+
+def test_time_option_evaluates_animated_probes(tmp_path):
+    stage = new_stage(tmp_path / "s.usda")
+    add_grid(stage, "/World/Floor", 4, 6, 3, 4, 6, 3)
+    probe = add_probe(stage, "/World/Probes/P", (0, -1, 0), (10, 1, 10), blend=0)
+    op = UsdGeom.Xformable(probe).GetOrderedXformOps()[0]
+    op.Set(Gf.Vec3d(5, 0, 5), 1)
+    op.Set(Gf.Vec3d(50, 0, 5), 10)
+    bake_stage(stage, BakeOptions(time=1))
+    assert weights_of(stage.GetPrimAtPath("/World/Floor"))[0] == ["/World/Probes/P"]
+    bake_stage(stage, BakeOptions(time=10))
+    assert weights_of(stage.GetPrimAtPath("/World/Floor"))[0] == []
+    bake_stage(stage)  # the earliest time is frame 1
+    assert weights_of(stage.GetPrimAtPath("/World/Floor"))[0] == ["/World/Probes/P"]
+
+
+def test_rebaking_replaces_the_previous_binding(one_probe):
+    bake_stage(one_probe)
+    bake_stage(one_probe, BakeOptions(rule="urp-forward-plus"))
+    prim = one_probe.GetPrimAtPath("/World/Floor")
+    spec = one_probe.GetRootLayer().GetPrimAtPath("/World/Floor")
+    assert list(spec.GetInfo("apiSchemas").prependedItems) == ["ReflectionProbeBindingAPI"]
+    assert prim.GetAttribute("reflectionProbe:rule").Get() == "urp-forward-plus"
+    # Move the probe away: the weights a weaker bake left are removed, not left stale.
+    UsdGeom.Xformable(one_probe.GetPrimAtPath("/World/Probes/P")).GetOrderedXformOps()[0].Set(
+        Gf.Vec3d(100, 0, 0))
+    bake_stage(one_probe)
+    assert not prim.GetAttribute("primvars:reflectionProbe:weights").HasAuthoredValue()
+
+
+def test_bake_writes_into_the_current_edit_target(one_probe, tmp_path):
+    over = Sdf.Layer.CreateNew(str(tmp_path / "over.usda"))
+    one_probe.GetRootLayer().subLayerPaths.insert(0, over.identifier)
+    one_probe.SetEditTarget(Usd.EditTarget(over))
+    before = one_probe.GetRootLayer().ExportToString()
+    bake_stage(one_probe)
+    assert one_probe.GetRootLayer().ExportToString() == before
+    assert over.GetPrimAtPath("/World/Floor").HasInfo("apiSchemas")
+
+
+def test_weaker_bake_is_blocked_when_no_probe_applies(one_probe, tmp_path):
+    bake_stage(one_probe)  # the root layer now holds weights
+    one_probe.Save()
+    top = Sdf.Layer.CreateNew(str(tmp_path / "top.usda"))
+    top.subLayerPaths.append("./scene.usda")
+    top.Save()
+    stage = Usd.Stage.Open(top)
+    stage.GetPrimAtPath("/World/Probes/P").SetActive(False)
+    bake_stage(stage)
+    prim = stage.GetPrimAtPath("/World/Floor")
+    assert prim.GetRelationship("reflectionProbe:probes").GetTargets() == []
+    assert not prim.GetAttribute("primvars:reflectionProbe:weights").HasAuthoredValue()
+
+
+def test_instances_and_point_instancer_prototypes_are_not_authored(tmp_path):
+    asset = new_stage(tmp_path / "asset.usda")
+    add_grid(asset, "/World/Geo", 1, 2, 2, 1, 2, 2)
+    asset.Save()
+    stage = new_stage(tmp_path / "s.usda")
+    inst = stage.DefinePrim("/World/Inst")
+    inst.GetReferences().AddReference("./asset.usda")
+    inst.SetInstanceable(True)
+    pi = UsdGeom.PointInstancer.Define(stage, "/World/PI")
+    add_grid(stage, "/World/PI/Prototypes/Tile", 1, 2, 2, 1, 2, 2)
+    pi.CreatePrototypesRel().SetTargets(["/World/PI/Prototypes/Tile"])
+    pi.CreateProtoIndicesAttr([0])
+    pi.CreatePositionsAttr([Gf.Vec3f(0, 0, 0)])
+    add_probe(stage, "/World/Probes/P", (0, -1, 0), (10, 1, 10))
+    report = bake_stage(stage)
+    assert report.baked == []
+    reasons = {n.path: n.reason for n in report.skipped}
+    assert "native instance" in reasons["/World/Inst"]
+    assert "PointInstancer" in reasons["/World/PI"]
+    assert stage.GetRootLayer().GetPrimAtPath("/World/PI/Prototypes/Tile").GetInfo(
+        "apiSchemas").GetAddedOrExplicitItems() == []
+
+
+@pytest.mark.parametrize("field,value,message", [
+    ("rule", "hdrp", "unknown rule 'hdrp'; available: urp, urp-forward-plus"),
+    ("rotation", "sideways", "unknown rotation mode 'sideways'; available: ignore, honor"),
+    ("max_probes", 0, "max probes 0 must be at least 1"),
+])
+def test_bad_options_name_the_valid_values(one_probe, field, value, message):
+    with pytest.raises(UsageError) as err:
+        bake_stage(one_probe, BakeOptions(**{field: value}))
+    assert str(err.value) == message

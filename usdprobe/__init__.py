@@ -1,0 +1,44 @@
+"""usdprobe: reflection-probe schemas for USD, and a bake that binds probes to meshes.
+
+Architecture (USD at the edges, numpy in the middle)::
+
+    Usd.Stage ──> read ──> probes ──> selection ──> weights ──> author ──> new layer
+      scene.py     │      volumes.py  selection.py  weights.py   author.py  layers.py
+                   │      surface.py  area.py       rules.py
+                   └── world-space points, boxes and matrices as numpy arrays
+
+* ``scene``: walks the stage (references, payloads, variants, instances) and reads
+  renderable meshes and probes in world space (USD in).
+* ``volumes``: probe transforms and box values to world-space boxes (SPEC §3);
+  ``surface`` / ``topology``: a mesh as world points and fan triangles.
+* ``area`` / ``selection``: surface area inside a box, candidate ranking per prim.
+* ``weights`` / ``rules``: per-point weights of an engine rule (``urp``, ...; SPEC §4).
+* ``author``: writes ReflectionProbeBindingAPI opinions into the output layer (USD out).
+* ``bake`` ties these together; ``cli`` is the ``usdprobe`` command.
+
+The codeless schemas live in ``schema/`` with their USD plugin in ``plugInfo/``;
+importing this package registers the plugin (see :mod:`usdprobe.plugin`), which has to
+happen before USD builds its schema registry. Hosts that load USD content first set
+``PXR_PLUGINPATH_NAME`` to :func:`plugin_path` before they start.
+"""
+
+from . import plugin
+from .plugin import plugin_path
+
+__version__ = "0.1.0"
+
+plugin.register()
+
+_LAZY = {"BakeOptions": "bake", "bake_stage": "bake", "BakeReport": "report"}
+
+
+def __getattr__(name: str):
+    """The bake API, imported on first use so that ``import usdprobe`` stays light."""
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    raise AttributeError(f"module 'usdprobe' has no attribute {name!r}")
+
+
+__all__ = ["BakeOptions", "BakeReport", "__version__", "bake_stage", "plugin_path"]
