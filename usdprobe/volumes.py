@@ -34,6 +34,8 @@ class ProbeVolume:
     aligned: bool  # frame is the world frame (rotation ignored or none present)
     world_lo: np.ndarray = field(init=False)  # (3,) world AABB of the box
     world_hi: np.ndarray = field(init=False)
+    volume: float = field(init=False)  # product of the three world sizes (CPU ranking key)
+    diagonal_squared: float = field(init=False)  # |diagonal|², the shader's and Forward+'s size
 
     def __post_init__(self) -> None:
         if self.aligned:
@@ -42,22 +44,15 @@ class ProbeVolume:
             centre = self.origin + ((self.lo + self.hi) / 2) @ self.axes
             reach = np.abs(self.axes).T @ ((self.hi - self.lo) / 2)
             world_lo, world_hi = centre - reach, centre + reach
+        size = self.hi - self.lo
         object.__setattr__(self, "world_lo", world_lo)
         object.__setattr__(self, "world_hi", world_hi)
+        object.__setattr__(self, "volume", float(np.prod(size)))
+        object.__setattr__(self, "diagonal_squared", float(size @ size))
 
     @property
     def size(self) -> np.ndarray:
         return self.hi - self.lo
-
-    @property
-    def volume(self) -> float:
-        """Product of the three world sizes (the CPU ranking key)."""
-        return float(np.prod(self.size))
-
-    @property
-    def diagonal_squared(self) -> float:
-        """|diagonal|², the size measure the URP shader and Forward+ sort use."""
-        return float(self.size @ self.size)
 
     @property
     def centre(self) -> np.ndarray:
