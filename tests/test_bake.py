@@ -240,29 +240,6 @@ def test_weaker_bake_is_blocked_when_no_probe_applies(one_probe, tmp_path):
     assert not prim.GetAttribute("primvars:reflectionProbe:weights").HasAuthoredValue()
 
 
-def test_instances_and_point_instancer_prototypes_are_not_authored(tmp_path):
-    asset = new_stage(tmp_path / "asset.usda")
-    add_grid(asset, "/World/Geo", 1, 2, 2, 1, 2, 2)
-    asset.Save()
-    stage = new_stage(tmp_path / "s.usda")
-    inst = stage.DefinePrim("/World/Inst")
-    inst.GetReferences().AddReference("./asset.usda")
-    inst.SetInstanceable(True)
-    pi = UsdGeom.PointInstancer.Define(stage, "/World/PI")
-    add_grid(stage, "/World/PI/Prototypes/Tile", 1, 2, 2, 1, 2, 2)
-    pi.CreatePrototypesRel().SetTargets(["/World/PI/Prototypes/Tile"])
-    pi.CreateProtoIndicesAttr([0])
-    pi.CreatePositionsAttr([Gf.Vec3f(0, 0, 0)])
-    add_probe(stage, "/World/Probes/P", (0, -1, 0), (10, 1, 10))
-    report = bake_stage(stage)
-    assert report.baked == []
-    reasons = {n.path: n.reason for n in report.skipped}
-    assert "native instance" in reasons["/World/Inst"]
-    assert "PointInstancer" in reasons["/World/PI"]
-    assert stage.GetRootLayer().GetPrimAtPath("/World/PI/Prototypes/Tile").GetInfo(
-        "apiSchemas").GetAddedOrExplicitItems() == []
-
-
 @pytest.mark.parametrize("field,value,message", [
     ("rule", "hdrp", "unknown rule 'hdrp'; available: urp, urp-forward-plus"),
     ("rotation", "sideways", "unknown rotation mode 'sideways'; available: ignore, honor"),

@@ -66,6 +66,12 @@ def area_inside_box(triangles: np.ndarray, volume: ProbeVolume) -> float:
         return 0.0
     local = volume.to_frame(tris.reshape(-1, 3)).reshape(-1, 3, 3)
     lo, hi = volume.lo, volume.hi
+    if not volume.aligned:
+        # A rotated frame puts points that lie on a face at ±1e-16 of it: snap them onto the
+        # face, so that the closed box holds them as it does for aligned boxes.
+        eps = 1e-9 * float(np.max(hi - lo))
+        local = np.where(np.abs(local - hi) <= eps, hi, local)
+        local = np.where(np.abs(local - lo) <= eps, lo, local)
     tmin, tmax = local.min(axis=1), local.max(axis=1)
     finite = np.isfinite(local).all(axis=(1, 2))
     outside = ~finite | np.any(tmax < lo, axis=1) | np.any(tmin > hi, axis=1)
@@ -81,3 +87,21 @@ def area_inside_box(triangles: np.ndarray, volume: ProbeVolume) -> float:
         corners, counts = _clip_plane(corners, counts, axis, hi[axis], keep_below=True)
         corners, counts = _clip_plane(corners, counts, axis, lo[axis], keep_below=False)
     return total + float(_polygon_areas(corners, counts)[counts >= 3].sum())
+
+
+def area_weighted_mean(values: np.ndarray, points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Σ over triangles of area × (mean of its three corners' values) ÷ total area (SPEC §5).
+
+    ``values`` (n, k) per point, ``triangles`` (m, 3) into ``points`` (n, 3). Policy: with
+    no area at all (no faces, or all degenerate) the plain mean of the points is used; with
+    no points the result is zeros.
+    """
+    values = np.asarray(values, dtype=np.float64).reshape(len(points), -1)
+    if len(points) == 0:
+        return np.zeros(values.shape[1])
+    areas = triangle_areas(points[triangles]) if len(triangles) else np.zeros(0)
+    total = areas.sum()
+    if not total > 0:
+        return values.mean(axis=0)
+    corner_mean = values[triangles].mean(axis=1)  # (m, k)
+    return areas @ corner_mean / total

@@ -119,50 +119,74 @@ def read_probes(stage: Usd.Stage, time: Usd.TimeCode, rotation: str,
     return ProbeSet(tuple(volumes)), issues
 
 
-def renderable_meshes(stage: Usd.Stage, time: Usd.TimeCode) -> tuple[list[Usd.Prim], list[SkippedPrim]]:
-    """The meshes a bake binds (SPEC §5) and the prims it deliberately leaves out.
+@dataclass(frozen=True, slots=True)
+class BakeItem:
+    """A prim the bake binds: a ``mesh``, a native ``instance`` root or a ``pointInstancer``."""
 
-    Walks the composed stage (references, loaded payloads, selected variants). Meshes with
-    purpose guide or proxy, invisible meshes, PointInstancer prototypes and the insides of
-    native instances are not baked as themselves.
+    kind: str
+    prim: Usd.Prim
+
+
+def is_rendered(prim: Usd.Prim, time: Usd.TimeCode) -> bool:
+    """Purpose default or render, and visible at ``time``."""
+    imageable = UsdGeom.Imageable(prim)
+    return (imageable.ComputePurpose() in _RENDERED_PURPOSES
+            and imageable.ComputeVisibility(time) != UsdGeom.Tokens.invisible)
+
+
+def _not_rendered_reason(prim: Usd.Prim, time: Usd.TimeCode) -> str | None:
+    imageable = UsdGeom.Imageable(prim)
+    purpose = imageable.ComputePurpose()
+    if purpose not in _RENDERED_PURPOSES:
+        return f"purpose is {purpose}: only default and render geometry is baked"
+    if imageable.ComputeVisibility(time) == UsdGeom.Tokens.invisible:
+        return "invisible at the bake time"
+    return None
+
+
+def renderable_prims(stage: Usd.Stage, time: Usd.TimeCode) -> tuple[list[BakeItem], list[SkippedPrim]]:
+    """The prims a bake binds (SPEC §5) and the prims it deliberately leaves out.
+
+    Walks the composed stage (references, loaded payloads, selected variants). Meshes are
+    bound per point; native instance roots and PointInstancers as wholes (their prototypes
+    are read through them, never authored). Guide and proxy purposes and invisible prims
+    are skipped with their reason.
     """
-    meshes: list[Usd.Prim] = []
+    items: list[BakeItem] = []
     skipped: list[SkippedPrim] = []
-    prototypes: set = set()
+    prototypes: dict = {}  # PointInstancer prototype path → its instancer's path
     it = iter(Usd.PrimRange.Stage(stage, Usd.PrimDefaultPredicate))
     for prim in it:
-        path = prim.GetPath()
-        if path in prototypes:
-            it.PruneChildren()
+        instancer = prim.IsA(UsdGeom.PointInstancer)
+        if not (instancer or prim.IsInstance() or prim.IsA(UsdGeom.Mesh)):
             continue
-        if prim.IsA(UsdGeom.PointInstancer):
-            targets = UsdGeom.PointInstancer(prim).GetPrototypesRel().GetForwardedTargets()
-            prototypes.update(targets)
-            skipped.append(SkippedPrim(str(path), "PointInstancer: per-instance baking is not "
-                                                  "supported yet; its prototypes are not baked"))
+        if instancer:
+            for target in UsdGeom.PointInstancer(prim).GetPrototypesRel().GetForwardedTargets():
+                prototypes[target] = prim.GetPath()
+        if instancer or prim.IsInstance():
+            it.PruneChildren()  # prototypes are read through their instancer or instances
+        reason = _not_rendered_reason(prim, time)
+        if reason:
+            skipped.append(SkippedPrim(str(prim.GetPath()), reason))
             continue
-        if prim.IsInstance():
-            skipped.append(SkippedPrim(str(path), "native instance: per-instance baking is not "
-                                                  "supported yet; set instanceable = false to bake it"))
-            it.PruneChildren()
-            continue
-        if not prim.IsA(UsdGeom.Mesh):
-            continue
-        imageable = UsdGeom.Imageable(prim)
-        purpose = imageable.ComputePurpose()
-        if purpose not in _RENDERED_PURPOSES:
-            skipped.append(SkippedPrim(str(path), f"purpose is {purpose}: only default and "
-                                                  "render meshes are baked"))
-            continue
-        if imageable.ComputeVisibility(time) == UsdGeom.Tokens.invisible:
-            skipped.append(SkippedPrim(str(path), "invisible at the bake time"))
-            continue
-        meshes.append(prim)
-    return meshes, skipped
+        kind = "pointInstancer" if instancer else "instance" if prim.IsInstance() else "mesh"
+        items.append(BakeItem(kind, prim))
+    if prototypes:  # prototypes kept outside their instancer are not baked as themselves
+        kept = []
+        for item in items:
+            owner = next((prototypes[p] for p in item.prim.GetPath().GetPrefixes()
+                          if p in prototypes), None)
+            if owner is None:
+                kept.append(item)
+            else:
+                skipped.append(SkippedPrim(str(item.prim.GetPath()),
+                                           f"prototype of the PointInstancer {owner}: baked through it"))
+        items = kept
+    return items, skipped
 
 
-def read_surface(prim: Usd.Prim, time: Usd.TimeCode, xform_cache: UsdGeom.XformCache) -> Surface:
-    """World-space points and fan triangles of a mesh; ValueError says what is wrong."""
+def read_local_mesh(prim: Usd.Prim, time: Usd.TimeCode) -> tuple[np.ndarray, np.ndarray]:
+    """A mesh's local points (n, 3) float64 and fan triangles (m, 3); ValueError says what is wrong."""
     mesh = UsdGeom.Mesh(prim)
     points = mesh.GetPointsAttr().Get(time)
     if points is None:
@@ -182,7 +206,16 @@ def read_surface(prim: Usd.Prim, time: Usd.TimeCode, xform_cache: UsdGeom.XformC
                                   len(local), holes if holes is not None else [])
     except TopologyError as exc:
         raise ValueError(str(exc)) from None
+    if len(corners):
+        triangles = np.asarray(indices, dtype=np.int64)[corners]
+    else:
+        triangles = np.zeros((0, 3), np.int64)
+    return local, triangles
+
+
+def read_surface(prim: Usd.Prim, time: Usd.TimeCode, xform_cache: UsdGeom.XformCache) -> Surface:
+    """World-space points and fan triangles of a mesh; ValueError says what is wrong."""
+    local, triangles = read_local_mesh(prim, time)
     matrix = np.array(xform_cache.GetLocalToWorldTransform(prim))
     world = local @ matrix[:3, :3] + matrix[3, :3]
-    triangles = np.asarray(indices, dtype=np.int64)[corners] if len(corners) else np.zeros((0, 3), np.int64)
     return Surface(str(prim.GetPath()), world, triangles)

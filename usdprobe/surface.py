@@ -24,8 +24,8 @@ class Surface:
     def __post_init__(self) -> None:
         if len(self.points):
             lo, hi = self.points.min(axis=0), self.points.max(axis=0)
-        else:
-            lo = hi = np.zeros(3)
+        else:  # empty bounds: no box can meet them
+            lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
         object.__setattr__(self, "lo", lo)
         object.__setattr__(self, "hi", hi)
 

@@ -1,0 +1,135 @@
+"""The per-point probe weight a (SPEC §4; probes.md §1.2 and §13 items 1–5).
+
+a = clamp(min(d₀, d₁, d₂) / blendDistance, 0, 1) inside the box, 0 outside, where dᵢ is
+the distance to the nearer face on axis i; blendDistance 0 is a hard edge (1 strictly
+inside, 0 on or outside the faces). Every expected value below is derived by hand.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from usdprobe.volumes import probe_volume
+from usdprobe.weights import face_distance, probe_weight
+
+
+def box(lo, hi, bd=1.0, importance=1, path="/Probe"):
+    """An axis-aligned probe over [lo, hi]: identity matrix translated to the centre."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    m = np.eye(4)
+    m[3, :3] = (lo + hi) / 2
+    volume, issue = probe_volume(path, m, hi - lo, (0, 0, 0), importance, bd)
+    assert issue is None
+    return volume
+
+
+UNIT10 = ((0, 0, 0), (10, 10, 10))
+
+
+def test_half_a_blend_distance_from_a_face():
+    # §13.1: d = (0.5, 5, 5) → min 0.5, / bd 1 → 0.5 (sky would take the other 0.5).
+    v = box(*UNIT10)
+    assert probe_weight(np.array([[0.5, 5, 5]]), v) == pytest.approx([0.5], abs=1e-12)
+
+
+def test_oracle_item_1_batched():
+    # §13.1 in one call: centre d = 5 ≥ bd → 1; on the face d = 0 → 0; outside d < 0 → 0.
+    v = box(*UNIT10)
+    pts = np.array([[0.5, 5, 5], [5, 5, 5], [0, 5, 5], [-0.1, 5, 5]])
+    np.testing.assert_allclose(probe_weight(pts, v), [0.5, 1.0, 0.0, 0.0], rtol=0, atol=1e-12)
+
+
+def test_every_face_ramps_the_same():
+    # 0.25 from each of the six faces, bd 1 → 0.25 each (the ramp is per nearer face).
+    v = box(*UNIT10)
+    pts = np.array([[0.25, 5, 5], [9.75, 5, 5], [5, 0.25, 5],
+                    [5, 9.75, 5], [5, 5, 0.25], [5, 5, 9.75]])
+    np.testing.assert_allclose(probe_weight(pts, v), [0.25] * 6, rtol=0, atol=1e-12)
+
+
+def test_corner_takes_the_min_not_the_product():
+    # §13.2: d = (0.5, 0.5, 0.5) → min 0.5 → 0.5 (a product rule would give 0.125).
+    v = box(*UNIT10)
+    assert probe_weight(np.array([[0.5, 0.5, 0.5]]), v) == pytest.approx([0.5], abs=1e-12)
+    # Mixed distances (0.2, 0.7, 0.4) → min 0.2.
+    assert probe_weight(np.array([[0.2, 9.3, 0.4]]), v) == pytest.approx([0.2], abs=1e-12)
+
+
+def test_ramp_is_linear_in_the_blend_distance():
+    # bd 2: d = 0.5 → 0.25, d = 1 → 0.5, d = 1.5 → 0.75, d = 2 → 1, d = 3 → clamp 1.
+    v = box(*UNIT10, bd=2.0)
+    pts = np.array([[0.5, 5, 5], [1, 5, 5], [1.5, 5, 5], [2, 5, 5], [3, 5, 5]])
+    np.testing.assert_allclose(probe_weight(pts, v), [0.25, 0.5, 0.75, 1.0, 1.0],
+                               rtol=0, atol=1e-12)
+
+
+def test_blend_larger_than_half_the_box():
+    # §13.3: box [0,2]³, bd 4 → at the centre d = 1 → 1/4; never more anywhere.
+    v = box((0, 0, 0), (2, 2, 2), bd=4.0)
+    assert probe_weight(np.array([[1.0, 1.0, 1.0]]), v) == pytest.approx([0.25], abs=1e-12)
+    grid = np.stack(np.meshgrid(*[np.linspace(0, 2, 21)] * 3), axis=-1).reshape(-1, 3)
+    a = probe_weight(grid, v)
+    assert a.max() == pytest.approx(0.25, abs=1e-12)
+    assert a.min() == 0.0  # the grid includes the faces
+
+
+def test_non_uniform_box_caps_at_half_the_thin_side():
+    # §13.5: box [0,10]×[0,1]×[0,10], bd 1: d_y ≤ 0.5 → max a = 0.5, reached at y = 0.5.
+    v = box((0, 0, 0), (10, 1, 10))
+    assert probe_weight(np.array([[5, 0.5, 5]]), v) == pytest.approx([0.5], abs=1e-12)
+    assert probe_weight(np.array([[5, 0.25, 5]]), v) == pytest.approx([0.25], abs=1e-12)
+    grid = np.stack(np.meshgrid(np.linspace(0, 10, 11), np.linspace(0, 1, 11),
+                                np.linspace(0, 10, 11)), axis=-1).reshape(-1, 3)
+    assert probe_weight(grid, v).max() == pytest.approx(0.5, abs=1e-12)
+
+
+def test_blend_zero_is_a_hard_edge():
+    # SPEC §4: bd 0 → 1 strictly inside (even 1e-9 from a face), 0 on a face, 0 outside.
+    v = box(*UNIT10, bd=0.0)
+    pts = np.array([[5, 5, 5], [1e-9, 5, 5], [0, 5, 5], [10, 10, 10], [10.5, 5, 5],
+                    [-1e-9, 5, 5]])
+    np.testing.assert_array_equal(probe_weight(pts, v), [1.0, 1.0, 0.0, 0.0, 0.0, 0.0])
+
+
+def test_nan_points_weigh_zero():
+    # A NaN coordinate has no distance to the box: weight 0 (both with and without blend).
+    pts = np.array([[np.nan, 5, 5], [5, 5, 5], [5, np.nan, np.nan]])
+    for bd in (1.0, 0.0):
+        a = probe_weight(pts, box(*UNIT10, bd=bd))
+        np.testing.assert_array_equal(a, [0.0, 1.0, 0.0])
+        assert not np.isnan(a).any()
+
+
+def test_infinite_points_weigh_zero():
+    pts = np.array([[np.inf, 5, 5], [-np.inf, 5, 5]])
+    np.testing.assert_array_equal(probe_weight(pts, box(*UNIT10)), [0.0, 0.0])
+
+
+def test_empty_point_set():
+    a = probe_weight(np.zeros((0, 3)), box(*UNIT10))
+    assert a.shape == (0,)
+
+
+def test_many_points_in_one_call_match_the_formula():
+    # Points along x from -1 to 11 at y = z = 5: d(x) = min(x, 10 - x); a = clamp(d / 0.5).
+    v = box(*UNIT10, bd=0.5)
+    xs = np.linspace(-1, 11, 1201)
+    pts = np.column_stack([xs, np.full_like(xs, 5), np.full_like(xs, 5)])
+    expected = np.clip(np.minimum(xs, 10 - xs) / 0.5, 0, 1)
+    a = probe_weight(pts, v)
+    assert a.shape == (1201,)
+    np.testing.assert_allclose(a, expected, rtol=0, atol=1e-12)
+
+
+def test_offset_box():
+    # Box [-3,1]×[2,4]×[10,20], bd 0.5: point (0.8, 3, 15) → d = (0.2, 1, 5) → 0.4.
+    v = box((-3, 2, 10), (1, 4, 20), bd=0.5)
+    assert probe_weight(np.array([[0.8, 3, 15]]), v) == pytest.approx([0.4], abs=1e-12)
+
+
+def test_face_distance_is_signed():
+    # Inside: distance to the nearest face; outside: negative (−0.5 at x = −0.5).
+    v = box(*UNIT10)
+    d = face_distance(np.array([[2, 5, 5], [-0.5, 5, 5], [5, 5, 5]]), v)
+    np.testing.assert_allclose(d, [2.0, -0.5, 5.0], rtol=0, atol=1e-12)
