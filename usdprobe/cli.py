@@ -29,7 +29,7 @@ def _run_bake(args: argparse.Namespace) -> int:
     from .layers import check_output_path, open_layer, output_layer, save_in_place, save_output
 
     options = BakeOptions(rule=args.rule, rotation=args.rotation, time=args.time,
-                          max_probes=args.max_probes)
+                          max_probes=args.max_probes, instancing=args.instancing)
     options.validate()
     if args.in_place == bool(args.output):
         raise UsageError("give either -o OUTPUT (a new layer over INPUT) or --in-place")
@@ -121,6 +121,10 @@ def build_parser() -> argparse.ArgumentParser:
                       help="time code to evaluate at (default: the earliest time)")
     bake.add_argument("--max-probes", type=_positive_int, default=None, metavar="N",
                       help="at most N probes per prim (urp binds at most 2 anyway)")
+    bake.add_argument("--instancing", default="per-instance", metavar="MODE",
+                      help="per-instance (default: each native instance root gets constant "
+                           "weights, the area-weighted mean over its meshes) or uninstance "
+                           "(instanceable = false where needed, then per-point weights)")
     bake.add_argument("--json", action="store_true", help="print the bake report as JSON on stdout")
     bake.add_argument("--quiet", action="store_true", help="print nothing but errors")
     bake.set_defaults(run=_run_bake)

@@ -8,8 +8,8 @@ from dataclasses import dataclass, field
 @dataclass(frozen=True, slots=True)
 class BakedPrim:
     path: str
-    kind: str  # "mesh"
-    points: int
+    kind: str  # "mesh", "instance" (a native instance root) or "pointInstancer"
+    points: int  # elements written: points, 1 for an instance root, instances of an instancer
     probes: tuple[str, ...]
     interpolation: str  # of the weights: "vertex", "constant" or "none" (no probe)
 
@@ -52,6 +52,8 @@ class BakeReport:
             "time": self.time,
             "counts": {
                 "meshes": sum(1 for p in self.baked if p.kind == "mesh"),
+                "instanceRoots": sum(1 for p in self.baked if p.kind == "instance"),
+                "pointInstancers": sum(1 for p in self.baked if p.kind == "pointInstancer"),
                 "baked": len(self.baked),
                 "skipped": len(self.skipped),
                 "points": sum(p.points for p in self.baked),
