@@ -95,3 +95,32 @@ def interpolation(prim: Usd.Prim, name: str) -> str:
 
 def layer_text(path: Path) -> str:
     return Sdf.Layer.FindOrOpen(str(path)).ExportToString()
+
+
+def wrap_with_probes(entry: Path, out: Path, time: Usd.TimeCode | None = None) -> Path:
+    """A layer over ``entry`` that adds four probes placed from the stage's world bounds: one
+    around everything, two overlapping halves along x, and a small, more important one in
+    the middle (so selection meets importance, volume and area)."""
+    stage = Usd.Stage.Open(str(entry), Usd.Stage.LoadAll)
+    time = Usd.TimeCode.EarliestTime() if time is None else time
+    cache = UsdGeom.BBoxCache(time, [UsdGeom.Tokens.default_, UsdGeom.Tokens.render])
+    box = cache.ComputeWorldBound(stage.GetPseudoRoot()).ComputeAlignedRange()
+    lo, hi = np.array(box.GetMin()), np.array(box.GetMax())
+    size = np.maximum(hi - lo, 1e-3 * max(float(np.max(hi - lo)), 1.0))
+    centre = (lo + hi) / 2
+    layer = Sdf.Layer.CreateNew(str(out))
+    layer.subLayerPaths.append(str(entry))
+    for key in ("upAxis", "metersPerUnit", "startTimeCode", "endTimeCode", "timeCodesPerSecond",
+                "defaultPrim"):
+        if stage.GetRootLayer().pseudoRoot.HasInfo(key):
+            layer.pseudoRoot.SetInfo(key, stage.GetRootLayer().pseudoRoot.GetInfo(key))
+    wrapper = Usd.Stage.Open(layer, Usd.Stage.LoadAll)
+    half = np.array([0.55, 1.1, 1.1])
+    specs = [("All", centre, size * 1.1, 1), ("Left", centre - [size[0] / 4, 0, 0], size * half, 1),
+             ("Right", centre + [size[0] / 4, 0, 0], size * half, 1),
+             ("Middle", centre, size * [0.3, 1.1, 0.3], 2)]
+    for name, c, s, importance in specs:
+        add_probe(wrapper, f"/UsdProbeTestProbes/{name}", c - s / 2, c + s / 2,
+                  importance=importance, blend=float(size.max() / 20))
+    layer.Save()
+    return out

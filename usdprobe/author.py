@@ -21,13 +21,16 @@ RULE = "reflectionProbe:rule"
 
 @dataclass(frozen=True, slots=True)
 class BindingValues:
-    """What one prim's binding holds: targets in slot order and per-point weights."""
+    """What one prim's binding holds: targets in slot order and weights per element.
+
+    ``values`` holds (time, weights (n, k), sky (n,)) tuples: a single one with time None is
+    written as defaults; otherwise each is a time sample (time in the edit target's layer).
+    """
 
     path: str
     probes: tuple[str, ...]
-    weights: np.ndarray  # (n, k) effective weights, k = len(probes)
-    sky: np.ndarray  # (n,)
     rule: str
+    values: tuple[tuple[float | None, np.ndarray, np.ndarray], ...]
 
 
 def collapse(values: np.ndarray) -> tuple[np.ndarray, str]:
@@ -41,13 +44,11 @@ def collapse(values: np.ndarray) -> tuple[np.ndarray, str]:
 
 def _attribute_spec(prim_spec: Sdf.PrimSpec, name: str, type_name,
                     variability=Sdf.VariabilityVarying) -> Sdf.AttributeSpec:
+    """A fresh spec: a previous bake's default, time samples and metadata never linger."""
     spec = prim_spec.attributes.get(name)
-    if spec is not None and (spec.typeName != type_name or spec.variability != variability):
+    if spec is not None:
         prim_spec.RemoveProperty(spec)
-        spec = None
-    if spec is None:
-        spec = Sdf.AttributeSpec(prim_spec, name, type_name, variability, declaresCustom=False)
-    return spec
+    return Sdf.AttributeSpec(prim_spec, name, type_name, variability, declaresCustom=False)
 
 
 def _apply_binding_api(prim_spec: Sdf.PrimSpec) -> None:
@@ -61,16 +62,29 @@ def _apply_binding_api(prim_spec: Sdf.PrimSpec) -> None:
     prim_spec.SetInfo("apiSchemas", ops)
 
 
-def _write_primvar(prim_spec: Sdf.PrimSpec, name: str, values: np.ndarray,
-                   element_size: int) -> str:
-    data, interpolation = collapse(values)
+def _write_primvar(prim_spec: Sdf.PrimSpec, name: str, samples, element_size: int) -> str:
+    """Write (time, values) samples of one primvar; ``constant`` only if every sample is.
+
+    Samples that all hold the same values are written once, as the default.
+    """
+    first = np.asarray(samples[0][1], dtype=np.float32)
+    if all(np.array_equal(np.asarray(v, dtype=np.float32), first) for _, v in samples[1:]):
+        samples = [(None, samples[0][1])]
+    collapsed = [collapse(values) for _, values in samples]
+    constant = all(interp == "constant" for _, interp in collapsed)
+    interpolation = "constant" if constant else "vertex"
     spec = _attribute_spec(prim_spec, name, Sdf.ValueTypeNames.FloatArray)
-    spec.default = Vt.FloatArray.FromNumpy(data.reshape(-1))
+    layer = prim_spec.layer
+    for (time, values), (rows, _) in zip(samples, collapsed, strict=True):
+        data = rows if constant else np.asarray(values, dtype=np.float32)
+        array = Vt.FloatArray.FromNumpy(data.reshape(-1))
+        if time is None:
+            spec.default = array
+        else:
+            layer.SetTimeSample(spec.path, time, array)
     spec.SetInfo("interpolation", interpolation)
     if element_size > 1:
         spec.SetInfo("elementSize", element_size)
-    elif spec.HasInfo("elementSize"):
-        spec.ClearInfo("elementSize")
     return interpolation
 
 
@@ -102,7 +116,7 @@ def write_binding(stage: Usd.Stage, binding: BindingValues) -> str:
 
     k = len(binding.probes)
     if k:
-        interpolation = _write_primvar(prim_spec, WEIGHTS, binding.weights, k)
+        interpolation = _write_primvar(prim_spec, WEIGHTS, [(t, w) for t, w, _ in binding.values], k)
     else:
         interpolation = "none"
         existing = prim_spec.attributes.get(WEIGHTS)
@@ -111,5 +125,5 @@ def write_binding(stage: Usd.Stage, binding: BindingValues) -> str:
         if block_weaker:
             spec = _attribute_spec(prim_spec, WEIGHTS, Sdf.ValueTypeNames.FloatArray)
             spec.default = Sdf.ValueBlock()
-    _write_primvar(prim_spec, SKY_WEIGHT, binding.sky, 1)
+    _write_primvar(prim_spec, SKY_WEIGHT, [(t, sky) for t, _, sky in binding.values], 1)
     return interpolation

@@ -2,12 +2,15 @@
 
 `bake_stage` is the library's one entry point for baking; it writes into the stage's
 current edit target and returns a `BakeReport`. The CLI adds files around it.
+
+With several frames, every item is weighed at each frame against that frame's probes,
+transforms and points; the frames are then merged into one binding (`merge_frames`).
 """
 
 from __future__ import annotations
 
 import time as _time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,7 +22,7 @@ from .errors import UsageError
 from .instances import PrototypeCache, instance_matrices, place
 from .report import BakedPrim, BakeReport, Note
 from .rules import Rule, get_rule
-from .scene import BakeItem, bake_time, read_probes, read_surface, renderable_prims
+from .scene import BakeItem, bake_time, composition_problems, read_probes, read_surface, renderable_prims
 from .selection import ProbeSet
 from .surface import Surface
 from .volumes import ROTATION_MODES
@@ -34,13 +37,18 @@ Progress = Callable[[int, int], None]
 
 @dataclass(frozen=True, slots=True)
 class BakeOptions:
-    """How to bake. ``time`` None means the stage's earliest time code."""
+    """How to bake.
+
+    ``time`` None means the stage's earliest time code. ``frames`` (time codes, in the
+    stage's own units) bakes time samples instead and overrides ``time``.
+    """
 
     rule: str = "urp"
     rotation: str = "ignore"
     time: float | None = None
     max_probes: int | None = None
     instancing: str = "per-instance"
+    frames: tuple[float, ...] | None = None
 
     def validate(self) -> None:
         get_rule(self.rule)
@@ -52,11 +60,47 @@ class BakeOptions:
                              f"available: {', '.join(ROTATION_MODES)}")
         if self.max_probes is not None and self.max_probes < 1:
             raise UsageError(f"max probes {self.max_probes} must be at least 1")
+        if self.frames is not None and len(self.frames) == 0:
+            raise UsageError("frames is empty; give at least one time code")
+
+    def time_codes(self) -> list[Usd.TimeCode]:
+        if self.frames is not None:
+            return [Usd.TimeCode(t) for t in self.frames]
+        return [bake_time(self.time)]
+
+
+def frame_range(text: str) -> tuple[float, ...]:
+    """Time codes of ``A:B[:STEP]`` (A and B included, STEP default 1)."""
+    parts = text.split(":")
+    try:
+        numbers = [float(p) for p in parts]
+    except ValueError:
+        numbers = []
+    if len(numbers) not in (2, 3):
+        raise UsageError(f"frames {text!r} is not A:B or A:B:STEP (e.g. 1:48 or 1:48:2)")
+    start, end = numbers[0], numbers[1]
+    step = numbers[2] if len(numbers) == 3 else 1.0
+    if not step > 0 or end < start:
+        raise UsageError(f"frames {text!r}: need A ≤ B and STEP > 0")
+    count = int(np.floor((end - start) / step + 1e-9)) + 1
+    if count > 100_000:
+        raise UsageError(f"frames {text!r} gives {count} frames; at most 100000")
+    return tuple(float(start + i * step) for i in range(count))
+
+
+@dataclass
+class _Frame:
+    """Everything the bake reads once per time code."""
+
+    code: Usd.TimeCode
+    xforms: UsdGeom.XformCache
+    probes: ProbeSet
+    prototypes: PrototypeCache
 
 
 def bake_stage(stage: Usd.Stage, options: BakeOptions = BakeOptions(),
                progress: Progress | None = None) -> BakeReport:
-    """Bake reflection-probe weights for every renderable mesh of ``stage``.
+    """Bake reflection-probe weights for every renderable prim of ``stage``.
 
     Opinions go into the stage's current edit target. A prim that cannot be read is
     skipped with its reason and the rest still bakes. ``progress(done, total)`` is called
@@ -65,48 +109,93 @@ def bake_stage(stage: Usd.Stage, options: BakeOptions = BakeOptions(),
     options.validate()
     rule = get_rule(options.rule)
     started = _time.perf_counter()
-    code = bake_time(options.time)
+    codes = options.time_codes()
     report = BakeReport(options.rule, options.rotation,
                         "earliest" if options.time is None else options.time)
-    xforms = UsdGeom.XformCache(code)
+    if options.frames is not None:
+        report.time = "frames"
+        report.frames = list(options.frames)
 
-    probes, issues = read_probes(stage, code, options.rotation, xforms)
-    report.probes = [v.path for v in probes.volumes]
-    for issue in issues:
-        (report.probes_excluded if issue.excluded else report.probe_warnings).append(
-            Note(issue.path, issue.reason))
-    items, skipped = renderable_prims(stage, code)
-    prototypes = PrototypeCache(code)
+    frames = []
+    for code in codes:
+        xforms = UsdGeom.XformCache(code)
+        probes, issues = read_probes(stage, code, options.rotation, xforms)
+        frames.append(_Frame(code, xforms, probes, PrototypeCache(code)))
+        for issue in issues:
+            notes = report.probes_excluded if issue.excluded else report.probe_warnings
+            if all(n.path != issue.path for n in notes):
+                notes.append(Note(issue.path, issue.reason))
+    report.probes = list(dict.fromkeys(v.path for f in frames for v in f.probes.volumes))
+
+    # Which prims exist is read at the first time code; visibility too.
+    items, skipped = renderable_prims(stage, codes[0])
     if options.instancing == "uninstance":
-        items, skipped = _uninstance(stage, code, items, skipped, prototypes)
-    report.skipped.extend(Note(s.path, s.reason) for s in skipped)
+        items, skipped = _uninstance(stage, codes[0], items, skipped, frames[0].prototypes)
+    report.skipped.extend(Note(s.path, s.reason) for s in skipped + composition_problems(stage))
     report.timings["read"] = _time.perf_counter() - started
 
-    baker = _ItemBaker(rule, probes, options, code, xforms, prototypes)
+    timed = options.frames is not None
+    layer_time = _layer_time(stage)
     weigh_time = write_time = 0.0
     for first in range(0, len(items), _BATCH):
         t0 = _time.perf_counter()
         batch = []
         for item in items[first:first + _BATCH]:
             try:
-                batch.append((item.kind, baker.bind(item)))
+                per_frame = [_bind(item, rule, frame, options.max_probes) for frame in frames]
             except ValueError as exc:
                 report.skipped.append(Note(str(item.prim.GetPath()), str(exc)))
+                continue
+            times = [layer_time(f.code.GetValue()) for f in frames] if timed else [None]
+            batch.append((item.kind, merge_frames(str(item.prim.GetPath()), rule.name,
+                                                  times, per_frame)))
         t1 = _time.perf_counter()
         with Sdf.ChangeBlock():
             for kind, binding in batch:
                 interpolation = write_binding(stage, binding)
-                report.baked.append(BakedPrim(binding.path, kind, len(binding.sky),
+                report.baked.append(BakedPrim(binding.path, kind, len(binding.values[0][2]),
                                               binding.probes, interpolation))
         write_time += _time.perf_counter() - t1
         weigh_time += t1 - t0
         if progress:
             progress(min(first + _BATCH, len(items)), len(items))
-    report.skipped.extend(Note(path, reason) for path, reason in prototypes.problems)
+    problems = dict.fromkeys(p for f in frames for p in f.prototypes.problems)
+    report.skipped.extend(Note(path, reason) for path, reason in problems)
     report.timings["weigh"] = weigh_time
     report.timings["write"] = write_time
     report.timings["total"] = _time.perf_counter() - started
     return report
+
+
+def _layer_time(stage: Usd.Stage) -> Callable[[float], float]:
+    """Stage time → time in the edit target's layer (identity for the root layer)."""
+    offset = stage.GetEditTarget().GetMapFunction().timeOffset
+    if offset.IsIdentity():
+        return lambda t: t
+    inverse = offset.GetInverse()
+    return lambda t: inverse * t
+
+
+def _union_slots(entries):
+    """The union of the entries' probes in order of first use, and each entry's weights
+    (n, k) expanded to it (weight 0 in the slots of probes it does not bind)."""
+    union = list(dict.fromkeys(p for probes, _ in entries for p in probes))
+    expanded = []
+    for probes, weights in entries:
+        full = np.zeros((len(weights), len(union)))
+        for slot, probe in enumerate(probes):
+            full[:, union.index(probe)] = weights[:, slot]
+        expanded.append(full)
+    return tuple(union), expanded
+
+
+def merge_frames(path: str, rule: str, times: Sequence[float | None],
+                 per_frame: Sequence[tuple[tuple[str, ...], np.ndarray, np.ndarray]]) -> BindingValues:
+    """One binding from per-frame (probes, weights, sky): the relationship holds the union
+    of the frames' probes in order of first use, each frame's weights expanded to it."""
+    union, weights = _union_slots([(probes, w) for probes, w, _ in per_frame])
+    values = tuple((t, w, sky) for t, w, (_, _, sky) in zip(times, weights, per_frame, strict=True))
+    return BindingValues(path, union, rule, values)
 
 
 def _uninstance(stage, code, items, skipped, prototypes):
@@ -119,65 +208,55 @@ def _uninstance(stage, code, items, skipped, prototypes):
     return items, skipped
 
 
-class _ItemBaker:
-    """Selects and weighs one bake item with the rule: a mesh per point, an instance root or
-    each PointInstancer instance by the area-weighted mean over its meshes (SPEC §5)."""
+def _bind(item: BakeItem, rule: Rule, frame: _Frame, max_probes: int | None):
+    """(probe paths, weights, sky) of one item at one frame (SPEC §5): a mesh per point; an
+    instance root, or each PointInstancer instance, by the area-weighted mean over its meshes."""
+    if item.kind in ("mesh", "skinnedMesh"):
+        surface = read_surface(item.prim, frame.code, frame.xforms, item.skin)
+        chosen, weights, sky = _weigh(surface, rule, frame.probes, max_probes)
+    elif item.kind == "instance":
+        parts = frame.prototypes.parts(item.prim)
+        if not parts:
+            raise ValueError("native instance whose prototype has no renderable mesh")
+        matrix = np.array(frame.xforms.GetLocalToWorldTransform(item.prim))
+        surface = place(parts, str(item.prim.GetPath()), matrix)
+        chosen, weights, sky = _weigh_mean(surface, rule, frame.probes, max_probes)
+    else:
+        return _bind_instancer(item.prim, rule, frame, max_probes)
+    return tuple(frame.probes.volumes[i].path for i in chosen), weights, sky
 
-    def __init__(self, rule: Rule, probes: ProbeSet, options: BakeOptions, code, xforms,
-                 prototypes: PrototypeCache):
-        self.rule, self.probes, self.options = rule, probes, options
-        self.code, self.xforms, self.prototypes = code, xforms, prototypes
 
-    def bind(self, item: BakeItem) -> BindingValues:
-        path = str(item.prim.GetPath())
-        if item.kind == "mesh":
-            surface = read_surface(item.prim, self.code, self.xforms)
-            probes, weights, sky = self._weigh(surface)
-        elif item.kind == "instance":
-            parts = self.prototypes.parts(item.prim)
-            if not parts:
-                raise ValueError("native instance whose prototype has no renderable mesh")
-            matrix = np.array(self.xforms.GetLocalToWorldTransform(item.prim))
-            probes, weights, sky = self._weigh_mean(place(parts, path, matrix))
-        else:
-            probes, weights, sky = self._weigh_instancer(item.prim)
-        paths = tuple(self.probes.volumes[i].path for i in probes)
-        return BindingValues(path, paths, weights, sky, self.rule.name)
+def _weigh(surface: Surface, rule: Rule, probes: ProbeSet, max_probes: int | None):
+    chosen = rule.select(surface, probes, max_probes)
+    weights, sky = rule.weigh(surface.points, [probes.volumes[i] for i in chosen])
+    return chosen, weights, sky
 
-    def _weigh(self, surface: Surface):
-        chosen = self.rule.select(surface, self.probes, self.options.max_probes)
-        weights, sky = self.rule.weigh(surface.points, [self.probes.volumes[i] for i in chosen])
-        return chosen, weights, sky
 
-    def _weigh_mean(self, surface: Surface):
-        chosen, weights, sky = self._weigh(surface)
-        mean = area_weighted_mean(np.column_stack([weights, sky]), surface.points, surface.triangles)
-        return chosen, mean[None, :-1], mean[-1:]
+def _weigh_mean(surface: Surface, rule: Rule, probes: ProbeSet, max_probes: int | None):
+    chosen, weights, sky = _weigh(surface, rule, probes, max_probes)
+    mean = area_weighted_mean(np.column_stack([weights, sky]), surface.points, surface.triangles)
+    return chosen, mean[None, :-1], mean[-1:]
 
-    def _weigh_instancer(self, prim):
-        from pxr import UsdGeom
 
-        instancer = UsdGeom.PointInstancer(prim)
-        world = np.array(self.xforms.GetLocalToWorldTransform(prim))
-        matrices, proto_indices, shown = instance_matrices(instancer, self.code, world)
-        targets = instancer.GetPrototypesRel().GetForwardedTargets()
-        stage = prim.GetStage()
-        parts = [self.prototypes.parts(stage.GetPrimAtPath(t)) for t in targets]
-        if len(proto_indices) and (proto_indices.min() < 0 or proto_indices.max() >= len(parts)):
-            raise ValueError(f"protoIndices holds {int(proto_indices.max())}, but the "
-                             f"instancer has {len(parts)} prototype(s)")
-        union: list[int] = []  # probes of all instances, in order of first use
-        rows = []
-        for i, matrix in enumerate(matrices):
-            if not shown[i] or not parts[proto_indices[i]]:
-                rows.append(((), np.zeros(0), 1.0))
-                continue
-            surface = place(parts[proto_indices[i]], f"{prim.GetPath()}[{i}]", matrix)
-            chosen, mean, sky = self._weigh_mean(surface)
-            union.extend(p for p in chosen if p not in union)
-            rows.append((chosen, mean[0], float(sky[0])))
-        weights = np.zeros((len(rows), len(union)))
-        for i, (chosen, mean, _) in enumerate(rows):
-            for slot, probe in enumerate(chosen):
-                weights[i, union.index(probe)] = mean[slot]
-        return tuple(union), weights, np.array([r[2] for r in rows])
+def _bind_instancer(prim: Usd.Prim, rule: Rule, frame: _Frame, max_probes: int | None):
+    """One tuple per instance; the probes are the union over the instances."""
+    instancer = UsdGeom.PointInstancer(prim)
+    world = np.array(frame.xforms.GetLocalToWorldTransform(prim))
+    matrices, proto_indices, shown = instance_matrices(instancer, frame.code, world)
+    stage = prim.GetStage()
+    targets = instancer.GetPrototypesRel().GetForwardedTargets()
+    parts = [frame.prototypes.parts(stage.GetPrimAtPath(t)) for t in targets]
+    if len(proto_indices) and (proto_indices.min() < 0 or proto_indices.max() >= len(parts)):
+        raise ValueError(f"protoIndices holds {int(proto_indices.max())}, but the "
+                         f"instancer has {len(parts)} prototype(s)")
+    rows = []
+    for i, matrix in enumerate(matrices):
+        if not shown[i] or not parts[proto_indices[i]]:
+            rows.append(((), np.zeros((1, 0)), np.ones(1)))  # not drawn: sky only
+            continue
+        surface = place(parts[proto_indices[i]], f"{prim.GetPath()}[{i}]", matrix)
+        chosen, mean, sky = _weigh_mean(surface, rule, frame.probes, max_probes)
+        rows.append((tuple(frame.probes.volumes[j].path for j in chosen), mean, sky))
+    union, weights = _union_slots([(probes, mean) for probes, mean, _ in rows])
+    stacked = np.concatenate(weights) if rows else np.zeros((0, len(union)))
+    return union, stacked, np.array([sky[0] for _, _, sky in rows])

@@ -25,11 +25,14 @@ def _rules_help() -> str:
 
 
 def _run_bake(args: argparse.Namespace) -> int:
-    from .bake import BakeOptions
+    from .bake import BakeOptions, frame_range
     from .layers import check_output_path, open_layer, output_layer, save_in_place, save_output
 
+    frames = frame_range(args.frames) if args.frames else None
+    if frames is not None and args.time is not None:
+        raise UsageError("give either --time or --frames, not both")
     options = BakeOptions(rule=args.rule, rotation=args.rotation, time=args.time,
-                          max_probes=args.max_probes, instancing=args.instancing)
+                          max_probes=args.max_probes, instancing=args.instancing, frames=frames)
     options.validate()
     if args.in_place == bool(args.output):
         raise UsageError("give either -o OUTPUT (a new layer over INPUT) or --in-place")
@@ -119,6 +122,9 @@ def build_parser() -> argparse.ArgumentParser:
                            "(oriented boxes, Unity 6.3's rotation option)")
     bake.add_argument("--time", type=_frame_time, default=None, metavar="T",
                       help="time code to evaluate at (default: the earliest time)")
+    bake.add_argument("--frames", metavar="A:B[:STEP]",
+                      help="bake time samples at time codes A, A+STEP, ... B (the stage's own "
+                           "time codes); results that do not change are written once, as defaults")
     bake.add_argument("--max-probes", type=_positive_int, default=None, metavar="N",
                       help="at most N probes per prim (urp binds at most 2 anyway)")
     bake.add_argument("--instancing", default="per-instance", metavar="MODE",

@@ -96,6 +96,10 @@ def instance_matrices(instancer: UsdGeom.PointInstancer, time: Usd.TimeCode,
     instancer's world transform; instances hidden by invisibleIds or inactiveIds are False
     in the mask.
     """
+    if time.IsEarliestTime():
+        # Velocities extrapolate from a numeric time: "earliest" means the first sample.
+        samples = instancer.GetPositionsAttr().GetTimeSamples()
+        time = Usd.TimeCode(samples[0]) if samples else Usd.TimeCode.Default()
     # IgnoreMask keeps one matrix per instance, so rows line up with protoIndices.
     local = instancer.ComputeInstanceTransformsAtTime(
         time, time, UsdGeom.PointInstancer.IncludeProtoXform, UsdGeom.PointInstancer.IgnoreMask)
@@ -104,4 +108,7 @@ def instance_matrices(instancer: UsdGeom.PointInstancer, time: Usd.TimeCode,
     mask = np.asarray(instancer.ComputeMaskAtTime(time), dtype=bool)
     if mask.size == 0:
         mask = np.ones(len(matrices), dtype=bool)
+    if not np.isfinite(matrices).all():
+        bad = int(np.flatnonzero(~np.isfinite(matrices).all(axis=(1, 2)))[0])
+        raise ValueError(f"the transform of instance {bad} is not finite at the bake time")
     return matrices, proto_indices[:len(matrices)], mask

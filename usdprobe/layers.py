@@ -9,6 +9,7 @@ no partial file and the input is never touched unless baking in place.
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 from pxr import Sdf, Tf, Usd
@@ -42,10 +43,11 @@ def open_layer(path: str) -> Sdf.Layer:
 
 
 def _first_line(exc: Exception) -> str:
-    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
-    text = next((ln for ln in lines if not ln.startswith(("Error in", "Traceback"))),
-                lines[0] if lines else str(exc))
-    return text.removeprefix("Error: ").strip()
+    """The human part of a Tf error ("Error in 'f' at line n in file x : 'message'")."""
+    text = " ".join(ln.strip() for ln in str(exc).splitlines() if ln.strip())
+    match = re.search(r" : '(.*)'\s*$", text, re.DOTALL)
+    message = match.group(1) if match else text
+    return message.removeprefix("Error: ").strip() or type(exc).__name__
 
 
 def open_stage(layer: Sdf.Layer) -> Usd.Stage:

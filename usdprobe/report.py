@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 @dataclass(frozen=True, slots=True)
 class BakedPrim:
     path: str
-    kind: str  # "mesh", "instance" (a native instance root) or "pointInstancer"
+    kind: str  # "mesh", "skinnedMesh", "instance" (a native instance root) or "pointInstancer"
     points: int  # elements written: points, 1 for an instance root, instances of an instancer
     probes: tuple[str, ...]
     interpolation: str  # of the weights: "vertex", "constant" or "none" (no probe)
@@ -35,6 +35,7 @@ class BakeReport:
     timings: dict[str, float] = field(default_factory=dict)
     input: str | None = None
     output: str | None = None
+    frames: list[float] | None = None  # time codes baked as time samples, if any
 
     @property
     def probes_used(self) -> list[str]:
@@ -50,8 +51,10 @@ class BakeReport:
             "rule": self.rule,
             "rotation": self.rotation,
             "time": self.time,
+            "frames": self.frames,
             "counts": {
-                "meshes": sum(1 for p in self.baked if p.kind == "mesh"),
+                "meshes": sum(1 for p in self.baked if p.kind in ("mesh", "skinnedMesh")),
+                "skinnedMeshes": sum(1 for p in self.baked if p.kind == "skinnedMesh"),
                 "instanceRoots": sum(1 for p in self.baked if p.kind == "instance"),
                 "pointInstancers": sum(1 for p in self.baked if p.kind == "pointInstancer"),
                 "baked": len(self.baked),

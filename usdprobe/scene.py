@@ -10,7 +10,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
-from pxr import Usd, UsdGeom
+from pxr import Usd, UsdGeom, UsdSkel, Vt
 
 from .selection import ProbeSet
 from .surface import Surface
@@ -121,10 +121,11 @@ def read_probes(stage: Usd.Stage, time: Usd.TimeCode, rotation: str,
 
 @dataclass(frozen=True, slots=True)
 class BakeItem:
-    """A prim the bake binds: a ``mesh``, a native ``instance`` root or a ``pointInstancer``."""
+    """A prim the bake binds: a (skinned) mesh, a native instance root or a PointInstancer."""
 
-    kind: str
+    kind: str  # "mesh", "skinnedMesh", "instance" or "pointInstancer"
     prim: Usd.Prim
+    skin: SkinTarget | None = None
 
 
 def is_rendered(prim: Usd.Prim, time: Usd.TimeCode) -> bool:
@@ -155,8 +156,11 @@ def renderable_prims(stage: Usd.Stage, time: Usd.TimeCode) -> tuple[list[BakeIte
     items: list[BakeItem] = []
     skipped: list[SkippedPrim] = []
     prototypes: dict = {}  # PointInstancer prototype path → its instancer's path
+    skel_roots: list[Usd.Prim] = []
     it = iter(Usd.PrimRange.Stage(stage, Usd.PrimDefaultPredicate))
     for prim in it:
+        if prim.IsA(UsdSkel.Root):
+            skel_roots.append(prim)
         instancer = prim.IsA(UsdGeom.PointInstancer)
         if not (instancer or prim.IsInstance() or prim.IsA(UsdGeom.Mesh)):
             continue
@@ -182,7 +186,64 @@ def renderable_prims(stage: Usd.Stage, time: Usd.TimeCode) -> tuple[list[BakeIte
                 skipped.append(SkippedPrim(str(item.prim.GetPath()),
                                            f"prototype of the PointInstancer {owner}: baked through it"))
         items = kept
+    if skel_roots:
+        skinned = Skinning(skel_roots)
+        items = [BakeItem("skinnedMesh", i.prim, skinned.targets[i.prim.GetPath()])
+                 if i.kind == "mesh" and i.prim.GetPath() in skinned.targets else i for i in items]
     return items, skipped
+
+
+class Skinning:
+    """The skinned meshes under some SkelRoots, and how to pose them (UsdSkel's own API)."""
+
+    def __init__(self, skel_roots: list[Usd.Prim]):
+        self.cache = UsdSkel.Cache()
+        self.targets: dict = {}  # mesh path → SkinTarget
+        predicate = Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)
+        for root_prim in skel_roots:
+            root = UsdSkel.Root(root_prim)
+            self.cache.Populate(root, predicate)
+            for binding in self.cache.ComputeSkelBindings(root, predicate):
+                skeleton = self.cache.GetSkelQuery(binding.GetSkeleton())
+                for query in binding.GetSkinningTargets():
+                    if query.GetPrim().IsA(UsdGeom.Mesh):
+                        self.targets[query.GetPrim().GetPath()] = SkinTarget(skeleton, query)
+
+
+@dataclass(frozen=True, slots=True)
+class SkinTarget:
+    skeleton: UsdSkel.SkeletonQuery
+    query: UsdSkel.SkinningQuery
+
+    def world_points(self, local: np.ndarray, time: Usd.TimeCode) -> np.ndarray:
+        """Skinned world points: skinned in skeleton space, then the skeleton's world transform
+        (USD ignores the mesh's own transform once it is skinned)."""
+        xforms = self.skeleton.ComputeSkinningTransforms(time)
+        if not xforms:
+            raise ValueError("its skeleton has no valid skinning transforms at the bake time")
+        if self.query.IsRigidlyDeformed():
+            matrix = self.query.ComputeSkinnedTransform(xforms, time)
+            if matrix is None:
+                raise ValueError("rigid skinning failed at the bake time")
+            m = np.array(matrix)
+            posed = local @ m[:3, :3] + m[3, :3]
+        else:
+            points = Vt.Vec3fArray.FromNumpy(local.astype(np.float32))
+            if not self.query.ComputeSkinnedPoints(xforms, points, time):
+                raise ValueError("skinning failed at the bake time (joint influences do not match)")
+            posed = np.asarray(points, dtype=np.float64)
+        skel = np.array(UsdGeom.Xformable(self.skeleton.GetPrim()).ComputeLocalToWorldTransform(time))
+        return posed @ skel[:3, :3] + skel[3, :3]
+
+
+def composition_problems(stage: Usd.Stage) -> list[SkippedPrim]:
+    """Prims whose references or payloads could not be composed (their content is not baked)."""
+    problems = []
+    for error in stage.GetCompositionErrors():
+        site = getattr(error, "rootSite", None)
+        path = str(site.path) if site is not None else "/"
+        problems.append(SkippedPrim(path, f"not composed, so not baked: {str(error).strip()}"))
+    return problems
 
 
 def read_local_mesh(prim: Usd.Prim, time: Usd.TimeCode) -> tuple[np.ndarray, np.ndarray]:
@@ -213,9 +274,14 @@ def read_local_mesh(prim: Usd.Prim, time: Usd.TimeCode) -> tuple[np.ndarray, np.
     return local, triangles
 
 
-def read_surface(prim: Usd.Prim, time: Usd.TimeCode, xform_cache: UsdGeom.XformCache) -> Surface:
-    """World-space points and fan triangles of a mesh; ValueError says what is wrong."""
+def read_surface(prim: Usd.Prim, time: Usd.TimeCode, xform_cache: UsdGeom.XformCache,
+                 skin: SkinTarget | None = None) -> Surface:
+    """World-space points (skinned when ``skin`` is given) and fan triangles of a mesh;
+    ValueError says what is wrong."""
     local, triangles = read_local_mesh(prim, time)
-    matrix = np.array(xform_cache.GetLocalToWorldTransform(prim))
-    world = local @ matrix[:3, :3] + matrix[3, :3]
+    if skin is not None:
+        world = skin.world_points(local, time)
+    else:
+        matrix = np.array(xform_cache.GetLocalToWorldTransform(prim))
+        world = local @ matrix[:3, :3] + matrix[3, :3]
     return Surface(str(prim.GetPath()), world, triangles)
