@@ -7,7 +7,7 @@ import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom
 from scenes import add_grid, add_mesh, add_probe, interpolation, new_stage, weights_of
 
-from usdprobe.bake import BakeOptions, bake_stage
+from usdprobe.bake import BakeOptions, bake_stage, frame_range
 from usdprobe.errors import UsageError
 
 
@@ -249,3 +249,44 @@ def test_bad_options_name_the_valid_values(one_probe, field, value, message):
     with pytest.raises(UsageError) as err:
         bake_stage(one_probe, BakeOptions(**{field: value}))
     assert str(err.value) == message
+
+
+def test_frames_write_time_samples_and_the_union_of_probes(tmp_path):
+    stage = new_stage(tmp_path / "s.usda")
+    add_grid(stage, "/World/Floor", 4, 6, 3, 4, 6, 3)
+    add_grid(stage, "/World/Still", 4, 6, 3, 4, 6, 3, y=-50)
+    moving = add_probe(stage, "/World/Probes/Moving", (0, -1, 0), (10, 1, 10), blend=0)
+    op = UsdGeom.Xformable(moving).GetOrderedXformOps()[0]
+    op.Set(Gf.Vec3d(5, 0, 5), 1)  # frame 1: the floor is strictly inside → 1
+    op.Set(Gf.Vec3d(50, 0, 5), 3)  # frame 3: far away (linear in between: x = 27.5 at 2)
+    add_probe(stage, "/World/Probes/Big", (-10, -10, -10), (20, 10, 20), importance=0, blend=0)
+    report = bake_stage(stage, BakeOptions(frames=(1.0, 2.0, 3.0)))
+    assert report.frames == [1.0, 2.0, 3.0]
+    floor = stage.GetPrimAtPath("/World/Floor")
+    # Frame 1: Moving (importance 1) and Big (0) → Moving dominates: 1 and min(1, 1-1) = 0.
+    # Frames 2, 3: only Big → 1. The union, in order of first use: Moving, Big.
+    assert [str(t) for t in floor.GetRelationship("reflectionProbe:probes").GetTargets()] == [
+        "/World/Probes/Moving", "/World/Probes/Big"]
+    weights = floor.GetAttribute("primvars:reflectionProbe:weights")
+    assert weights.GetTimeSamples() == [1.0, 2.0, 3.0]
+    assert list(weights.Get(1)) == [1, 0] and list(weights.Get(2)) == [0, 1] == list(weights.Get(3))
+    sky = floor.GetAttribute("primvars:reflectionProbe:skyWeight")
+    assert sky.GetTimeSamples() == [] and list(sky.Get()) == [0]  # unchanged: a default
+    still = stage.GetPrimAtPath("/World/Still")  # y = -50: outside both boxes at every frame
+    assert still.GetRelationship("reflectionProbe:probes").GetTargets() == []
+    assert still.GetAttribute("primvars:reflectionProbe:skyWeight").GetTimeSamples() == []
+
+
+@pytest.mark.parametrize("text,frames", [("1:3", (1.0, 2.0, 3.0)), ("0:1:0.5", (0.0, 0.5, 1.0)),
+                                         ("5:5", (5.0,)), ("1:4:2", (1.0, 3.0))])
+def test_frame_ranges(text, frames):
+    assert frame_range(text) == frames
+
+
+@pytest.mark.parametrize("text,message", [
+    ("1", "is not A:B or A:B:STEP"), ("a:b", "is not A:B or A:B:STEP"),
+    ("3:1", "need A ≤ B and STEP > 0"), ("1:3:0", "need A ≤ B and STEP > 0"),
+    ("0:1e9", "at most 100000")])
+def test_bad_frame_ranges(text, message):
+    with pytest.raises(UsageError, match=message):
+        frame_range(text)

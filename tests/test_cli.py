@@ -186,3 +186,17 @@ def test_public_conformance_scenes(tmp_path):
                        capture_output=True, text=True, cwd=Path(__file__).parent.parent)
     assert r.returncode == 0, r.stdout[-3000:]
     assert r.stdout.strip().splitlines()[-1] == "20 passed, 0 failed"
+
+
+def test_frames_stage_uses_the_stage_time_range(tmp_path, capsys):
+    lbs = SHARED / "assets/openusd/testUsdSkelBakeSkinning/lbs.usda"
+    if not lbs.exists():
+        pytest.skip("../shared/assets is not beside the checkout")
+    out = tmp_path / "lbs.probes.usda"
+    assert main(["bake", str(lbs), "-o", str(out), "--frames", "stage", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["frames"] == [float(t) for t in range(1, 31)]  # startTimeCode 1, end 30
+    assert main(["bake", str(ROOM), "-o", str(out), "--frames", "stage"]) == 2
+    assert "room.usda has no startTimeCode/endTimeCode" in capsys.readouterr().err
+    assert main(["bake", str(ROOM), "-o", str(out), "--frames", "1:2", "--time", "1"]) == 2
+    assert "either --time or --frames" in capsys.readouterr().err

@@ -88,6 +88,16 @@ def frame_range(text: str) -> tuple[float, ...]:
     return tuple(float(start + i * step) for i in range(count))
 
 
+def stage_frames(stage: Usd.Stage, name: str | None = None) -> tuple[float, ...]:
+    """Every time code from the stage's start to its end (``--frames stage``)."""
+    if not stage.HasAuthoredTimeCodeRange():
+        raise UsageError(f"{name or stage.GetRootLayer().identifier} has no "
+                         "startTimeCode/endTimeCode; "
+                         "give the frames as A:B[:STEP]")
+    start, end = stage.GetStartTimeCode(), stage.GetEndTimeCode()
+    return frame_range(f"{start!r}:{max(end, start)!r}")
+
+
 @dataclass
 class _Frame:
     """Everything the bake reads once per time code."""

@@ -28,8 +28,8 @@ def _run_bake(args: argparse.Namespace) -> int:
     from .bake import BakeOptions, frame_range
     from .layers import check_output_path, open_layer, output_layer, save_in_place, save_output
 
-    frames = frame_range(args.frames) if args.frames else None
-    if frames is not None and args.time is not None:
+    frames = frame_range(args.frames) if args.frames not in (None, "stage") else None
+    if args.frames is not None and args.time is not None:
         raise UsageError("give either --time or --frames, not both")
     options = BakeOptions(rule=args.rule, rotation=args.rotation, time=args.time,
                           max_probes=args.max_probes, instancing=args.instancing, frames=frames)
@@ -40,7 +40,8 @@ def _run_bake(args: argparse.Namespace) -> int:
         check_output_path(args.output, args.input)
     layer = open_layer(args.input)
     target = layer if args.in_place else output_layer(layer, args.output)
-    report = _bake_layer(target, options, quiet=args.quiet)
+    report = _bake_layer(target, options, quiet=args.quiet,
+                         stage_range=args.input if args.frames == "stage" else None)
     if args.in_place:
         save_in_place(layer)
     else:
@@ -58,14 +59,18 @@ def _run_bake(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _bake_layer(layer, options, quiet: bool):
+def _bake_layer(layer, options, quiet: bool, stage_range: str | None = None):
     """Bake a stage on ``layer``; the stage is gone on return, so the layer can be re-pointed
     (relative sublayer path) without USD recomposing it."""
-    from .bake import bake_stage
+    import dataclasses
+
+    from .bake import bake_stage, stage_frames
     from .layers import open_stage
     from .progress import ProgressBar
 
     stage = open_stage(layer)
+    if stage_range:
+        options = dataclasses.replace(options, frames=stage_frames(stage, stage_range))
     bar = None if quiet else ProgressBar("baking")
     try:
         return bake_stage(stage, options, progress=bar)
@@ -124,7 +129,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help="time code to evaluate at (default: the earliest time)")
     bake.add_argument("--frames", metavar="A:B[:STEP]",
                       help="bake time samples at time codes A, A+STEP, ... B (the stage's own "
-                           "time codes); results that do not change are written once, as defaults")
+                           "time codes), or 'stage' for its startTimeCode to endTimeCode; results "
+                           "that do not change are written once, as defaults")
     bake.add_argument("--max-probes", type=_positive_int, default=None, metavar="N",
                       help="at most N probes per prim (urp binds at most 2 anyway)")
     bake.add_argument("--instancing", default="per-instance", metavar="MODE",

@@ -19,7 +19,8 @@ from .errors import InputError, UsageError
 # Root-layer metadata that shapes how the stage reads (SPEC §5). timeCodesPerSecond must
 # match, or USD would rescale the sublayer's time samples.
 STAGE_METADATA = ("defaultPrim", "upAxis", "metersPerUnit", "kilogramsPerUnit",
-                  "startTimeCode", "endTimeCode", "timeCodesPerSecond", "framesPerSecond")
+                  "startTimeCode", "endTimeCode", "startFrame", "endFrame",
+                  "timeCodesPerSecond", "framesPerSecond")
 
 _WRITABLE = (".usda", ".usdc", ".usd")
 
