@@ -15,6 +15,8 @@ Architecture (USD at the edges, numpy in the middle)::
 * ``weights`` / ``rules``: per-point weights of an engine rule (``urp``, ...; SPEC §4).
 * ``author``: writes ReflectionProbeBindingAPI opinions into the output layer (USD out).
 * ``bake`` ties these together; ``cli`` is the ``usdprobe`` command.
+* ``checks`` (RP001–RP014, one registry), ``cubemap`` (Ar + OpenImageIO) and ``validate``
+  produce ``findings``; ``validators`` registers the checks with USD's UsdValidation.
 
 The codeless schemas live in ``schema/`` with their USD plugin in ``plugInfo/``;
 importing this package registers the plugin (see :mod:`usdprobe.plugin`), which has to
@@ -28,6 +30,23 @@ from .plugin import plugin_path
 __version__ = "0.1.0"
 
 plugin.register()
+
+
+def _register_validators() -> None:
+    """Bind the checks to their UsdValidation names (plugInfo ``Validators``): Plug imports
+    this package when a ValidationContext asks for ``usdprobe:*`` validators."""
+    import warnings
+
+    try:
+        from . import validators
+
+        validators.register()
+    except Exception as exc:  # never break `import usdprobe` over validation
+        warnings.warn(f"usdprobe's UsdValidation validators are not registered: {exc}",
+                      plugin.UsdProbeRegistrationWarning, stacklevel=2)
+
+
+_register_validators()
 
 _LAZY = {"BakeOptions": "bake", "bake_stage": "bake", "BakeReport": "report"}
 

@@ -17,6 +17,7 @@ PROBES_REL = "reflectionProbe:probes"
 WEIGHTS = "primvars:reflectionProbe:weights"
 SKY_WEIGHT = "primvars:reflectionProbe:skyWeight"
 RULE = "reflectionProbe:rule"
+WEIGHTS_TEXTURE = "primvars:reflectionProbe:weightsTexture"
 
 
 @dataclass(frozen=True, slots=True)

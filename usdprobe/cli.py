@@ -84,6 +84,60 @@ def _run_plugin_path(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _run_validate(args: argparse.Namespace) -> int:
+    from .validate import text_report, validate_files
+
+    result = validate_files(args.inputs, strict=args.strict, check_bake=args.check_bake,
+                            rotation=args.rotation)
+    for _file, why in result.unopened:
+        print(f"usdprobe: error: {why}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(result.to_json(), indent=2, ensure_ascii=False))
+    else:
+        print(text_report(result))
+    return result.exit_code(args.strict)
+
+
+def _run_inspect(args: argparse.Namespace) -> int:
+    from .bake import BakeOptions
+    from .inspect import explain_prim
+    from .layers import open_layer, open_stage
+
+    options = BakeOptions(rule=args.rule, rotation=args.rotation, time=args.time,
+                          max_probes=args.max_probes)
+    options.validate()
+    explanation = explain_prim(open_stage(open_layer(args.input)), args.prim, options)
+    if args.json:
+        print(json.dumps(explanation.to_json(), indent=2, ensure_ascii=False))
+    else:
+        print(explanation.to_text())
+    return EXIT_OK
+
+
+def _run_preview(args: argparse.Namespace) -> int:
+    from .bake import BakeOptions
+    from .layers import check_output_path, open_layer, output_layer, save_output
+    from .preview import PreviewOptions, open_preview_stage, preview_stage
+
+    options = PreviewOptions(BakeOptions(rule=args.rule, rotation=args.rotation, time=args.time),
+                             radiance=args.radiance, png=args.png)
+    options.bake.validate()
+    check_output_path(args.output, args.input)
+    layer = open_layer(args.input)
+    target = output_layer(layer, args.output)
+    stage = open_preview_stage(target)
+    report = preview_stage(stage, options)
+    del stage  # the layer's sublayer is re-pointed next, without recomposing a stage
+    save_output(target, layer, args.output)
+    if args.json:
+        print(json.dumps(report.to_json(), indent=2, ensure_ascii=False))
+    else:
+        for note in report.notes:
+            print(f"note: {note}", file=sys.stderr)
+        print(f"{report.summary()} → {args.output}" + (f", picture {args.png}" if args.png else ""))
+    return EXIT_OK
+
+
 def _frame_time(text: str) -> float:
     try:
         return float(text)
@@ -140,6 +194,66 @@ def build_parser() -> argparse.ArgumentParser:
     bake.add_argument("--json", action="store_true", help="print the bake report as JSON on stdout")
     bake.add_argument("--quiet", action="store_true", help="print nothing but errors")
     bake.set_defaults(run=_run_bake)
+
+    validate = commands.add_parser(
+        "validate", help="check probes, cubemaps and baked bindings (SPEC codes RP001–RP014)",
+        description="Report every problem of the probe setup and baked bindings of each INPUT "
+                    "(codes RP001–RP014), plus the stock USD validators that apply. Exit 0: no "
+                    "errors; 1: errors (or warnings with --strict); 2: a usage error or a file "
+                    "that cannot be opened.",
+        epilog="example: usdprobe validate samples/room.usda --json")
+    validate.add_argument("inputs", nargs="+", metavar="INPUT", help="stages to validate")
+    validate.add_argument("--json", action="store_true",
+                          help='print {"findings": [...], "summary": {...}} on stdout')
+    validate.add_argument("--strict", action="store_true", help="exit 1 on warnings too")
+    validate.add_argument("--check-bake", action="store_true",
+                          help="re-bake in memory with each binding's recorded rule and report "
+                               "stale weights (RP013)")
+    validate.add_argument("--rotation", default="ignore", metavar="MODE",
+                          help="the rotation mode the bake uses: ignore (default) or honor (RP011, "
+                               "RP010, RP013)")
+    validate.set_defaults(run=_run_validate)
+
+    inspect = commands.add_parser(
+        "inspect", help="explain which probes a prim binds and why (SPEC §8)",
+        description="List every candidate probe of one prim with its importance, volume, area "
+                    "inside the box, rank and whether it was selected, and which key decided "
+                    "each place.",
+        epilog="example: usdprobe inspect samples/room.usda --prim /World/Props/Table/Geom")
+    inspect.add_argument("input", metavar="INPUT", help="the stage (.usda, .usdc, .usd, .usdz)")
+    inspect.add_argument("--prim", required=True, metavar="PATH",
+                         help="a mesh, a native instance root, or a PointInstancer instance PATH[i]")
+    inspect.add_argument("--rule", default="urp", metavar="RULE", help="engine rule (default urp)")
+    inspect.add_argument("--rotation", default="ignore", metavar="MODE", help="ignore (default) or honor")
+    inspect.add_argument("--time", type=_frame_time, default=None, metavar="T",
+                         help="time code (default: the earliest time)")
+    inspect.add_argument("--max-probes", type=_positive_int, default=None, metavar="N",
+                         help="at most N probes per prim")
+    inspect.add_argument("--json", action="store_true",
+                         help='print {"prim", "rule", "rotation", "candidates": [...]} on stdout')
+    inspect.set_defaults(run=_run_inspect)
+
+    preview = commands.add_parser(
+        "preview", help="write a layer that shows the weights as displayColor, probes as guides",
+        description="Write PREVIEW, a layer over INPUT in which every bound prim shows its probe "
+                    "weights as primvars:displayColor (one palette colour per probe, the sky "
+                    "grey) and every probe has a guide child drawing its box. INPUT without "
+                    "bindings is baked on the fly (not saved).",
+        epilog="example: usdprobe preview samples/room.usda -o room.preview.usda --png room.png")
+    preview.add_argument("input", metavar="INPUT", help="the stage, baked or not")
+    preview.add_argument("-o", "--output", required=True, metavar="PREVIEW",
+                         help="the layer to write (.usda, .usdc or .usd)")
+    preview.add_argument("--png", metavar="FILE", help="also write a picture: top and front views")
+    preview.add_argument("--radiance", action="store_true",
+                         help="show what each point reflects (cubemap irradiance) instead of probe colours")
+    preview.add_argument("--rule", default="urp", metavar="RULE",
+                         help="rule of the bake on the fly (default urp)")
+    preview.add_argument("--rotation", default="ignore", metavar="MODE",
+                         help="ignore (default) or honor: the bake's and the guides' volumes")
+    preview.add_argument("--time", type=_frame_time, default=None, metavar="T",
+                         help="time code (default: the earliest time)")
+    preview.add_argument("--json", action="store_true", help="print the preview report as JSON")
+    preview.set_defaults(run=_run_preview)
 
     path = commands.add_parser(
         "plugin-path", help="print the folder to add to PXR_PLUGINPATH_NAME",

@@ -82,12 +82,14 @@ class CubemapInfo:
 
     def describe(self) -> str:
         kind = f"{self.subimages} faces" if self.subimages > 1 else f"{self.width}×{self.height}"
-        return (f"{self.layout}, {kind}, faces {self.face_size} px, {self.pixel_type}, "
+        faces = "cube faces" if self.layout == LAT_LONG else "faces"
+        return (f"{self.layout}, {kind}, {faces} {self.face_size} px, {self.pixel_type}, "
                 f"{self.colour_space} (from {self.colour_source})")
 
 
-def cubemap_asset(prim: Usd.Prim, time: Usd.TimeCode = Usd.TimeCode.Default()) -> CubemapAsset | None:
+def cubemap_asset(prim: Usd.Prim, time: Usd.TimeCode | None = None) -> CubemapAsset | None:
     """The probe's cubemap as authored and resolved; None when no non-empty value is authored."""
+    time = Usd.TimeCode.Default() if time is None else time
     attr = prim.GetAttribute(CUBEMAP)
     if not attr or not attr.HasAuthoredValue():
         return None
