@@ -8,7 +8,8 @@ from pathlib import Path
 PACKAGE = Path(__file__).resolve().parent.parent / "usdprobe"
 
 # Pure numpy kernels: they must stay testable and reusable without USD.
-KERNELS = ["volumes", "weights", "area", "topology", "surface", "selection", "rules"]
+KERNELS = ["volumes", "weights", "area", "topology", "surface", "selection", "rules",
+           "rasterise", "padding"]
 
 
 def _imports(module: str) -> set[str]:

@@ -32,6 +32,7 @@ class BindingValues:
     probes: tuple[str, ...]
     rule: str
     values: tuple[tuple[float | None, np.ndarray, np.ndarray], ...]
+    texture: str | None = None  # texture mode: asset path of the weights EXR, layer-relative
 
 
 def collapse(values: np.ndarray) -> tuple[np.ndarray, str]:
@@ -127,4 +128,10 @@ def write_binding(stage: Usd.Stage, binding: BindingValues) -> str:
             spec = _attribute_spec(prim_spec, WEIGHTS, Sdf.ValueTypeNames.FloatArray)
             spec.default = Sdf.ValueBlock()
     _write_primvar(prim_spec, SKY_WEIGHT, [(t, sky) for t, _, sky in binding.values], 1)
+    if binding.texture:
+        spec = _attribute_spec(prim_spec, WEIGHTS_TEXTURE, Sdf.ValueTypeNames.Asset)
+        spec.default = Sdf.AssetPath(binding.texture)
+        spec.SetInfo("interpolation", "constant")
+    elif WEIGHTS_TEXTURE in prim_spec.attributes:  # a vertex bake replaces a texture bake
+        prim_spec.RemoveProperty(prim_spec.attributes[WEIGHTS_TEXTURE])
     return interpolation

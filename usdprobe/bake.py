@@ -9,6 +9,7 @@ transforms and points; the frames are then merged into one binding (`merge_frame
 
 from __future__ import annotations
 
+import dataclasses
 import time as _time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -22,12 +23,16 @@ from .errors import UsageError
 from .instances import PrototypeCache, instance_matrices, place
 from .report import BakedPrim, BakeReport, Note
 from .rules import Rule, get_rule
-from .scene import BakeItem, bake_time, composition_problems, read_probes, read_surface, renderable_prims
+from .scene import BakeItem, bake_time, composition_problems, read_mesh_surface, read_probes, renderable_prims
 from .selection import ProbeSet
 from .surface import Surface
+from .texture import DEFAULT_PADDING, DEFAULT_UV, bake_texture, check_uv_name
+from .texture_file import texture_asset_path, texture_path, write_weights_exr
 from .volumes import ROTATION_MODES
 
 INSTANCING_MODES = ("per-instance", "uninstance")
+MODES = ("vertex", "texture")
+DEFAULT_TEXTURE_SIZE = 512
 
 # Prims are weighed and written in batches: one ChangeBlock per batch, bounded memory.
 _BATCH = 256
@@ -49,9 +54,24 @@ class BakeOptions:
     max_probes: int | None = None
     instancing: str = "per-instance"
     frames: tuple[float, ...] | None = None
+    mode: str = "vertex"
+    texture_size: int = DEFAULT_TEXTURE_SIZE
+    uv: str = DEFAULT_UV
+    padding: int = DEFAULT_PADDING
+    texture_layer: str | None = None  # the layer textures are relative to (default: edit target's)
 
     def validate(self) -> None:
         get_rule(self.rule)
+        if self.mode not in MODES:
+            raise UsageError(f"unknown mode {self.mode!r}; available: {', '.join(MODES)}")
+        if self.mode == "texture":
+            if not 1 <= self.texture_size <= 16384:
+                raise UsageError(f"texture size {self.texture_size} must be from 1 to 16384")
+            if self.padding < 0:
+                raise UsageError(f"padding {self.padding} must be ≥ 0 texels")
+            if self.frames is not None:
+                raise UsageError("texture mode bakes one time; give --time, not --frames")
+            check_uv_name(self.uv)
         if self.instancing not in INSTANCING_MODES:
             raise UsageError(f"unknown instancing mode {self.instancing!r}; "
                              f"available: {', '.join(INSTANCING_MODES)}")
@@ -146,25 +166,37 @@ def bake_stage(stage: Usd.Stage, options: BakeOptions = BakeOptions(),
 
     timed = options.frames is not None
     layer_time = _layer_time(stage)
+    textures = _Textures(options, stage) if options.mode == "texture" else None
+    if textures and any(i.kind in ("instance", "pointInstancer") for i in items):
+        report.notes.append(
+            "texture mode: native instance roots and PointInstancers keep per-instance constant "
+            "weights, as in vertex mode (one texture per prototype cannot hold weights that "
+            "depend on where each instance is); use --instancing uninstance for per-texel "
+            "weights on instanced meshes")
     weigh_time = write_time = 0.0
     for first in range(0, len(items), _BATCH):
         t0 = _time.perf_counter()
         batch = []
         for item in items[first:first + _BATCH]:
             try:
-                per_frame = [_bind(item, rule, frame, options.max_probes) for frame in frames]
+                per_frame = [_bind(item, rule, frame, options.max_probes, textures)
+                             for frame in frames]
             except ValueError as exc:
                 report.skipped.append(Note(str(item.prim.GetPath()), str(exc)))
                 continue
             times = [layer_time(f.code.GetValue()) for f in frames] if timed else [None]
-            batch.append((item.kind, merge_frames(str(item.prim.GetPath()), rule.name,
-                                                  times, per_frame)))
+            texture = per_frame[0][3]
+            binding = merge_frames(str(item.prim.GetPath()), rule.name, times,
+                                   [w[:3] for w in per_frame])
+            if texture:
+                binding = dataclasses.replace(binding, texture=texture["asset"])
+            batch.append((item.kind, binding, texture))
         t1 = _time.perf_counter()
         with Sdf.ChangeBlock():
-            for kind, binding in batch:
+            for kind, binding, texture in batch:
                 interpolation = write_binding(stage, binding)
                 report.baked.append(BakedPrim(binding.path, kind, len(binding.values[0][2]),
-                                              binding.probes, interpolation))
+                                              binding.probes, interpolation, texture))
         write_time += _time.perf_counter() - t1
         weigh_time += t1 - t0
         if progress:
@@ -218,12 +250,18 @@ def _uninstance(stage, code, items, skipped, prototypes):
     return items, skipped
 
 
-def _bind(item: BakeItem, rule: Rule, frame: _Frame, max_probes: int | None):
-    """(probe paths, weights, sky) of one item at one frame (SPEC §5): a mesh per point; an
-    instance root, or each PointInstancer instance, by the area-weighted mean over its meshes."""
+def _bind(item: BakeItem, rule: Rule, frame: _Frame, max_probes: int | None,
+          textures: _Textures | None = None):
+    """(probe paths, weights, sky, texture) of one item at one frame (SPEC §5): a mesh per
+    point (and per texel in texture mode); an instance root, or each PointInstancer
+    instance, by the area-weighted mean over its meshes."""
+    texture = None
     if item.kind in ("mesh", "skinnedMesh"):
-        surface = read_surface(item.prim, frame.code, frame.xforms, item.skin)
+        surface, arrays = read_mesh_surface(item.prim, frame.code, frame.xforms, item.skin)
         chosen, weights, sky = _weigh(surface, rule, frame.probes, max_probes)
+        if textures is not None and chosen:
+            texture = textures.bake(item.prim, frame, surface, arrays,
+                                    [frame.probes.volumes[i] for i in chosen], rule)
     elif item.kind == "instance":
         parts = frame.prototypes.parts(item.prim)
         if not parts:
@@ -232,8 +270,28 @@ def _bind(item: BakeItem, rule: Rule, frame: _Frame, max_probes: int | None):
         surface = place(parts, str(item.prim.GetPath()), matrix)
         chosen, weights, sky = _weigh_mean(surface, rule, frame.probes, max_probes)
     else:
-        return _bind_instancer(item.prim, rule, frame, max_probes)
-    return tuple(frame.probes.volumes[i].path for i in chosen), weights, sky
+        return (*_bind_instancer(item.prim, rule, frame, max_probes), None)
+    return tuple(frame.probes.volumes[i].path for i in chosen), weights, sky, texture
+
+
+class _Textures:
+    """Texture mode (SPEC §5): one EXR per mesh beside the layer the bake writes."""
+
+    def __init__(self, options: BakeOptions, stage: Usd.Stage):
+        self.options = options
+        layer = options.texture_layer or stage.GetEditTarget().GetLayer().realPath
+        if not layer:
+            raise UsageError("texture mode needs to know where the output layer lives: bake "
+                             "into a layer saved on disk, or give texture_layer")
+        self.layer = layer
+
+    def bake(self, prim, frame: _Frame, surface: Surface, arrays, volumes, rule: Rule) -> dict:
+        o = self.options
+        result = bake_texture(prim, frame.code, surface.points, arrays.corners(),
+                              surface.triangles, volumes, rule, o.texture_size, o.padding, o.uv)
+        path = str(prim.GetPath())
+        write_weights_exr(texture_path(self.layer, path), result.channels, result.names)
+        return {"asset": texture_asset_path(self.layer, path), **result.report}
 
 
 def _weigh(surface: Surface, rule: Rule, probes: ProbeSet, max_probes: int | None):

@@ -11,6 +11,7 @@ import argparse
 import json
 import os
 import sys
+from pathlib import Path
 
 from . import __version__, plugin_path
 from .errors import UsageError, UsdProbeError
@@ -31,8 +32,11 @@ def _run_bake(args: argparse.Namespace) -> int:
     frames = frame_range(args.frames) if args.frames not in (None, "stage") else None
     if args.frames is not None and args.time is not None:
         raise UsageError("give either --time or --frames, not both")
+    texture_layer = str(Path(args.output or args.input).resolve())
     options = BakeOptions(rule=args.rule, rotation=args.rotation, time=args.time,
-                          max_probes=args.max_probes, instancing=args.instancing, frames=frames)
+                          max_probes=args.max_probes, instancing=args.instancing, frames=frames,
+                          mode=args.mode, texture_size=args.texture_size, uv=args.uv,
+                          padding=args.padding, texture_layer=texture_layer)
     options.validate()
     if args.in_place == bool(args.output):
         raise UsageError("give either -o OUTPUT (a new layer over INPUT) or --in-place")
@@ -145,6 +149,16 @@ def _frame_time(text: str) -> float:
         raise argparse.ArgumentTypeError(f"time {text!r} is not a number (e.g. 1 or 24.5)") from None
 
 
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number ≥ 0")
+    return value
+
+
 def _positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -191,6 +205,16 @@ def build_parser() -> argparse.ArgumentParser:
                       help="per-instance (default: each native instance root gets constant "
                            "weights, the area-weighted mean over its meshes) or uninstance "
                            "(instanceable = false where needed, then per-point weights)")
+    bake.add_argument("--mode", default="vertex", metavar="MODE",
+                      help="vertex (default: one weight tuple per point) or texture (one half-float "
+                           "EXR per mesh under OUTPUT-stem.textures/, channels w0 … w{k-1}, sky)")
+    bake.add_argument("--texture-size", type=_positive_int, default=512, metavar="N",
+                      help="texture mode: N × N texels per mesh (default 512)")
+    bake.add_argument("--uv", default="st", metavar="NAME",
+                      help="texture mode: the UV primvar to bake along (default st)")
+    bake.add_argument("--padding", type=_count, default=4, metavar="TEXELS",
+                      help="texture mode: texels filled around UV islands from the nearest covered "
+                           "texel (default 4)")
     bake.add_argument("--json", action="store_true", help="print the bake report as JSON on stdout")
     bake.add_argument("--quiet", action="store_true", help="print nothing but errors")
     bake.set_defaults(run=_run_bake)

@@ -12,6 +12,7 @@ class BakedPrim:
     points: int  # elements written: points, 1 for an instance root, instances of an instancer
     probes: tuple[str, ...]
     interpolation: str  # of the weights: "vertex", "constant" or "none" (no probe)
+    texture: dict | None = None  # texture mode: the asset path and texel counts
 
 
 @dataclass(frozen=True, slots=True)
@@ -36,6 +37,7 @@ class BakeReport:
     input: str | None = None
     output: str | None = None
     frames: list[float] | None = None  # time codes baked as time samples, if any
+    notes: list[str] = field(default_factory=list)  # how the bake treated the stage as a whole
 
     @property
     def probes_used(self) -> list[str]:
@@ -66,9 +68,10 @@ class BakeReport:
             },
             "prims": [
                 {"path": p.path, "kind": p.kind, "points": p.points, "probes": list(p.probes),
-                 "interpolation": p.interpolation}
+                 "interpolation": p.interpolation, **({"texture": p.texture} if p.texture else {})}
                 for p in self.baked
             ],
+            "notes": list(self.notes),
             "skipped": [{"path": n.path, "reason": n.reason} for n in self.skipped],
             "probes": {
                 "used": self.probes_used,

@@ -13,8 +13,8 @@ import numpy as np
 from pxr import Usd, UsdGeom, UsdSkel, Vt
 
 from .selection import ProbeSet
-from .surface import Surface
-from .topology import TopologyError, fan_triangulate
+from .surface import Surface, transform_points
+from .topology import TopologyError, check_topology, fan_triangulate
 from .volumes import VolumeIssue, probe_volume
 
 PROBE_API = "ReflectionProbeAPI"
@@ -246,42 +246,70 @@ def composition_problems(stage: Usd.Stage) -> list[SkippedPrim]:
     return problems
 
 
-def read_local_mesh(prim: Usd.Prim, time: Usd.TimeCode) -> tuple[np.ndarray, np.ndarray]:
-    """A mesh's local points (n, 3) float64 and fan triangles (m, 3); ValueError says what is wrong."""
+@dataclass(frozen=True, slots=True)
+class MeshArrays:
+    """A mesh's arrays at one time, checked: local points (n, 3) float32 and its faces."""
+
+    points: np.ndarray
+    counts: np.ndarray
+    indices: np.ndarray
+    holes: np.ndarray
+
+    def corners(self) -> np.ndarray:
+        """Fan triangles (m, 3) as face-vertex (corner) indices, holes removed."""
+        return fan_triangulate(self.counts, self.indices, len(self.points), self.holes)
+
+    def triangles(self) -> np.ndarray:
+        """Fan triangles (m, 3) as point indices, holes removed."""
+        corners = self.corners()
+        return self.indices[corners] if len(corners) else np.zeros((0, 3), np.int64)
+
+
+def read_mesh_arrays(prim: Usd.Prim, time: Usd.TimeCode) -> MeshArrays:
+    """A mesh's points and faces at ``time``; ValueError says what is wrong with them."""
     mesh = UsdGeom.Mesh(prim)
     points = mesh.GetPointsAttr().Get(time)
     if points is None:
         raise ValueError("points has no value at the bake time")
-    local = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    local = np.asarray(points).reshape(-1, 3)  # a read-only view of the float32 values
     if len(local) == 0:
         raise ValueError("points is empty")
-    if not np.isfinite(local).all():
+    if not np.isfinite(local.sum()):  # one pass; find the culprit only when there is one
         bad = int(np.flatnonzero(~np.isfinite(local).all(axis=1))[0])
         raise ValueError(f"points[{bad}] is not finite ({local[bad].tolist()})")
-    counts = mesh.GetFaceVertexCountsAttr().Get(time)
-    indices = mesh.GetFaceVertexIndicesAttr().Get(time)
-    holes = mesh.GetHoleIndicesAttr().Get(time)
+
+    def ints(value) -> np.ndarray:
+        return np.asarray(value if value is not None else [], dtype=np.int64).reshape(-1)
+
+    arrays = MeshArrays(local, ints(mesh.GetFaceVertexCountsAttr().Get(time)),
+                        ints(mesh.GetFaceVertexIndicesAttr().Get(time)),
+                        ints(mesh.GetHoleIndicesAttr().Get(time)))
     try:
-        corners = fan_triangulate(counts if counts is not None else [],
-                                  indices if indices is not None else [],
-                                  len(local), holes if holes is not None else [])
+        check_topology(arrays.counts, arrays.indices, len(local))
     except TopologyError as exc:
         raise ValueError(str(exc)) from None
-    if len(corners):
-        triangles = np.asarray(indices, dtype=np.int64)[corners]
+    return arrays
+
+
+def read_local_mesh(prim: Usd.Prim, time: Usd.TimeCode) -> tuple[np.ndarray, np.ndarray]:
+    """A mesh's local points (n, 3) float64 and fan triangles (m, 3); ValueError says what is wrong."""
+    arrays = read_mesh_arrays(prim, time)
+    return np.asarray(arrays.points, dtype=np.float64), arrays.triangles()
+
+
+def read_mesh_surface(prim: Usd.Prim, time: Usd.TimeCode, xform_cache: UsdGeom.XformCache,
+                      skin: SkinTarget | None = None) -> tuple[Surface, MeshArrays]:
+    """A mesh's surface (see `read_surface`) and its own arrays (for UVs and corners)."""
+    arrays = read_mesh_arrays(prim, time)
+    if skin is not None:
+        world = skin.world_points(np.asarray(arrays.points, dtype=np.float64), time)
     else:
-        triangles = np.zeros((0, 3), np.int64)
-    return local, triangles
+        world = transform_points(arrays.points, xform_cache.GetLocalToWorldTransform(prim))
+    return Surface(str(prim.GetPath()), world, make_triangles=arrays.triangles), arrays
 
 
 def read_surface(prim: Usd.Prim, time: Usd.TimeCode, xform_cache: UsdGeom.XformCache,
                  skin: SkinTarget | None = None) -> Surface:
-    """World-space points (skinned when ``skin`` is given) and fan triangles of a mesh;
-    ValueError says what is wrong."""
-    local, triangles = read_local_mesh(prim, time)
-    if skin is not None:
-        world = skin.world_points(local, time)
-    else:
-        matrix = np.array(xform_cache.GetLocalToWorldTransform(prim))
-        world = local @ matrix[:3, :3] + matrix[3, :3]
-    return Surface(str(prim.GetPath()), world, triangles)
+    """World-space points (skinned when ``skin`` is given) of a mesh, its fan triangles made
+    on first use; ValueError says what is wrong."""
+    return read_mesh_surface(prim, time, xform_cache, skin)[0]

@@ -2,9 +2,22 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+
+
+def transform_points(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
+    """Points (n, 3) by a 4×4 row-vector matrix, as float64 (n, 3) with contiguous columns.
+
+    The kernels reduce over the three coordinates of millions of points; numpy does that
+    several times faster when each coordinate is contiguous (a transposed (3, n) array)
+    than on interleaved xyz rows.
+    """
+    m = np.asarray(matrix, dtype=np.float64)
+    columns = np.asarray(points).T.astype(np.float64, order="C")  # (3, n)
+    return (m[:3, :3].T @ columns + m[3, :3, None]).T
 
 
 @dataclass(frozen=True, slots=True)
@@ -12,12 +25,15 @@ class Surface:
     """The geometry the rules see for one prim at one time.
 
     ``points`` are world-space (n, 3) float64; ``triangles`` index them (m, 3), fan
-    triangulated with holes removed; ``lo``/``hi`` are the world AABB of the points.
+    triangulated with holes removed, given directly or made on first use by
+    ``make_triangles`` (only area ranking and area means need them); ``lo``/``hi`` are the
+    world AABB of the points.
     """
 
     path: str
     points: np.ndarray
-    triangles: np.ndarray
+    _triangles: np.ndarray | None = None
+    make_triangles: Callable[[], np.ndarray] | None = field(default=None, repr=False)
     lo: np.ndarray = field(init=False)
     hi: np.ndarray = field(init=False)
 
@@ -28,6 +44,13 @@ class Surface:
             lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
         object.__setattr__(self, "lo", lo)
         object.__setattr__(self, "hi", hi)
+
+    @property
+    def triangles(self) -> np.ndarray:
+        if self._triangles is None:
+            made = self.make_triangles() if self.make_triangles else np.zeros((0, 3), np.int64)
+            object.__setattr__(self, "_triangles", made)
+        return self._triangles
 
     @property
     def triangle_corners(self) -> np.ndarray:

@@ -22,18 +22,7 @@ def fan_triangulate(face_vertex_counts, face_vertex_indices, point_count: int,
     """
     counts = np.asarray(face_vertex_counts, dtype=np.int64).reshape(-1)
     indices = np.asarray(face_vertex_indices, dtype=np.int64).reshape(-1)
-    if np.any(counts < 0):
-        raise TopologyError("faceVertexCounts has negative entries")
-    if counts.sum() != len(indices):
-        raise TopologyError(
-            f"faceVertexCounts sums to {int(counts.sum())} but faceVertexIndices has "
-            f"{len(indices)} entries"
-        )
-    if len(indices) and (indices.min() < 0 or indices.max() >= point_count):
-        bad = int(indices[(indices < 0) | (indices >= point_count)][0])
-        raise TopologyError(
-            f"faceVertexIndices holds {bad}, outside the {point_count} points (0..{point_count - 1})"
-        )
+    check_topology(counts, indices, point_count)
     tris_per_face = np.maximum(counts - 2, 0)
     holes = np.asarray(hole_indices, dtype=np.int64).reshape(-1)
     holes = holes[(holes >= 0) & (holes < len(counts))]
@@ -45,3 +34,22 @@ def fan_triangulate(face_vertex_counts, face_vertex_indices, point_count: int,
     i = np.arange(total) - first_of_face[face_of_tri] + 1
     s = starts[face_of_tri]
     return np.stack([s, s + i, s + i + 1], axis=1)
+
+
+def check_topology(face_vertex_counts, face_vertex_indices, point_count: int) -> None:
+    """Raise TopologyError unless the face arrays describe faces over ``point_count`` points."""
+    counts = np.asarray(face_vertex_counts).reshape(-1)
+    indices = np.asarray(face_vertex_indices).reshape(-1)
+    if len(counts) and counts.min() < 0:
+        raise TopologyError("faceVertexCounts has negative entries")
+    total = int(counts.sum(dtype=np.int64))
+    if total != len(indices):
+        raise TopologyError(
+            f"faceVertexCounts sums to {total} but faceVertexIndices has {len(indices)} entries"
+        )
+    if len(indices):
+        low, high = int(indices.min()), int(indices.max())
+        if low < 0 or high >= point_count:
+            bad = low if low < 0 else high
+            raise TopologyError(f"faceVertexIndices holds {bad}, outside the {point_count} points "
+                                f"(0..{point_count - 1})")

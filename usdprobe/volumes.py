@@ -62,7 +62,7 @@ class ProbeVolume:
         """World points (n, 3) in the box frame, where the box is ``[lo, hi]``."""
         if self.aligned:
             return points
-        return (points - self.origin) @ self.axes.T
+        return (self.axes @ (points.T - self.origin[:, None])).T
 
 
 @dataclass(frozen=True, slots=True)

@@ -10,7 +10,13 @@ from .volumes import ProbeVolume
 def face_distance(points: np.ndarray, volume: ProbeVolume) -> np.ndarray:
     """Distance (n,) from each point to the nearest face of the box; negative outside."""
     q = volume.to_frame(np.asarray(points, dtype=np.float64))
-    return np.minimum(q - volume.lo, volume.hi - q).min(axis=1)
+    # One coordinate at a time: contiguous columns reduce far faster than xyz rows.
+    nearest = None
+    for axis in range(3):
+        column = q[:, axis]
+        d = np.minimum(column - volume.lo[axis], volume.hi[axis] - column)
+        nearest = d if nearest is None else np.minimum(nearest, d, out=nearest)
+    return nearest
 
 
 def probe_weight(points: np.ndarray, volume: ProbeVolume) -> np.ndarray:

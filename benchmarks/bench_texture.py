@@ -1,0 +1,152 @@
+"""Per-texel cost of the texture bake against the per-point cost of the vertex bake (run by hand).
+
+usage: python benchmarks/bench_texture.py [--side S] [--size N] [--probes P] [--rule urp]
+                                          [--padding 4] [--repeat R]
+
+One grid mesh of S × S points (linear vertex UVs over [0, 1]²) and P overlapping probes
+are generated into benchmarks/_work/. The vertex bake (`bake_stage`, read + select + weigh
++ author) is timed per point; the texture bake of the same mesh with the same rule and
+selection (read UVs, rasterise, interpolate, weigh, pad, and write the EXR) per texel of an
+N × N texture. With the defaults points and texels are both about a million. The goal is a
+per-sample ratio ≤ 3.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+from pxr import Gf, Sdf, Usd, UsdGeom, Vt
+
+import usdprobe  # noqa: F401  registers the schemas first
+
+WORK = Path(__file__).resolve().parent / "_work"
+
+
+def generate(path: Path, side: int, probes: int, seed: int = 7) -> None:
+    rng = np.random.default_rng(seed)
+    u, v = np.meshgrid(np.linspace(0, 1, side), np.linspace(0, 1, side))
+    st = np.stack([u.ravel(), v.ravel()], axis=1).astype(np.float32)
+    points = np.stack([u.ravel() * 20, np.zeros(u.size), v.ravel() * 20], axis=1).astype(np.float32)
+    quads = np.arange(side * side).reshape(side, side)
+    faces = np.stack([quads[:-1, :-1], quads[:-1, 1:], quads[1:, 1:], quads[1:, :-1]], axis=-1)
+    stage = Usd.Stage.Open(Sdf.Layer.CreateNew(str(path)))
+    UsdGeom.SetStageUpAxis(stage, "Y")
+    stage.SetDefaultPrim(UsdGeom.Xform.Define(stage, "/World").GetPrim())
+    mesh = UsdGeom.Mesh.Define(stage, "/World/Floor")
+    mesh.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(points))
+    mesh.GetFaceVertexCountsAttr().Set(Vt.IntArray.FromNumpy(np.full(faces.shape[0] * faces.shape[1], 4,
+                                                                     np.int32)))
+    mesh.GetFaceVertexIndicesAttr().Set(Vt.IntArray.FromNumpy(faces.reshape(-1).astype(np.int32)))
+    UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray,
+                                            "vertex").Set(Vt.Vec2fArray.FromNumpy(st))
+    for i in range(probes):
+        x = UsdGeom.Xform.Define(stage, f"/World/Probes/p{i}")
+        x.AddTranslateOp().Set(Gf.Vec3d(*rng.uniform(0, 20, 3) * (1, 0.05, 1)))
+        prim = x.GetPrim()
+        prim.ApplyAPI("ReflectionProbeAPI")
+        prim.GetAttribute("reflectionProbe:boxSize").Set(Gf.Vec3f(*rng.uniform(6, 14, 3)))
+        prim.GetAttribute("reflectionProbe:importance").Set(int(rng.integers(1, 3)))
+        prim.GetAttribute("reflectionProbe:blendDistance").Set(float(rng.uniform(0.5, 2)))
+    stage.GetRootLayer().Save()
+
+
+def vertex_bake(scene: Path, rule: str) -> tuple[float, int]:
+    from usdprobe.bake import BakeOptions, bake_stage
+
+    stage = Usd.Stage.Open(str(scene))
+    stage.SetEditTarget(stage.GetSessionLayer())
+    t0 = time.perf_counter()
+    report = bake_stage(stage, BakeOptions(rule=rule))
+    return time.perf_counter() - t0, sum(p.points for p in report.baked)
+
+
+def texture_bake(scene: Path, rule_name: str, size: int, padding: int) -> tuple[dict, int]:
+    from usdprobe.rules import get_rule
+    from usdprobe.scene import bake_time, read_probes, read_surface
+    from usdprobe.texture import bake_texture
+    from usdprobe.texture_file import texture_path, write_weights_exr
+
+    stage = Usd.Stage.Open(str(scene))
+    t0 = time.perf_counter()
+    code = bake_time(None)
+    xforms = UsdGeom.XformCache(code)
+    probes, _ = read_probes(stage, code, "ignore", xforms)
+    prim = stage.GetPrimAtPath("/World/Floor")
+    surface = read_surface(prim, code, xforms)
+    rule = get_rule(rule_name)
+    volumes = [probes.volumes[i] for i in rule.select(surface, probes, None)]
+    t1 = time.perf_counter()
+    result = bake_texture(prim, code, surface.points, None, surface.triangles, volumes, rule,
+                          size, padding)
+    t2 = time.perf_counter()
+    write_weights_exr(texture_path(WORK / "bench.probes.usda", "/World/Floor"), result.channels,
+                      result.names)
+    t3 = time.perf_counter()
+    return {"read+select": t1 - t0, "texels": t2 - t1, "exr": t3 - t2, "total": t3 - t0}, size * size
+
+
+def weigh_only(scene: Path, rule_name: str, size: int) -> tuple[float, float, float]:
+    """Kernel times: the rule per point, the rasterisation and the rule per texel."""
+    from usdprobe.rules import get_rule
+    from usdprobe.scene import bake_time, read_probes, read_surface
+    from usdprobe.texture import read_uv_primvar, texel_points, triangle_uvs
+
+    stage = Usd.Stage.Open(str(scene))
+    code = bake_time(None)
+    xforms = UsdGeom.XformCache(code)
+    probes, _ = read_probes(stage, code, "ignore", xforms)
+    prim = stage.GetPrimAtPath("/World/Floor")
+    surface = read_surface(prim, code, xforms)
+    rule = get_rule(rule_name)
+    volumes = [probes.volumes[i] for i in rule.select(surface, probes, None)]
+    t0 = time.perf_counter()
+    rule.weigh(surface.points, volumes)
+    t1 = time.perf_counter()
+    uv = triangle_uvs(read_uv_primvar(prim, code), surface.triangles, surface.triangles,
+                      len(surface.points))
+    _, points = texel_points(uv, surface.points, surface.triangles, size)
+    t2 = time.perf_counter()
+    rule.weigh(points, volumes)
+    t3 = time.perf_counter()
+    return t1 - t0, t2 - t1, t3 - t2
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--side", type=int, default=1025)
+    ap.add_argument("--size", type=int, default=1024)
+    ap.add_argument("--probes", type=int, default=8)
+    ap.add_argument("--rule", default="urp")
+    ap.add_argument("--padding", type=int, default=4)
+    ap.add_argument("--repeat", type=int, default=3)
+    a = ap.parse_args()
+    WORK.mkdir(exist_ok=True)
+    scene = WORK / f"texture_scene_{a.side}_p{a.probes}.usdc"
+    if not scene.exists():
+        generate(scene, a.side, a.probes)
+    vertex = [vertex_bake(scene, a.rule) for _ in range(a.repeat)]
+    v_time, points = statistics.median(t for t, _ in vertex), vertex[0][1]
+    tex = [texture_bake(scene, a.rule, a.size, a.padding) for _ in range(a.repeat)]
+    t_med = {k: statistics.median(r[0][k] for r in tex) for k in tex[0][0]}
+    texels = tex[0][1]
+    kernels = [weigh_only(scene, a.rule, a.size) for _ in range(a.repeat)]
+    k_point, k_raster, k_texel = (statistics.median(k[i] for k in kernels) for i in range(3))
+    per_point = v_time / points * 1e9
+    per_texel = t_med["total"] / texels * 1e9
+    print(f"mesh: {points:,} points, {2 * (a.side - 1) ** 2:,} triangles; texture {a.size}² = "
+          f"{texels:,} texels; {a.probes} probes; rule {a.rule}; padding {a.padding}")
+    print(f"  vertex bake  (bake_stage):         {v_time:7.3f} s  {per_point:7.0f} ns/point")
+    print(f"  texture bake (read..write EXR):    {t_med['total']:7.3f} s  {per_texel:7.0f} ns/texel"
+          f"   [read+select {t_med['read+select']:.3f}, texels {t_med['texels']:.3f}, "
+          f"exr {t_med['exr']:.3f}]")
+    print(f"  ratio per sample: {per_texel / per_point:.2f}× (goal ≤ 3×)")
+    print(f"  kernels: rule per point {k_point / points * 1e9:.0f} ns, rasterise+interpolate "
+          f"{k_raster / texels * 1e9:.0f} ns/texel, rule per texel {k_texel / texels * 1e9:.0f} ns")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,212 @@
+"""UV rasterisation and padding (SPEC §5 texture mode), with hand-derived texels.
+
+Texel (col, row) of an N × N texture has its centre at ((col + 0.5)/N, 1 − (row + 0.5)/N):
+row 0 is the top. Every expected value below follows from that convention by hand.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import usdprobe.rasterise as rasterise_module
+from usdprobe.padding import nearest_covered, pad
+from usdprobe.rasterise import rasterise, texel_centres
+
+UNIT_SQUARE = np.array([[[0, 0], [1, 0], [1, 1]], [[0, 0], [1, 1], [0, 1]]], float)
+
+
+def centres(n):
+    u, v = texel_centres(n)
+    return np.stack(np.broadcast_arrays(u[None, :], v[:, None]), axis=-1)  # (N, N, 2) [row, col]
+
+
+def test_texel_centre_convention():
+    u, v = texel_centres(4)
+    np.testing.assert_allclose(u, [0.125, 0.375, 0.625, 0.875])
+    np.testing.assert_allclose(v, [0.875, 0.625, 0.375, 0.125])  # row 0 is the top
+
+
+def test_a_small_triangle_covers_exactly_its_texel():
+    # Texel (col 2, row 1) of N = 4 has its centre at (0.625, 0.625); a triangle of side
+    # 0.1 around it holds no other centre (they are 0.25 apart).
+    tri = np.array([[[0.6, 0.6], [0.7, 0.6], [0.62, 0.7]]])
+    r = rasterise(tri, 4)
+    expected = np.full((4, 4), -1)
+    expected[1, 2] = 0
+    np.testing.assert_array_equal(r.triangle, expected)
+    assert (r.texels, r.overlapping, r.outside, r.degenerate) == (1, 0, 0, 0)
+    np.testing.assert_allclose(r.barycentric[1, 2] @ tri[0], [0.625, 0.625], atol=1e-12)
+
+
+def test_unit_square_covers_every_texel_once_and_barycentrics_interpolate():
+    # The diagonal u = v passes through the centres (col, N−1−col): the fill rule gives each
+    # to exactly one of the two triangles, so nothing is counted as overlap.
+    n = 16
+    r = rasterise(UNIT_SQUARE, n)
+    assert r.texels == n * n and r.overlapping == 0
+    uv = np.einsum("rck,rckj->rcj", r.barycentric, UNIT_SQUARE[r.triangle])
+    np.testing.assert_allclose(uv, centres(n), atol=1e-12)
+    assert (r.barycentric >= 0).all()
+    np.testing.assert_allclose(r.barycentric.sum(axis=-1), 1.0, atol=1e-12)
+    # Centre strictly above the diagonal (v > u) is in triangle 1, below in triangle 0.
+    c = centres(n)
+    assert (r.triangle[c[..., 1] > c[..., 0]] == 1).all()
+    assert (r.triangle[c[..., 1] < c[..., 0]] == 0).all()
+
+
+@pytest.mark.parametrize("mirrored", [False, True])
+def test_fan_around_a_texel_centre_covers_it_once(mirrored):
+    # Four triangles meet at the centre of texel (col 1, row 1) of N = 4, (0.375, 0.625),
+    # and share edges through other centres; each centre still belongs to one triangle.
+    c = [0.375, 0.625]
+    ring = [[0, 0], [1, 0], [1, 1], [0, 1]]
+    tris = np.array([[c, ring[i], ring[(i + 1) % 4]] for i in range(4)], float)
+    if mirrored:  # clockwise in UV (mirrored islands are common)
+        tris = tris[:, ::-1]
+    r = rasterise(tris, 4)
+    assert r.texels == 16 and r.overlapping == 0
+    uv = np.einsum("rck,rckj->rcj", r.barycentric, tris[r.triangle])
+    np.testing.assert_allclose(uv, centres(4), atol=1e-12)
+
+
+def test_shared_edges_of_a_fine_grid_never_overlap_or_leak():
+    n, cells = 32, 7  # cell edges fall on and between centres irregularly
+    g = np.linspace(0, 1, cells + 1)
+    quads = [((g[i], g[j]), (g[i + 1], g[j]), (g[i + 1], g[j + 1]), (g[i], g[j + 1]))
+             for j in range(cells) for i in range(cells)]
+    tris = np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))], float)
+    r = rasterise(tris, n)
+    assert r.texels == n * n and r.overlapping == 0
+
+
+def test_overlapping_islands_last_triangle_wins():
+    # Squares [0, .5]² (triangles 0, 1) and [.25, .75]² (triangles 2, 3) at N = 8: centres
+    # are k/8 + 1/16, so both cover u, v ∈ {0.3125, 0.4375}: 2 × 2 = 4 texels, rows 4–5
+    # (v = 0.4375, 0.3125), cols 2–3.
+    def square(lo, hi):
+        return [[[lo, lo], [hi, lo], [hi, hi]], [[lo, lo], [hi, hi], [lo, hi]]]
+
+    tris = np.array(square(0.0, 0.5) + square(0.25, 0.75), float)
+    r = rasterise(tris, 8)
+    assert r.overlapping == 4
+    assert (r.triangle[4:6, 2:4] >= 2).all()  # the later square
+    assert r.texels == 16 + 16 - 4
+    # Identical triangles: every texel of the first is overlapped and the second owns it.
+    twice = rasterise(np.concatenate([UNIT_SQUARE[:1], UNIT_SQUARE[:1]]), 8)
+    once = rasterise(UNIT_SQUARE[:1], 8)
+    assert twice.overlapping == once.texels
+    np.testing.assert_array_equal(twice.triangle, np.where(once.covered, 1, -1))
+
+
+def test_uvs_outside_the_unit_square_are_ignored_and_counted():
+    outside = np.array([[[0.5, 0.5], [1.2, 0.5], [0.5, 0.9]],  # u > 1
+                        [[0.1, 0.1], [0.2, -0.01], [0.2, 0.2]],  # v < 0
+                        [[np.nan, 0.1], [0.2, 0.1], [0.2, 0.2]]])  # NaN
+    r = rasterise(np.concatenate([outside, UNIT_SQUARE]), 4)
+    assert r.outside == 3 and r.degenerate == 0
+    assert r.texels == 16 and set(np.unique(r.triangle)) == {3, 4}
+
+
+def test_degenerate_uv_triangles_are_ignored_and_counted():
+    degenerate = np.array([[[0.1, 0.1], [0.5, 0.5], [0.9, 0.9]],  # collinear through centres
+                           [[0.3, 0.3], [0.3, 0.3], [0.8, 0.2]],  # repeated corner
+                           [[0.4, 0.4], [0.4, 0.4], [0.4, 0.4]]])  # a point
+    r = rasterise(degenerate, 8)
+    assert (r.texels, r.degenerate, r.outside) == (0, 3, 0)
+    assert (r.triangle == -1).all() and (r.barycentric == 0).all()
+
+
+def test_no_triangles_and_bad_size():
+    r = rasterise(np.zeros((0, 3, 2)), 3)
+    assert r.texels == 0 and r.triangle.shape == (3, 3) and r.barycentric.shape == (3, 3, 3)
+    with pytest.raises(ValueError, match="texture size 0"):
+        rasterise(UNIT_SQUARE, 0)
+
+
+def test_chunking_does_not_change_the_result(monkeypatch):
+    rng = np.random.default_rng(3)
+    tris = rng.uniform(0, 1, (200, 3, 2))  # random, overlapping
+    whole = rasterise(tris, 64)
+    monkeypatch.setattr(rasterise_module, "CHUNK_TEXELS", 37)
+    chunked = rasterise(tris, 64)
+    np.testing.assert_array_equal(chunked.triangle, whole.triangle)
+    np.testing.assert_allclose(chunked.barycentric, whole.barycentric, atol=0)
+    assert chunked.overlapping == whole.overlapping > 0
+
+
+def test_random_triangles_agree_with_a_direct_barycentric_test():
+    # Away from edges (|λ| > 1e-9) a centre is inside iff all barycentrics are > 0; the
+    # winner is the highest index among the containing triangles.
+    rng = np.random.default_rng(11)
+    tris = rng.uniform(0, 1, (60, 3, 2))
+    n = 48
+    r = rasterise(tris, n)
+    c = centres(n).reshape(-1, 2)
+    a, b, cc = tris[:, 0], tris[:, 1], tris[:, 2]
+    det = (b[:, 0] - a[:, 0]) * (cc[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (cc[:, 0] - a[:, 0])
+    l1 = ((c[:, None, 0] - a[:, 0]) * (cc[:, 1] - a[:, 1])
+          - (c[:, None, 1] - a[:, 1]) * (cc[:, 0] - a[:, 0])) / det
+    l2 = ((b[:, 0] - a[:, 0]) * (c[:, None, 1] - a[:, 1])
+          - (b[:, 1] - a[:, 1]) * (c[:, None, 0] - a[:, 0])) / det
+    lam = np.stack([1 - l1 - l2, l1, l2], axis=-1)  # (texels, tris, 3)
+    inside = (lam > 1e-9).all(axis=-1)
+    clear = ~((np.abs(lam) <= 1e-9).any(axis=-1)).any(axis=1)
+    expected = np.where(inside.any(axis=1), inside.shape[1] - 1 - np.argmax(inside[:, ::-1], axis=1), -1)
+    got = r.triangle.reshape(-1)
+    np.testing.assert_array_equal(got[clear], expected[clear])
+    won = clear & (expected >= 0)
+    np.testing.assert_allclose(r.barycentric.reshape(-1, 3)[won],
+                               lam[won, expected[won]], atol=1e-9)
+    assert clear.all()  # no random centre lies within 1e-9 of an edge: counts are exact
+    assert r.overlapping == int((inside.sum(axis=1) > 1).sum()) > 0
+
+
+# ---------------------------------------------------------------- padding
+
+def test_padding_grows_chessboard_rings_around_one_texel():
+    covered = np.zeros((9, 9), bool)
+    covered[4, 4] = True
+    values = np.zeros((9, 9, 2))
+    values[4, 4] = (0.7, 0.3)
+    out, reached = pad(values, covered, 2, (0.0, 1.0))
+    ring = np.zeros((9, 9), bool)
+    ring[2:7, 2:7] = True  # chessboard distance ≤ 2
+    np.testing.assert_array_equal(reached, ring)
+    np.testing.assert_array_equal(out[ring], np.tile([0.7, 0.3], (25, 1)))
+    np.testing.assert_array_equal(out[~ring], np.tile([0.0, 1.0], (81 - 25, 1)))
+
+
+def test_padding_takes_the_nearest_covered_texel():
+    # One row: covered at col 0 (value 1) and col 6 (value 2), 3 rings. Cols 1–2 are
+    # nearer col 0, cols 4–5 nearer col 6; col 3 is 3 from both: the left neighbour
+    # comes first in the tie order.
+    covered = np.zeros((1, 7), bool)
+    covered[0, [0, 6]] = True
+    values = np.zeros((1, 7, 1))
+    values[0, 0], values[0, 6] = 1.0, 2.0
+    out, _ = pad(values, covered, 3, (9.0,))
+    np.testing.assert_array_equal(out[0, :, 0], [1, 1, 1, 1, 2, 2, 2])
+
+
+def test_padding_is_euclidean_nearest_not_first_reached():
+    # Texel (2, 2) is at chessboard distance 2 from both (0, 0) and (0, 3), but its
+    # Euclidean distance² is 8 to (0, 0) and 4 + 1 = 5 to (0, 3): it takes (0, 3).
+    covered = np.zeros((5, 5), bool)
+    covered[0, 0] = covered[0, 3] = True
+    src = nearest_covered(covered, 2)
+    assert src[2, 2] == 0 * 5 + 3
+    assert src[2, 0] == 0  # (2, 0): distance² 4 to (0, 0), 13 to (0, 3)
+    assert src[4, 4] == -1  # chessboard distance 4 > 2 rings
+
+
+def test_padding_zero_and_nothing_covered():
+    covered = np.zeros((3, 3), bool)
+    covered[1, 1] = True
+    values = np.full((3, 3, 1), 0.5)
+    out, reached = pad(values, covered, 0, (1.0,))
+    assert reached.sum() == 1 and out[1, 1, 0] == 0.5 and (out[reached == 0] == 1.0).all()
+    out, reached = pad(values, np.zeros((3, 3), bool), 4, (1.0,))
+    assert not reached.any() and (out == 1.0).all()
+    with pytest.raises(ValueError, match="padding -1"):
+        pad(values, covered, -1, (1.0,))
