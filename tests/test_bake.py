@@ -290,3 +290,13 @@ def test_frame_ranges(text, frames):
 def test_bad_frame_ranges(text, message):
     with pytest.raises(UsageError, match=message):
         frame_range(text)
+
+
+def test_paths_limit_the_bake_to_those_items(tmp_path):
+    stage = new_stage(tmp_path / "s.usda")
+    add_grid(stage, "/World/A", 4, 6, 3, 4, 6, 3)
+    add_grid(stage, "/World/B", 4, 6, 3, 4, 6, 3)
+    add_probe(stage, "/World/Probes/P", (0, -5, 0), (10, 5, 10))
+    report = bake_stage(stage, paths=["/World/B"])
+    assert [p.path for p in report.baked] == ["/World/B"]
+    assert not stage.GetPrimAtPath("/World/A").HasAPI("ReflectionProbeBindingAPI")

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import time as _time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -129,12 +129,14 @@ class _Frame:
 
 
 def bake_stage(stage: Usd.Stage, options: BakeOptions = BakeOptions(),
-               progress: Progress | None = None) -> BakeReport:
+               progress: Progress | None = None,
+               paths: Collection[str] | None = None) -> BakeReport:
     """Bake reflection-probe weights for every renderable prim of ``stage``.
 
     Opinions go into the stage's current edit target. A prim that cannot be read is
     skipped with its reason and the rest still bakes. ``progress(done, total)`` is called
-    after each batch of prims.
+    after each batch of prims. ``paths`` limits the bake to those bake items (mesh, instance
+    root or PointInstancer paths); the others are neither weighed nor written.
     """
     options.validate()
     rule = get_rule(options.rule)
@@ -161,6 +163,10 @@ def bake_stage(stage: Usd.Stage, options: BakeOptions = BakeOptions(),
     items, skipped = renderable_prims(stage, codes[0])
     if options.instancing == "uninstance":
         items, skipped = _uninstance(stage, codes[0], items, skipped, frames[0].prototypes)
+    if paths is not None:
+        wanted = {str(p) for p in paths}
+        items = [i for i in items if str(i.prim.GetPath()) in wanted]
+        skipped = [s for s in skipped if s.path in wanted]
     report.skipped.extend(Note(s.path, s.reason) for s in skipped + composition_problems(stage))
     report.timings["read"] = _time.perf_counter() - started
 
