@@ -100,8 +100,12 @@ def io_floor(scene: str, out: str) -> None:
     overlay.Export(out)
 
 
-def run_child(args: list[str]) -> tuple[float, float]:
-    """(wall seconds, peak RSS MiB) of one child process."""
+def run_child(args: list[str]) -> tuple[float, float, float]:
+    """(wall seconds, peak RSS MiB, CPU seconds) of one child process (and its children).
+
+    CPU time is reported beside wall time because it is far less disturbed by other work
+    on a shared 2-core machine.
+    """
     start = time.perf_counter()
     pid = os.fork()
     if pid == 0:
@@ -109,7 +113,7 @@ def run_child(args: list[str]) -> tuple[float, float]:
     _, status, usage = os.wait4(pid, 0)
     if os.waitstatus_to_exitcode(status):
         raise SystemExit(f"child failed: {' '.join(args)}")
-    return time.perf_counter() - start, usage.ru_maxrss / 1024
+    return time.perf_counter() - start, usage.ru_maxrss / 1024, usage.ru_utime + usage.ru_stime
 
 
 def measure(meshes: int, points: int, probes: int, rule: str, repeat: int,
@@ -129,8 +133,11 @@ def measure(meshes: int, points: int, probes: int, rule: str, repeat: int,
     bake_t = statistics.median(b[0] for b in bakes)
     floor_m = statistics.median(f[1] for f in floors)
     bake_m = statistics.median(b[1] for b in bakes)
+    floor_c = statistics.median(f[2] for f in floors)
+    bake_c = statistics.median(b[2] for b in bakes)
     return {"meshes": meshes, "points": points, "probes": probes, "rule": rule, "jobs": jobs,
             "floor_s": floor_t, "bake_s": bake_t, "time_ratio": bake_t / floor_t,
+            "floor_cpu_s": floor_c, "bake_cpu_s": bake_c, "cpu_ratio": bake_c / floor_c,
             "floor_mib": floor_m, "bake_mib": bake_m, "memory_ratio": bake_m / floor_m,
             "bake_us_per_mesh": 1e6 * bake_t / meshes}
 
@@ -152,7 +159,8 @@ def main() -> None:
     print(f"{r['meshes']} meshes × {r['points']} points, {r['probes']} probes, rule {r['rule']}, "
           f"jobs {r['jobs']}: floor {r['floor_s']:.2f} s / {r['floor_mib']:.0f} MiB, "
           f"bake {r['bake_s']:.2f} s / {r['bake_mib']:.0f} MiB → ×{r['time_ratio']:.2f} time, "
-          f"×{r['memory_ratio']:.2f} memory")
+          f"×{r['memory_ratio']:.2f} memory; CPU {r['floor_cpu_s']:.2f} s vs "
+          f"{r['bake_cpu_s']:.2f} s → ×{r['cpu_ratio']:.2f}")
     if a.json:
         with open(a.json, "a") as f:
             f.write(json.dumps(r) + "\n")

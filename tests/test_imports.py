@@ -9,7 +9,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "usdprobe"
 
 # Pure numpy kernels: they must stay testable and reusable without USD.
 KERNELS = ["volumes", "weights", "area", "topology", "surface", "selection", "rules",
-           "rasterise", "padding"]
+           "rasterise", "padding", "broadphase"]
 
 
 def _imports(module: str) -> set[str]:

@@ -39,7 +39,9 @@ def collapse(values: np.ndarray) -> tuple[np.ndarray, str]:
     """(float32 values, interpolation): one row and ``constant`` when every row agrees."""
     v = np.asarray(values, dtype=np.float32)
     rows = v.reshape(len(v), -1)
-    if len(rows) and np.all(rows == rows[0]):
+    # Most per-point rows differ early: compare a few rows first, then all of them.
+    if len(rows) and np.array_equal(rows[:8], np.broadcast_to(rows[0], rows[:8].shape)) \
+            and np.all(rows == rows[0]):
         return rows[:1].copy(), "constant"
     return rows, "vertex"
 
@@ -69,8 +71,8 @@ def _write_primvar(prim_spec: Sdf.PrimSpec, name: str, samples, element_size: in
 
     Samples that all hold the same values are written once, as the default.
     """
-    first = np.asarray(samples[0][1], dtype=np.float32)
-    if all(np.array_equal(np.asarray(v, dtype=np.float32), first) for _, v in samples[1:]):
+    samples = [(t, np.asarray(v, dtype=np.float32)) for t, v in samples]
+    if len(samples) > 1 and all(np.array_equal(v, samples[0][1]) for _, v in samples[1:]):
         samples = [(None, samples[0][1])]
     collapsed = [collapse(values) for _, values in samples]
     constant = all(interp == "constant" for _, interp in collapsed)
@@ -78,8 +80,7 @@ def _write_primvar(prim_spec: Sdf.PrimSpec, name: str, samples, element_size: in
     spec = _attribute_spec(prim_spec, name, Sdf.ValueTypeNames.FloatArray)
     layer = prim_spec.layer
     for (time, values), (rows, _) in zip(samples, collapsed, strict=True):
-        data = rows if constant else np.asarray(values, dtype=np.float32)
-        array = Vt.FloatArray.FromNumpy(data.reshape(-1))
+        array = Vt.FloatArray.FromNumpy((rows if constant else values).reshape(-1))
         if time is None:
             spec.default = array
         else:

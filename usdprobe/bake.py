@@ -26,8 +26,7 @@ from .rules import Rule, get_rule
 from .scene import BakeItem, bake_time, composition_problems, read_mesh_surface, read_probes, renderable_prims
 from .selection import ProbeSet
 from .surface import Surface
-from .texture import DEFAULT_PADDING, DEFAULT_UV, bake_texture, check_uv_name
-from .texture_file import texture_asset_path, texture_path, write_weights_exr
+from .texture import DEFAULT_PADDING, DEFAULT_UV, check_uv_name
 from .volumes import ROTATION_MODES
 
 INSTANCING_MODES = ("per-instance", "uninstance")
@@ -292,6 +291,9 @@ class _Textures:
         self.layer = layer
 
     def bake(self, prim, frame: _Frame, surface: Surface, arrays, volumes, rule: Rule) -> dict:
+        from .texture import bake_texture  # OpenImageIO loads only for texture bakes
+        from .texture_file import texture_asset_path, texture_path, write_weights_exr
+
         o = self.options
         result = bake_texture(prim, frame.code, surface.points, arrays.corners(),
                               surface.triangles, volumes, rule, o.texture_size, o.padding, o.uv)

@@ -105,8 +105,9 @@ def forward_plus_select(surface: Surface, probes: ProbeSet,
 
     ``max_probes`` keeps only the first N candidates (SPEC §4) before the walk.
     """
-    overlapping = set(probes.overlapping(surface.lo, surface.hi))
-    candidates = [i for i in probes.forward_plus_order if i in overlapping][:max_probes]
+    rank = probes.forward_plus_rank
+    candidates = sorted(probes.overlapping(surface.lo, surface.hi), key=rank.__getitem__)
+    candidates = candidates[:max_probes]
     w, _ = forward_plus_weights(surface.points, [probes.volumes[i] for i in candidates])
     used = w.max(axis=0, initial=0.0) > 0 if len(w) else np.zeros(len(candidates), bool)
     return tuple(i for i, keep in zip(candidates, used, strict=True) if keep)

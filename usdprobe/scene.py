@@ -278,8 +278,8 @@ def read_mesh_arrays(prim: Usd.Prim, time: Usd.TimeCode) -> MeshArrays:
         bad = int(np.flatnonzero(~np.isfinite(local).all(axis=1))[0])
         raise ValueError(f"points[{bad}] is not finite ({local[bad].tolist()})")
 
-    def ints(value) -> np.ndarray:
-        return np.asarray(value if value is not None else [], dtype=np.int64).reshape(-1)
+    def ints(value) -> np.ndarray:  # a view of USD's int32 arrays, no copy
+        return np.asarray(value if value is not None else np.zeros(0, np.int32)).reshape(-1)
 
     arrays = MeshArrays(local, ints(mesh.GetFaceVertexCountsAttr().Get(time)),
                         ints(mesh.GetFaceVertexIndicesAttr().Get(time)),

@@ -1,7 +1,8 @@
 """Which probes a prim is a candidate for, and their order (SPEC §4 selection keys).
 
-The broadphase (`ProbeSet.overlapping`) tests all probe AABBs against a prim's bounds in
-one numpy expression and refines oriented boxes with the exact separating-axis test. The
+The broadphase (`ProbeSet.overlapping`) asks a uniform grid (`broadphase.ProbeGrid`) for the
+probes near a prim, tests their AABBs against its bounds in one numpy expression and refines
+oriented boxes with the exact separating-axis test. The
 URP ranking is importance, then volume, then area inside (computed only for the pairs the
 first two keys leave tied), then path; Forward+ orders probes once for the whole stage.
 """
@@ -15,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .area import area_inside_box
+from .broadphase import ProbeGrid
 from .surface import Surface
 from .volumes import ProbeVolume, overlaps_aabb
 
@@ -34,20 +36,35 @@ class ProbeSet:
     _lo: np.ndarray = field(init=False, repr=False)
     _hi: np.ndarray = field(init=False, repr=False)
     forward_plus_order: tuple[int, ...] = field(init=False, repr=False)
+    forward_plus_rank: np.ndarray = field(init=False, repr=False)  # probe → its place in that order
+    _grid: ProbeGrid = field(init=False, repr=False)
+    _aligned: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         lo = np.array([v.world_lo for v in self.volumes]).reshape(-1, 3)
         hi = np.array([v.world_hi for v in self.volumes]).reshape(-1, 3)
         object.__setattr__(self, "_lo", lo)
         object.__setattr__(self, "_hi", hi)
-        object.__setattr__(self, "forward_plus_order", forward_plus_order(self.volumes))
+        object.__setattr__(self, "_grid", ProbeGrid(lo, hi))
+        object.__setattr__(self, "_aligned", np.array([v.aligned for v in self.volumes], bool))
+        order = forward_plus_order(self.volumes)
+        rank = np.empty(len(order), dtype=np.int64)
+        rank[list(order)] = np.arange(len(order))
+        object.__setattr__(self, "forward_plus_order", order)
+        object.__setattr__(self, "forward_plus_rank", rank)
 
     def __len__(self) -> int:
         return len(self.volumes)
 
     def overlapping(self, lo: np.ndarray, hi: np.ndarray) -> list[int]:
         """Indices of the probes whose volume meets the world box [lo, hi] (closed)."""
-        hits = np.flatnonzero(np.all(self._lo <= hi, axis=1) & np.all(self._hi >= lo, axis=1))
+        near = self._grid.candidates(lo, hi)
+        probe_lo, probe_hi = (self._lo, self._hi) if near is None else (self._lo[near], self._hi[near])
+        meets = ((probe_lo[:, 0] <= hi[0]) & (probe_lo[:, 1] <= hi[1]) & (probe_lo[:, 2] <= hi[2])
+                 & (probe_hi[:, 0] >= lo[0]) & (probe_hi[:, 1] >= lo[1]) & (probe_hi[:, 2] >= lo[2]))
+        hits = np.flatnonzero(meets) if near is None else near[meets]
+        if self._aligned[hits].all():
+            return hits.tolist()
         return [int(i) for i in hits
                 if self.volumes[i].aligned or overlaps_aabb(self.volumes[i], lo, hi)]
 

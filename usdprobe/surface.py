@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+_IDENTITY = np.eye(4)
 
 def transform_points(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
     """Points (n, 3) by a 4×4 row-vector matrix, as float64 (n, 3) with contiguous columns.
@@ -17,6 +18,8 @@ def transform_points(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
     """
     m = np.asarray(matrix, dtype=np.float64)
     columns = np.asarray(points).T.astype(np.float64, order="C")  # (3, n)
+    if np.array_equal(m, _IDENTITY):  # most meshes sit in their parent's frame
+        return columns.T
     return (m[:3, :3].T @ columns + m[3, :3, None]).T
 
 

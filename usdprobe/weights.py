@@ -30,5 +30,5 @@ def probe_weight(points: np.ndarray, volume: ProbeVolume) -> np.ndarray:
     d = face_distance(points, volume)
     if volume.blend_distance == 0:
         return (d > 0).astype(np.float64)
-    a = np.clip(d / volume.blend_distance, 0.0, 1.0)
-    return np.nan_to_num(a, nan=0.0)
+    # fmax/fmin pick the number over a NaN: NaN points come out 0 without another pass.
+    return np.fmin(np.fmax(d / volume.blend_distance, 0.0), 1.0)
