@@ -31,6 +31,7 @@ from .volumes import ROTATION_MODES
 
 INSTANCING_MODES = ("per-instance", "uninstance")
 MODES = ("vertex", "texture")
+EXECUTORS = ("process", "dask")  # usdprobe.parallel.EXECUTORS holds the implementations
 DEFAULT_TEXTURE_SIZE = 512
 
 # Prims are weighed and written in batches: one ChangeBlock per batch, bounded memory.
@@ -58,6 +59,9 @@ class BakeOptions:
     uv: str = DEFAULT_UV
     padding: int = DEFAULT_PADDING
     texture_layer: str | None = None  # the layer textures are relative to (default: edit target's)
+    jobs: int = 1  # processes that weigh items (usdprobe.parallel)
+    executor: str = "process"  # how jobs run: "process" (local) or "dask" (a dask scheduler)
+    scheduler: str | None = None  # the dask scheduler address
 
     def validate(self) -> None:
         get_rule(self.rule)
@@ -79,6 +83,12 @@ class BakeOptions:
                              f"available: {', '.join(ROTATION_MODES)}")
         if self.max_probes is not None and self.max_probes < 1:
             raise UsageError(f"max probes {self.max_probes} must be at least 1")
+        if self.jobs < 1:
+            raise UsageError(f"jobs {self.jobs} must be at least 1")
+        if self.executor not in EXECUTORS:
+            raise UsageError(f"unknown executor {self.executor!r}; available: {', '.join(EXECUTORS)}")
+        if self.executor == "dask" and not self.scheduler:
+            raise UsageError("the dask executor needs --scheduler ADDRESS (e.g. tcp://host:8786)")
         if self.frames is not None and len(self.frames) == 0:
             raise UsageError("frames is empty; give at least one time code")
 
@@ -127,6 +137,106 @@ class _Frame:
     prototypes: PrototypeCache
 
 
+@dataclass(frozen=True, slots=True)
+class ItemResult:
+    """One bake item weighed: what `write_binding` writes, and how the report lists it."""
+
+    kind: str
+    binding: BindingValues
+    texture: dict | None = None
+
+
+class _Bake:
+    """A bake's state once the stage is read: frames, items, rule, output helpers.
+
+    `bake_stage` computes and writes items in batches; `usdprobe.parallel` computes the same
+    items in other processes (each building its own `_Bake` on its own stage) and writes
+    the results here.
+    """
+
+    def __init__(self, stage: Usd.Stage, options: BakeOptions,
+                 paths: Collection[str] | None = None):
+        options.validate()
+        self.stage, self.options = stage, options
+        self.rule = get_rule(options.rule)
+        self.started = _time.perf_counter()
+        codes = options.time_codes()
+        report = BakeReport(options.rule, options.rotation,
+                            "earliest" if options.time is None else options.time)
+        if options.frames is not None:
+            report.time = "frames"
+            report.frames = list(options.frames)
+        self.frames = []
+        for code in codes:
+            xforms = UsdGeom.XformCache(code)
+            probes, issues = read_probes(stage, code, options.rotation, xforms)
+            self.frames.append(_Frame(code, xforms, probes, PrototypeCache(code)))
+            for issue in issues:
+                notes = report.probes_excluded if issue.excluded else report.probe_warnings
+                if all(n.path != issue.path for n in notes):
+                    notes.append(Note(issue.path, issue.reason))
+        report.probes = list(dict.fromkeys(v.path for f in self.frames for v in f.probes.volumes))
+
+        # Which prims exist is read at the first time code; visibility too.
+        items, skipped = renderable_prims(stage, codes[0])
+        if options.instancing == "uninstance":
+            items, skipped = _uninstance(stage, codes[0], items, skipped, self.frames[0].prototypes)
+        if paths is not None:
+            wanted = {str(p) for p in paths}
+            items = [i for i in items if str(i.prim.GetPath()) in wanted]
+            skipped = [s for s in skipped if s.path in wanted]
+        report.skipped.extend(Note(s.path, s.reason) for s in skipped + composition_problems(stage))
+        self.items, self.report = items, report
+        self.layer_time = _layer_time(stage)
+        self.textures = _Textures(options, stage) if options.mode == "texture" else None
+        if self.textures and any(i.kind in ("instance", "pointInstancer") for i in items):
+            report.notes.append(
+                "texture mode: native instance roots and PointInstancers keep per-instance "
+                "constant weights, as in vertex mode (one texture per prototype cannot hold "
+                "weights that depend on where each instance is); use --instancing uninstance "
+                "for per-texel weights on instanced meshes")
+        report.timings["read"] = _time.perf_counter() - self.started
+        report.timings["weigh"] = report.timings["write"] = 0.0
+
+    def compute(self, item: BakeItem) -> ItemResult | Note:
+        """One item's result, or the reason it is skipped."""
+        try:
+            per_frame = [_bind(item, self.rule, frame, self.options.max_probes, self.textures)
+                         for frame in self.frames]
+        except ValueError as exc:
+            return Note(str(item.prim.GetPath()), str(exc))
+        timed = self.options.frames is not None
+        times = [self.layer_time(f.code.GetValue()) for f in self.frames] if timed else [None]
+        texture = per_frame[0][3]
+        binding = merge_frames(str(item.prim.GetPath()), self.rule.name, times,
+                               [w[:3] for w in per_frame])
+        if texture:
+            binding = dataclasses.replace(binding, texture=texture["asset"])
+        return ItemResult(item.kind, binding, texture)
+
+    def write(self, results: Sequence[ItemResult | Note]) -> None:
+        """Author a batch of results in one ChangeBlock and list them in the report."""
+        t0 = _time.perf_counter()
+        with Sdf.ChangeBlock():
+            for result in results:
+                if isinstance(result, Note):
+                    self.report.skipped.append(result)
+                    continue
+                binding = result.binding
+                interpolation = write_binding(self.stage, binding)
+                self.report.baked.append(BakedPrim(binding.path, result.kind,
+                                                   len(binding.values[0][2]), binding.probes,
+                                                   interpolation, result.texture))
+        self.report.timings["write"] += _time.perf_counter() - t0
+
+    def finish(self, extra_problems: Sequence[tuple[str, str]] = ()) -> BakeReport:
+        problems = dict.fromkeys([*extra_problems,
+                                  *(p for f in self.frames for p in f.prototypes.problems)])
+        self.report.skipped.extend(Note(path, reason) for path, reason in problems)
+        self.report.timings["total"] = _time.perf_counter() - self.started
+        return self.report
+
+
 def bake_stage(stage: Usd.Stage, options: BakeOptions = BakeOptions(),
                progress: Progress | None = None,
                paths: Collection[str] | None = None) -> BakeReport:
@@ -135,83 +245,23 @@ def bake_stage(stage: Usd.Stage, options: BakeOptions = BakeOptions(),
     Opinions go into the stage's current edit target. A prim that cannot be read is
     skipped with its reason and the rest still bakes. ``progress(done, total)`` is called
     after each batch of prims. ``paths`` limits the bake to those bake items (mesh, instance
-    root or PointInstancer paths); the others are neither weighed nor written.
+    root or PointInstancer paths); the others are neither weighed nor written. With
+    ``options.jobs`` > 1 the items are weighed in that many processes (`usdprobe.parallel`).
     """
-    options.validate()
-    rule = get_rule(options.rule)
-    started = _time.perf_counter()
-    codes = options.time_codes()
-    report = BakeReport(options.rule, options.rotation,
-                        "earliest" if options.time is None else options.time)
-    if options.frames is not None:
-        report.time = "frames"
-        report.frames = list(options.frames)
+    if options.jobs > 1 or options.executor != "process":
+        from .parallel import bake_in_parallel
 
-    frames = []
-    for code in codes:
-        xforms = UsdGeom.XformCache(code)
-        probes, issues = read_probes(stage, code, options.rotation, xforms)
-        frames.append(_Frame(code, xforms, probes, PrototypeCache(code)))
-        for issue in issues:
-            notes = report.probes_excluded if issue.excluded else report.probe_warnings
-            if all(n.path != issue.path for n in notes):
-                notes.append(Note(issue.path, issue.reason))
-    report.probes = list(dict.fromkeys(v.path for f in frames for v in f.probes.volumes))
-
-    # Which prims exist is read at the first time code; visibility too.
-    items, skipped = renderable_prims(stage, codes[0])
-    if options.instancing == "uninstance":
-        items, skipped = _uninstance(stage, codes[0], items, skipped, frames[0].prototypes)
-    if paths is not None:
-        wanted = {str(p) for p in paths}
-        items = [i for i in items if str(i.prim.GetPath()) in wanted]
-        skipped = [s for s in skipped if s.path in wanted]
-    report.skipped.extend(Note(s.path, s.reason) for s in skipped + composition_problems(stage))
-    report.timings["read"] = _time.perf_counter() - started
-
-    timed = options.frames is not None
-    layer_time = _layer_time(stage)
-    textures = _Textures(options, stage) if options.mode == "texture" else None
-    if textures and any(i.kind in ("instance", "pointInstancer") for i in items):
-        report.notes.append(
-            "texture mode: native instance roots and PointInstancers keep per-instance constant "
-            "weights, as in vertex mode (one texture per prototype cannot hold weights that "
-            "depend on where each instance is); use --instancing uninstance for per-texel "
-            "weights on instanced meshes")
-    weigh_time = write_time = 0.0
+        return bake_in_parallel(stage, options, progress, paths)
+    bake = _Bake(stage, options, paths)
+    items = bake.items
     for first in range(0, len(items), _BATCH):
         t0 = _time.perf_counter()
-        batch = []
-        for item in items[first:first + _BATCH]:
-            try:
-                per_frame = [_bind(item, rule, frame, options.max_probes, textures)
-                             for frame in frames]
-            except ValueError as exc:
-                report.skipped.append(Note(str(item.prim.GetPath()), str(exc)))
-                continue
-            times = [layer_time(f.code.GetValue()) for f in frames] if timed else [None]
-            texture = per_frame[0][3]
-            binding = merge_frames(str(item.prim.GetPath()), rule.name, times,
-                                   [w[:3] for w in per_frame])
-            if texture:
-                binding = dataclasses.replace(binding, texture=texture["asset"])
-            batch.append((item.kind, binding, texture))
-        t1 = _time.perf_counter()
-        with Sdf.ChangeBlock():
-            for kind, binding, texture in batch:
-                interpolation = write_binding(stage, binding)
-                report.baked.append(BakedPrim(binding.path, kind, len(binding.values[0][2]),
-                                              binding.probes, interpolation, texture))
-        write_time += _time.perf_counter() - t1
-        weigh_time += t1 - t0
+        results = [bake.compute(item) for item in items[first:first + _BATCH]]
+        bake.report.timings["weigh"] += _time.perf_counter() - t0
+        bake.write(results)
         if progress:
             progress(min(first + _BATCH, len(items)), len(items))
-    problems = dict.fromkeys(p for f in frames for p in f.prototypes.problems)
-    report.skipped.extend(Note(path, reason) for path, reason in problems)
-    report.timings["weigh"] = weigh_time
-    report.timings["write"] = write_time
-    report.timings["total"] = _time.perf_counter() - started
-    return report
+    return bake.finish()
 
 
 def _layer_time(stage: Usd.Stage) -> Callable[[float], float]:

@@ -36,7 +36,8 @@ def _run_bake(args: argparse.Namespace) -> int:
     options = BakeOptions(rule=args.rule, rotation=args.rotation, time=args.time,
                           max_probes=args.max_probes, instancing=args.instancing, frames=frames,
                           mode=args.mode, texture_size=args.texture_size, uv=args.uv,
-                          padding=args.padding, texture_layer=texture_layer)
+                          padding=args.padding, texture_layer=texture_layer, jobs=args.jobs,
+                          executor=args.executor, scheduler=args.scheduler)
     options.validate()
     if args.in_place == bool(args.output):
         raise UsageError("give either -o OUTPUT (a new layer over INPUT) or --in-place")
@@ -215,6 +216,13 @@ def build_parser() -> argparse.ArgumentParser:
     bake.add_argument("--padding", type=_count, default=4, metavar="TEXELS",
                       help="texture mode: texels filled around UV islands from the nearest covered "
                            "texel (default 4)")
+    bake.add_argument("--jobs", type=_positive_int, default=1, metavar="N",
+                      help="weigh prims in N processes (default 1); the results are identical")
+    bake.add_argument("--executor", default="process", metavar="NAME",
+                      help="process (default: local processes) or dask (a dask.distributed "
+                           "scheduler given by --scheduler; needs usdprobe[dask])")
+    bake.add_argument("--scheduler", metavar="ADDRESS",
+                      help="the dask scheduler, e.g. tcp://10.0.0.5:8786 (with --executor dask)")
     bake.add_argument("--json", action="store_true", help="print the bake report as JSON on stdout")
     bake.add_argument("--quiet", action="store_true", help="print nothing but errors")
     bake.set_defaults(run=_run_bake)
