@@ -162,6 +162,84 @@ def test_random_triangles_agree_with_a_direct_barycentric_test():
     assert r.overlapping == int((inside.sum(axis=1) > 1).sum()) > 0
 
 
+# ---------------------------------------------------------------- small/span paths, brute force
+
+def _grid_triangles(cells, flip=False):
+    g = np.linspace(0, 1, cells + 1)
+    quads = [((g[i], g[j]), (g[i + 1], g[j]), (g[i + 1], g[j + 1]), (g[i], g[j + 1]))
+             for j in range(cells) for i in range(cells)]
+    tris = np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))], float)
+    return tris[:, ::-1] if flip else tris
+
+
+def _brute_force(tris, n):
+    """Every (texel, triangle) pair through the module's own edge functions: the owner per
+    texel (highest index), the overlap count and the barycentrics, with no bounds at all."""
+    t, on_edge, _, usable = rasterise_module._edge_terms(tris, n)
+    cols, rows = np.meshgrid(np.arange(n, dtype=float), np.arange(n, dtype=float))
+    x2, y2 = (cols.ravel() + 0.5) / n * 2.0, (1.0 - (rows.ravel() + 0.5) / n) * 2.0
+    owner = np.full(n * n, -1)
+    hits = np.zeros(n * n, int)
+    bary = np.zeros((n * n, 3))
+    for i in np.flatnonzero(usable):
+        tt = np.repeat(t[:, i:i + 1], n * n, axis=1)
+        edge = np.repeat(on_edge[:, i:i + 1], n * n, axis=1)
+        inside, f = rasterise_module._inside(tt, edge, x2, y2)
+        owner[inside] = i
+        hits += inside
+        bary[inside] = (f[:, inside] / f[:, inside].sum(axis=0)).T
+    return owner.reshape(n, n), int((hits > 1).sum()), bary.reshape(n, n, 3)
+
+
+@pytest.mark.parametrize("case", ["dense soup", "tiny soup", "mixed soup", "grid 16 on 16",
+                                  "grid 23 on 16", "grid 32 on 16 flipped", "grid 11 on 16"])
+def test_rasteriser_matches_a_brute_force_over_every_texel(case, monkeypatch):
+    rng = np.random.default_rng(5)
+    n = 16
+    if case == "dense soup":  # triangles of about a texel: 0 to a few candidates each
+        tris = rng.uniform(0, 1, (600, 1, 2)) + rng.uniform(-0.05, 0.05, (600, 3, 2))
+    elif case == "tiny soup":
+        tris = rng.uniform(0, 1, (3000, 1, 2)) + rng.uniform(-0.02, 0.02, (3000, 3, 2))
+    elif case == "mixed soup":
+        tris = np.concatenate([rng.uniform(0, 1, (20, 3, 2)),
+                               rng.uniform(0, 1, (500, 1, 2)) + rng.uniform(-0.06, 0.06, (500, 3, 2))])
+        tris = tris[rng.permutation(len(tris))]
+    else:
+        cells, flip = int(case.split()[1]), case.endswith("flipped")
+        tris = _grid_triangles(cells, flip)
+    tris = np.clip(tris, -0.01, 1.0)  # a few outside [0, 1]: ignored
+    expected_owner, expected_overlap, expected_bary = _brute_force(tris, n)
+    results = []
+    for small, chunk in ((rasterise_module.SMALL_CANDIDATES, rasterise_module.CHUNK_TRIANGLES),
+                         (0, 1 << 14), (10 ** 6, 7), (2, 33)):
+        monkeypatch.setattr(rasterise_module, "SMALL_CANDIDATES", small)  # 0: all spans
+        monkeypatch.setattr(rasterise_module, "CHUNK_TRIANGLES", chunk)
+        r = rasterise(tris, n)
+        np.testing.assert_array_equal(r.triangle, expected_owner)
+        assert r.overlapping == expected_overlap
+        np.testing.assert_allclose(r.barycentric, expected_bary, atol=1e-12)
+        results.append(r)
+    if case.startswith("grid"):  # a closed island: every centre exactly once
+        assert results[0].texels == n * n and results[0].overlapping == 0
+    # Which path a triangle takes never changes a bit.
+    for r in results[1:]:
+        np.testing.assert_array_equal(r.barycentric, results[0].barycentric)
+        assert (r.outside, r.degenerate) == (results[0].outside, results[0].degenerate)
+
+
+def test_texel_aligned_grid_puts_every_centre_on_a_shared_diagonal():
+    # A 64 × 64 grid of quads on a 64² texture: every texel centre is the midpoint of a
+    # quad's diagonal, exactly on the edge two triangles share; the fill rule gives each to
+    # one of them (the same one for every quad), whichever way the triangles turn.
+    n = 64
+    for flip in (False, True):
+        r = rasterise(_grid_triangles(n, flip), n)
+        assert r.texels == n * n and r.overlapping == 0
+        assert len(set(np.unique(r.triangle % 2))) == 1
+        uv = np.einsum("rck,rckj->rcj", r.barycentric, _grid_triangles(n, flip)[r.triangle])
+        np.testing.assert_allclose(uv, centres(n), atol=1e-12)
+
+
 # ---------------------------------------------------------------- padding
 
 def test_padding_grows_chessboard_rings_around_one_texel():

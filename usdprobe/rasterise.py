@@ -6,12 +6,19 @@ Pure numpy. Texel (col, row) of an N × N texture has its centre at
 triangle (−1 when none) and the barycentric coordinates of the centre in it, so that any
 per-corner quantity (world position, …) interpolates to the texel.
 
-Coverage is decided with a consistent fill rule: the edge function of an edge shared by two
-triangles is evaluated from the same (canonically ordered) endpoints for both, and a centre
-that lies exactly on an edge or a vertex belongs to the triangle that contains the centre
-nudged by an infinitesimal (ε, ε²) — the top-left rule of GPU rasterisers, stated as a
-perturbation. So a closed UV island covers every centre exactly once, and only true overlaps
-count as overlaps.
+Coverage is decided with a consistent fill rule: the edge function of edge s → e at a centre
+c is evaluated as ``d × (2c − (s + e))`` with ``d = e − s``, which is exactly (bit for bit)
+antisymmetric in s and e, so two triangles sharing an edge see the same value with opposite
+signs whichever way each traverses it; and a centre that lies exactly on an edge or a vertex
+belongs to the triangle that contains the centre nudged by an infinitesimal (ε, ε²) — the
+top-left rule of GPU rasterisers, stated as a perturbation. So a closed UV island covers
+every centre exactly once, and only true overlaps count as overlaps.
+
+Two paths compute the same edge functions with the same floating-point operations, so
+which path a triangle takes never changes a result: triangles whose UV bounds hold at most
+`SMALL_CANDIDATES` texel centres (all of them on dense meshes, where most hold 0 or 1) are
+tested one candidate centre per pass, a chunk of triangles at once; larger ones are cut
+into (triangle, row) spans whose centres are tested in chunks of texels.
 
 Degenerate input, and what happens to it:
 
@@ -29,8 +36,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-# Candidate texels (triangle × bounding-box texel) tested per numpy chunk: bounds memory
-# (about 200 bytes per candidate) while keeping the per-chunk Python overhead negligible.
+# Triangles classified (and, when their bounds hold few centres, tested) per numpy pass:
+# small enough that a pass's temporaries stay in cache, large enough that the per-pass
+# Python overhead is negligible.
+CHUNK_TRIANGLES = 1 << 14
+# Triangles whose UV bounds hold at most this many candidate centres are tested one
+# candidate per pass, all triangles of a chunk at once (the common case on dense meshes:
+# 0 or 1 candidate); larger ones go through the span path below.
+SMALL_CANDIDATES = 16
+# Candidate texels (triangle × bounding-box texel) tested per numpy chunk on the span path:
+# bounds memory (about 200 bytes per candidate) while keeping the per-chunk Python
+# overhead negligible.
 CHUNK_TEXELS = 1 << 20
 # Candidate ranges are widened by this many texels: far more than the rounding of the
 # range computation (≈ 1e-12 texels for UVs in [0, 1]), far less than a texel, so only
@@ -73,134 +89,227 @@ def texel_centres(size: int) -> tuple[np.ndarray, np.ndarray]:
     return centres, 1.0 - centres
 
 
-def _edge_functions(uv: np.ndarray, side: np.ndarray):
-    """Per edge k (opposite corner k) and triangle: coefficients (A, B, C), each (3, m), of
-    f = A·u + B·v + C, positive inside the triangle and proportional to the barycentric of
-    corner k; and (3, m) bool, whether a centre exactly on the edge belongs to the triangle."""
-    u = [np.ascontiguousarray(uv[:, i, 0]) for i in range(3)]
-    v = [np.ascontiguousarray(uv[:, i, 1]) for i in range(3)]
-    a, b, c = np.empty((3, len(uv))), np.empty((3, len(uv))), np.empty((3, len(uv)))
-    on_edge = np.empty((3, len(uv)), dtype=bool)
+# Rows of the per-triangle table `_edge_terms` fills: per edge k (opposite corner k, from
+# corner k+1 to corner k+2), d = e − s (_DU, _DV) and s + e (_SU, _SV); the triangle's
+# orientation σ = sign(area) (_SIGMA); and the candidate range (_C0, _R0: first column and
+# row, _W, _H: how many), as floats.
+_DU, _DV, _SU, _SV = 0, 3, 6, 9
+_SIGMA, _C0, _R0, _W, _H = 12, 13, 14, 15, 16
+_ROWS = 17
+
+
+def _edge_terms(uv: np.ndarray, n: int):
+    """Per triangle of ``uv`` (m, 3, 2): the table (`_ROWS`, m) described above; (3, m) bool,
+    whether a centre exactly on edge k belongs to the triangle; and (m,) bool masks
+    ``in_unit`` (every UV in [0, 1], no NaN) and ``usable`` (in_unit and a nonzero area).
+
+    The edge function of edge k at a centre (x, y), doubled, is
+    ``g = du·(2y − sv) − dv·(2x − su)``: 2 × cross(d, c − midpoint), proportional to the
+    barycentric of corner k, exactly negated when s and e swap (d negates exactly, s + e
+    does not change), so a shared edge gives both neighbours one value. ``σ·g > 0`` inside.
+    """
+    m = len(uv)
+    t = np.empty((_ROWS, m))
+    u = [uv[:, i, 0] for i in range(3)]
+    v = [uv[:, i, 1] for i in range(3)]
     for k in range(3):
-        su, sv, eu, ev = u[(k + 1) % 3], v[(k + 1) % 3], u[(k + 2) % 3], v[(k + 2) % 3]
-        # Canonical order (lexicographic in u, then v) makes the shared edge of two
-        # neighbours evaluate bit-identically, so a centre on it is in exactly one.
-        forward = (su < eu) | ((su == eu) & (sv < ev))
-        pu, pv = np.where(forward, su, eu), np.where(forward, sv, ev)
-        du, dv = np.where(forward, eu, su) - pu, np.where(forward, ev, sv) - pv
-        # ±1 factors are exact: the triangle's own sense and its orientation (inside > 0).
-        sign = np.where(forward, side, -side)
-        a[k] = -dv * sign
-        b[k] = du * sign
-        c[k] = (dv * pu - du * pv) * sign
-        # Nudge by (ε, ε²): cross(d, (ε, ε²)) has the sign of −dv, or of du when dv = 0.
-        nudge = np.where(dv != 0, -np.sign(dv), np.sign(du))
-        on_edge[k] = nudge * sign > 0
-    return a, b, c, on_edge
+        s, e = (k + 1) % 3, (k + 2) % 3
+        np.subtract(u[e], u[s], out=t[_DU + k])
+        np.subtract(v[e], v[s], out=t[_DV + k])
+        np.add(u[s], u[e], out=t[_SU + k])
+        np.add(v[s], v[e], out=t[_SV + k])
+    # The area with the corner-0 formula (what ``degenerate`` counts), its sign σ.
+    area2 = t[_DU + 2] * -t[_DV + 1] - t[_DV + 2] * -t[_DU + 1]
+    np.sign(area2, out=t[_SIGMA])
+    lo_u = np.minimum(np.minimum(u[0], u[1]), u[2])
+    hi_u = np.maximum(np.maximum(u[0], u[1]), u[2])
+    lo_v = np.minimum(np.minimum(v[0], v[1]), v[2])
+    hi_v = np.maximum(np.maximum(v[0], v[1]), v[2])
+    in_unit = (lo_u >= 0.0) & (hi_u <= 1.0) & (lo_v >= 0.0) & (hi_v <= 1.0)  # NaN: False
+    usable = in_unit & (area2 != 0.0)
+    # The texel centres inside the UV bounds (a hair wider): columns (col + 0.5)/N ∈ [lo_u,
+    # hi_u], rows 1 − (row + 0.5)/N ∈ [lo_v, hi_v]; within [0, N − 1] for UVs in [0, 1].
+    np.ceil(lo_u * n - (0.5 + _MARGIN), out=t[_C0])
+    np.floor(hi_u * n - (0.5 - _MARGIN), out=t[_W])
+    np.ceil((1.0 - hi_v) * n - (0.5 + _MARGIN), out=t[_R0])
+    np.floor((1.0 - lo_v) * n - (0.5 - _MARGIN), out=t[_H])
+    t[_W] -= t[_C0] - 1.0
+    t[_H] -= t[_R0] - 1.0
+    # Nudged by (ε, ε²), g changes by 2·cross(d, (ε, ε²)): the sign of −dv, or of du when
+    # dv = 0; the centre is the triangle's when that agrees with σ.
+    on_edge = np.empty((3, m), dtype=bool)
+    for k in range(3):
+        du, dv = t[_DU + k], t[_DV + k]
+        np.greater(t[_SIGMA] * (du * (dv == 0.0) - dv), 0.0, out=on_edge[k])
+    return t, on_edge, in_unit, usable
+
+
+def _inside(t, on_edge, x2, y2):
+    """Whether the centre (x2/2, y2/2) of each triangle (column of ``t``) is inside it, and
+    the three edge functions σ·g (3, m), ≥ 0 there (the barycentrics up to a factor)."""
+    f = np.empty((3, len(x2)))
+    inside = np.ones(len(x2), dtype=bool)
+    for k in range(3):
+        g = f[k]
+        np.subtract(t[_DU + k] * (y2 - t[_SV + k]), t[_DV + k] * (x2 - t[_SU + k]), out=g)
+        g *= t[_SIGMA]
+        inside &= (g > 0.0) | ((g == 0.0) & on_edge[k])
+    return inside, f
 
 
 def rasterise(uv_triangles: np.ndarray, size: int) -> Raster:
     """Cover the texel centres of an N × N texture (N = ``size``) with UV triangles (m, 3, 2).
 
-    Works on chunks of (triangle, bounding-box row) spans with numpy; see the module
-    docstring for the texel convention, the fill rule and the degenerate cases.
+    Works on chunks of triangles with numpy (small triangles: one candidate centre per
+    pass; large ones: chunks of (triangle, row) spans); see the module docstring for the
+    texel convention, the fill rule and the degenerate cases.
     """
     if size < 1:
         raise ValueError(f"texture size {size} must be at least 1")
     uv = np.asarray(uv_triangles, dtype=np.float64).reshape(-1, 3, 2)
     n = size
-    in_unit = np.all((uv >= 0.0) & (uv <= 1.0), axis=(1, 2))  # NaN compares False
-    area2 = ((uv[:, 1, 0] - uv[:, 0, 0]) * (uv[:, 2, 1] - uv[:, 0, 1])
-             - (uv[:, 1, 1] - uv[:, 0, 1]) * (uv[:, 2, 0] - uv[:, 0, 0]))
-    usable = in_unit & (area2 != 0.0)
-    outside = int(np.count_nonzero(~in_unit))
-    degenerate = int(np.count_nonzero(in_unit & (area2 == 0.0)))
-
     owner = np.full(n * n, -1, dtype=np.int64)
-    bary = np.zeros((3, n * n), dtype=np.float64)  # planes: scattered into contiguously
+    bary = np.zeros((n * n, 3), dtype=np.float64)
     multi = np.zeros(n * n, dtype=bool)
-
-    index = np.flatnonzero(usable)
-    lo, hi = uv[index].min(axis=1), uv[index].max(axis=1)
-    # The texel centres inside each triangle's UV bounds (a hair wider); small triangles of
-    # dense meshes often hold none and cost nothing further.
-    col0 = np.clip(np.ceil(lo[:, 0] * n - 0.5 - _MARGIN), 0, n - 1).astype(np.int64)
-    col1 = np.clip(np.floor(hi[:, 0] * n - 0.5 + _MARGIN), 0, n - 1).astype(np.int64)
-    row0 = np.clip(np.ceil((1.0 - hi[:, 1]) * n - 0.5 - _MARGIN), 0, n - 1).astype(np.int64)
-    row1 = np.clip(np.floor((1.0 - lo[:, 1]) * n - 0.5 + _MARGIN), 0, n - 1).astype(np.int64)
-    rows = np.maximum(row1 - row0 + 1, 0) * (col1 >= col0)
-    some = rows > 0
-    index, col0, col1, row0, rows = index[some], col0[some], col1[some], row0[some], rows[some]
-    if len(index):
-        a, b, c, on_edge = _edge_functions(uv[index], np.sign(area2[index]))
-        span_tri = np.repeat(np.arange(len(index)), rows)
-        span_row = row0[span_tri] + np.arange(len(span_tri)) - np.repeat(np.cumsum(rows) - rows, rows)
-        span_col0, span_col1 = _row_intervals(n, span_tri, span_row, a, b, c)
-        span_col0 = np.maximum(span_col0, col0[span_tri])
-        span_width = np.maximum(np.minimum(span_col1, col1[span_tri]) - span_col0 + 1, 0)
-        keep = span_width > 0
-        span_tri, span_row = span_tri[keep], span_row[keep]
-        span_col0, span_width = span_col0[keep], span_width[keep]
-        ends = np.cumsum(span_width)
-        total = int(ends[-1]) if len(ends) else 0
-        cuts = np.searchsorted(ends, np.arange(CHUNK_TEXELS, total, CHUNK_TEXELS), "right")
-        bounds = np.concatenate([[0], cuts, [len(span_tri)]])
-        for first, last in zip(bounds[:-1], bounds[1:], strict=True):
-            if last > first:
-                _cover_spans(n, span_tri[first:last], span_row[first:last],
-                             span_col0[first:last], span_width[first:last],
-                             (a, b, c, on_edge), index, owner, bary, multi)
-
-    return Raster(size, owner.reshape(n, n), np.ascontiguousarray(bary.T).reshape(n, n, 3),
+    outside = degenerate = 0
+    big = []
+    with np.errstate(invalid="ignore", over="ignore"):  # unusable triangles compute junk
+        for first in range(0, len(uv), CHUNK_TRIANGLES):
+            chunk = uv[first:first + CHUNK_TRIANGLES]
+            t, on_edge, in_unit, usable = _edge_terms(chunk, n)
+            outside += len(chunk) - int(np.count_nonzero(in_unit))
+            degenerate += int(np.count_nonzero(in_unit)) - int(np.count_nonzero(usable))
+            count = t[_W] * t[_H]
+            some = usable & (t[_W] >= 1.0) & (t[_H] >= 1.0)
+            small = some & (count <= SMALL_CANDIDATES)
+            big.append(first + np.flatnonzero(some & ~small))
+            _cover_small(n, first, t, on_edge, small, owner, bary, multi)
+    big = np.concatenate(big) if big else np.zeros(0, dtype=np.int64)
+    if len(big):
+        _cover_big(n, uv, big, owner, bary, multi)
+    return Raster(size, owner.reshape(n, n), bary.reshape(n, n, 3),
                   int(np.count_nonzero(multi)), outside, degenerate)
 
 
-def _row_intervals(n, tri, row, a, b, c):
+def _cover_small(n, first, t, on_edge, small, owner, bary, multi):
+    """Test the bounding-box centres of the chunk's ``small`` triangles, one candidate
+    (column offset, row offset) per pass; the table is compressed to the triangles that
+    have the candidate when they are few."""
+    index = np.flatnonzero(small)
+    if not len(index):
+        return
+    if len(index) < len(small) // 2:
+        t, on_edge, small = t[:, index], on_edge[:, index], None
+    else:
+        index = None
+    width = t[_W] if small is None else np.where(small, t[_W], 0.0)
+    height = t[_H] if small is None else np.where(small, t[_H], 0.0)
+    for dr in range(int(height.max())):
+        for dc in range(int(width.max())):
+            pick = (width > dc) & (height > dr)
+            sub_t, sub_edge, sub_index = t, on_edge, index
+            if dr or dc:
+                chosen = np.flatnonzero(pick)
+                if not len(chosen):
+                    continue
+                if len(chosen) < len(pick) // 2:
+                    sub_t, sub_edge, pick = t[:, chosen], on_edge[:, chosen], None
+                    sub_index = chosen if index is None else index[chosen]
+            col, row = sub_t[_C0] + dc, sub_t[_R0] + dr
+            inside, f = _inside(sub_t, sub_edge, (col + 0.5) / n * 2.0,
+                                (1.0 - (row + 0.5) / n) * 2.0)
+            if pick is not None:
+                inside &= pick
+            hit = np.flatnonzero(inside)
+            if not len(hit):
+                continue
+            source = first + (hit if sub_index is None else sub_index[hit])
+            texel = (row[hit] * n + col[hit]).astype(np.int64)
+            _record(texel, source, f[:, hit], owner, bary, multi)
+
+
+def _cover_big(n, uv, index, owner, bary, multi):
+    """The span path for the triangles ``index`` of ``uv`` whose bounds hold many centres."""
+    t, on_edge, _, _ = _edge_terms(uv[index], n)
+    col0, row0 = t[_C0].astype(np.int64), t[_R0].astype(np.int64)
+    col1 = col0 + t[_W].astype(np.int64) - 1
+    rows = t[_H].astype(np.int64)
+    span_tri = np.repeat(np.arange(len(index)), rows)
+    span_row = row0[span_tri] + np.arange(len(span_tri)) - np.repeat(np.cumsum(rows) - rows, rows)
+    span_col0, span_col1 = _row_intervals(n, span_tri, span_row, t)
+    span_col0 = np.maximum(span_col0, col0[span_tri])
+    span_width = np.maximum(np.minimum(span_col1, col1[span_tri]) - span_col0 + 1, 0)
+    keep = span_width > 0
+    span_tri, span_row = span_tri[keep], span_row[keep]
+    span_col0, span_width = span_col0[keep], span_width[keep]
+    ends = np.cumsum(span_width)
+    total = int(ends[-1]) if len(ends) else 0
+    cuts = np.searchsorted(ends, np.arange(CHUNK_TEXELS, total, CHUNK_TEXELS), "right")
+    bounds = np.concatenate([[0], cuts, [len(span_tri)]])
+    for first, last in zip(bounds[:-1], bounds[1:], strict=True):
+        if last > first:
+            _cover_spans(n, span_tri[first:last], span_row[first:last],
+                         span_col0[first:last], span_width[first:last],
+                         t, on_edge, index, owner, bary, multi)
+
+
+def _row_intervals(n, tri, row, t):
     """Per (triangle, row) span, the columns whose centres can be inside: the interval where
-    every edge function is ≥ 0, widened by `_MARGIN`. The rounding of the intercept
-    −(B·v + C)/A is ≈ 1e-16 once clipped to the texture, so the margin never drops a
-    centre that the exact test in `_cover_spans` would accept."""
-    y = 1.0 - (row + 0.5) / n
+    every edge function is ≥ 0, widened by `_MARGIN`. Edges closer to horizontal than
+    1 : 10⁴ are left to the bounds (their crossing is ill-conditioned); for the others the
+    rounding of the crossing is ≈ 1e-12 texels, so the margin never drops a centre that
+    the exact test in `_cover_spans` would accept."""
+    y2 = (1.0 - (row + 0.5) / n) * 2.0
     left = np.full(len(tri), -np.inf)
     right = np.full(len(tri), np.inf)
     for k in range(3):
-        slope = a[k, tri]
-        cross = -(b[k, tri] * y + c[k, tri]) / np.where(slope != 0, slope, 1.0)
-        left = np.where(slope > 0, np.maximum(left, cross), left)
-        right = np.where(slope < 0, np.minimum(right, cross), right)
+        du, dv = t[_DU + k, tri], t[_DV + k, tri]
+        slope = -t[_SIGMA, tri] * dv  # of σ·g in x
+        steep = np.abs(dv) * 1e4 >= np.abs(du)
+        cross = (t[_SU + k, tri] + du * (y2 - t[_SV + k, tri]) / np.where(dv != 0, dv, 1.0)) / 2
+        left = np.where(steep & (slope > 0), np.maximum(left, cross), left)
+        right = np.where(steep & (slope < 0), np.minimum(right, cross), right)
     first = np.ceil(np.clip(left, -1.0, 2.0) * n - 0.5 - _MARGIN)
     last = np.floor(np.clip(right, -1.0, 2.0) * n - 0.5 + _MARGIN)
     return first.astype(np.int64), last.astype(np.int64)
 
 
-def _cover_spans(n, tri, row, col0, width, edges, index, owner, bary, multi):
-    """Test one chunk of spans' texel centres and record the hits (later triangles win)."""
-    a, b, c, on_edge = edges
+def _cover_spans(n, tri, row, col0, width, t, on_edge, index, owner, bary, multi):
+    """Test one chunk of spans' texel centres and record the hits."""
     total = int(width.sum())
     col = np.repeat(col0 - (np.cumsum(width) - width), width) + np.arange(total)
-    x = (col + 0.5) / n
-    y = 1.0 - (row + 0.5) / n
+    x2 = (col + 0.5) / n * 2.0
+    y2 = (1.0 - (row + 0.5) / n) * 2.0
     inside = np.ones(total, dtype=bool)
     f = np.empty((3, total))
-    for k in range(3):  # per span the row's part B·v + C is shared; per texel add A·u
-        fk = np.repeat(a[k, tri], width) * x + np.repeat(b[k, tri] * y + c[k, tri], width)
-        inside &= (fk > 0) | ((fk == 0) & np.repeat(on_edge[k, tri], width))
-        f[k] = fk
-    if not inside.any():
-        return
+    sigma = np.repeat(t[_SIGMA, tri], width)
+    for k in range(3):  # per span the row's part du·(2y − sv) is shared
+        du, dv, su, sv = t[_DU + k, tri], t[_DV + k, tri], t[_SU + k, tri], t[_SV + k, tri]
+        g = f[k]
+        np.subtract(np.repeat(du * (y2 - sv), width),
+                    np.repeat(dv, width) * (x2 - np.repeat(su, width)), out=g)
+        g *= sigma
+        inside &= (g > 0.0) | ((g == 0.0) & np.repeat(on_edge[k, tri], width))
     hit = np.flatnonzero(inside)
+    if not len(hit):
+        return
     span = np.repeat(np.arange(len(tri)), width)[hit]
-    texel = row[span] * n + col[hit]
-    source = index[tri[span]]
-    f = f[:, hit]
+    _record(row[span] * n + col[hit], index[tri[span]], f[:, hit], owner, bary, multi)
+
+
+def _record(texel, source, f, owner, bary, multi):
+    """Record hits: texel, triangle index, edge functions (3, k). The highest triangle index
+    wins a texel whatever the order hits arrive in; a texel hit more than once (in one
+    call or over several) is an overlap."""
     before = owner[texel]
-    # A texel hit twice in one chunk, or hit again after an earlier chunk, is an overlap;
-    # the highest triangle index wins (chunks run in triangle order).
-    np.maximum.at(owner, texel, source)
-    win = owner[texel] == source
-    multi[texel[(before >= 0) | ~win]] = True
-    if win.all():
-        bary[:, texel] = f / f.sum(axis=0)
+    owner[texel] = source
+    if (before < 0).all() and (owner[texel] == source).all():  # fresh, distinct texels
+        win = None
     else:
-        fw = f[:, win]
-        bary[:, texel[win]] = fw / fw.sum(axis=0)
+        owner[texel] = before
+        np.maximum.at(owner, texel, source)
+        win = owner[texel] == source
+        multi[texel[(before >= 0) | ~win]] = True
+        texel, f = texel[win], f[:, win]
+    total = f[0] + f[1] + f[2]
+    bary[texel] = np.stack([f[0] / total, f[1] / total, f[2] / total], axis=1)

@@ -132,8 +132,10 @@ def triangle_uvs(uv: UVPrimvar, corners: np.ndarray, triangles: np.ndarray,
         what = "face-vertices" if face_varying else "points"
         raise ValueError(f"primvar '{uv.name}' has {len(uv.values)} values ({uv.interpolation}) "
                          f"but the mesh has {expected} {what}")
-    lookup = np.asarray(corners if face_varying else triangles, dtype=np.int64).reshape(-1, 3)
-    return uv.values[lookup]
+    lookup = np.asarray(corners if face_varying else triangles).reshape(-1, 3)
+    # One 16-byte (u, v) pair per element: a single take, far faster than row indexing.
+    pairs = np.ascontiguousarray(uv.values, dtype=np.float64).view(np.complex128).reshape(-1)
+    return pairs.take(lookup).view(np.float64).reshape(-1, 3, 2)
 
 
 @dataclass(frozen=True, slots=True)
@@ -163,10 +165,27 @@ def texel_points(uv_triangles: np.ndarray, world_points: np.ndarray, triangles: 
                  size: int):
     """(raster, world positions (t, 3) of the covered texel centres in row-major order)."""
     raster = rasterise(uv_triangles, size)
-    covered = raster.covered
-    corners = np.asarray(world_points, dtype=np.float64)[np.asarray(triangles)[raster.triangle[covered]]]
-    points = np.einsum("tk,tkj->tj", raster.barycentric[covered], corners)
-    return raster, points
+    owner = raster.triangle.reshape(-1)
+    flat = np.flatnonzero(owner >= 0)
+    tri = owner[flat]
+    weights = raster.barycentric.reshape(-1, 3)[flat]
+    triangles = np.asarray(triangles).reshape(-1, 3)
+    world = np.asarray(world_points, dtype=np.float64)
+    # Per coordinate and corner, 1-D gathers from contiguous columns; the points come out
+    # as a (t, 3) view of (3, t) columns, the layout the rules compute in.
+    columns = [np.ascontiguousarray(world[:, j]) for j in range(3)]
+    out = np.empty((3, len(flat)))
+    for k in range(3):
+        corner = triangles[:, k].take(tri)
+        wk = np.ascontiguousarray(weights[:, k])
+        for j in range(3):
+            term = columns[j].take(corner)
+            if k == 0:
+                np.multiply(wk, term, out=out[j])
+            else:
+                term *= wk
+                out[j] += term
+    return raster, out.T
 
 
 def weigh_texels(uv_triangles: np.ndarray, world_points: np.ndarray, triangles: np.ndarray,
@@ -202,12 +221,13 @@ def bake_texture(prim: Usd.Prim, time: Usd.TimeCode, world_points: np.ndarray,
 
     ``world_points`` (n, 3) and ``triangles`` (m, 3) are the mesh's world points and fan
     triangles (as :func:`usdprobe.scene.read_surface` gives them); ``corners`` the same
-    triangles as face-vertex indices (``None``: read them with `read_corners`); ``volumes``
+    triangles as face-vertex indices (``None``: read with `read_corners` when the UVs
+    are faceVarying, the only case that needs them); ``volumes``
     the probes ``rule.select`` chose for the prim, in slot order. Raises ValueError with the
     skip reason when the prim has no usable UV set or no texel centre falls in its UVs.
     """
     uv = read_uv_primvar(prim, time, uv_name)
-    if corners is None:
+    if corners is None and uv.interpolation == UsdGeom.Tokens.faceVarying:  # else unused
         corners = read_corners(prim, time, len(world_points))
     uv_triangles = triangle_uvs(uv, corners, triangles, len(world_points))
     result = weigh_texels(uv_triangles, world_points, triangles, volumes, rule.weigh, size,
