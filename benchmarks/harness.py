@@ -49,12 +49,22 @@ def generate(path: Path, meshes: int, points: int, probes: int, seed: int = 7) -
     stage = Usd.Stage.Open(layer)
     UsdGeom.SetStageUpAxis(stage, "Y")
     stage.SetDefaultPrim(UsdGeom.Xform.Define(stage, "/World").GetPrim())
-    for k in range(meshes):
-        mesh = UsdGeom.Mesh.Define(stage, f"/World/Geo/g{k // 1000}/m{k}")
-        offset = (rng.uniform(0, extent, 3) * (1, 0.1, 1)).astype(np.float32)
-        mesh.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(grid * 1.5 + offset))
-        mesh.GetFaceVertexCountsAttr().Set(counts)
-        mesh.GetFaceVertexIndicesAttr().Set(indices)
+    offsets = (rng.uniform(0, extent, (meshes, 3)) * (1, 0.1, 1)).astype(np.float32)
+    with Sdf.ChangeBlock():  # Sdf specs: 100k meshes in seconds, not minutes
+        for k in range(meshes):
+            spec = Sdf.CreatePrimInLayer(layer, f"/World/Geo/g{k // 1000}/m{k}")
+            spec.specifier = Sdf.SpecifierDef
+            spec.typeName = "Mesh"
+            for name, type_name, value in (
+                    ("points", Sdf.ValueTypeNames.Point3fArray,
+                     Vt.Vec3fArray.FromNumpy(grid * 1.5 + offsets[k])),
+                    ("faceVertexCounts", Sdf.ValueTypeNames.IntArray, counts),
+                    ("faceVertexIndices", Sdf.ValueTypeNames.IntArray, indices)):
+                Sdf.AttributeSpec(spec, name, type_name).default = value
+        for path in ("/World/Geo", *(f"/World/Geo/g{g}" for g in range((meshes + 999) // 1000))):
+            group = layer.GetPrimAtPath(path)
+            group.specifier = Sdf.SpecifierDef
+            group.typeName = "Xform"
     # Probe boxes scale with the scene so that each mesh meets a few of them.
     scale = extent / max(np.sqrt(probes), 1.0)
     for k in range(probes):

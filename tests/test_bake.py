@@ -300,3 +300,18 @@ def test_paths_limit_the_bake_to_those_items(tmp_path):
     report = bake_stage(stage, paths=["/World/B"])
     assert [p.path for p in report.baked] == ["/World/B"]
     assert not stage.GetPrimAtPath("/World/A").HasAPI("ReflectionProbeBindingAPI")
+
+
+@pytest.mark.parametrize("points,reason", [
+    ([(0, 0, 0), (float("nan"), 0, 0), (0, 0, 1)], "points[1] is not finite"),
+    ([], "points is empty"),
+])
+def test_unreadable_points_skip_the_mesh_and_the_rest_bakes(tmp_path, points, reason):
+    stage = new_stage(tmp_path / "s.usda")
+    add_grid(stage, "/World/Good", 4, 6, 3, 4, 6, 3)
+    add_mesh(stage, "/World/Bad", points, [3] if points else [], [0, 1, 2] if points else [])
+    add_probe(stage, "/World/Probes/P", (0, -5, 0), (10, 5, 10))
+    report = bake_stage(stage)
+    assert [p.path for p in report.baked] == ["/World/Good"]
+    (note,) = report.skipped
+    assert note.path == "/World/Bad" and note.reason.startswith(reason)

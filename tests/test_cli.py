@@ -200,3 +200,25 @@ def test_frames_stage_uses_the_stage_time_range(tmp_path, capsys):
     assert "room.usda has no startTimeCode/endTimeCode" in capsys.readouterr().err
     assert main(["bake", str(ROOM), "-o", str(out), "--frames", "1:2", "--time", "1"]) == 2
     assert "either --time or --frames" in capsys.readouterr().err
+
+
+def _validator_findings(path: Path) -> set[tuple[str, str, tuple[str, ...]]]:
+    """(validator, error name, prim sites) from every validator in USD's registry."""
+    from pxr import UsdValidation
+
+    validators = UsdValidation.ValidationRegistry().GetOrLoadAllValidators()
+    stage = Usd.Stage.Open(str(path))
+    found = set()
+    for error in UsdValidation.ValidationContext(validators).Validate(stage):
+        validator = error.GetValidator()
+        sites = tuple(sorted(str(s.GetPrim().GetPath()) for s in error.GetSites() if s.IsPrim()))
+        found.add((validator.GetMetadata().name if validator else "", error.GetName(), sites))
+    return found
+
+
+@pytest.mark.parametrize("sample", ["room.usda", "clean/probe_box.usda"])
+def test_usd_validators_find_nothing_new_on_the_output(tmp_path, sample):
+    out = tmp_path / "baked.usda"
+    assert main(["bake", str(SAMPLES / sample), "-o", str(out), "--quiet"]) == 0
+    before, after = _validator_findings(SAMPLES / sample), _validator_findings(out)
+    assert after <= before, after - before
