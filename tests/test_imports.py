@@ -39,9 +39,10 @@ def test_kernels_import_only_kernels():
 
 
 def test_only_the_edges_author_usd():
-    """Only author.py (and the file edge, layers.py) create specs or save layers."""
+    """Only the sinks author.py and carry.py (incremental bakes: bindings copied from a previous
+    output) and the file edge, layers.py, create specs or save layers."""
     for path in PACKAGE.glob("*.py"):
-        if path.stem in {"author", "layers", "schema_gen"}:
+        if path.stem in {"author", "carry", "layers", "schema_gen"}:
             continue
         text = path.read_text()
         for call in ("Sdf.AttributeSpec(", "Sdf.CreatePrimInLayer(", ".Export(", ".Save("):

@@ -148,6 +148,9 @@ def test_wheel_contents(wheel: Path) -> None:
         "usdprobe/plugInfo/plugInfo.json",
         "usdprobe/schema/generatedSchema.usda",
         "usdprobe/schema/schema.usda",
+        "usdprobe/usdview_plugin/plugInfo.json",
+        "usdprobe/usdview_plugin/__init__.py",
+        "usdprobe/usdview_plugin/commands.py",
     ):
         assert member in names, f"{member} missing from {wheel.name}"
     assert not any(n.startswith(("tests/", "schema/", "plugInfo/")) for n in names)

@@ -29,6 +29,8 @@ def _run_bake(args: argparse.Namespace) -> int:
     from .bake import BakeOptions, frame_range
     from .layers import check_output_path, open_layer, output_layer, save_in_place, save_output
 
+    if args.incremental and args.no_fingerprints:
+        raise UsageError("--incremental stores new fingerprints; drop --no-fingerprints")
     frames = frame_range(args.frames) if args.frames not in (None, "stage") else None
     if args.frames is not None and args.time is not None:
         raise UsageError("give either --time or --frames, not both")
@@ -46,7 +48,8 @@ def _run_bake(args: argparse.Namespace) -> int:
     layer = open_layer(args.input)
     target = layer if args.in_place else output_layer(layer, args.output)
     report = _bake_layer(target, options, quiet=args.quiet,
-                         stage_range=args.input if args.frames == "stage" else None)
+                         stage_range=args.input if args.frames == "stage" else None,
+                         previous=args.incremental, fingerprints=not args.no_fingerprints)
     if args.in_place:
         save_in_place(layer)
     else:
@@ -64,12 +67,15 @@ def _run_bake(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _bake_layer(layer, options, quiet: bool, stage_range: str | None = None):
+def _bake_layer(layer, options, quiet: bool, stage_range: str | None = None,
+                previous: str | None = None, fingerprints: bool = True):
     """Bake a stage on ``layer``; the stage is gone on return, so the layer can be re-pointed
-    (relative sublayer path) without USD recomposing it."""
+    (relative sublayer path) without USD recomposing it. The layer records the input
+    fingerprints; with ``previous`` only what changed since that output is re-baked."""
     import dataclasses
 
     from .bake import bake_stage, stage_frames
+    from .incremental import bake_with_fingerprints
     from .layers import open_stage
     from .progress import ProgressBar
 
@@ -78,14 +84,18 @@ def _bake_layer(layer, options, quiet: bool, stage_range: str | None = None):
         options = dataclasses.replace(options, frames=stage_frames(stage, stage_range))
     bar = None if quiet else ProgressBar("baking")
     try:
-        return bake_stage(stage, options, progress=bar)
+        if not fingerprints:
+            return bake_stage(stage, options, progress=bar)
+        return bake_with_fingerprints(stage, options, progress=bar, previous=previous)
     finally:
         if bar:
             bar.close()
 
 
 def _run_plugin_path(args: argparse.Namespace) -> int:
-    print(plugin_path())
+    from .plugin import usdview_plugin_path
+
+    print(usdview_plugin_path() if args.usdview else plugin_path())
     return EXIT_OK
 
 
@@ -225,6 +235,13 @@ def build_parser() -> argparse.ArgumentParser:
                       help="the dask scheduler, e.g. tcp://10.0.0.5:8786 (with --executor dask)")
     bake.add_argument("--json", action="store_true", help="print the bake report as JSON on stdout")
     bake.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    bake.add_argument("--no-fingerprints", action="store_true",
+                      help="do not store the input fingerprints that --incremental needs (saves "
+                           "hashing every mesh: about a third of a plain bake's time)")
+    bake.add_argument("--incremental", metavar="PREVIOUS",
+                      help="re-bake only the prims whose inputs changed since PREVIOUS (an earlier "
+                           "output of this input; its fingerprints say what changed) and copy "
+                           "the other bindings from it")
     bake.set_defaults(run=_run_bake)
 
     validate = commands.add_parser(
@@ -291,6 +308,8 @@ def build_parser() -> argparse.ArgumentParser:
         "plugin-path", help="print the folder to add to PXR_PLUGINPATH_NAME",
         description="Print the folder holding usdprobe's plugInfo.json, for hosts (usdview, "
                     "DCCs) that should know the schemas without importing usdprobe.")
+    path.add_argument("--usdview", action="store_true",
+                      help="print the folder of the usdview plugin (the Reflection Probes menu) instead")
     path.set_defaults(run=_run_plugin_path)
     return parser
 

@@ -68,6 +68,16 @@ def plugin_path() -> str:
     )
 
 
+def usdview_plugin_path() -> str:
+    """The folder holding the usdview plugin's ``plugInfo.json`` (the Reflection Probes menu),
+    to add to ``PXR_PLUGINPATH_NAME`` beside :func:`plugin_path`. Does not import pxr."""
+    folder = _PACKAGE_DIR / "usdview_plugin"
+    if not (folder / "plugInfo.json").is_file():
+        raise RegistrationError(f"usdprobe's usdview plugin is missing: no {folder / 'plugInfo.json'}; "
+                                "reinstall usdprobe")
+    return str(folder)
+
+
 def _too_late_message(path: str) -> str:
     return (
         "usdprobe's USD schemas (ReflectionProbeAPI, ReflectionProbeBindingAPI) are not "

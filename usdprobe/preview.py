@@ -52,6 +52,9 @@ class PreviewOptions:
     bake: BakeOptions = BakeOptions()
     radiance: bool = False
     png: str | None = None
+    colours: bool = True  # author displayColor on the bound prims
+    guides: bool = True  # author the probe volume guides
+    paths: frozenset[str] | None = None  # colour only these bake items (the palette stays the stage's)
 
 
 @dataclass
@@ -319,6 +322,9 @@ def preview_stage(stage: Usd.Stage, options: PreviewOptions | None = None) -> Pr
     prototypes = PrototypeCache(code)
     try:
         for item, targets, weights, sky in bindings:
+            if not options.colours or (options.paths is not None
+                                       and str(item.prim.GetPath()) not in options.paths):
+                continue
             space = rendering_space(item.prim)
             spaces.add(space)
             try:
@@ -331,7 +337,7 @@ def preview_stage(stage: Usd.Stage, options: PreviewOptions | None = None) -> Pr
             meshes.extend(picture)
     finally:
         colourer.close()
-    for volume in probes.volumes:
+    for volume in probes.volumes if options.guides else ():
         space = rendering_space(stage.GetPrimAtPath(volume.path))
         colour = colourer.palette(space)[volume.path]
         guide = _author_guide(stage, volume, colour, space, code, xforms)

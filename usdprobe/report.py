@@ -38,6 +38,7 @@ class BakeReport:
     output: str | None = None
     frames: list[float] | None = None  # time codes baked as time samples, if any
     notes: list[str] = field(default_factory=list)  # how the bake treated the stage as a whole
+    incremental: dict | None = None  # --incremental: items re-baked (by reason) and reused
 
     @property
     def probes_used(self) -> list[str]:
@@ -79,11 +80,15 @@ class BakeReport:
                 "warnings": [{"path": n.path, "reason": n.reason} for n in self.probe_warnings],
             },
             "timings": {k: round(v, 6) for k, v in self.timings.items()},
+            **({"incremental": self.incremental} if self.incremental is not None else {}),
         }
 
     def summary(self) -> str:
         """One line for people."""
         where = f" → {self.output}" if self.output else ""
+        if self.incremental is not None:
+            where += (f" (incremental: {self.incremental['rebaked']} re-baked, "
+                      f"{self.incremental['reused']} reused)")
         return (f"baked {len(self.baked)} prim(s) with rule {self.rule} (rotation {self.rotation}), "
                 f"{len(self.probes_used)} of {len(self.probes)} probe(s) used, "
                 f"{len(self.skipped)} prim(s) skipped in {self.timings.get('total', 0.0):.2f} s{where}")
