@@ -127,14 +127,14 @@ def run_child(args: list[str]) -> tuple[float, float, float]:
 
 
 def measure(meshes: int, points: int, probes: int, rule: str, repeat: int,
-            jobs: int = 1) -> dict:
+            jobs: int = 1, extra: tuple[str, ...] = ()) -> dict:
     WORK.mkdir(exist_ok=True)
     scene = WORK / f"scene_{meshes}x{points}_p{probes}.usdc"
     if not scene.exists():
         generate(scene, meshes, points, probes)
     floor_cmd = [__file__, "--floor", str(scene), str(WORK / "floor.usdc")]
     bake_cmd = ["-m", "usdprobe", "bake", str(scene), "-o", str(WORK / "bake.usdc"), "--quiet",
-                "--rule", rule] + (["--jobs", str(jobs)] if jobs > 1 else [])
+                "--rule", rule, *extra] + (["--jobs", str(jobs)] if jobs > 1 else [])
     floors, bakes = [], []
     for _ in range(repeat):  # alternate, so that machine noise hits both alike
         floors.append(run_child(floor_cmd))
@@ -146,6 +146,7 @@ def measure(meshes: int, points: int, probes: int, rule: str, repeat: int,
     floor_c = statistics.median(f[2] for f in floors)
     bake_c = statistics.median(b[2] for b in bakes)
     return {"meshes": meshes, "points": points, "probes": probes, "rule": rule, "jobs": jobs,
+            "bake_args": list(extra),
             "floor_s": floor_t, "bake_s": bake_t, "time_ratio": bake_t / floor_t,
             "floor_cpu_s": floor_c, "bake_cpu_s": bake_c, "cpu_ratio": bake_c / floor_c,
             "floor_mib": floor_m, "bake_mib": bake_m, "memory_ratio": bake_m / floor_m,
@@ -164,10 +165,13 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--json", help="append the result as one JSON line to this file")
+    ap.add_argument("--no-fingerprints", action="store_true",
+                    help="bake with --no-fingerprints (no --incremental support, less hashing)")
     a = ap.parse_args()
-    r = measure(a.meshes, a.points, a.probes, a.rule, a.repeat, a.jobs)
+    extra = ("--no-fingerprints",) if a.no_fingerprints else ()
+    r = measure(a.meshes, a.points, a.probes, a.rule, a.repeat, a.jobs, extra)
     print(f"{r['meshes']} meshes × {r['points']} points, {r['probes']} probes, rule {r['rule']}, "
-          f"jobs {r['jobs']}: floor {r['floor_s']:.2f} s / {r['floor_mib']:.0f} MiB, "
+          f"jobs {r['jobs']} {' '.join(r['bake_args'])}: floor {r['floor_s']:.2f} s / {r['floor_mib']:.0f} MiB, "
           f"bake {r['bake_s']:.2f} s / {r['bake_mib']:.0f} MiB → ×{r['time_ratio']:.2f} time, "
           f"×{r['memory_ratio']:.2f} memory; CPU {r['floor_cpu_s']:.2f} s vs "
           f"{r['bake_cpu_s']:.2f} s → ×{r['cpu_ratio']:.2f}")

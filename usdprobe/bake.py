@@ -35,7 +35,7 @@ EXECUTORS = ("process", "dask")  # usdprobe.parallel.EXECUTORS holds the impleme
 DEFAULT_TEXTURE_SIZE = 512
 
 # Prims are weighed and written in batches: one ChangeBlock per batch, bounded memory.
-_BATCH = 256
+_BATCH = 64
 
 Progress = Callable[[int, int], None]
 
@@ -291,7 +291,9 @@ def merge_frames(path: str, rule: str, times: Sequence[float | None],
     """One binding from per-frame (probes, weights, sky): the relationship holds the union
     of the frames' probes in order of first use, each frame's weights expanded to it."""
     union, weights = _union_slots([(probes, w) for probes, w, _ in per_frame])
-    values = tuple((t, w, sky) for t, w, (_, _, sky) in zip(times, weights, per_frame, strict=True))
+    # float32 now: what the layer stores anyway, and half the memory while a batch waits.
+    values = tuple((t, w.astype(np.float32), np.asarray(sky, np.float32))
+                   for t, w, (_, _, sky) in zip(times, weights, per_frame, strict=True))
     return BindingValues(path, union, rule, values)
 
 
