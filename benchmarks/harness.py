@@ -170,8 +170,9 @@ def main() -> None:
     a = ap.parse_args()
     extra = ("--no-fingerprints",) if a.no_fingerprints else ()
     r = measure(a.meshes, a.points, a.probes, a.rule, a.repeat, a.jobs, extra)
+    args = " ".join(r["bake_args"])
     print(f"{r['meshes']} meshes × {r['points']} points, {r['probes']} probes, rule {r['rule']}, "
-          f"jobs {r['jobs']} {' '.join(r['bake_args'])}: floor {r['floor_s']:.2f} s / {r['floor_mib']:.0f} MiB, "
+          f"jobs {r['jobs']} {args}: floor {r['floor_s']:.2f} s / {r['floor_mib']:.0f} MiB, "
           f"bake {r['bake_s']:.2f} s / {r['bake_mib']:.0f} MiB → ×{r['time_ratio']:.2f} time, "
           f"×{r['memory_ratio']:.2f} memory; CPU {r['floor_cpu_s']:.2f} s vs "
           f"{r['bake_cpu_s']:.2f} s → ×{r['cpu_ratio']:.2f}")

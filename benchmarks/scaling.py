@@ -71,7 +71,7 @@ def main() -> None:
     rows = []
     for meshes in (m for m in MESHES if m <= a.max_meshes):
         for probes in PROBES:
-            row = measure(meshes, a.points, probes, "urp", a.repeat)
+            row = measure(meshes, a.points, probes, "urp", a.repeat, extra=("--no-fingerprints",))
             print(f"{meshes:>7} meshes, {probes:>5} probes: bake {row['bake_s']:.2f} s, "
                   f"floor {row['floor_s']:.2f} s, {row['bake_us_per_mesh']:.0f} µs/mesh", flush=True)
             rows.append(row)
