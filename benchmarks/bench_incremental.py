@@ -24,7 +24,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom
 import usdprobe  # noqa: F401  registers the schemas first
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_bake import WORK, generate
+from harness import WORK, generate
 
 from usdprobe.bake import BakeOptions, bake_stage
 from usdprobe.incremental import LiveBake, bake_with_fingerprints, incremental_bake

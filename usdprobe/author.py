@@ -39,19 +39,24 @@ def collapse(values: np.ndarray) -> tuple[np.ndarray, str]:
     """(float32 values, interpolation): one row and ``constant`` when every row agrees."""
     v = np.asarray(values, dtype=np.float32)
     rows = v.reshape(len(v), -1)
-    # Most per-point rows differ early: compare a few rows first, then all of them.
-    if len(rows) and np.array_equal(rows[:8], np.broadcast_to(rows[0], rows[:8].shape)) \
-            and np.all(rows == rows[0]):
-        return rows[:1].copy(), "constant"
-    return rows, "vertex"
+    if not len(rows):
+        return rows, "vertex"
+    # Most per-point rows differ early: on long arrays compare a few rows first.
+    if len(rows) > 64 and (rows[1:8] != rows[0]).any():
+        return rows, "vertex"
+    if (rows != rows[0]).any():
+        return rows, "vertex"
+    return rows[:1].copy(), "constant"
 
 
 def _attribute_spec(prim_spec: Sdf.PrimSpec, name: str, type_name,
-                    variability=Sdf.VariabilityVarying) -> Sdf.AttributeSpec:
-    """A fresh spec: a previous bake's default, time samples and metadata never linger."""
-    spec = prim_spec.attributes.get(name)
-    if spec is not None:
-        prim_spec.RemoveProperty(spec)
+                    variability=Sdf.VariabilityVarying, fresh: bool = False) -> Sdf.AttributeSpec:
+    """A new spec: a previous bake's default, time samples and metadata never linger.
+    ``fresh``: the prim spec was just created, so there is nothing to remove."""
+    if not fresh:
+        spec = prim_spec.layer.GetAttributeAtPath(prim_spec.path.AppendProperty(name))
+        if spec is not None:
+            prim_spec.RemoveProperty(spec)
     return Sdf.AttributeSpec(prim_spec, name, type_name, variability, declaresCustom=False)
 
 
@@ -66,7 +71,8 @@ def _apply_binding_api(prim_spec: Sdf.PrimSpec) -> None:
     prim_spec.SetInfo("apiSchemas", ops)
 
 
-def _write_primvar(prim_spec: Sdf.PrimSpec, name: str, samples, element_size: int) -> str:
+def _write_primvar(prim_spec: Sdf.PrimSpec, name: str, samples, element_size: int,
+                   fresh: bool = False) -> str:
     """Write (time, values) samples of one primvar; ``constant`` only if every sample is.
 
     Samples that all hold the same values are written once, as the default.
@@ -77,7 +83,7 @@ def _write_primvar(prim_spec: Sdf.PrimSpec, name: str, samples, element_size: in
     collapsed = [collapse(values) for _, values in samples]
     constant = all(interp == "constant" for _, interp in collapsed)
     interpolation = "constant" if constant else "vertex"
-    spec = _attribute_spec(prim_spec, name, Sdf.ValueTypeNames.FloatArray)
+    spec = _attribute_spec(prim_spec, name, Sdf.ValueTypeNames.FloatArray, fresh=fresh)
     layer = prim_spec.layer
     for (time, values), (rows, _) in zip(samples, collapsed, strict=True):
         array = Vt.FloatArray.FromNumpy((rows if constant else values).reshape(-1))
@@ -99,40 +105,49 @@ def write_binding(stage: Usd.Stage, binding: BindingValues) -> str:
     (``none`` when there are no probes). Uses only the Sdf API, so it is safe inside a
     ChangeBlock.
     """
-    prim = stage.GetPrimAtPath(binding.path)
-    weaker = prim.GetAttribute(WEIGHTS) if prim else None
-    block_weaker = bool(weaker and weaker.HasAuthoredValue()) and not binding.probes
+    block_weaker = False
+    if not binding.probes:  # only then can a weaker layer's weights show through
+        prim = stage.GetPrimAtPath(binding.path)
+        weaker = prim.GetAttribute(WEIGHTS) if prim else None
+        block_weaker = bool(weaker and weaker.HasAuthoredValue())
     target = stage.GetEditTarget()
     layer = target.GetLayer()
     spec_path = target.MapToSpecPath(Sdf.Path(binding.path))
-    prim_spec = layer.GetPrimAtPath(spec_path) or Sdf.CreatePrimInLayer(layer, spec_path)
-    _apply_binding_api(prim_spec)
+    prim_spec = layer.GetPrimAtPath(spec_path)
+    fresh = prim_spec is None  # a new spec has no properties to replace (the usual case)
+    if fresh:
+        prim_spec = Sdf.CreatePrimInLayer(layer, spec_path)
+        prim_spec.SetInfo("apiSchemas", Sdf.TokenListOp.Create(prependedItems=[BINDING_API]))
+    else:
+        _apply_binding_api(prim_spec)
 
-    rel = prim_spec.relationships.get(PROBES_REL)
+    rel = None if fresh else layer.GetRelationshipAtPath(spec_path.AppendProperty(PROBES_REL))
     if rel is None:
         rel = Sdf.RelationshipSpec(prim_spec, PROBES_REL, custom=False)
     rel.targetPathList.ClearEditsAndMakeExplicit()
     rel.targetPathList.explicitItems = [Sdf.Path(p) for p in binding.probes]
 
-    rule = _attribute_spec(prim_spec, RULE, Sdf.ValueTypeNames.Token, Sdf.VariabilityUniform)
+    rule = _attribute_spec(prim_spec, RULE, Sdf.ValueTypeNames.Token, Sdf.VariabilityUniform,
+                           fresh=fresh)
     rule.default = binding.rule
 
     k = len(binding.probes)
     if k:
-        interpolation = _write_primvar(prim_spec, WEIGHTS, [(t, w) for t, w, _ in binding.values], k)
+        interpolation = _write_primvar(prim_spec, WEIGHTS, [(t, w) for t, w, _ in binding.values],
+                                       k, fresh)
     else:
         interpolation = "none"
-        existing = prim_spec.attributes.get(WEIGHTS)
+        existing = layer.GetAttributeAtPath(spec_path.AppendProperty(WEIGHTS))
         if existing is not None:
             prim_spec.RemoveProperty(existing)
         if block_weaker:
             spec = _attribute_spec(prim_spec, WEIGHTS, Sdf.ValueTypeNames.FloatArray)
             spec.default = Sdf.ValueBlock()
-    _write_primvar(prim_spec, SKY_WEIGHT, [(t, sky) for t, _, sky in binding.values], 1)
+    _write_primvar(prim_spec, SKY_WEIGHT, [(t, sky) for t, _, sky in binding.values], 1, fresh)
     if binding.texture:
-        spec = _attribute_spec(prim_spec, WEIGHTS_TEXTURE, Sdf.ValueTypeNames.Asset)
+        spec = _attribute_spec(prim_spec, WEIGHTS_TEXTURE, Sdf.ValueTypeNames.Asset, fresh=fresh)
         spec.default = Sdf.AssetPath(binding.texture)
         spec.SetInfo("interpolation", "constant")
-    elif WEIGHTS_TEXTURE in prim_spec.attributes:  # a vertex bake replaces a texture bake
-        prim_spec.RemoveProperty(prim_spec.attributes[WEIGHTS_TEXTURE])
+    elif not fresh and (stale := layer.GetAttributeAtPath(spec_path.AppendProperty(WEIGHTS_TEXTURE))):
+        prim_spec.RemoveProperty(stale)  # a vertex bake replaces a texture bake
     return interpolation
