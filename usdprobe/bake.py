@@ -20,7 +20,7 @@ from pxr import Sdf, Usd, UsdGeom
 from .area import area_weighted_mean
 from .author import BindingValues, write_binding
 from .errors import UsageError
-from .instances import PrototypeCache, instance_matrices, place
+from .instances import PrototypeCache, instancer_placements, place
 from .report import BakedPrim, BakeReport, Note
 from .rules import Rule, get_rule
 from .scene import BakeItem, bake_time, composition_problems, read_mesh_surface, read_probes, renderable_prims
@@ -368,15 +368,8 @@ def _weigh_mean(surface: Surface, rule: Rule, probes: ProbeSet, max_probes: int 
 
 def _bind_instancer(prim: Usd.Prim, rule: Rule, frame: _Frame, max_probes: int | None):
     """One tuple per instance; the probes are the union over the instances."""
-    instancer = UsdGeom.PointInstancer(prim)
-    world = np.array(frame.xforms.GetLocalToWorldTransform(prim))
-    matrices, proto_indices, shown = instance_matrices(instancer, frame.code, world)
-    stage = prim.GetStage()
-    targets = instancer.GetPrototypesRel().GetForwardedTargets()
-    parts = [frame.prototypes.parts(stage.GetPrimAtPath(t)) for t in targets]
-    if len(proto_indices) and (proto_indices.min() < 0 or proto_indices.max() >= len(parts)):
-        raise ValueError(f"protoIndices holds {int(proto_indices.max())}, but the "
-                         f"instancer has {len(parts)} prototype(s)")
+    matrices, proto_indices, shown, parts = instancer_placements(prim, frame.code, frame.xforms,
+                                                                 frame.prototypes)
     rows = []
     for i, matrix in enumerate(matrices):
         if not shown[i] or not parts[proto_indices[i]]:

@@ -21,7 +21,7 @@ import numpy as np
 from pxr import Usd, UsdGeom, Vt
 
 from . import __version__
-from .instances import PrototypeCache, instance_matrices, place
+from .instances import PrototypeCache, instancer_placements, place
 from .scene import BakeItem, read_mesh_arrays, read_mesh_surface, read_probes, renderable_prims
 from .selection import ProbeSet
 from .volumes import ProbeVolume
@@ -190,12 +190,8 @@ def _surfaces(item: BakeItem, frame: FrameReader, uv: str | None):
         matrix = np.array(frame.xforms.GetLocalToWorldTransform(prim))
         yield place(parts, str(prim.GetPath()), matrix), [p.triangles for p in parts]
         return
-    instancer = UsdGeom.PointInstancer(prim)
-    world = np.array(frame.xforms.GetLocalToWorldTransform(prim))
-    matrices, proto_indices, shown = instance_matrices(instancer, frame.code, world)
-    stage = prim.GetStage()
-    targets = instancer.GetPrototypesRel().GetForwardedTargets()
-    parts = [frame.prototypes.parts(stage.GetPrimAtPath(t)) for t in targets]
+    matrices, proto_indices, shown, parts = instancer_placements(prim, frame.code, frame.xforms,
+                                                                 frame.prototypes)
     yield place((), str(prim.GetPath()), np.eye(4)), [matrices, proto_indices, shown,
                                                       np.array([len(parts)])]
     for i, matrix in enumerate(matrices):

@@ -62,6 +62,7 @@ from .fingerprints import (
     probe_prints,
 )
 from .instances import PrototypeCache
+from .layers import open_layer
 from .report import BakedPrim, BakeReport, Note
 from .scene import BakeItem, has_probe_api, renderable_prims
 from .selection import forward_plus_order
@@ -268,17 +269,11 @@ def incremental_bake(stage: Usd.Stage, previous: str | Sdf.Layer, options: BakeO
 def _previous_layer(previous: str | Sdf.Layer) -> tuple[Sdf.Layer, str | None]:
     if isinstance(previous, Sdf.Layer):
         return previous, previous.realPath or None
-    path = Path(previous)
-    if not path.is_file():
-        raise InputError(f"--incremental {previous}: no such file (give a previous bake output)")
     try:
-        # Anonymous: read from disk now, even when a layer of that path is open (and stale).
-        layer = Sdf.Layer.OpenAsAnonymous(str(path))
-    except Tf.ErrorException as exc:
-        raise InputError(f"--incremental {previous}: cannot be read as USD: {exc}") from None
-    if layer is None:
-        raise InputError(f"--incremental {previous}: cannot be read as USD")
-    return layer, str(path.resolve())
+        layer = open_layer(str(previous), anonymous=True)
+    except InputError as exc:
+        raise InputError(f"--incremental {exc} (give a previous bake output)") from None
+    return layer, str(Path(previous).resolve())
 
 
 def _reused_prim(item: BakeItem, options: BakeOptions) -> BakedPrim:

@@ -112,3 +112,19 @@ def instance_matrices(instancer: UsdGeom.PointInstancer, time: Usd.TimeCode,
         bad = int(np.flatnonzero(~np.isfinite(matrices).all(axis=(1, 2)))[0])
         raise ValueError(f"the transform of instance {bad} is not finite at the bake time")
     return matrices, proto_indices[:len(matrices)], mask
+
+
+def instancer_placements(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.XformCache,
+                         prototypes: PrototypeCache):
+    """(world matrices, prototype index per instance, shown mask, parts per prototype) of a
+    PointInstancer at ``time``; ValueError when protoIndices names a missing prototype."""
+    instancer = UsdGeom.PointInstancer(prim)
+    world = np.array(xforms.GetLocalToWorldTransform(prim))
+    matrices, proto_indices, shown = instance_matrices(instancer, time, world)
+    stage = prim.GetStage()
+    targets = instancer.GetPrototypesRel().GetForwardedTargets()
+    parts = [prototypes.parts(stage.GetPrimAtPath(t)) for t in targets]
+    if len(proto_indices) and (proto_indices.min() < 0 or proto_indices.max() >= len(parts)):
+        raise ValueError(f"protoIndices holds {int(proto_indices.max())}, but the "
+                         f"instancer has {len(parts)} prototype(s)")
+    return matrices, proto_indices, shown, parts

@@ -25,8 +25,12 @@ STAGE_METADATA = ("defaultPrim", "upAxis", "metersPerUnit", "kilogramsPerUnit",
 _WRITABLE = (".usda", ".usdc", ".usd")
 
 
-def open_layer(path: str) -> Sdf.Layer:
-    """The input layer, or an InputError that names the file and what went wrong."""
+def open_layer(path: str, anonymous: bool = False) -> Sdf.Layer:
+    """The layer at ``path``, or an InputError that names the file and what went wrong.
+
+    ``anonymous``: a private copy read from disk now, even when a layer of that path is
+    already open (and perhaps stale) in this process.
+    """
     p = Path(path)
     if not p.exists():
         raise InputError(f"{path}: no such file")
@@ -35,7 +39,7 @@ def open_layer(path: str) -> Sdf.Layer:
     if not Sdf.FileFormat.FindByExtension(p.suffix.lstrip(".") or "-"):
         raise InputError(f"{path}: not a USD file (expected .usda, .usdc, .usd or .usdz)")
     try:
-        layer = Sdf.Layer.FindOrOpen(str(p))
+        layer = Sdf.Layer.OpenAsAnonymous(str(p)) if anonymous else Sdf.Layer.FindOrOpen(str(p))
     except Tf.ErrorException as exc:
         raise InputError(f"{path}: cannot be read as USD: {_first_line(exc)}") from None
     if layer is None:
