@@ -4,19 +4,28 @@ Architecture (USD at the edges, numpy in the middle)::
 
     Usd.Stage ──> read ──> probes ──> selection ──> weights ──> author ──> new layer
       scene.py     │      volumes.py  selection.py  weights.py   author.py  layers.py
-                   │      surface.py  area.py       rules.py
+      instances.py │      surface.py  broadphase.py rules.py
+                   │                  area.py
                    └── world-space points, boxes and matrices as numpy arrays
 
-* ``scene``: walks the stage (references, payloads, variants, instances) and reads
-  renderable meshes and probes in world space (USD in).
+* ``scene`` / ``instances``: walk the stage (references, payloads, variants, native
+  instances, PointInstancers, UsdSkel) and read probes and surfaces in world space (USD in).
 * ``volumes``: probe transforms and box values to world-space boxes (SPEC §3);
   ``surface`` / ``topology``: a mesh as world points and fan triangles.
-* ``area`` / ``selection``: surface area inside a box, candidate ranking per prim.
+* ``broadphase`` / ``selection`` / ``area``: the probes near a prim, their ranking, the
+  surface area inside a box.
 * ``weights`` / ``rules``: per-point weights of an engine rule (``urp``, ...; SPEC §4).
-* ``author``: writes ReflectionProbeBindingAPI opinions into the output layer (USD out).
-* ``bake`` ties these together; ``cli`` is the ``usdprobe`` command.
-* ``checks`` (RP001–RP014, one registry), ``cubemap`` (Ar + OpenImageIO) and ``validate``
-  produce ``findings``; ``validators`` registers the checks with USD's UsdValidation.
+* ``author``: writes ReflectionProbeBindingAPI opinions into the edit target (USD out).
+* ``bake`` ties these together (``parallel`` spreads it over processes or dask);
+  ``cli`` is the ``usdprobe`` command.
+* Texture mode: ``rasterise`` and ``padding`` (numpy), ``texture`` (UVs to texel weights),
+  ``texture_file`` (OpenEXR out).
+* Validation: ``checks`` (RP001–RP014, one registry), ``cubemap`` (Ar + OpenImageIO) and
+  ``validate`` produce ``findings``; ``validators`` registers the checks with UsdValidation.
+* Inspection: ``inspect`` (why a prim got its probes), ``preview`` with ``palette``,
+  ``picture`` and ``radiance`` (``cubefaces``, ``colourspaces``).
+* Live updates: ``fingerprints`` and ``carry`` (``--incremental``), ``incremental`` (the
+  notice-driven engine), ``session`` (what the usdview plugin in ``usdview_plugin`` calls).
 
 The codeless schemas live in ``schema/`` with their USD plugin in ``plugInfo/``;
 importing this package registers the plugin (see :mod:`usdprobe.plugin`), which has to
