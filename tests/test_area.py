@@ -9,20 +9,12 @@ import math
 
 import numpy as np
 import pytest
+from boxes import box
 
 from usdprobe.area import area_inside_box, triangle_areas
 from usdprobe.volumes import probe_volume
 
 SQRT2, SQRT3 = math.sqrt(2.0), math.sqrt(3.0)
-
-
-def box(lo, hi, path="/P"):
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    m = np.eye(4)
-    m[3, :3] = (lo + hi) / 2
-    v, issue = probe_volume(path, m, hi - lo, (0, 0, 0), 1, 1.0)
-    assert issue is None
-    return v
 
 
 BOX = box((0, 0, 0), (10, 10, 10))

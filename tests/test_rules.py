@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 import pytest
+from boxes import box
 
 from usdprobe.errors import UsageError
 from usdprobe.rules import RULES, forward_plus_weights, get_rule, urp_weights
@@ -22,16 +23,6 @@ from usdprobe.surface import Surface
 from usdprobe.volumes import probe_volume
 
 EXACT = dict(rtol=0, atol=1e-12)
-
-
-def box(lo, hi, bd=1.0, importance=1, path="/P"):
-    """Axis-aligned probe over [lo, hi]: identity matrix translated to the centre."""
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    m = np.eye(4)
-    m[3, :3] = (lo + hi) / 2
-    v, issue = probe_volume(path, m, hi - lo, (0, 0, 0), importance, bd)
-    assert issue is None
-    return v
 
 
 def sized(size, centre=(5, 5, 5), bd=1.0, importance=1, path="/P"):

@@ -9,20 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from boxes import box
 
-from usdprobe.volumes import probe_volume
 from usdprobe.weights import face_distance, probe_weight
-
-
-def box(lo, hi, bd=1.0, importance=1, path="/Probe"):
-    """An axis-aligned probe over [lo, hi]: identity matrix translated to the centre."""
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    m = np.eye(4)
-    m[3, :3] = (lo + hi) / 2
-    volume, issue = probe_volume(path, m, hi - lo, (0, 0, 0), importance, bd)
-    assert issue is None
-    return volume
-
 
 UNIT10 = ((0, 0, 0), (10, 10, 10))
 
