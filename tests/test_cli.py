@@ -222,3 +222,14 @@ def test_usd_validators_find_nothing_new_on_the_output(tmp_path, sample):
     assert main(["bake", str(SAMPLES / sample), "-o", str(out), "--quiet"]) == 0
     before, after = _validator_findings(SAMPLES / sample), _validator_findings(out)
     assert after <= before, after - before
+
+
+@pytest.mark.parametrize("crate", [False, True])
+def test_in_place_keeps_a_usd_files_encoding(tmp_path, crate):
+    src = tmp_path / "scene.usd"
+    layer = Sdf.Layer.FindOrOpen(str(SAMPLES / "clean" / "probe_box.usda"))
+    layer.Export(str(src), args={"format": "usdc" if crate else "usda"})
+    assert main(["bake", str(src), "--in-place", "--quiet"]) == 0
+    head = src.read_bytes()[:8]
+    assert head.startswith(b"PXR-USDC") if crate else head.startswith(b"#usda")
+    assert "ReflectionProbeBindingAPI" in Sdf.Layer.OpenAsAnonymous(str(src)).ExportToString()

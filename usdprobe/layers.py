@@ -102,13 +102,16 @@ def save_in_place(layer: Sdf.Layer) -> None:
     if path.suffix not in _WRITABLE:
         raise UsageError(f"{path}: {path.suffix} files cannot be baked in place; "
                          "bake to a new layer with -o")
-    _export_atomically(layer, path)
+    args = {}
+    if path.suffix == ".usd":  # keep what the .usd file holds: text stays text, crate stays crate
+        args["format"] = "usda" if Sdf.FileFormat.FindById("usda").CanRead(str(path)) else "usdc"
+    _export_atomically(layer, path, args)
 
 
-def _export_atomically(layer: Sdf.Layer, path: Path) -> None:
+def _export_atomically(layer: Sdf.Layer, path: Path, args: dict | None = None) -> None:
     tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{path.suffix}")
     try:
-        if not layer.Export(str(tmp)):
+        if not layer.Export(str(tmp), comment="", args=args or {}):
             raise InputError(f"{path}: could not be written")
         os.replace(tmp, path)
     except Tf.ErrorException as exc:
