@@ -180,7 +180,7 @@ class _Bake:
         # Which prims exist is read at the first time code; visibility too.
         items, skipped = renderable_prims(stage, codes[0])
         if options.instancing == "uninstance":
-            items, skipped = _uninstance(stage, codes[0], items, skipped, self.frames[0].prototypes)
+            items, skipped = uninstance(stage, codes[0], items, skipped, self.frames[0].prototypes)
         if paths is not None:
             wanted = {str(p) for p in paths}
             items = [i for i in items if str(i.prim.GetPath()) in wanted]
@@ -297,9 +297,14 @@ def merge_frames(path: str, rule: str, times: Sequence[float | None],
     return BindingValues(path, union, rule, values)
 
 
-def _uninstance(stage, code, items, skipped, prototypes):
+def uninstance(stage: Usd.Stage, code: Usd.TimeCode, items=None, skipped=(),
+               prototypes: PrototypeCache | None = None):
     """Turn instancing off on every instance root that holds renderable meshes, nested
-    ones included, so that they bake per point; returns the new traversal."""
+    ones included, so that they bake per point (``--instancing uninstance``); returns the
+    new traversal (items, skipped)."""
+    prototypes = prototypes or PrototypeCache(code)
+    if items is None:
+        items, skipped = renderable_prims(stage, code)
     while roots := [i.prim for i in items if i.kind == "instance" and prototypes.parts(i.prim)]:
         for prim in roots:
             prim.SetInstanceable(False)

@@ -48,7 +48,7 @@ from pathlib import Path
 import numpy as np
 from pxr import Sdf, Tf, Usd, UsdGeom, UsdLux, UsdShade
 
-from .bake import BakeOptions, Progress, bake_stage
+from .bake import BakeOptions, Progress, bake_stage, uninstance
 from .carry import BINDING_PROPERTIES, clear_binding, copy_binding, read_fingerprints, write_fingerprints
 from .errors import InputError, UsageError
 from .fingerprints import (
@@ -61,7 +61,6 @@ from .fingerprints import (
     options_digest,
     probe_prints,
 )
-from .instances import PrototypeCache
 from .layers import open_layer
 from .report import BakedPrim, BakeReport, Note
 from .scene import BakeItem, has_probe_api, renderable_prims
@@ -221,7 +220,7 @@ def incremental_bake(stage: Usd.Stage, previous: str | Sdf.Layer, options: BakeO
     started = _time.perf_counter()
     previous_layer, previous_file = _previous_layer(previous)
     if options.instancing == "uninstance":
-        _uninstance(stage, options.time_codes()[0])
+        uninstance(stage, options.time_codes()[0])
     items, skipped = renderable_prims(stage, options.time_codes()[0])
     new = fingerprint_items(stage, options, items)
     old = read_fingerprints(previous_layer)
@@ -295,17 +294,6 @@ def _reused_prim(item: BakeItem, options: BakeOptions) -> BakedPrim:
     if asset and asset.HasAuthoredValue():
         texture = {"asset": asset.Get().path, "reused": True}
     return BakedPrim(str(prim.GetPath()), item.kind, points, probes, interpolation, texture)
-
-
-def _uninstance(stage: Usd.Stage, code: Usd.TimeCode) -> None:
-    """What ``--instancing uninstance`` does before it bakes (bake.py's ``_uninstance``): turn
-    off instancing on every instance root holding meshes, nested ones too, so that the
-    fingerprints see the meshes the bake will bind."""
-    prototypes = PrototypeCache(code)
-    while roots := [i.prim for i in renderable_prims(stage, code)[0]
-                    if i.kind == "instance" and prototypes.parts(i.prim)]:
-        for prim in roots:
-            prim.SetInstanceable(False)
 
 
 # --------------------------------------------------------------------------- live
