@@ -73,7 +73,7 @@ def test_stage_source_round_trips_an_anonymous_root(tmp_path):
 def test_shards_are_contiguous_and_cover_everything():
     paths = [f"/p{i}" for i in range(10)]
     parts = shards(paths, 2)
-    assert [p for part in parts for p in part] == paths and len(parts) == 8
+    assert [p for part in parts for p in part] == paths and len(parts) == 4
     assert shards(paths[:3], 4) == [["/p0"], ["/p1"], ["/p2"]]
 
 

@@ -18,6 +18,7 @@ WEIGHTS = "primvars:reflectionProbe:weights"
 SKY_WEIGHT = "primvars:reflectionProbe:skyWeight"
 RULE = "reflectionProbe:rule"
 WEIGHTS_TEXTURE = "primvars:reflectionProbe:weightsTexture"
+BINDING_PROPERTIES = (PROBES_REL, RULE, WEIGHTS, SKY_WEIGHT, WEIGHTS_TEXTURE)  # what a bake owns
 
 
 @dataclass(frozen=True, slots=True)

@@ -23,7 +23,15 @@ from .errors import UsageError
 from .instances import PrototypeCache, instancer_placements, place
 from .report import BakedPrim, BakeReport, Note
 from .rules import Rule, get_rule
-from .scene import BakeItem, bake_time, composition_problems, read_mesh_surface, read_probes, renderable_prims
+from .scene import (
+    BakeItem,
+    bake_time,
+    composition_problems,
+    items_at,
+    read_mesh_surface,
+    read_probes,
+    renderable_prims,
+)
 from .selection import ProbeSet
 from .surface import Surface
 from .texture import DEFAULT_PADDING, DEFAULT_UV, check_uv_name
@@ -155,7 +163,8 @@ class _Bake:
     """
 
     def __init__(self, stage: Usd.Stage, options: BakeOptions,
-                 paths: Collection[str] | None = None):
+                 paths: Collection[str] | None = None,
+                 known: Sequence[tuple[str, str]] | None = None):
         options.validate()
         self.stage, self.options = stage, options
         self.rule = get_rule(options.rule)
@@ -177,15 +186,20 @@ class _Bake:
                     notes.append(Note(issue.path, issue.reason))
         report.probes = list(dict.fromkeys(v.path for f in self.frames for v in f.probes.volumes))
 
-        # Which prims exist is read at the first time code; visibility too.
-        items, skipped = renderable_prims(stage, codes[0])
-        if options.instancing == "uninstance":
-            items, skipped = uninstance(stage, codes[0], items, skipped, self.frames[0].prototypes)
-        if paths is not None:
-            wanted = {str(p) for p in paths}
-            items = [i for i in items if str(i.prim.GetPath()) in wanted]
-            skipped = [s for s in skipped if s.path in wanted]
-        report.skipped.extend(Note(s.path, s.reason) for s in skipped + composition_problems(stage))
+        if known is not None:  # (path, kind) pairs from a process that walked the stage
+            items = items_at(stage, known)
+        else:
+            # Which prims exist is read at the first time code; visibility too.
+            items, skipped = renderable_prims(stage, codes[0])
+            if options.instancing == "uninstance":
+                items, skipped = uninstance(stage, codes[0], items, skipped,
+                                            self.frames[0].prototypes)
+            if paths is not None:
+                wanted = {str(p) for p in paths}
+                items = [i for i in items if str(i.prim.GetPath()) in wanted]
+                skipped = [s for s in skipped if s.path in wanted]
+            report.skipped.extend(Note(s.path, s.reason)
+                                  for s in skipped + composition_problems(stage))
         self.items, self.report = items, report
         self.layer_time = _layer_time(stage)
         self.textures = _Textures(options, stage) if options.mode == "texture" else None

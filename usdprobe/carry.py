@@ -12,12 +12,10 @@ from pathlib import Path
 
 from pxr import Sdf
 
-from .author import PROBES_REL, RULE, SKY_WEIGHT, WEIGHTS, WEIGHTS_TEXTURE
+from .author import BINDING_PROPERTIES, WEIGHTS_TEXTURE
 from .fingerprints import CUSTOM_DATA_KEY, Fingerprints
 from .scene import BINDING_API
 from .texture_file import texture_asset_path, texture_path
-
-BINDING_PROPERTIES = (PROBES_REL, RULE, WEIGHTS, SKY_WEIGHT, WEIGHTS_TEXTURE)
 
 
 def copy_binding(source: Sdf.Layer, source_path: Sdf.Path, target: Sdf.Layer, target_path: Sdf.Path,

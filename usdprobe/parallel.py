@@ -69,24 +69,21 @@ class StageSource:
 
 
 def compute_shard(source: StageSource, options: BakeOptions,
-                  paths: Sequence[str]) -> tuple[list[ItemResult | Note], list[tuple[str, str]]]:
-    """Weigh the bake items ``paths`` of the stage ``source`` opens (runs in a worker).
+                  entries: Sequence[tuple[str, str]]) -> tuple[list[ItemResult | Note],
+                                                             list[tuple[str, str]]]:
+    """Weigh the bake items ``entries`` ((path, kind) pairs the parent found) of the stage
+    ``source`` opens (runs in a worker): no walk of the stage, no edits to it.
 
-    Returns the results in the order of ``paths`` and the prototype problems met; the
-    worker's own edits (uninstancing) go to its session layer and are dropped with it.
+    Returns the results in the order of ``entries`` and the prototype problems met. Items
+    the parent de-instanced are read here through instance proxies, which read alike.
     """
     stage = source.open()
-    stage.SetEditTarget(stage.GetSessionLayer())
     local = dataclasses.replace(options, jobs=1, executor="process")
-    bake = _Bake(stage, local, paths)
-    by_path = {str(i.prim.GetPath()): i for i in bake.items}
-    results = []
-    for path in paths:
-        item = by_path.get(path)
-        if item is None:  # the parent saw it; this stage does not (should not happen)
-            results.append(Note(path, "not found by the worker that should bake it"))
-            continue
-        results.append(_compact(bake.compute(item)))
+    try:
+        bake = _Bake(stage, local, known=entries)
+    except ValueError as exc:
+        return [Note(path, f"the worker could not read it: {exc}") for path, _ in entries], []
+    results = [_compact(bake.compute(item)) for item in bake.items]
     problems = list(dict.fromkeys(p for f in bake.frames for p in f.prototypes.problems))
     return results, problems
 
@@ -101,14 +98,16 @@ def _compact(result: ItemResult | Note) -> ItemResult | Note:
                                                              b.texture))
 
 
-def shards(paths: Sequence[str], count: int) -> list[list[str]]:
-    """``count`` contiguous runs of ``paths`` (neighbours in traversal share subtrees)."""
-    count = max(1, min(count, len(paths)))
-    bounds = np.linspace(0, len(paths), count * 4 + 1).astype(int)  # 4 per job: balances load
-    return [list(paths[a:b]) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
+def shards(entries: Sequence, count: int) -> list[list]:
+    """Contiguous runs of ``entries`` (neighbours in traversal share subtrees), two per job:
+    enough to balance the load and let the parent write while workers still weigh, few
+    enough that each worker's fixed cost (opening the stage, reading probes) stays small."""
+    count = max(1, min(count, len(entries)))
+    bounds = np.linspace(0, len(entries), count * 2 + 1).astype(int)
+    return [list(entries[a:b]) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
 
 
-Executor = Callable[[StageSource, BakeOptions, list[list[str]]],
+Executor = Callable[[StageSource, BakeOptions, list[list[tuple[str, str]]]],
                     Iterator[tuple[list[ItemResult | Note], list[tuple[str, str]]]]]
 
 
@@ -153,9 +152,8 @@ def bake_in_parallel(stage: Usd.Stage, options: BakeOptions, progress: Progress 
     bake = _Bake(stage, options, paths)
     if bake.textures:  # workers write textures beside the parent's layer, wherever they open it
         options = dataclasses.replace(options, texture_layer=bake.textures.layer)
-    item_paths = [str(i.prim.GetPath()) for i in bake.items]
-    work = shards(item_paths, options.jobs if options.executor == "process" else
-                  max(options.jobs, 2))
+    entries = [(str(i.prim.GetPath()), i.kind) for i in bake.items]
+    work = shards(entries, options.jobs if options.executor == "process" else max(options.jobs, 2))
     bake.report.notes.append(f"weighed in {len(work)} shard(s) by the {options.executor} executor "
                              f"({options.jobs} job(s), process {os.getpid()} wrote the results)")
     done, problems = 0, []
@@ -165,6 +163,6 @@ def bake_in_parallel(stage: Usd.Stage, options: BakeOptions, progress: Progress 
         problems.extend(shard_problems)
         done += len(results)
         if progress:
-            progress(done, len(item_paths))
+            progress(done, len(entries))
     bake.report.timings["weigh"] = time.perf_counter() - started - bake.report.timings["write"]
     return bake.finish(problems)

@@ -193,6 +193,33 @@ def renderable_prims(stage: Usd.Stage, time: Usd.TimeCode) -> tuple[list[BakeIte
     return items, skipped
 
 
+def items_at(stage: Usd.Stage, entries) -> list[BakeItem]:
+    """Bake items from known (path, kind) pairs, without walking the stage (a parallel
+    worker is handed its items by the process that walked it). Paths inside instances give
+    instance proxies, which read like any prim."""
+    items, skinnings = [], {}
+    for path, kind in entries:
+        prim = stage.GetPrimAtPath(path)
+        if not prim:
+            raise ValueError(f"{path}: no such prim on this stage")
+        skin = None
+        if kind == "skinnedMesh":
+            root = next((p for p in _ancestors(prim) if p.IsA(UsdSkel.Root)), None)
+            if root is not None:
+                key = str(root.GetPath())
+                if key not in skinnings:
+                    skinnings[key] = Skinning([root])
+                skin = skinnings[key].targets.get(prim.GetPath())
+        items.append(BakeItem(kind, prim, skin))
+    return items
+
+
+def _ancestors(prim: Usd.Prim):
+    while prim and not prim.IsPseudoRoot():
+        yield prim
+        prim = prim.GetParent()
+
+
 class Skinning:
     """The skinned meshes under some SkelRoots, and how to pose them (UsdSkel's own API)."""
 
