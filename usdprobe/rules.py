@@ -66,9 +66,11 @@ def urp_weights(points: np.ndarray, volumes: Sequence[ProbeVolume]) -> tuple[np.
     w1 = np.minimum(a1, 1.0 - a0) if dom0 else a1
     total = w0 + w1
     # The sky uses T before normalisation, and a skipped (≤ 0.01) probe still counts in T.
-    norm = np.maximum(total, 1.0)
-    w = np.stack([w0 / norm, w1 / norm], axis=1)
-    w = np.where(w > SAMPLE_THRESHOLD, w, 0.0)
+    w = np.empty((len(total), 2))
+    w[:, 0], w[:, 1] = w0, w1
+    if total.max(initial=0.0) > 1.0:  # only a tie can exceed 1 (a dominant probe caps T at 1)
+        w /= np.maximum(total, 1.0)[:, None]
+    w[w <= SAMPLE_THRESHOLD] = 0.0
     sky = np.where(total < SKY_THRESHOLD, 1.0 - total, 0.0)
     return w, sky
 

@@ -10,16 +10,20 @@ import numpy as np
 _IDENTITY = np.eye(4)
 
 def transform_points(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
-    """Points (n, 3) by a 4×4 row-vector matrix, as float64 (n, 3) with contiguous columns.
+    """Points (n, 3) by a 4×4 row-vector matrix, as (n, 3) with contiguous columns (float64,
+    or the stored float32 values when the matrix is the identity).
 
     The kernels reduce over the three coordinates of millions of points; numpy does that
     several times faster when each coordinate is contiguous (a transposed (3, n) array)
     than on interleaved xyz rows.
     """
     m = np.asarray(matrix, dtype=np.float64)
-    columns = np.asarray(points).T.astype(np.float64, order="C")  # (3, n)
+    points = np.asarray(points)
     if np.array_equal(m, _IDENTITY):  # most meshes sit in their parent's frame
-        return columns.T
+        # Kept as stored (float32 converts to float64 exactly, so every kernel that meets
+        # float64 probe bounds computes in float64 anyway), in contiguous columns.
+        return points.T.copy(order="C").T
+    columns = points.T.astype(np.float64, order="C")  # (3, n)
     return (m[:3, :3].T @ columns + m[3, :3, None]).T
 
 
@@ -27,7 +31,8 @@ def transform_points(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
 class Surface:
     """The geometry the rules see for one prim at one time.
 
-    ``points`` are world-space (n, 3) float64; ``triangles`` index them (m, 3), fan
+    ``points`` are world-space (n, 3) float64 (or float32 as stored, when the mesh has no
+    transform: exact either way); ``triangles`` index them (m, 3), fan
     triangulated with holes removed, given directly or made on first use by
     ``make_triangles`` (only area ranking and area means need them); ``lo``/``hi`` are the
     world AABB of the points.

@@ -9,7 +9,8 @@ from .volumes import ProbeVolume
 
 def face_distance(points: np.ndarray, volume: ProbeVolume) -> np.ndarray:
     """Distance (n,) from each point to the nearest face of the box; negative outside."""
-    q = volume.to_frame(np.asarray(points, dtype=np.float64))
+    # float32 points meet float64 bounds: numpy computes in float64 without a copy first.
+    q = volume.to_frame(np.asarray(points))
     # One coordinate at a time: contiguous columns reduce far faster than xyz rows.
     nearest = None
     for axis in range(3):
