@@ -41,18 +41,17 @@ class StageSource:
     root: str | None
     root_text: str | None
     session_text: str
-    load_all: bool
 
     @classmethod
     def of(cls, stage: Usd.Stage) -> StageSource:
         root = stage.GetRootLayer()
         if root.anonymous:
-            source = cls(None, root.ExportToString(), stage.GetSessionLayer().ExportToString(), True)
+            source = cls(None, root.ExportToString(), stage.GetSessionLayer().ExportToString())
         elif root.dirty:
             raise UsageError(f"{root.identifier} has unsaved changes, which other processes "
                              "would not see: save it first or bake with jobs=1")
         else:
-            source = cls(root.identifier, None, stage.GetSessionLayer().ExportToString(), True)
+            source = cls(root.identifier, None, stage.GetSessionLayer().ExportToString())
         return source
 
     def open(self) -> Usd.Stage:

@@ -8,8 +8,10 @@ raises "Cannot find a valid schema for the provided schema identifier". Hence:
 * ``import usdprobe`` calls :func:`register` at once;
 * hosts that import USD content first (usdview, DCCs) point ``PXR_PLUGINPATH_NAME`` at
   :func:`plugin_path` before the process starts;
-* code that needs the schemas (the bake) calls :func:`ensure_registered`, which raises
-  :class:`usdprobe.errors.RegistrationError` with the fix when they are unknown.
+* code that needs USD itself to know the schemas (``ApplyAPI``, their fallbacks) calls
+  :func:`ensure_registered`, which raises :class:`usdprobe.errors.RegistrationError` with
+  the fix when they are unknown. The bake and the checks do not: they read the applied
+  schema names from the prim type info and the fallbacks from their own table.
 
 Side effect to know: :func:`register` checks the result with ``Usd.SchemaRegistry()``,
 which builds the registry. Schema plugins of other packages must therefore be registered
