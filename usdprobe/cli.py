@@ -245,7 +245,7 @@ def build_parser() -> argparse.ArgumentParser:
     bake.set_defaults(run=_run_bake)
 
     validate = commands.add_parser(
-        "validate", help="check probes, cubemaps and baked bindings (SPEC codes RP001–RP014)",
+        "validate", help="check probes, cubemaps and baked bindings (codes RP001–RP014, see the README)",
         description="Report every problem of the probe setup and baked bindings of each INPUT "
                     "(codes RP001–RP014), plus the stock USD validators that apply. Exit 0: no "
                     "errors; 1: errors (or warnings with --strict); 2: a usage error or a file "
@@ -264,7 +264,7 @@ def build_parser() -> argparse.ArgumentParser:
     validate.set_defaults(run=_run_validate)
 
     inspect = commands.add_parser(
-        "inspect", help="explain which probes a prim binds and why (SPEC §8)",
+        "inspect", help="explain which probes a prim binds and why",
         description="List every candidate probe of one prim with its importance, volume, area "
                     "inside the box, rank and whether it was selected, and which key decided "
                     "each place.",
