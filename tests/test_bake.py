@@ -315,3 +315,20 @@ def test_unreadable_points_skip_the_mesh_and_the_rest_bakes(tmp_path, points, re
     assert [p.path for p in report.baked] == ["/World/Good"]
     (note,) = report.skipped
     assert note.path == "/World/Bad" and note.reason.startswith(reason)
+
+
+def test_frames_bake_a_prim_hidden_at_the_first_frame_but_shown_later(tmp_path):
+    stage = new_stage(tmp_path / "s.usda")
+    add_grid(stage, "/World/Late", 4, 6, 3, 4, 6, 3)
+    add_grid(stage, "/World/Never", 4, 6, 3, 4, 6, 3)
+    vis = UsdGeom.Imageable(stage.GetPrimAtPath("/World/Late")).CreateVisibilityAttr()
+    vis.Set(UsdGeom.Tokens.invisible, 1)
+    vis.Set(UsdGeom.Tokens.inherited, 2)
+    UsdGeom.Imageable(stage.GetPrimAtPath("/World/Never")).MakeInvisible()
+    add_probe(stage, "/World/Probes/P", (0, -5, 0), (10, 5, 10))
+    report = bake_stage(stage, BakeOptions(frames=(1.0, 2.0)))
+    assert [p.path for p in report.baked] == ["/World/Late"]
+    assert [(n.path, n.reason) for n in report.skipped] == [("/World/Never",
+                                                              "invisible at every bake time")]
+    one = bake_stage(stage, BakeOptions(time=1.0))
+    assert [n.path for n in one.skipped] == ["/World/Late", "/World/Never"]

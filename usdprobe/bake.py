@@ -189,11 +189,12 @@ class _Bake:
         if known is not None:  # (path, kind) pairs from a process that walked the stage
             items = items_at(stage, known)
         else:
-            # Which prims exist is read at the first time code; visibility too.
-            items, skipped = renderable_prims(stage, codes[0])
+            # Which prims exist is read at the first time code; a prim hidden there is
+            # baked if it is shown at a later one.
+            items, skipped = renderable_prims(stage, codes[0], codes[1:])
             if options.instancing == "uninstance":
                 items, skipped = uninstance(stage, codes[0], items, skipped,
-                                            self.frames[0].prototypes)
+                                            self.frames[0].prototypes, codes[1:])
             if paths is not None:
                 wanted = {str(p) for p in paths}
                 items = [i for i in items if str(i.prim.GetPath()) in wanted]
@@ -312,17 +313,17 @@ def merge_frames(path: str, rule: str, times: Sequence[float | None],
 
 
 def uninstance(stage: Usd.Stage, code: Usd.TimeCode, items=None, skipped=(),
-               prototypes: PrototypeCache | None = None):
+               prototypes: PrototypeCache | None = None, later: Sequence[Usd.TimeCode] = ()):
     """Turn instancing off on every instance root that holds renderable meshes, nested
     ones included, so that they bake per point (``--instancing uninstance``); returns the
     new traversal (items, skipped)."""
     prototypes = prototypes or PrototypeCache(code)
     if items is None:
-        items, skipped = renderable_prims(stage, code)
+        items, skipped = renderable_prims(stage, code, later)
     while roots := [i.prim for i in items if i.kind == "instance" and prototypes.parts(i.prim)]:
         for prim in roots:
             prim.SetInstanceable(False)
-        items, skipped = renderable_prims(stage, code)
+        items, skipped = renderable_prims(stage, code, later)
     return items, skipped
 
 

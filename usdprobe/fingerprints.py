@@ -145,7 +145,8 @@ def frame_readers(stage: Usd.Stage, options) -> list[FrameReader]:
 
 def bake_items(stage: Usd.Stage, options) -> list[BakeItem]:
     """The items a bake with ``options`` binds (the first bake time decides, as in the bake)."""
-    items, _ = renderable_prims(stage, options.time_codes()[0])
+    codes = options.time_codes()
+    items, _ = renderable_prims(stage, codes[0], codes[1:])
     return items
 
 

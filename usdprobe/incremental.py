@@ -55,6 +55,7 @@ from .fingerprints import (
     Fingerprints,
     FrameReader,
     ItemPrint,
+    bake_items,
     fingerprint_items,
     frame_readers,
     item_print,
@@ -220,8 +221,8 @@ def incremental_bake(stage: Usd.Stage, previous: str | Sdf.Layer, options: BakeO
     started = _time.perf_counter()
     previous_layer, previous_file = _previous_layer(previous)
     if options.instancing == "uninstance":
-        uninstance(stage, options.time_codes()[0])
-    items, skipped = renderable_prims(stage, options.time_codes()[0])
+        uninstance(stage, options.time_codes()[0], later=options.time_codes()[1:])
+    items, skipped = renderable_prims(stage, options.time_codes()[0], options.time_codes()[1:])
     new = fingerprint_items(stage, options, items)
     old = read_fingerprints(previous_layer)
     dirty = compute_dirty(old, new, options.rule)
@@ -485,7 +486,7 @@ class LiveBake:
         options = self.options
         frames: list[FrameReader] = frame_readers(self.stage, options)
         if pending.traverse or first:
-            items, _ = renderable_prims(self.stage, options.time_codes()[0])
+            items = bake_items(self.stage, options)
             self._items = {str(i.prim.GetPath()): i for i in items}
             self._sorted = sorted(self._items)
         uv = options.uv if options.mode == "texture" else None

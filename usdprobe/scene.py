@@ -6,7 +6,7 @@ records from here. Reading is per prim and per time; nothing here authors.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -135,23 +135,29 @@ def is_rendered(prim: Usd.Prim, time: Usd.TimeCode) -> bool:
             and imageable.ComputeVisibility(time) != UsdGeom.Tokens.invisible)
 
 
-def _not_rendered_reason(prim: Usd.Prim, time: Usd.TimeCode) -> str | None:
+def _not_rendered_reason(prim: Usd.Prim, time: Usd.TimeCode,
+                         later: Sequence[Usd.TimeCode] = ()) -> str | None:
     imageable = UsdGeom.Imageable(prim)
     purpose = imageable.ComputePurpose()
     if purpose not in _RENDERED_PURPOSES:
         return f"purpose is {purpose}: only default and render geometry is baked"
     if imageable.ComputeVisibility(time) == UsdGeom.Tokens.invisible:
-        return "invisible at the bake time"
+        # Rare, so the other bake times are asked only here: a prim shown at any is baked.
+        if any(imageable.ComputeVisibility(t) != UsdGeom.Tokens.invisible for t in later):
+            return None
+        return "invisible at the bake time" if not later else "invisible at every bake time"
     return None
 
 
-def renderable_prims(stage: Usd.Stage, time: Usd.TimeCode) -> tuple[list[BakeItem], list[SkippedPrim]]:
+def renderable_prims(stage: Usd.Stage, time: Usd.TimeCode,
+                     later: Sequence[Usd.TimeCode] = ()) -> tuple[list[BakeItem], list[SkippedPrim]]:
     """The prims a bake binds (SPEC §5) and the prims it deliberately leaves out.
 
     Walks the composed stage (references, loaded payloads, selected variants). Meshes are
     bound per point; native instance roots and PointInstancers as wholes (their prototypes
     are read through them, never authored). Guide and proxy purposes and invisible prims
-    are skipped with their reason.
+    are skipped with their reason; with ``later`` bake times, a prim invisible at ``time``
+    but shown at one of those is baked.
     """
     items: list[BakeItem] = []
     skipped: list[SkippedPrim] = []
@@ -169,7 +175,7 @@ def renderable_prims(stage: Usd.Stage, time: Usd.TimeCode) -> tuple[list[BakeIte
                 prototypes[target] = prim.GetPath()
         if instancer or prim.IsInstance():
             it.PruneChildren()  # prototypes are read through their instancer or instances
-        reason = _not_rendered_reason(prim, time)
+        reason = _not_rendered_reason(prim, time, later)
         if reason:
             skipped.append(SkippedPrim(str(prim.GetPath()), reason))
             continue
