@@ -332,3 +332,42 @@ def test_frames_bake_a_prim_hidden_at_the_first_frame_but_shown_later(tmp_path):
                                                               "invisible at every bake time")]
     one = bake_stage(stage, BakeOptions(time=1.0))
     assert [n.path for n in one.skipped] == ["/World/Late", "/World/Never"]
+
+
+def test_blend_shapes_move_the_points_the_bake_weighs(tmp_path):
+    """A triangle whose point 0 a blend shape moves by (4, 0, 0) × weight; the weight goes
+    0 → 1 over frames 1 → 3, so point 0 sits at x = 0, 2, 4. Probe [0,10] × [-5,5]²,
+    blend 4: a = min(x, 10 - x, 5) / 4 → 0, 0.5, 1."""
+    from pxr import UsdSkel
+
+    stage = new_stage(tmp_path / "bs.usda")
+    root = UsdSkel.Root.Define(stage, "/World/Root")
+    skel = UsdSkel.Skeleton.Define(stage, "/World/Root/Skel")
+    skel.CreateJointsAttr(["j"])
+    skel.CreateBindTransformsAttr([Gf.Matrix4d(1)])
+    skel.CreateRestTransformsAttr([Gf.Matrix4d(1)])
+    anim = UsdSkel.Animation.Define(stage, "/World/Root/Skel/Anim")
+    anim.CreateJointsAttr(["j"])
+    anim.CreateTranslationsAttr([Gf.Vec3f(0, 0, 0)])
+    anim.CreateRotationsAttr([Gf.Quatf(1)])
+    anim.CreateScalesAttr([Gf.Vec3h(1, 1, 1)])
+    anim.CreateBlendShapesAttr(["a"])
+    weights = anim.CreateBlendShapeWeightsAttr()
+    weights.Set([0.0], 1)
+    weights.Set([1.0], 3)
+    UsdSkel.BindingAPI.Apply(skel.GetPrim()).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
+    UsdSkel.BindingAPI.Apply(root.GetPrim()).CreateSkeletonRel().SetTargets([skel.GetPath()])
+    mesh = add_mesh(stage, "/World/Root/Mesh", [(0, 0, 0), (1, 0, 0), (0, 0, 1)], [3], [0, 1, 2])
+    shape = UsdSkel.BlendShape.Define(stage, "/World/Root/Mesh/a")
+    shape.CreateOffsetsAttr([Gf.Vec3f(4, 0, 0)])
+    shape.CreatePointIndicesAttr([0])
+    binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
+    binding.CreateBlendShapesAttr(["a"])
+    binding.CreateBlendShapeTargetsRel().SetTargets([shape.GetPath()])
+    binding.CreateJointIndicesPrimvar(True, 1).Set([0])
+    binding.CreateJointWeightsPrimvar(True, 1).Set([1.0])
+    add_probe(stage, "/World/Probes/P", (0, -5, -5), (10, 5, 5), blend=4)
+    report = bake_stage(stage, BakeOptions(frames=(1.0, 2.0, 3.0)))
+    assert [(p.path, p.kind) for p in report.baked] == [("/World/Root/Mesh", "skinnedMesh")]
+    attr = stage.GetPrimAtPath("/World/Root/Mesh").GetAttribute("primvars:reflectionProbe:weights")
+    assert [attr.Get(t)[0] for t in (1, 2, 3)] == [0.0, 0.5, 1.0]

@@ -249,8 +249,12 @@ class SkinTarget:
     query: UsdSkel.SkinningQuery
 
     def world_points(self, local: np.ndarray, time: Usd.TimeCode) -> np.ndarray:
-        """Skinned world points: skinned in skeleton space, then the skeleton's world transform
-        (USD ignores the mesh's own transform once it is skinned)."""
+        """Posed world points, in UsdSkel's order: blend shapes on the rest points, then
+        skinning in skeleton space, then the skeleton's world transform (USD ignores the
+        mesh's own transform once it is skinned)."""
+        points = Vt.Vec3fArray.FromNumpy(np.asarray(local, dtype=np.float32))
+        if self.query.HasBlendShapes():
+            self._apply_blend_shapes(points, time)
         xforms = self.skeleton.ComputeSkinningTransforms(time)
         if not xforms:
             raise ValueError("its skeleton has no valid skinning transforms at the bake time")
@@ -259,14 +263,28 @@ class SkinTarget:
             if matrix is None:
                 raise ValueError("rigid skinning failed at the bake time")
             m = np.array(matrix)
-            posed = local @ m[:3, :3] + m[3, :3]
-        else:
-            points = Vt.Vec3fArray.FromNumpy(local.astype(np.float32))
+            posed = np.asarray(points, dtype=np.float64) @ m[:3, :3] + m[3, :3]
+        elif self.query.HasJointInfluences():
             if not self.query.ComputeSkinnedPoints(xforms, points, time):
                 raise ValueError("skinning failed at the bake time (joint influences do not match)")
             posed = np.asarray(points, dtype=np.float64)
+        else:
+            posed = np.asarray(points, dtype=np.float64)
         skel = np.array(UsdGeom.Xformable(self.skeleton.GetPrim()).ComputeLocalToWorldTransform(time))
         return posed @ skel[:3, :3] + skel[3, :3]
+
+    def _apply_blend_shapes(self, points, time: Usd.TimeCode) -> None:
+        """Offset ``points`` (a Vt array, in place) by the animation's blend-shape weights."""
+        anim = self.skeleton.GetAnimQuery()
+        if not anim:
+            return
+        weights = self.query.GetBlendShapeMapper().Remap(anim.ComputeBlendShapeWeights(time))
+        shapes = UsdSkel.BlendShapeQuery(UsdSkel.BindingAPI(self.query.GetPrim()))
+        sub_weights, shape_indices, sub_indices = shapes.ComputeSubShapeWeights(weights)
+        if not shapes.ComputeDeformedPoints(sub_weights, shape_indices, sub_indices,
+                                            shapes.ComputeBlendShapePointIndices(),
+                                            shapes.ComputeSubShapePointOffsets(), points):
+            raise ValueError("blend shapes could not be applied at the bake time")
 
 
 def composition_problems(stage: Usd.Stage) -> list[SkippedPrim]:
