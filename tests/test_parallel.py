@@ -93,3 +93,18 @@ def test_executor_usage_errors(tmp_path, capsys):
     assert "needs --scheduler ADDRESS" in capsys.readouterr().err
     assert main(["bake", str(SAMPLES / "room.usda"), "-o", out, "--executor", "ray"]) == 2
     assert "unknown executor 'ray'; available: process, dask" in capsys.readouterr().err
+
+
+def test_jobs_in_texture_mode_write_the_same_textures(tmp_path):
+    import OpenImageIO as oiio
+
+    args = ["--mode", "texture", "--texture-size", "16"]
+    one = bake_text(SAMPLES / "room.usda", tmp_path / "one.usda", *args)
+    two = bake_text(SAMPLES / "room.usda", tmp_path / "two.usda", *args, "--jobs", "2")
+    assert one.replace("one.textures", "X") == two.replace("two.textures", "X")
+    names = sorted(p.name for p in (tmp_path / "one.textures").iterdir())
+    assert names and names == sorted(p.name for p in (tmp_path / "two.textures").iterdir())
+    for name in names:
+        a = oiio.ImageBuf(str(tmp_path / "one.textures" / name)).get_pixels(oiio.FLOAT)
+        b = oiio.ImageBuf(str(tmp_path / "two.textures" / name)).get_pixels(oiio.FLOAT)
+        assert (a == b).all()
