@@ -64,21 +64,27 @@ def vertex_bake(scene: Path, rule: str) -> tuple[float, int]:
     return time.perf_counter() - t0, sum(p.points for p in report.baked)
 
 
-def texture_bake(scene: Path, rule_name: str, size: int, padding: int) -> tuple[dict, int]:
+def _floor(stage, rule_name: str):
+    """(prim, time code, surface, rule, selected volumes) of the benchmark's floor mesh."""
     from usdprobe.rules import get_rule
     from usdprobe.scene import bake_time, read_probes, read_surface
-    from usdprobe.texture import bake_texture
-    from usdprobe.texture_file import texture_path, write_weights_exr
 
-    stage = Usd.Stage.Open(str(scene))
-    t0 = time.perf_counter()
     code = bake_time(None)
     xforms = UsdGeom.XformCache(code)
     probes, _ = read_probes(stage, code, "ignore", xforms)
     prim = stage.GetPrimAtPath("/World/Floor")
     surface = read_surface(prim, code, xforms)
     rule = get_rule(rule_name)
-    volumes = [probes.volumes[i] for i in rule.select(surface, probes, None)]
+    return prim, code, surface, rule, [probes.volumes[i] for i in rule.select(surface, probes, None)]
+
+
+def texture_bake(scene: Path, rule_name: str, size: int, padding: int) -> tuple[dict, int]:
+    from usdprobe.texture import bake_texture
+    from usdprobe.texture_file import texture_path, write_weights_exr
+
+    stage = Usd.Stage.Open(str(scene))
+    t0 = time.perf_counter()
+    prim, code, surface, rule, volumes = _floor(stage, rule_name)
     t1 = time.perf_counter()
     result = bake_texture(prim, code, surface.points, None, surface.triangles, volumes, rule,
                           size, padding)
@@ -91,18 +97,10 @@ def texture_bake(scene: Path, rule_name: str, size: int, padding: int) -> tuple[
 
 def weigh_only(scene: Path, rule_name: str, size: int) -> tuple[float, float, float]:
     """Kernel times: the rule per point, the rasterisation and the rule per texel."""
-    from usdprobe.rules import get_rule
-    from usdprobe.scene import bake_time, read_probes, read_surface
     from usdprobe.texture import read_uv_primvar, texel_points, triangle_uvs
 
     stage = Usd.Stage.Open(str(scene))
-    code = bake_time(None)
-    xforms = UsdGeom.XformCache(code)
-    probes, _ = read_probes(stage, code, "ignore", xforms)
-    prim = stage.GetPrimAtPath("/World/Floor")
-    surface = read_surface(prim, code, xforms)
-    rule = get_rule(rule_name)
-    volumes = [probes.volumes[i] for i in rule.select(surface, probes, None)]
+    prim, code, surface, rule, volumes = _floor(stage, rule_name)
     t0 = time.perf_counter()
     rule.weigh(surface.points, volumes)
     t1 = time.perf_counter()
