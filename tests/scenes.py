@@ -70,23 +70,34 @@ def add_grid(stage: Usd.Stage, path: str, x0=0.0, x1=10.0, nx=11, z0=0.0, z1=10.
     return add_mesh(stage, path, grid_points(x0, x1, nx, z0, z1, nz, y), counts, indices)
 
 
-def weights_of(prim: Usd.Prim):
-    """(targets, weights (n, k) expanded, sky (n,) expanded) read back from a baked prim."""
-    n = len(UsdGeom.Mesh(prim).GetPointsAttr().Get())
+EARLIEST = Usd.TimeCode.EarliestTime()
+
+
+def elements(prim: Usd.Prim, time=EARLIEST) -> int:
+    """How many weight tuples a binding on ``prim`` holds: points, instances, or 1."""
+    if prim.IsA(UsdGeom.PointInstancer):
+        return len(UsdGeom.PointInstancer(prim).GetProtoIndicesAttr().Get(time))
+    if prim.IsA(UsdGeom.Mesh) and not prim.IsInstance():
+        return len(UsdGeom.Mesh(prim).GetPointsAttr().Get(time))
+    return 1
+
+
+def weights_of(prim: Usd.Prim, time=EARLIEST):
+    """(targets, weights (n, k), sky (n,)) read back from a baked prim at ``time``, constant
+    primvars expanded to every element; unauthored weights read as zeros."""
+    n = elements(prim, time)
     targets = [str(t) for t in prim.GetRelationship("reflectionProbe:probes").GetTargets()]
     api = UsdGeom.PrimvarsAPI(prim)
 
-    def expand(name):
+    def expand(name, k):
         pv = api.GetPrimvar(name)
         if not pv or not pv.HasAuthoredValue():
-            return None
-        a = np.array(pv.ComputeFlattened(), float)
-        rows = np.tile(a, n) if pv.GetInterpolation() == "constant" else a
-        return rows.reshape(n, -1)
+            return np.zeros((n, k))
+        a = np.array(pv.ComputeFlattened(time), float)
+        return (np.tile(a, n) if pv.GetInterpolation() == "constant" else a).reshape(n, k)
 
-    weights = expand("reflectionProbe:weights")
-    sky = expand("reflectionProbe:skyWeight")
-    return targets, weights, None if sky is None else sky[:, 0]
+    return targets, expand("reflectionProbe:weights", len(targets)), \
+        expand("reflectionProbe:skyWeight", 1)[:, 0]
 
 
 def interpolation(prim: Usd.Prim, name: str) -> str:

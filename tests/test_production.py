@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from conftest import SHARED
 from pxr import Usd, UsdGeom
-from scenes import wrap_with_probes
+from scenes import weights_of, wrap_with_probes
 
 from usdprobe.cli import main
 from usdprobe.rules import get_rule
@@ -52,34 +52,6 @@ def bake(tmp_path: Path, entry: Path, *args: str, capsys=None) -> tuple[Path, di
     out = tmp_path / f"{entry.stem}.probes.usda"
     assert main(["bake", str(wrapper), "-o", str(out), "--json", *args]) == 0
     return out, json.loads(capsys.readouterr().out)
-
-
-EARLIEST = Usd.TimeCode.EarliestTime()
-
-
-def elements(prim: Usd.Prim, time=EARLIEST) -> int:
-    if prim.IsA(UsdGeom.PointInstancer):
-        return len(UsdGeom.PointInstancer(prim).GetProtoIndicesAttr().Get(time))
-    if prim.IsA(UsdGeom.Mesh) and not prim.IsInstance():
-        return len(UsdGeom.Mesh(prim).GetPointsAttr().Get(time))
-    return 1
-
-
-def read_binding(prim: Usd.Prim, time=EARLIEST):
-    """(targets, weights (n, k), sky (n,)) with constant primvars expanded."""
-    n = elements(prim, time)
-    targets = [str(t) for t in prim.GetRelationship("reflectionProbe:probes").GetTargets()]
-    api = UsdGeom.PrimvarsAPI(prim)
-
-    def expand(name, k):
-        pv = api.GetPrimvar(name)
-        if not pv or not pv.HasAuthoredValue():
-            return np.zeros((n, k))
-        a = np.array(pv.Get(time), float)
-        return (np.tile(a, n) if pv.GetInterpolation() == "constant" else a).reshape(n, k)
-
-    return targets, expand("reflectionProbe:weights", len(targets)), \
-        expand("reflectionProbe:skyWeight", 1)[:, 0]
 
 
 def expected_items(stage: Usd.Stage) -> set[str]:
@@ -122,7 +94,7 @@ def test_every_asset_bakes_and_binds_everything(tmp_path, capsys, request, entry
     probes, _ = read_probes(stage, code, "ignore", xforms)
     for path, entry_report in baked.items():
         prim = stage.GetPrimAtPath(path)
-        targets, w, sky = read_binding(prim)
+        targets, w, sky = weights_of(prim)
         assert targets == entry_report["probes"]
         assert w.min(initial=0) >= 0 and w.max(initial=0) <= 1 and sky.min() >= 0
         assert np.all(w.sum(axis=1) + sky <= 1 + 1e-5)
@@ -165,7 +137,7 @@ def test_skinned_lbs_matches_pixars_baked_points(tmp_path, capsys):
             surface = Surface(path, local @ m[:3, :3] + m[3, :3], surface.triangles)
             chosen = rule.select(surface, probes, None)
             want, want_sky = rule.weigh(surface.points, [probes.volumes[i] for i in chosen])
-            _, w, sky = read_binding(prim, code)
+            _, w, sky = weights_of(prim, code)
             expanded = np.zeros_like(w)
             for slot, i in enumerate(chosen):
                 expanded[:, targets.index(probes.volumes[i].path)] = want[:, slot]
@@ -187,8 +159,8 @@ def test_frames_on_spinning_pyramids_match_single_time_bakes(tmp_path, capsys):
                      "--time", str(frame), "--quiet"]) == 0
         one_stage = Usd.Stage.Open(str(single))
         one = one_stage.GetPrimAtPath("/World/Pyramid_NoCreases")
-        one_targets, one_w, one_sky = read_binding(one)
-        _, w, sky = read_binding(prim, Usd.TimeCode(frame))
+        one_targets, one_w, one_sky = weights_of(one)
+        _, w, sky = weights_of(prim, Usd.TimeCode(frame))
         for slot, target in enumerate(one_targets):
             np.testing.assert_allclose(w[:, targets.index(target)], one_w[:, slot], atol=1e-6)
         others = [i for i, t in enumerate(targets) if t not in one_targets]
