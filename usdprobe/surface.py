@@ -44,6 +44,7 @@ class Surface:
     make_triangles: Callable[[], np.ndarray] | None = field(default=None, repr=False)
     lo: np.ndarray = field(init=False)
     hi: np.ndarray = field(init=False)
+    _corners: np.ndarray | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         if len(self.points):
@@ -62,5 +63,7 @@ class Surface:
 
     @property
     def triangle_corners(self) -> np.ndarray:
-        """World triangles (m, 3, 3)."""
-        return self.points[self.triangles]
+        """World triangles (m, 3, 3), gathered once (every tied candidate's area needs them)."""
+        if self._corners is None:
+            object.__setattr__(self, "_corners", self.points[self.triangles])
+        return self._corners
