@@ -48,7 +48,7 @@ def _run_bake(args: argparse.Namespace) -> int:
     layer = open_layer(args.input)
     target = layer if args.in_place else output_layer(layer, args.output)
     report = _bake_layer(target, options, quiet=args.quiet,
-                         stage_range=args.input if args.frames == "stage" else None,
+                         frames_of=args.input if args.frames == "stage" else None,
                          previous=args.incremental, fingerprints=not args.no_fingerprints)
     if args.in_place:
         save_in_place(layer)
@@ -67,11 +67,12 @@ def _run_bake(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _bake_layer(layer, options, quiet: bool, stage_range: str | None = None,
+def _bake_layer(layer, options, quiet: bool, frames_of: str | None = None,
                 previous: str | None = None, fingerprints: bool = True):
     """Bake a stage on ``layer``; the stage is gone on return, so the layer can be re-pointed
     (relative sublayer path) without USD recomposing it. The layer records the input
-    fingerprints; with ``previous`` only what changed since that output is re-baked."""
+    fingerprints; with ``previous`` only what changed since that output is re-baked.
+    ``frames_of`` (the input's name, for messages): bake the stage's own time range."""
     import dataclasses
 
     from .bake import bake_stage, stage_frames
@@ -80,8 +81,8 @@ def _bake_layer(layer, options, quiet: bool, stage_range: str | None = None,
     from .progress import ProgressBar
 
     stage = open_stage(layer)
-    if stage_range:
-        options = dataclasses.replace(options, frames=stage_frames(stage, stage_range))
+    if frames_of:
+        options = dataclasses.replace(options, frames=stage_frames(stage, frames_of))
     bar = None if quiet else ProgressBar("baking")
     try:
         if not fingerprints:
