@@ -41,7 +41,7 @@ class ProbeVolume:
         if self.aligned:
             world_lo, world_hi = self.lo, self.hi
         else:
-            centre = self.origin + ((self.lo + self.hi) / 2) @ self.axes
+            centre = self.centre
             reach = np.abs(self.axes).T @ ((self.hi - self.lo) / 2)
             world_lo, world_hi = centre - reach, centre + reach
         size = self.hi - self.lo
