@@ -308,7 +308,9 @@ def build_parser() -> argparse.ArgumentParser:
     path = commands.add_parser(
         "plugin-path", help="print the folder to add to PXR_PLUGINPATH_NAME",
         description="Print the folder holding usdprobe's plugInfo.json, for hosts (usdview, "
-                    "DCCs) that should know the schemas without importing usdprobe.")
+                    "DCCs) that should know the schemas without importing usdprobe.",
+        epilog='example: export PXR_PLUGINPATH_NAME="$(usdprobe plugin-path):'
+               '$(usdprobe plugin-path --usdview)"')
     path.add_argument("--usdview", action="store_true",
                       help="print the folder of the usdview plugin (the Reflection Probes menu) instead")
     path.set_defaults(run=_run_plugin_path)
