@@ -55,7 +55,7 @@ def generate(path: Path, side: int, probes: int, seed: int = 7) -> None:
 
 
 def vertex_bake(scene: Path, rule: str) -> tuple[float, int]:
-    from usdprobe.bake import BakeOptions, bake_stage
+    from usdprobe.bake.run import BakeOptions, bake_stage
 
     stage = Usd.Stage.Open(str(scene))
     stage.SetEditTarget(stage.GetSessionLayer())
@@ -66,8 +66,8 @@ def vertex_bake(scene: Path, rule: str) -> tuple[float, int]:
 
 def _floor(stage, rule_name: str):
     """(prim, time code, surface, rule, selected volumes) of the benchmark's floor mesh."""
-    from usdprobe.rules import get_rule
-    from usdprobe.scene import bake_time, read_probes, read_surface
+    from usdprobe.core.rules import get_rule
+    from usdprobe.source.scene import bake_time, read_probes, read_surface
 
     code = bake_time(None)
     xforms = UsdGeom.XformCache(code)
@@ -79,8 +79,8 @@ def _floor(stage, rule_name: str):
 
 
 def texture_bake(scene: Path, rule_name: str, size: int, padding: int) -> tuple[dict, int]:
-    from usdprobe.texture import bake_texture
-    from usdprobe.texture_file import texture_path, write_weights_exr
+    from usdprobe.bake.texture import bake_texture
+    from usdprobe.sink.texture_file import texture_path, write_weights_exr
 
     stage = Usd.Stage.Open(str(scene))
     t0 = time.perf_counter()
@@ -97,7 +97,7 @@ def texture_bake(scene: Path, rule_name: str, size: int, padding: int) -> tuple[
 
 def weigh_only(scene: Path, rule_name: str, size: int) -> tuple[float, float, float]:
     """Kernel times: the rule per point, the rasterisation and the rule per texel."""
-    from usdprobe.texture import read_uv_primvar, texel_points, triangle_uvs
+    from usdprobe.bake.texture import read_uv_primvar, texel_points, triangle_uvs
 
     stage = Usd.Stage.Open(str(scene))
     prim, code, surface, rule, volumes = _floor(stage, rule_name)

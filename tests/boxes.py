@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from usdprobe.volumes import probe_volume
+from usdprobe.core.volumes import probe_volume
 
 
 def box(lo, hi, bd=1.0, importance=1, path="/P"):

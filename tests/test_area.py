@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from boxes import box
 
-from usdprobe.area import area_inside_box, triangle_areas
-from usdprobe.volumes import probe_volume
+from usdprobe.core.area import area_inside_box, triangle_areas
+from usdprobe.core.volumes import probe_volume
 
 SQRT2, SQRT3 = math.sqrt(2.0), math.sqrt(3.0)
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from usdprobe.broadphase import ProbeGrid
-from usdprobe.selection import ProbeSet
-from usdprobe.volumes import probe_volume
+from usdprobe.core.broadphase import ProbeGrid
+from usdprobe.core.selection import ProbeSet
+from usdprobe.core.volumes import probe_volume
 
 
 def _volumes(rng, count, spread=100.0):

@@ -17,8 +17,8 @@ from conftest import SAMPLES, SHARED
 from pxr import Sdf, Usd
 from scenes import weights_of
 
-from usdprobe.cli import main
-from usdprobe.progress import ProgressBar
+from usdprobe.cli.app import main
+from usdprobe.cli.progress import ProgressBar
 
 ROOM = SAMPLES / "room.usda"
 

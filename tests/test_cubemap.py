@@ -10,7 +10,7 @@ import pytest
 from conftest import SAMPLES
 from pxr import Sdf, Usd, UsdUtils
 
-from usdprobe.cubemap import (
+from usdprobe.source.cubemap import (
     CUBE_FILE,
     CubemapError,
     classify_layout,
@@ -18,7 +18,7 @@ from usdprobe.cubemap import (
     cubemap_colour_space,
     read_cubemap,
 )
-from usdprobe.validate import validate_files
+from usdprobe.validation.files import validate_files
 
 
 @pytest.mark.parametrize("size, layout, face", [

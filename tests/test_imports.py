@@ -1,4 +1,9 @@
-"""The shape of the code: the numeric middle never imports pxr (STYLE: USD at the edges)."""
+"""The shape of the code: folders are the pipeline's stages and imports run downward only.
+
+``core`` is pure numpy (no pxr); ``source`` (the only stage readers) and ``sink`` (the only
+writers) sit on it; ``bake`` ties them together; ``validation`` and ``preview`` use the bake;
+``live`` uses all of those; ``cli`` and the usdview plugin are the thin edges on top.
+"""
 
 from __future__ import annotations
 
@@ -7,43 +12,124 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent.parent / "usdprobe"
 
-# Pure numpy kernels: they must stay testable and reusable without USD.
-KERNELS = ["volumes", "weights", "area", "topology", "surface", "selection", "rules",
-           "rasterise", "padding", "broadphase"]
+# Layer of each subpackage (top-level modules are their own): an import may go to a lower
+# layer or within its own subpackage, never up or sideways.
+LAYERS = {
+    "errors": 0, "tokens": 0,
+    "core": 1,
+    "plugin": 2, "source": 2, "sink": 2,
+    "bake": 3,
+    "validation": 4, "preview": 4,
+    "live": 5,
+    "cli": 6, "usdview_plugin": 6, "schema_gen": 6,
+    "__init__": 7, "__main__": 7,  # the package root re-exports the library API
+}
 
 
-def _imports(module: str) -> set[str]:
-    tree = ast.parse((PACKAGE / f"{module}.py").read_text())
-    names = set()
-    for node in ast.walk(tree):
+def _modules() -> dict[str, Path]:
+    """Dotted module name below usdprobe (``core.weights``) -> file."""
+    out = {}
+    for path in PACKAGE.rglob("*.py"):
+        parts = path.relative_to(PACKAGE).with_suffix("").parts
+        if parts[-1] == "__init__" and len(parts) > 1:
+            parts = parts[:-1]
+        out[".".join(parts)] = path
+    return out
+
+
+def _imports(name: str, path: Path, top_level_only: bool = False) -> set[str]:
+    """usdprobe modules (dotted below usdprobe) and outside packages that a module imports."""
+    tree = ast.parse(path.read_text())
+    is_package = path.name == "__init__.py"
+    here = name.split(".") if is_package else name.split(".")[:-1]
+    if name == "__init__":
+        here = []
+    nodes = tree.body if top_level_only else ast.walk(tree)
+    found = set()
+    for node in nodes:
         if isinstance(node, ast.Import):
-            names.update(alias.name.split(".")[0] for alias in node.names)
+            for alias in node.names:
+                found.add(alias.name.removeprefix("usdprobe.") if alias.name.startswith("usdprobe.")
+                          else alias.name.split(".")[0])
         elif isinstance(node, ast.ImportFrom):
-            if node.level:  # relative import of a sibling module
-                names.add("." + (node.module or "").split(".")[0])
+            if node.level:
+                base = here[: len(here) - (node.level - 1)]
+                module = ".".join(base + ([node.module] if node.module else []))
+                if node.module is None:  # from . import a, b: each name may be a module
+                    for alias in node.names:
+                        found.add(".".join(base + [alias.name]))
+                else:
+                    found.add(module)
+            elif node.module.startswith("usdprobe"):
+                found.add(node.module.removeprefix("usdprobe").removeprefix("."))
             else:
-                names.add(node.module.split(".")[0])
-    return names
+                found.add(node.module.split(".")[0])
+    return found
 
 
-def test_kernels_do_not_import_pxr():
-    for module in KERNELS:
-        assert "pxr" not in _imports(module), f"usdprobe/{module}.py imports pxr"
+def _layer(module: str) -> int:
+    return LAYERS[module.split(".")[0]]
 
 
-def test_kernels_import_only_kernels():
-    allowed = {"." + k for k in KERNELS} | {".errors"}
-    for module in KERNELS:
-        siblings = {n for n in _imports(module) if n.startswith(".")}
-        assert siblings <= allowed, f"usdprobe/{module}.py imports {siblings - allowed}"
+def _internal(imported: set[str], modules: dict[str, Path]) -> set[str]:
+    return {m for m in imported if m in modules or m.split(".")[0] in LAYERS}
 
 
-def test_only_the_edges_author_usd():
-    """Only the sinks author.py and carry.py (incremental bakes: bindings copied from a previous
-    output) and the file edge, layers.py, create specs or save layers."""
-    for path in PACKAGE.glob("*.py"):
-        if path.stem in {"author", "carry", "layers", "schema_gen"}:
+def test_every_subpackage_has_a_layer():
+    for name in _modules():
+        assert name.split(".")[0] in LAYERS, f"usdprobe/{name}: add it to a layer in this test"
+
+
+def test_core_does_not_import_pxr_or_anything_above_it():
+    modules = _modules()
+    for name, path in modules.items():
+        if not name.startswith("core"):
+            continue
+        imported = _imports(name, path)
+        assert "pxr" not in imported, f"usdprobe/{name} imports pxr"
+        above = {m for m in _internal(imported, modules) if _layer(m) > 1}
+        assert not above, f"usdprobe/{name} imports {above}"
+
+
+def test_imports_run_downward():
+    modules = _modules()
+    wrong = []
+    for name, path in modules.items():
+        for target in _internal(_imports(name, path), modules):
+            if target.split(".")[0] != name.split(".")[0] and _layer(target) >= _layer(name):
+                wrong.append(f"usdprobe/{name} (layer {_layer(name)}) imports usdprobe/{target} "
+                             f"(layer {_layer(target)})")
+    assert not wrong, "\n".join(sorted(wrong))
+
+
+def test_no_import_cycles():
+    modules = _modules()
+    graph = {name: {t for t in _internal(_imports(name, path, top_level_only=True), modules)
+                    if t in modules and t != name}
+             for name, path in modules.items()}
+    state: dict[str, int] = {}
+
+    def visit(node: str, trail: list[str]) -> None:
+        state[node] = 1
+        for nxt in graph[node]:
+            if state.get(nxt) == 1:
+                raise AssertionError("import cycle: " + " -> ".join(trail + [node, nxt]))
+            if nxt not in state:
+                visit(nxt, trail + [node])
+        state[node] = 2
+
+    for name in graph:
+        if name not in state:
+            visit(name, [])
+
+
+def test_only_the_sinks_author_usd():
+    """Only ``sink/`` (binding author, incremental carry-over, layers) and the schema generator
+    create specs or save layers."""
+    for path in PACKAGE.rglob("*.py"):
+        rel = path.relative_to(PACKAGE)
+        if rel.parts[0] == "sink" or rel.stem == "schema_gen":
             continue
         text = path.read_text()
         for call in ("Sdf.AttributeSpec(", "Sdf.CreatePrimInLayer(", ".Export(", ".Save("):
-            assert call not in text, f"{path.name} calls {call}"
+            assert call not in text, f"{rel} calls {call}"

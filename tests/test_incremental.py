@@ -12,12 +12,11 @@ from conftest import SAMPLES
 from pxr import Gf, Sdf, Usd, UsdGeom
 from scenes import add_grid, add_probe, new_stage
 
-from usdprobe.bake import BakeOptions, bake_stage
-from usdprobe.carry import read_fingerprints
-from usdprobe.cli import main
-from usdprobe.fingerprints import Fingerprints, fingerprint_items
-from usdprobe.incremental import LiveBake, compute_dirty, incremental_bake
-from usdprobe.scene import bake_time, read_probes, renderable_prims
+from usdprobe.bake.fingerprints import Fingerprints, fingerprint_items, read_fingerprints
+from usdprobe.bake.incremental import LiveBake, compute_dirty, incremental_bake
+from usdprobe.bake.run import BakeOptions, bake_stage
+from usdprobe.cli.app import main
+from usdprobe.source.scene import bake_time, read_probes, renderable_prims
 
 WEIGHTS = "primvars:reflectionProbe:weights"
 SKY = "primvars:reflectionProbe:skyWeight"
@@ -234,7 +233,7 @@ def test_fingerprints_round_trip_through_layer_custom_data(tmp_path):
     stage = row_scene()
     prints = fingerprint_items(stage, BakeOptions(frames=(1.0, 2.0)))
     layer = Sdf.Layer.CreateNew(str(tmp_path / "f.usda"))
-    from usdprobe.carry import write_fingerprints
+    from usdprobe.bake.fingerprints import write_fingerprints
 
     write_fingerprints(layer, prints)
     layer.Save()
@@ -441,7 +440,7 @@ def test_incremental_bake_function_in_place_previous(tmp_path):
     for i in range(3):
         add_grid(stage, f"/World/M{i}", x0=10 * i, x1=10 * i + 5, nx=3, nz=3)
     add_probe(stage, "/World/P", (-1, -1, -1), (6, 2, 6))
-    from usdprobe.incremental import bake_with_fingerprints
+    from usdprobe.bake.incremental import bake_with_fingerprints
 
     bake_with_fingerprints(stage)  # in place: the root layer holds bindings and fingerprints
     translate(stage, "/World/P", (12.5, 0.5, 2.5))

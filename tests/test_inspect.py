@@ -13,10 +13,10 @@ import pytest
 from pxr import Usd
 
 from tests.conftest import SAMPLES
-from usdprobe.bake import BakeOptions
-from usdprobe.cli import main
+from usdprobe.bake.run import BakeOptions
+from usdprobe.cli.app import main
 from usdprobe.errors import UsageError
-from usdprobe.inspect import explain_prim
+from usdprobe.preview.explain import explain_prim
 
 ROOM = str(SAMPLES / "room.usda")
 

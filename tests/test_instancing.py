@@ -16,10 +16,10 @@ import pytest
 from pxr import Gf, Usd, UsdGeom
 from scenes import add_grid, add_probe, new_stage, weights_of
 
-from usdprobe.area import area_weighted_mean
-from usdprobe.bake import BakeOptions, bake_stage
+from usdprobe.bake.run import BakeOptions, bake_stage
+from usdprobe.core.area import area_weighted_mean
 from usdprobe.errors import UsageError
-from usdprobe.instances import PrototypeCache
+from usdprobe.source.instances import PrototypeCache
 
 
 def test_area_weighted_mean_by_hand():

@@ -9,11 +9,11 @@ from conftest import SAMPLES, SHARED
 from pxr import Sdf
 from scenes import wrap_with_probes
 
-from usdprobe.bake import BakeOptions, bake_stage
-from usdprobe.cli import main
+from usdprobe.bake.executors import StageSource, shards
+from usdprobe.bake.run import BakeOptions, bake_stage
+from usdprobe.cli.app import main
 from usdprobe.errors import UsageError
-from usdprobe.layers import open_layer, open_stage
-from usdprobe.parallel import StageSource, shards
+from usdprobe.sink.layers import open_layer, open_stage
 
 TEAPOTS = SHARED / "assets/usd-wg-assets/intent-vfx/scenes/teapotScene_layout.usd"
 

@@ -8,13 +8,13 @@ import pytest
 from pxr import Sdf, Usd, UsdGeom
 
 from tests.conftest import SAMPLES
-from usdprobe.bake import bake_stage
-from usdprobe.cli import main
-from usdprobe.colourspaces import linear_to_srgb8
-from usdprobe.palette import probe_palette, sky_grey
-from usdprobe.picture import MIN_HEIGHT
-from usdprobe.preview import GUIDE_NAME, PreviewOptions, preview_stage
-from usdprobe.radiance import constant_environment, environment_from_file
+from usdprobe.bake.run import bake_stage
+from usdprobe.cli.app import main
+from usdprobe.preview.colourspaces import linear_to_srgb8
+from usdprobe.preview.layer import GUIDE_NAME, PreviewOptions, preview_stage
+from usdprobe.preview.palette import probe_palette, sky_grey
+from usdprobe.preview.picture import MIN_HEIGHT
+from usdprobe.preview.radiance import constant_environment, environment_from_file
 
 ROOM = SAMPLES / "room.usda"
 PROBES = ["/World/Probes/Room", "/World/Probes/Left", "/World/Probes/Right",

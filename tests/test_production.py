@@ -15,10 +15,10 @@ from conftest import SHARED
 from pxr import Usd, UsdGeom
 from scenes import weights_of, wrap_with_probes
 
-from usdprobe.cli import main
-from usdprobe.rules import get_rule
-from usdprobe.scene import read_probes, read_surface
-from usdprobe.surface import Surface
+from usdprobe.cli.app import main
+from usdprobe.core.rules import get_rule
+from usdprobe.core.surface import Surface
+from usdprobe.source.scene import read_probes, read_surface
 
 ASSETS = SHARED / "assets"
 pytestmark = pytest.mark.skipif(not ASSETS.is_dir(), reason="../shared/assets is not beside the checkout")

@@ -9,9 +9,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import usdprobe.rasterise as rasterise_module
-from usdprobe.padding import nearest_covered, pad
-from usdprobe.rasterise import rasterise, texel_centres
+import usdprobe.core.rasterise as rasterise_module
+from usdprobe.core.padding import nearest_covered, pad
+from usdprobe.core.rasterise import rasterise, texel_centres
 
 UNIT_SQUARE = np.array([[[0, 0], [1, 0], [1, 1]], [[0, 0], [1, 1], [0, 1]]], float)
 

@@ -16,11 +16,11 @@ import numpy as np
 import pytest
 from boxes import box
 
+from usdprobe.core.rules import RULES, forward_plus_weights, get_rule, urp_weights
+from usdprobe.core.selection import ProbeSet, rank_probes, same_size
+from usdprobe.core.surface import Surface
+from usdprobe.core.volumes import probe_volume
 from usdprobe.errors import UsageError
-from usdprobe.rules import RULES, forward_plus_weights, get_rule, urp_weights
-from usdprobe.selection import ProbeSet, rank_probes, same_size
-from usdprobe.surface import Surface
-from usdprobe.volumes import probe_volume
 
 EXACT = dict(rtol=0, atol=1e-12)
 

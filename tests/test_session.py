@@ -16,10 +16,10 @@ import pytest
 from conftest import ROOT, SAMPLES
 from pxr import Gf, Usd, UsdGeom
 
-from usdprobe.cli import main
+from usdprobe.cli.app import main
+from usdprobe.live.session import ProbeSession, explain_selection, validate_text
 from usdprobe.plugin import usdview_plugin_path
-from usdprobe.preview import GUIDE_NAME
-from usdprobe.session import ProbeSession, explain_selection, validate_text
+from usdprobe.preview.layer import GUIDE_NAME
 
 PLUGIN_DIR = ROOT / "usdprobe" / "usdview_plugin"
 CONTAINER = "usdprobe.usdview_plugin.ReflectionProbesPluginContainer"
@@ -206,7 +206,7 @@ container.registerPlugins(registry, api)
 container.configureView(registry, builder)
 print("MENU", builder.menus["Reflection Probes"].items)
 for name in ["usdprobe.liveBake", "usdprobe.showVolumes", "usdprobe.colourWeights",
-             "usdprobe.explain", "usdprobe.validate"]:
+             "usdprobe.explain", "usdprobe.validation.files"]:
     registry.commands[name][1](api)
 from pxr import Gf, UsdGeom
 stage.SetEditTarget(Usd.EditTarget(stage.GetSessionLayer()))
@@ -230,6 +230,6 @@ def test_plugin_commands_with_a_stand_in_for_usdview(tmp_path):
              if line.startswith(("MENU ", "STATUS ", "SELECTION "))}
     menu, status, selection = lines["MENU"], lines["STATUS"], lines["SELECTION"]
     assert menu == str(["usdprobe.liveBake", "usdprobe.refresh", "-", "usdprobe.showVolumes",
-                        "usdprobe.colourWeights", "-", "usdprobe.explain", "usdprobe.validate"])
+                        "usdprobe.colourWeights", "-", "usdprobe.explain", "usdprobe.validation.files"])
     assert "live bake of 10 prim(s)" in status and "re-baked" in status
     assert "/World/Probes/Left" in selection  # RP010 is reported on the room's Left/Right pair

@@ -14,18 +14,18 @@ import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 from scenes import add_mesh, add_probe, new_stage
 
-from usdprobe.errors import InputError, UsageError
-from usdprobe.rasterise import texel_centres
-from usdprobe.rules import get_rule
-from usdprobe.scene import bake_time, read_probes, read_surface
-from usdprobe.texture import (
+from usdprobe.bake.texture import (
     TextureResult,
     bake_texture,
     channel_names,
     check_uv_name,
     read_uv_primvar,
 )
-from usdprobe.texture_file import (
+from usdprobe.core.rasterise import texel_centres
+from usdprobe.core.rules import get_rule
+from usdprobe.core.weights import probe_weight
+from usdprobe.errors import InputError, UsageError
+from usdprobe.sink.texture_file import (
     RAW_COLOR_SPACE,
     texture_asset_path,
     texture_file_name,
@@ -33,7 +33,7 @@ from usdprobe.texture_file import (
     to_half,
     write_weights_exr,
 )
-from usdprobe.weights import probe_weight
+from usdprobe.source.scene import bake_time, read_probes, read_surface
 
 W, D = 10.0, 10.0  # the plane spans x ∈ [0, 10], z ∈ [0, 10]
 # An irregular 3 × 3 grid (x and z at 0, 3, 10): triangles of different sizes, one linear map.
@@ -179,7 +179,7 @@ def test_face_varying_seams_follow_corners_not_points(tmp_path):
 
 
 def test_corners_passed_by_the_caller_are_used(tmp_path):
-    from usdprobe.topology import fan_triangulate
+    from usdprobe.core.topology import fan_triangulate
 
     stage, prim = plane_scene(tmp_path, "faceVarying")
     corners = fan_triangulate(COUNTS, INDICES, len(GRID))

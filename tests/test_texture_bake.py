@@ -10,7 +10,7 @@ import pytest
 from pxr import Sdf, Usd, UsdGeom
 from scenes import add_mesh, add_probe, new_stage
 
-from usdprobe.cli import main
+from usdprobe.cli.app import main
 
 
 @pytest.fixture

@@ -8,9 +8,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from usdprobe.area import area_inside_box, triangle_areas
-from usdprobe.topology import TopologyError, fan_triangulate
-from usdprobe.volumes import probe_volume
+from usdprobe.core.area import area_inside_box, triangle_areas
+from usdprobe.core.topology import TopologyError, fan_triangulate
+from usdprobe.core.volumes import probe_volume
 
 
 def test_triangle_is_itself():

@@ -6,10 +6,10 @@ from __future__ import annotations
 import pytest
 from conftest import SAMPLES
 
-from usdprobe import checks
-from usdprobe.checks import CHECKS, Check, CheckOptions
-from usdprobe.findings import INTERNAL_ERROR, Finding, summarise
-from usdprobe.validate import text_report, validate_files
+from usdprobe.validation import checks
+from usdprobe.validation.checks import CHECKS, Check, CheckOptions
+from usdprobe.validation.files import text_report, validate_files
+from usdprobe.validation.findings import INTERNAL_ERROR, Finding, summarise
 
 BAD = SAMPLES / "bad"
 CLEAN = SAMPLES / "clean"

@@ -9,7 +9,7 @@ import sys
 import pytest
 from conftest import ROOT, SAMPLES
 
-from usdprobe.cli import main
+from usdprobe.cli.app import main
 
 BAD = SAMPLES / "bad"
 CLEAN = SAMPLES / "clean" / "probe_box.usda"

@@ -12,10 +12,10 @@ import pytest
 from conftest import ROOT, SAMPLES
 from pxr import Usd, UsdValidation
 
-from usdprobe import validators
-from usdprobe.checks import CHECKS, Check
-from usdprobe.findings import INTERNAL_ERROR
-from usdprobe.validate import validate_files
+from usdprobe.validation import usd_registry as validators
+from usdprobe.validation.checks import CHECKS, Check
+from usdprobe.validation.files import validate_files
+from usdprobe.validation.findings import INTERNAL_ERROR
 
 SAMPLE_FILES = sorted((SAMPLES / "bad").glob("RP*.usda")) + sorted((SAMPLES / "clean").glob("*.usda")) \
     + [SAMPLES / "room.usda"]
@@ -58,7 +58,7 @@ def test_pluginfo_validators_section_is_up_to_date():
     current = path.read_text(encoding="utf-8")
     assert validators.fresh_pluginfo(current) == current, (
         "plugInfo.json's Validators section is stale; regenerate it with "
-        "`python -m usdprobe.validator_info`")
+        "`python -m usdprobe.validation.validator_info`")
     info = json.loads(current)["Plugins"][0]["Info"]
     assert sorted(info["Validators"]) == sorted(CHECKS)
 

@@ -12,9 +12,9 @@ import math
 import numpy as np
 import pytest
 
-from usdprobe.selection import ProbeSet
-from usdprobe.volumes import ProbeVolume, VolumeIssue, overlaps_aabb, probe_volume
-from usdprobe.weights import probe_weight
+from usdprobe.core.selection import ProbeSet
+from usdprobe.core.volumes import ProbeVolume, VolumeIssue, overlaps_aabb, probe_volume
+from usdprobe.core.weights import probe_weight
 
 C45 = S45 = math.sqrt(0.5)
 R2 = math.sqrt(2.0)
@@ -316,8 +316,8 @@ def test_honor_blend_zero_and_mirrored_frame():
 def test_honor_rotated_probe_selected_by_exact_overlap():
     # The diamond of _diamond(): a mesh in [6,7]² overlaps its AABB only → not a candidate
     # for either rule; a mesh in [3,4]² is.
-    from usdprobe.rules import get_rule
-    from usdprobe.surface import Surface
+    from usdprobe.core.rules import get_rule
+    from usdprobe.core.surface import Surface
 
     honor, _ = _diamond()
     probes = ProbeSet((honor,))

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from boxes import box
 
-from usdprobe.weights import face_distance, probe_weight
+from usdprobe.core.weights import face_distance, probe_weight
 
 UNIT10 = ((0, 0, 0), (10, 10, 10))
 

@@ -47,7 +47,7 @@ def _register_validators() -> None:
     import warnings
 
     try:
-        from . import validators
+        from .validation import usd_registry as validators
 
         validators.register()
     except Exception as exc:  # never break `import usdprobe` over validation
@@ -57,7 +57,7 @@ def _register_validators() -> None:
 
 _register_validators()
 
-_LAZY = {"BakeOptions": "bake", "bake_stage": "bake", "BakeReport": "report"}
+_LAZY = {"BakeOptions": "bake.run", "bake_stage": "bake.run", "BakeReport": "bake.report"}
 
 
 def __getattr__(name: str):

@@ -1,5 +1,5 @@
 """``python -m usdprobe`` runs the CLI."""
 
-from .cli import main
+from .cli.app import main
 
 raise SystemExit(main())

@@ -27,15 +27,15 @@ not.
 
 from __future__ import annotations
 
+import json
 import os
 import warnings
 from pathlib import Path
 
 from .errors import RegistrationError
+from .tokens import BINDING_API, PROBE_API
 
 PLUGIN_NAME = "usdprobe"
-PROBE_API = "ReflectionProbeAPI"
-BINDING_API = "ReflectionProbeBindingAPI"
 
 _PACKAGE_DIR = Path(__file__).resolve().parent
 # Wheel layout first (usdprobe/plugInfo beside usdprobe/schema), then the checkout or an
@@ -177,3 +177,8 @@ def _safe_plugin_path() -> str:
         return plugin_path()
     except RegistrationError:
         return str(_CANDIDATES[0])
+
+
+def dump_json(data: object) -> str:
+    """The one serialisation used for plugInfo.json (deterministic)."""
+    return json.dumps(data, indent=4, sort_keys=True, ensure_ascii=False) + "\n"

@@ -39,6 +39,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from .plugin import dump_json
+
 PLUGIN_NAME = "usdprobe"
 PLUGIN_FIELDS: dict[str, str] = {
     "Name": PLUGIN_NAME,
@@ -74,11 +76,6 @@ def strip_comment_lines(text: str) -> str:
     while lines and (not lines[0].strip() or lines[0].lstrip().startswith("#")):
         lines.pop(0)
     return "\n".join(lines) + "\n"
-
-
-def dump_json(data: object) -> str:
-    """The one serialisation used for plugInfo.json (deterministic)."""
-    return json.dumps(data, indent=4, sort_keys=True, ensure_ascii=False) + "\n"
 
 
 def build_pluginfo(generated_text: str, existing_text: str | None = None) -> str:

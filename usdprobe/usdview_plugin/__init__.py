@@ -1,4 +1,4 @@
-"""usdview's Reflection Probes menu: a PluginContainer whose commands call `usdprobe.session`.
+"""usdview's Reflection Probes menu: a PluginContainer whose commands call `usdprobe.live.session`.
 
 usdview finds it through this folder's ``plugInfo.json`` (Type ``python``, Name
 ``usdprobe.usdview_plugin``) when ``PXR_PLUGINPATH_NAME`` holds the folder that
@@ -8,7 +8,7 @@ usdview finds it through this folder's ``plugInfo.json`` (Type ``python``, Name
     usdview scene.usda
 
 This module imports usdview's own modules, so it only imports inside usdview; everything
-the menu does is in `usdprobe.session` (no Qt) and imported when a command first runs.
+the menu does is in `usdprobe.live.session` (no Qt) and imported when a command first runs.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ except ImportError as exc:  # usd-core has no usdview: say what this module is f
     raise ImportError(
         "usdprobe.usdview_plugin is usdview's Reflection Probes menu and runs inside usdview: "
         f"pxr.Usdviewq is not importable here ({exc}). usd-core does not ship usdview; use an "
-        "OpenUSD build (build_usd.py) or a DCC's usdview, and call usdprobe.session directly "
+        "OpenUSD build (build_usd.py) or a DCC's usdview, and call usdprobe.live.session directly "
         "elsewhere.") from exc
 
 MENU = "Reflection Probes"
@@ -39,7 +39,7 @@ COMMANDS = (
     None,
     ("usdprobe.explain", "Explain Selection", "explain_selection",
      "Print why the selected prims bind the probes they bind (usdprobe inspect)"),
-    ("usdprobe.validate", "Validate Stage", "validate_stage",
+    ("usdprobe.validation.files", "Validate Stage", "validate_stage",
      "Run the usdprobe checks (RP001-RP014) and select the prims with findings"),
 )
 

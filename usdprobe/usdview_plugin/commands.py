@@ -1,4 +1,4 @@
-"""The Reflection Probes commands: usdviewApi in, `usdprobe.session` calls, status out.
+"""The Reflection Probes commands: usdviewApi in, `usdprobe.live.session` calls, status out.
 
 One `ProbeSession` per stage usdview shows; a live bake refreshes on the next turn of Qt's
 event loop after an edit (never inside USD's change notice).
@@ -9,8 +9,8 @@ from __future__ import annotations
 from pxr import Sdf
 
 import usdprobe  # noqa: F401  registers the schemas first
-from usdprobe.bake import BakeOptions
-from usdprobe.session import ProbeSession
+from usdprobe.bake.run import BakeOptions
+from usdprobe.live.session import ProbeSession
 
 _sessions: dict[int, ProbeSession] = {}
 

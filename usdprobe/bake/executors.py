@@ -1,0 +1,167 @@
+"""Parallel and distributed bakes: items weighed in other processes, written here.
+
+The parent reads the stage once to list the bake items, splits them into shards of
+neighbouring prims (traversal order keeps subtrees together), and hands each shard, with a
+`StageSource` that lets a worker open the same composed stage, to an executor. A worker
+builds its own bake on its own stage and returns `ItemResult`s (plain data, float32
+arrays); the parent writes them into its edit target exactly as a one-process bake
+would, so results are identical to ``jobs=1``.
+
+Executors live in `EXECUTORS`: ``process`` (a local pool, spawned so that no USD thread
+state is forked) and ``dask`` (a dask.distributed scheduler: workers must see the same
+files at the same paths, and have usdprobe installed).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from collections.abc import Callable, Collection, Iterator, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from pxr import Sdf, Usd
+
+from ..errors import UsageError
+from ..sink.binding import BindingValues
+from .report import BakeReport, Note
+from .run import BakeOptions, ItemResult, Progress, _Bake
+
+
+@dataclass(frozen=True, slots=True)
+class StageSource:
+    """Enough to open the same composed stage in another process.
+
+    A file-backed root layer is opened by its path; an anonymous one (the CLI's output layer,
+    which holds only metadata and absolute sublayer paths until it is saved) travels as
+    text. The session layer travels as text.
+    """
+
+    root: str | None
+    root_text: str | None
+    session_text: str
+
+    @classmethod
+    def of(cls, stage: Usd.Stage) -> StageSource:
+        root = stage.GetRootLayer()
+        if root.anonymous:
+            source = cls(None, root.ExportToString(), stage.GetSessionLayer().ExportToString())
+        elif root.dirty:
+            raise UsageError(f"{root.identifier} has unsaved changes, which other processes "
+                             "would not see: save it first or bake with jobs=1")
+        else:
+            source = cls(root.identifier, None, stage.GetSessionLayer().ExportToString())
+        return source
+
+    def open(self) -> Usd.Stage:
+        import usdprobe  # noqa: F401  registers the schemas in a fresh worker
+
+        if self.root is not None:
+            root = Sdf.Layer.FindOrOpen(self.root)
+        else:
+            root = Sdf.Layer.CreateAnonymous(".usda")
+            root.ImportFromString(self.root_text)
+        session = Sdf.Layer.CreateAnonymous(".usda")
+        session.ImportFromString(self.session_text)
+        return Usd.Stage.Open(root, session, Usd.Stage.LoadAll)
+
+
+def compute_shard(source: StageSource, options: BakeOptions,
+                  entries: Sequence[tuple[str, str]]) -> tuple[list[ItemResult | Note],
+                                                             list[tuple[str, str]]]:
+    """Weigh the bake items ``entries`` ((path, kind) pairs the parent found) of the stage
+    ``source`` opens (runs in a worker): no walk of the stage, no edits to it.
+
+    Returns the results in the order of ``entries`` and the prototype problems met. Items
+    the parent de-instanced are read here through instance proxies, which read alike.
+    """
+    stage = source.open()
+    local = dataclasses.replace(options, jobs=1, executor="process")
+    try:
+        bake = _Bake(stage, local, known=entries)
+    except ValueError as exc:
+        return [Note(path, f"the worker could not read it: {exc}") for path, _ in entries], []
+    results = [_compact(bake.compute(item)) for item in bake.items]
+    problems = list(dict.fromkeys(p for f in bake.frames for p in f.prototypes.problems))
+    return results, problems
+
+
+def _compact(result: ItemResult | Note) -> ItemResult | Note:
+    """float32 arrays (what is written anyway): half the bytes to send back."""
+    if isinstance(result, Note):
+        return result
+    b = result.binding
+    values = tuple((t, np.asarray(w, np.float32), np.asarray(s, np.float32)) for t, w, s in b.values)
+    return dataclasses.replace(result, binding=BindingValues(b.path, b.probes, b.rule, values,
+                                                             b.texture))
+
+
+def shards(entries: Sequence, count: int) -> list[list]:
+    """Contiguous runs of ``entries`` (neighbours in traversal share subtrees), two per job:
+    enough to balance the load and let the parent write while workers still weigh, few
+    enough that each worker's fixed cost (opening the stage, reading probes) stays small."""
+    count = max(1, min(count, len(entries)))
+    bounds = np.linspace(0, len(entries), count * 2 + 1).astype(int)
+    return [list(entries[a:b]) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
+
+
+Executor = Callable[[StageSource, BakeOptions, list[list[tuple[str, str]]]],
+                    Iterator[tuple[list[ItemResult | Note], list[tuple[str, str]]]]]
+
+
+def _process_pool(source: StageSource, options: BakeOptions, work: list[list[str]]):
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    # Workers fork from a fresh server that imported usdprobe once: fast to start, and no
+    # process holding USD's threads or stages is ever forked.
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(["usdprobe.bake.executors"])
+    with ProcessPoolExecutor(max_workers=options.jobs, mp_context=context) as pool:
+        futures = [pool.submit(compute_shard, source, options, shard) for shard in work]
+        for future in futures:  # in submission order: the output is written in stage order
+            yield future.result()
+
+
+def _dask(source: StageSource, options: BakeOptions, work: list[list[str]]):
+    try:
+        from distributed import Client
+    except ImportError:
+        raise UsageError("the dask executor needs dask.distributed: pip install "
+                         "'usdprobe[dask]'") from None
+    try:
+        client = Client(options.scheduler, timeout="10s")
+    except OSError as exc:
+        raise UsageError(f"cannot reach the dask scheduler at {options.scheduler}: {exc}") from None
+    with client:
+        futures = client.map(compute_shard, [source] * len(work), [options] * len(work), work,
+                             pure=False)
+        for future in futures:
+            yield future.result()
+
+
+EXECUTORS: dict[str, Executor] = {"process": _process_pool, "dask": _dask}
+
+
+def bake_in_parallel(stage: Usd.Stage, options: BakeOptions, progress: Progress | None = None,
+                     paths: Collection[str] | None = None) -> BakeReport:
+    """`bake_stage` with the items weighed by ``options.executor`` in ``options.jobs`` workers."""
+    source = StageSource.of(stage)  # before the bake's own edits (uninstancing)
+    bake = _Bake(stage, options, paths)
+    if bake.textures:  # workers write textures beside the parent's layer, wherever they open it
+        options = dataclasses.replace(options, texture_layer=bake.textures.layer)
+    entries = [(str(i.prim.GetPath()), i.kind) for i in bake.items]
+    work = shards(entries, options.jobs if options.executor == "process" else max(options.jobs, 2))
+    bake.report.notes.append(f"weighed in {len(work)} shard(s) by the {options.executor} executor "
+                             f"({options.jobs} job(s), process {os.getpid()} wrote the results)")
+    done, problems = 0, []
+    started = time.perf_counter()
+    for results, shard_problems in EXECUTORS[options.executor](source, options, work):
+        bake.write(results)
+        problems.extend(shard_problems)
+        done += len(results)
+        if progress:
+            progress(done, len(entries))
+    bake.report.timings["weigh"] = time.perf_counter() - started - bake.report.timings["write"]
+    return bake.finish(problems)

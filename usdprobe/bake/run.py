@@ -1,0 +1,403 @@
+"""The bake: read probes and surfaces, select and weigh with a rule, author the bindings.
+
+`bake_stage` is the library's one entry point for baking; it writes into the stage's
+current edit target and returns a `BakeReport`. The CLI adds files around it.
+
+With several frames, every item is weighed at each frame against that frame's probes,
+transforms and points; the frames are then merged into one binding (`merge_frames`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time as _time
+from collections.abc import Callable, Collection, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from pxr import Sdf, Usd, UsdGeom
+
+from ..core.area import area_weighted_mean
+from ..core.rules import Rule, get_rule
+from ..core.selection import ProbeSet
+from ..core.surface import Surface
+from ..core.volumes import ROTATION_MODES
+from ..errors import UsageError
+from ..sink.binding import BindingValues, write_binding
+from ..source.instances import PrototypeCache, instancer_placements, place
+from ..source.scene import (
+    BakeItem,
+    bake_time,
+    composition_problems,
+    items_at,
+    read_mesh_surface,
+    read_probes,
+    renderable_prims,
+)
+from .report import BakedPrim, BakeReport, Note
+from .texture import DEFAULT_PADDING, DEFAULT_UV, check_uv_name
+
+INSTANCING_MODES = ("per-instance", "uninstance")
+MODES = ("vertex", "texture")
+EXECUTORS = ("process", "dask")  # usdprobe.bake.executors.EXECUTORS holds the implementations
+DEFAULT_TEXTURE_SIZE = 512
+
+# Prims are weighed and written in batches: one ChangeBlock per batch, bounded memory.
+_BATCH = 64
+
+Progress = Callable[[int, int], None]
+
+
+@dataclass(frozen=True, slots=True)
+class BakeOptions:
+    """How to bake.
+
+    ``time`` None means the stage's earliest time code. ``frames`` (time codes, in the
+    stage's own units) bakes time samples instead and overrides ``time``.
+    """
+
+    rule: str = "urp"
+    rotation: str = "ignore"
+    time: float | None = None
+    max_probes: int | None = None
+    instancing: str = "per-instance"
+    frames: tuple[float, ...] | None = None
+    mode: str = "vertex"
+    texture_size: int = DEFAULT_TEXTURE_SIZE
+    uv: str = DEFAULT_UV
+    padding: int = DEFAULT_PADDING
+    texture_layer: str | None = None  # the layer textures are relative to (default: edit target's)
+    jobs: int = 1  # processes that weigh items (usdprobe.bake.executors)
+    executor: str = "process"  # how jobs run: "process" (local) or "dask" (a dask scheduler)
+    scheduler: str | None = None  # the dask scheduler address
+
+    def validate(self) -> None:
+        get_rule(self.rule)
+        if self.mode not in MODES:
+            raise UsageError(f"unknown mode {self.mode!r}; available: {', '.join(MODES)}")
+        if self.mode == "texture":
+            if not 1 <= self.texture_size <= 16384:
+                raise UsageError(f"texture size {self.texture_size} must be from 1 to 16384")
+            if self.padding < 0:
+                raise UsageError(f"padding {self.padding} must be ≥ 0 texels")
+            if self.frames is not None:
+                raise UsageError("texture mode bakes one time; give --time, not --frames")
+            check_uv_name(self.uv)
+        if self.instancing not in INSTANCING_MODES:
+            raise UsageError(f"unknown instancing mode {self.instancing!r}; "
+                             f"available: {', '.join(INSTANCING_MODES)}")
+        if self.rotation not in ROTATION_MODES:
+            raise UsageError(f"unknown rotation mode {self.rotation!r}; "
+                             f"available: {', '.join(ROTATION_MODES)}")
+        if self.max_probes is not None and self.max_probes < 1:
+            raise UsageError(f"max probes {self.max_probes} must be at least 1")
+        if self.jobs < 1:
+            raise UsageError(f"jobs {self.jobs} must be at least 1")
+        if self.executor not in EXECUTORS:
+            raise UsageError(f"unknown executor {self.executor!r}; available: {', '.join(EXECUTORS)}")
+        if self.executor == "dask" and not self.scheduler:
+            raise UsageError("the dask executor needs --scheduler ADDRESS (e.g. tcp://host:8786)")
+        if self.frames is not None and len(self.frames) == 0:
+            raise UsageError("frames is empty; give at least one time code")
+
+    def time_codes(self) -> list[Usd.TimeCode]:
+        if self.frames is not None:
+            return [Usd.TimeCode(t) for t in self.frames]
+        return [bake_time(self.time)]
+
+
+def frame_range(text: str) -> tuple[float, ...]:
+    """Time codes of ``A:B[:STEP]`` (A and B included, STEP default 1)."""
+    parts = text.split(":")
+    try:
+        numbers = [float(p) for p in parts]
+    except ValueError:
+        numbers = []
+    if len(numbers) not in (2, 3):
+        raise UsageError(f"frames {text!r} is not A:B or A:B:STEP (e.g. 1:48 or 1:48:2)")
+    start, end = numbers[0], numbers[1]
+    step = numbers[2] if len(numbers) == 3 else 1.0
+    if not step > 0 or end < start:
+        raise UsageError(f"frames {text!r}: need A ≤ B and STEP > 0")
+    count = int(np.floor((end - start) / step + 1e-9)) + 1
+    if count > 100_000:
+        raise UsageError(f"frames {text!r} gives {count} frames; at most 100000")
+    return tuple(float(start + i * step) for i in range(count))
+
+
+def stage_frames(stage: Usd.Stage, name: str | None = None) -> tuple[float, ...]:
+    """Every time code from the stage's start to its end (``--frames stage``)."""
+    if not stage.HasAuthoredTimeCodeRange():
+        raise UsageError(f"{name or stage.GetRootLayer().identifier} has no "
+                         "startTimeCode/endTimeCode; "
+                         "give the frames as A:B[:STEP]")
+    start, end = stage.GetStartTimeCode(), stage.GetEndTimeCode()
+    return frame_range(f"{start!r}:{max(end, start)!r}")
+
+
+@dataclass
+class _Frame:
+    """Everything the bake reads once per time code."""
+
+    code: Usd.TimeCode
+    xforms: UsdGeom.XformCache
+    probes: ProbeSet
+    prototypes: PrototypeCache
+
+
+@dataclass(frozen=True, slots=True)
+class ItemResult:
+    """One bake item weighed: what `write_binding` writes, and how the report lists it."""
+
+    kind: str
+    binding: BindingValues
+    texture: dict | None = None
+
+
+class _Bake:
+    """A bake's state once the stage is read: frames, items, rule, output helpers.
+
+    `bake_stage` computes and writes items in batches; `usdprobe.bake.executors` computes the same
+    items in other processes (each building its own `_Bake` on its own stage) and writes
+    the results here.
+    """
+
+    def __init__(self, stage: Usd.Stage, options: BakeOptions,
+                 paths: Collection[str] | None = None,
+                 known: Sequence[tuple[str, str]] | None = None):
+        options.validate()
+        self.stage, self.options = stage, options
+        self.rule = get_rule(options.rule)
+        self.started = _time.perf_counter()
+        codes = options.time_codes()
+        report = BakeReport(options.rule, options.rotation,
+                            "earliest" if options.time is None else options.time)
+        if options.frames is not None:
+            report.time = "frames"
+            report.frames = list(options.frames)
+        self.frames = []
+        for code in codes:
+            xforms = UsdGeom.XformCache(code)
+            probes, issues = read_probes(stage, code, options.rotation, xforms)
+            self.frames.append(_Frame(code, xforms, probes, PrototypeCache(code)))
+            for issue in issues:
+                notes = report.probes_excluded if issue.excluded else report.probe_warnings
+                if all(n.path != issue.path for n in notes):
+                    notes.append(Note(issue.path, issue.reason))
+        report.probes = list(dict.fromkeys(v.path for f in self.frames for v in f.probes.volumes))
+
+        if known is not None:  # (path, kind) pairs from a process that walked the stage
+            items = items_at(stage, known)
+        else:
+            # Which prims exist is read at the first time code; a prim hidden there is
+            # baked if it is shown at a later one.
+            items, skipped = renderable_prims(stage, codes[0], codes[1:])
+            if options.instancing == "uninstance":
+                items, skipped = uninstance(stage, codes[0], items, skipped,
+                                            self.frames[0].prototypes, codes[1:])
+            if paths is not None:
+                wanted = {str(p) for p in paths}
+                items = [i for i in items if str(i.prim.GetPath()) in wanted]
+                skipped = [s for s in skipped if s.path in wanted]
+            report.skipped.extend(Note(s.path, s.reason)
+                                  for s in skipped + composition_problems(stage))
+        self.items, self.report = items, report
+        self.layer_time = _layer_time(stage)
+        self.textures = _Textures(options, stage) if options.mode == "texture" else None
+        if self.textures and any(i.kind in ("instance", "pointInstancer") for i in items):
+            report.notes.append(
+                "texture mode: native instance roots and PointInstancers keep per-instance "
+                "constant weights, as in vertex mode (one texture per prototype cannot hold "
+                "weights that depend on where each instance is); use --instancing uninstance "
+                "for per-texel weights on instanced meshes")
+        report.timings["read"] = _time.perf_counter() - self.started
+        report.timings["weigh"] = report.timings["write"] = 0.0
+
+    def compute(self, item: BakeItem) -> ItemResult | Note:
+        """One item's result, or the reason it is skipped."""
+        try:
+            per_frame = [_bind(item, self.rule, frame, self.options.max_probes, self.textures)
+                         for frame in self.frames]
+        except ValueError as exc:
+            return Note(str(item.prim.GetPath()), str(exc))
+        timed = self.options.frames is not None
+        times = [self.layer_time(f.code.GetValue()) for f in self.frames] if timed else [None]
+        texture = per_frame[0][3]
+        binding = merge_frames(str(item.prim.GetPath()), self.rule.name, times,
+                               [w[:3] for w in per_frame])
+        if texture:
+            binding = dataclasses.replace(binding, texture=texture["asset"])
+        return ItemResult(item.kind, binding, texture)
+
+    def write(self, results: Sequence[ItemResult | Note]) -> None:
+        """Author a batch of results in one ChangeBlock and list them in the report."""
+        t0 = _time.perf_counter()
+        with Sdf.ChangeBlock():
+            for result in results:
+                if isinstance(result, Note):
+                    self.report.skipped.append(result)
+                    continue
+                binding = result.binding
+                interpolation = write_binding(self.stage, binding)
+                self.report.baked.append(BakedPrim(binding.path, result.kind,
+                                                   len(binding.values[0][2]), binding.probes,
+                                                   interpolation, result.texture))
+        self.report.timings["write"] += _time.perf_counter() - t0
+
+    def finish(self, extra_problems: Sequence[tuple[str, str]] = ()) -> BakeReport:
+        problems = dict.fromkeys([*extra_problems,
+                                  *(p for f in self.frames for p in f.prototypes.problems)])
+        self.report.skipped.extend(Note(path, reason) for path, reason in problems)
+        self.report.timings["total"] = _time.perf_counter() - self.started
+        return self.report
+
+
+def bake_stage(stage: Usd.Stage, options: BakeOptions = BakeOptions(),
+               progress: Progress | None = None,
+               paths: Collection[str] | None = None) -> BakeReport:
+    """Bake reflection-probe weights for every renderable prim of ``stage``.
+
+    Opinions go into the stage's current edit target. A prim that cannot be read is
+    skipped with its reason and the rest still bakes. ``progress(done, total)`` is called
+    after each batch of prims. ``paths`` limits the bake to those bake items (mesh, instance
+    root or PointInstancer paths); the others are neither weighed nor written. With
+    ``options.jobs`` > 1 the items are weighed in that many processes (`usdprobe.bake.executors`).
+    """
+    if options.jobs > 1 or options.executor != "process":
+        from .executors import bake_in_parallel
+
+        return bake_in_parallel(stage, options, progress, paths)
+    bake = _Bake(stage, options, paths)
+    items = bake.items
+    for first in range(0, len(items), _BATCH):
+        t0 = _time.perf_counter()
+        results = [bake.compute(item) for item in items[first:first + _BATCH]]
+        bake.report.timings["weigh"] += _time.perf_counter() - t0
+        bake.write(results)
+        if progress:
+            progress(min(first + _BATCH, len(items)), len(items))
+    return bake.finish()
+
+
+def _layer_time(stage: Usd.Stage) -> Callable[[float], float]:
+    """Stage time → time in the edit target's layer (identity for the root layer)."""
+    offset = stage.GetEditTarget().GetMapFunction().timeOffset
+    if offset.IsIdentity():
+        return lambda t: t
+    inverse = offset.GetInverse()
+    return lambda t: inverse * t
+
+
+def _union_slots(entries):
+    """The union of the entries' probes in order of first use, and each entry's weights
+    (n, k) expanded to it (weight 0 in the slots of probes it does not bind)."""
+    union = list(dict.fromkeys(p for probes, _ in entries for p in probes))
+    expanded = []
+    for probes, weights in entries:
+        full = np.zeros((len(weights), len(union)))
+        for slot, probe in enumerate(probes):
+            full[:, union.index(probe)] = weights[:, slot]
+        expanded.append(full)
+    return tuple(union), expanded
+
+
+def merge_frames(path: str, rule: str, times: Sequence[float | None],
+                 per_frame: Sequence[tuple[tuple[str, ...], np.ndarray, np.ndarray]]) -> BindingValues:
+    """One binding from per-frame (probes, weights, sky): the relationship holds the union
+    of the frames' probes in order of first use, each frame's weights expanded to it."""
+    union, weights = _union_slots([(probes, w) for probes, w, _ in per_frame])
+    # float32 now: what the layer stores anyway, and half the memory while a batch waits.
+    values = tuple((t, w.astype(np.float32), np.asarray(sky, np.float32))
+                   for t, w, (_, _, sky) in zip(times, weights, per_frame, strict=True))
+    return BindingValues(path, union, rule, values)
+
+
+def uninstance(stage: Usd.Stage, code: Usd.TimeCode, items=None, skipped=(),
+               prototypes: PrototypeCache | None = None, later: Sequence[Usd.TimeCode] = ()):
+    """Turn instancing off on every instance root that holds renderable meshes, nested
+    ones included, so that they bake per point (``--instancing uninstance``); returns the
+    new traversal (items, skipped)."""
+    prototypes = prototypes or PrototypeCache(code)
+    if items is None:
+        items, skipped = renderable_prims(stage, code, later)
+    while roots := [i.prim for i in items if i.kind == "instance" and prototypes.parts(i.prim)]:
+        for prim in roots:
+            prim.SetInstanceable(False)
+        items, skipped = renderable_prims(stage, code, later)
+    return items, skipped
+
+
+def _bind(item: BakeItem, rule: Rule, frame: _Frame, max_probes: int | None,
+          textures: _Textures | None = None):
+    """(probe paths, weights, sky, texture) of one item at one frame (SPEC §5): a mesh per
+    point (and per texel in texture mode); an instance root, or each PointInstancer
+    instance, by the area-weighted mean over its meshes."""
+    texture = None
+    if item.kind in ("mesh", "skinnedMesh"):
+        surface, arrays = read_mesh_surface(item.prim, frame.code, frame.xforms, item.skin)
+        chosen, weights, sky = _weigh(surface, rule, frame.probes, max_probes)
+        if textures is not None and chosen:
+            texture = textures.bake(item.prim, frame, surface, arrays,
+                                    [frame.probes.volumes[i] for i in chosen], rule)
+    elif item.kind == "instance":
+        parts = frame.prototypes.parts(item.prim)
+        if not parts:
+            raise ValueError("native instance whose prototype has no renderable mesh")
+        matrix = np.array(frame.xforms.GetLocalToWorldTransform(item.prim))
+        surface = place(parts, str(item.prim.GetPath()), matrix)
+        chosen, weights, sky = _weigh_mean(surface, rule, frame.probes, max_probes)
+    else:
+        return (*_bind_instancer(item.prim, rule, frame, max_probes), None)
+    return tuple(frame.probes.volumes[i].path for i in chosen), weights, sky, texture
+
+
+class _Textures:
+    """Texture mode (SPEC §5): one EXR per mesh beside the layer the bake writes."""
+
+    def __init__(self, options: BakeOptions, stage: Usd.Stage):
+        self.options = options
+        layer = options.texture_layer or stage.GetEditTarget().GetLayer().realPath
+        if not layer:
+            raise UsageError("texture mode needs to know where the output layer lives: bake "
+                             "into a layer saved on disk, or give texture_layer")
+        self.layer = layer
+
+    def bake(self, prim, frame: _Frame, surface: Surface, arrays, volumes, rule: Rule) -> dict:
+        from ..sink.texture_file import texture_asset_path, texture_path, write_weights_exr
+        from .texture import bake_texture  # OpenImageIO loads only for texture bakes
+
+        o = self.options
+        result = bake_texture(prim, frame.code, surface.points, arrays.corners(),
+                              surface.triangles, volumes, rule, o.texture_size, o.padding, o.uv)
+        path = str(prim.GetPath())
+        write_weights_exr(texture_path(self.layer, path), result.channels, result.names)
+        return {"asset": texture_asset_path(self.layer, path), **result.report}
+
+
+def _weigh(surface: Surface, rule: Rule, probes: ProbeSet, max_probes: int | None):
+    chosen = rule.select(surface, probes, max_probes)
+    weights, sky = rule.weigh(surface.points, [probes.volumes[i] for i in chosen])
+    return chosen, weights, sky
+
+
+def _weigh_mean(surface: Surface, rule: Rule, probes: ProbeSet, max_probes: int | None):
+    chosen, weights, sky = _weigh(surface, rule, probes, max_probes)
+    mean = area_weighted_mean(np.column_stack([weights, sky]), surface.points, surface.triangles)
+    return chosen, mean[None, :-1], mean[-1:]
+
+
+def _bind_instancer(prim: Usd.Prim, rule: Rule, frame: _Frame, max_probes: int | None):
+    """One tuple per instance; the probes are the union over the instances."""
+    matrices, proto_indices, shown, parts = instancer_placements(prim, frame.code, frame.xforms,
+                                                                 frame.prototypes)
+    rows = []
+    for i, matrix in enumerate(matrices):
+        if not shown[i] or not parts[proto_indices[i]]:
+            rows.append(((), np.zeros((1, 0)), np.ones(1)))  # not drawn: sky only
+            continue
+        surface = place(parts[proto_indices[i]], f"{prim.GetPath()}[{i}]", matrix)
+        chosen, mean, sky = _weigh_mean(surface, rule, frame.probes, max_probes)
+        rows.append((tuple(frame.probes.volumes[j].path for j in chosen), mean, sky))
+    union, weights = _union_slots([(probes, mean) for probes, mean, _ in rows])
+    stacked = np.concatenate(weights) if rows else np.zeros((0, len(union)))
+    return union, stacked, np.array([sky[0] for _, _, sky in rows])

@@ -1,0 +1,5 @@
+"""The ``usdprobe`` command: argument parsing and printing only."""
+
+from .app import main
+
+__all__ = ["main"]

@@ -1,0 +1,335 @@
+"""The ``usdprobe`` command: parse arguments, call the library, render, map errors to exits.
+
+Exit codes: 0 done; 2 a usage error or a file that cannot be opened or written (one
+message on stderr, no traceback); 1 an internal error (a bug: set USDPROBE_DEBUG=1 for the
+traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+from .. import __version__, plugin_path
+from ..errors import UsageError, UsdProbeError
+
+EXIT_OK, EXIT_INTERNAL, EXIT_USAGE = 0, 1, 2
+
+
+def _rules_help() -> str:
+    from ..core.rules import RULES
+
+    return "; ".join(f"{r.name}: {r.description}" for r in RULES.values())
+
+
+def _run_bake(args: argparse.Namespace) -> int:
+    from ..bake.run import BakeOptions, frame_range
+    from ..sink.layers import check_output_path, open_layer, output_layer, save_in_place, save_output
+
+    if args.incremental and args.no_fingerprints:
+        raise UsageError("--incremental stores new fingerprints; drop --no-fingerprints")
+    frames = frame_range(args.frames) if args.frames not in (None, "stage") else None
+    if args.frames is not None and args.time is not None:
+        raise UsageError("give either --time or --frames, not both")
+    texture_layer = str(Path(args.output or args.input).resolve())
+    options = BakeOptions(rule=args.rule, rotation=args.rotation, time=args.time,
+                          max_probes=args.max_probes, instancing=args.instancing, frames=frames,
+                          mode=args.mode, texture_size=args.texture_size, uv=args.uv,
+                          padding=args.padding, texture_layer=texture_layer, jobs=args.jobs,
+                          executor=args.executor, scheduler=args.scheduler)
+    options.validate()
+    if args.in_place == bool(args.output):
+        raise UsageError("give either -o OUTPUT (a new layer over INPUT) or --in-place")
+    if args.output:
+        check_output_path(args.output, args.input)
+    layer = open_layer(args.input)
+    target = layer if args.in_place else output_layer(layer, args.output)
+    report = _bake_layer(target, options, quiet=args.quiet,
+                         frames_of=args.input if args.frames == "stage" else None,
+                         previous=args.incremental, fingerprints=not args.no_fingerprints)
+    if args.in_place:
+        save_in_place(layer)
+    else:
+        save_output(target, layer, args.output)
+    report.input = args.input
+    report.output = args.input if args.in_place else args.output
+    if args.json:
+        print(json.dumps(report.to_json(), indent=2))
+    elif not args.quiet:
+        for note in report.skipped:
+            print(f"skipped {note.path}: {note.reason}", file=sys.stderr)
+        for note in report.probes_excluded + report.probe_warnings:
+            print(f"probe {note.path}: {note.reason}", file=sys.stderr)
+        print(report.summary())
+    return EXIT_OK
+
+
+def _bake_layer(layer, options, quiet: bool, frames_of: str | None = None,
+                previous: str | None = None, fingerprints: bool = True):
+    """Bake a stage on ``layer``; the stage is gone on return, so the layer can be re-pointed
+    (relative sublayer path) without USD recomposing it. The layer records the input
+    fingerprints; with ``previous`` only what changed since that output is re-baked.
+    ``frames_of`` (the input's name, for messages): bake the stage's own time range."""
+    import dataclasses
+
+    from ..bake.incremental import bake_with_fingerprints
+    from ..bake.run import bake_stage, stage_frames
+    from ..sink.layers import open_stage
+    from .progress import ProgressBar
+
+    stage = open_stage(layer)
+    if frames_of:
+        options = dataclasses.replace(options, frames=stage_frames(stage, frames_of))
+    bar = None if quiet else ProgressBar("baking")
+    try:
+        if not fingerprints:
+            return bake_stage(stage, options, progress=bar)
+        return bake_with_fingerprints(stage, options, progress=bar, previous=previous)
+    finally:
+        if bar:
+            bar.close()
+
+
+def _run_plugin_path(args: argparse.Namespace) -> int:
+    from ..plugin import usdview_plugin_path
+
+    print(usdview_plugin_path() if args.usdview else plugin_path())
+    return EXIT_OK
+
+
+def _run_validate(args: argparse.Namespace) -> int:
+    from ..validation.files import text_report, validate_files
+
+    result = validate_files(args.inputs, strict=args.strict, check_bake=args.check_bake,
+                            rotation=args.rotation)
+    for _file, why in result.unopened:
+        print(f"usdprobe: error: {why}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(result.to_json(), indent=2, ensure_ascii=False))
+    else:
+        print(text_report(result))
+    return result.exit_code(args.strict)
+
+
+def _run_inspect(args: argparse.Namespace) -> int:
+    from ..bake.run import BakeOptions
+    from ..preview.explain import explain_prim
+    from ..sink.layers import open_layer, open_stage
+
+    options = BakeOptions(rule=args.rule, rotation=args.rotation, time=args.time,
+                          max_probes=args.max_probes)
+    options.validate()
+    explanation = explain_prim(open_stage(open_layer(args.input)), args.prim, options)
+    if args.json:
+        print(json.dumps(explanation.to_json(), indent=2, ensure_ascii=False))
+    else:
+        print(explanation.to_text())
+    return EXIT_OK
+
+
+def _run_preview(args: argparse.Namespace) -> int:
+    from ..bake.run import BakeOptions
+    from ..preview.layer import PreviewOptions, open_preview_stage, preview_stage
+    from ..sink.layers import check_output_path, open_layer, output_layer, save_output
+
+    options = PreviewOptions(BakeOptions(rule=args.rule, rotation=args.rotation, time=args.time),
+                             radiance=args.radiance, png=args.png)
+    options.bake.validate()
+    check_output_path(args.output, args.input)
+    layer = open_layer(args.input)
+    target = output_layer(layer, args.output)
+    stage = open_preview_stage(target)
+    report = preview_stage(stage, options)
+    del stage  # the layer's sublayer is re-pointed next, without recomposing a stage
+    save_output(target, layer, args.output)
+    if args.json:
+        print(json.dumps(report.to_json(), indent=2, ensure_ascii=False))
+    else:
+        for note in report.notes:
+            print(f"note: {note}", file=sys.stderr)
+        print(f"{report.summary()} → {args.output}" + (f", picture {args.png}" if args.png else ""))
+    return EXIT_OK
+
+
+def _frame_time(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"time {text!r} is not a number (e.g. 1 or 24.5)") from None
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number ≥ 0")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number ≥ 1")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="usdprobe",
+        description="Reflection probes for USD: bake per-point probe weights the way "
+                    "Unity URP selects and blends probes.")
+    parser.add_argument("--version", action="version", version=f"usdprobe {__version__}")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    bake = commands.add_parser(
+        "bake", help="bake probe weights into a new layer over INPUT (or in place)",
+        description="Select probes per mesh and write per-point weights as primvars "
+                    "(primvars:reflectionProbe:weights / skyWeight) into OUTPUT, a new layer "
+                    "whose first sublayer is INPUT.",
+        epilog="example: usdprobe bake samples/room.usda -o room.probes.usda --rule urp")
+    bake.add_argument("input", metavar="INPUT", help="the stage to bake (.usda, .usdc, .usd, .usdz)")
+    bake.add_argument("-o", "--output", metavar="OUTPUT",
+                      help="the layer to write (.usda, .usdc or .usd); INPUT is not modified")
+    bake.add_argument("--in-place", action="store_true",
+                      help="author into INPUT's root layer instead of a new layer")
+    bake.add_argument("--rule", default="urp", metavar="RULE",
+                      help=f"engine rule (default urp). {_rules_help()}")
+    bake.add_argument("--rotation", default="ignore", metavar="MODE",
+                      help="ignore (default, Unity ≤ 6.2: world-aligned boxes) or honor "
+                           "(oriented boxes, Unity 6.3's rotation option)")
+    bake.add_argument("--time", type=_frame_time, default=None, metavar="T",
+                      help="time code to evaluate at (default: the earliest time)")
+    bake.add_argument("--frames", metavar="A:B[:STEP]",
+                      help="bake time samples at time codes A, A+STEP, ... B (the stage's own "
+                           "time codes), or 'stage' for its startTimeCode to endTimeCode; results "
+                           "that do not change are written once, as defaults")
+    bake.add_argument("--max-probes", type=_positive_int, default=None, metavar="N",
+                      help="at most N probes per prim (urp binds at most 2 anyway)")
+    bake.add_argument("--instancing", default="per-instance", metavar="MODE",
+                      help="per-instance (default: each native instance root gets constant "
+                           "weights, the area-weighted mean over its meshes) or uninstance "
+                           "(instanceable = false where needed, then per-point weights)")
+    bake.add_argument("--mode", default="vertex", metavar="MODE",
+                      help="vertex (default: one weight tuple per point) or texture (one half-float "
+                           "EXR per mesh under OUTPUT-stem.textures/, channels w0 … w{k-1}, sky)")
+    bake.add_argument("--texture-size", type=_positive_int, default=512, metavar="N",
+                      help="texture mode: N × N texels per mesh (default 512)")
+    bake.add_argument("--uv", default="st", metavar="NAME",
+                      help="texture mode: the UV primvar to bake along (default st)")
+    bake.add_argument("--padding", type=_count, default=4, metavar="TEXELS",
+                      help="texture mode: texels filled around UV islands from the nearest covered "
+                           "texel (default 4)")
+    bake.add_argument("--jobs", type=_positive_int, default=1, metavar="N",
+                      help="weigh prims in N processes (default 1); the results are identical")
+    bake.add_argument("--executor", default="process", metavar="NAME",
+                      help="process (default: local processes) or dask (a dask.distributed "
+                           "scheduler given by --scheduler; needs usdprobe[dask])")
+    bake.add_argument("--scheduler", metavar="ADDRESS",
+                      help="the dask scheduler, e.g. tcp://10.0.0.5:8786 (with --executor dask)")
+    bake.add_argument("--json", action="store_true", help="print the bake report as JSON on stdout")
+    bake.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    bake.add_argument("--no-fingerprints", action="store_true",
+                      help="do not store the input fingerprints that --incremental needs (saves "
+                           "hashing every mesh: about a third of a plain bake's time)")
+    bake.add_argument("--incremental", metavar="PREVIOUS",
+                      help="re-bake only the prims whose inputs changed since PREVIOUS (an earlier "
+                           "output of this input; its fingerprints say what changed) and copy "
+                           "the other bindings from it")
+    bake.set_defaults(run=_run_bake)
+
+    validate = commands.add_parser(
+        "validate", help="check probes, cubemaps and baked bindings (codes RP001–RP014, see the README)",
+        description="Report every problem of the probe setup and baked bindings of each INPUT "
+                    "(codes RP001–RP014), plus the stock USD validators that apply. Exit 0: no "
+                    "errors; 1: errors (or warnings with --strict); 2: a usage error or a file "
+                    "that cannot be opened.",
+        epilog="example: usdprobe validate samples/room.usda --json")
+    validate.add_argument("inputs", nargs="+", metavar="INPUT", help="stages to validate")
+    validate.add_argument("--json", action="store_true",
+                          help='print {"findings": [...], "summary": {...}} on stdout')
+    validate.add_argument("--strict", action="store_true", help="exit 1 on warnings too")
+    validate.add_argument("--check-bake", action="store_true",
+                          help="re-bake in memory with each binding's recorded rule and report "
+                               "stale weights (RP013)")
+    validate.add_argument("--rotation", default="ignore", metavar="MODE",
+                          help="the rotation mode the bake uses: ignore (default) or honor (RP011, "
+                               "RP010, RP013)")
+    validate.set_defaults(run=_run_validate)
+
+    inspect = commands.add_parser(
+        "inspect", help="explain which probes a prim binds and why",
+        description="List every candidate probe of one prim with its importance, volume, area "
+                    "inside the box, rank and whether it was selected, and which key decided "
+                    "each place.",
+        epilog="example: usdprobe inspect samples/room.usda --prim /World/Props/Table/Geom")
+    inspect.add_argument("input", metavar="INPUT", help="the stage (.usda, .usdc, .usd, .usdz)")
+    inspect.add_argument("--prim", required=True, metavar="PATH",
+                         help="a mesh, a native instance root, or a PointInstancer instance PATH[i]")
+    inspect.add_argument("--rule", default="urp", metavar="RULE", help="engine rule (default urp)")
+    inspect.add_argument("--rotation", default="ignore", metavar="MODE", help="ignore (default) or honor")
+    inspect.add_argument("--time", type=_frame_time, default=None, metavar="T",
+                         help="time code (default: the earliest time)")
+    inspect.add_argument("--max-probes", type=_positive_int, default=None, metavar="N",
+                         help="at most N probes per prim")
+    inspect.add_argument("--json", action="store_true",
+                         help='print {"prim", "rule", "rotation", "candidates": [...]} on stdout')
+    inspect.set_defaults(run=_run_inspect)
+
+    preview = commands.add_parser(
+        "preview", help="write a layer that shows the weights as displayColor, probes as guides",
+        description="Write PREVIEW, a layer over INPUT in which every bound prim shows its probe "
+                    "weights as primvars:displayColor (one palette colour per probe, the sky "
+                    "grey) and every probe has a guide child drawing its box. INPUT without "
+                    "bindings is baked on the fly (not saved).",
+        epilog="example: usdprobe preview samples/room.usda -o room.preview.usda --png room.png")
+    preview.add_argument("input", metavar="INPUT", help="the stage, baked or not")
+    preview.add_argument("-o", "--output", required=True, metavar="PREVIEW",
+                         help="the layer to write (.usda, .usdc or .usd)")
+    preview.add_argument("--png", metavar="FILE", help="also write a picture: top and front views")
+    preview.add_argument("--radiance", action="store_true",
+                         help="show what each point reflects (cubemap irradiance) instead of probe colours")
+    preview.add_argument("--rule", default="urp", metavar="RULE",
+                         help="rule of the bake on the fly (default urp)")
+    preview.add_argument("--rotation", default="ignore", metavar="MODE",
+                         help="ignore (default) or honor: the bake's and the guides' volumes")
+    preview.add_argument("--time", type=_frame_time, default=None, metavar="T",
+                         help="time code (default: the earliest time)")
+    preview.add_argument("--json", action="store_true", help="print the preview report as JSON")
+    preview.set_defaults(run=_run_preview)
+
+    path = commands.add_parser(
+        "plugin-path", help="print the folder to add to PXR_PLUGINPATH_NAME",
+        description="Print the folder holding usdprobe's plugInfo.json, for hosts (usdview, "
+                    "DCCs) that should know the schemas without importing usdprobe.",
+        epilog='example: export PXR_PLUGINPATH_NAME="$(usdprobe plugin-path):'
+               '$(usdprobe plugin-path --usdview)"')
+    path.add_argument("--usdview", action="store_true",
+                      help="print the folder of the usdview plugin (the Reflection Probes menu) instead")
+    path.set_defaults(run=_run_plugin_path)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except UsdProbeError as exc:
+        print(f"usdprobe: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("usdprobe: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a bug: say so in one line unless debugging
+        if os.environ.get("USDPROBE_DEBUG"):
+            raise
+        print(f"usdprobe: internal error: {type(exc).__name__}: {exc} "
+              "(set USDPROBE_DEBUG=1 for a traceback)", file=sys.stderr)
+        return EXIT_INTERNAL

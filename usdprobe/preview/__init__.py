@@ -1,0 +1,1 @@
+"""For people: explain a prim's selection, a preview layer, pictures and radiance."""

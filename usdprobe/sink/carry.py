@@ -1,0 +1,92 @@
+"""The incremental sink: carries bindings over from a previous bake, and clears stale ones.
+
+Like `usdprobe.sink.binding` it writes through the Sdf API only (safe inside a ChangeBlock); it
+touches nothing but ReflectionProbeBindingAPI opinions.
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+from pxr import Sdf
+
+from ..tokens import BINDING_API
+from .binding import BINDING_PROPERTIES, WEIGHTS_TEXTURE
+from .texture_file import texture_asset_path, texture_path
+
+
+def copy_binding(source: Sdf.Layer, source_path: Sdf.Path, target: Sdf.Layer, target_path: Sdf.Path,
+                 texture_layers: tuple[str, str] | None = None) -> bool:
+    """Copy the binding opinions of ``source_path`` in ``source`` to ``target_path`` in
+    ``target`` (the apiSchemas entry and the binding properties, time samples included).
+
+    ``texture_layers`` (source layer file, target layer file) also copies a texture-mode
+    weights file to the target's texture folder and re-points the asset at it. Returns
+    False when ``source`` holds no binding there (nothing is written).
+    """
+    spec = source.GetPrimAtPath(source_path)
+    if spec is None or not any(name in spec.properties for name in BINDING_PROPERTIES):
+        return False
+    prim_spec = target.GetPrimAtPath(target_path) or Sdf.CreatePrimInLayer(target, target_path)
+    _remove_binding_properties(prim_spec)
+    ops = prim_spec.GetInfo("apiSchemas")
+    if BINDING_API not in ops.GetAddedOrExplicitItems():
+        if ops.isExplicit:
+            ops.explicitItems = list(ops.explicitItems) + [BINDING_API]
+        else:
+            ops.prependedItems = list(ops.prependedItems) + [BINDING_API]
+        prim_spec.SetInfo("apiSchemas", ops)
+    for name in BINDING_PROPERTIES:
+        if name in spec.properties:
+            Sdf.CopySpec(source, source_path.AppendProperty(name), target,
+                         target_path.AppendProperty(name))
+    texture = prim_spec.attributes.get(WEIGHTS_TEXTURE)
+    if texture is not None and texture_layers is not None:
+        old_file = Path(texture_layers[0]).parent / texture.default.path
+        new_file = texture_path(texture_layers[1], str(target_path))
+        if old_file.resolve() != new_file.resolve() and old_file.is_file():
+            new_file.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(old_file, new_file)
+        texture.default = Sdf.AssetPath(texture_asset_path(texture_layers[1], str(target_path)))
+    return True
+
+
+def clear_binding(layer: Sdf.Layer, path: Sdf.Path) -> bool:
+    """Remove the binding opinions at ``path`` from ``layer`` (a prim that is no longer baked);
+    overs left empty by that are removed too. Returns whether anything was removed."""
+    spec = layer.GetPrimAtPath(path)
+    if spec is None:
+        return False
+    removed = _remove_binding_properties(spec)
+    ops = spec.GetInfo("apiSchemas")
+    if BINDING_API in ops.GetAddedOrExplicitItems():
+        for attr in ("explicitItems", "prependedItems", "appendedItems", "addedItems"):
+            items = list(getattr(ops, attr))
+            if BINDING_API in items:
+                setattr(ops, attr, [i for i in items if i != BINDING_API])
+        if ops.isExplicit or ops.GetAddedOrExplicitItems() or ops.deletedItems:
+            spec.SetInfo("apiSchemas", ops)
+        else:
+            spec.ClearInfo("apiSchemas")
+        removed = True
+    while spec is not None and spec.path != Sdf.Path.absoluteRootPath and _is_empty_over(spec):
+        parent = spec.nameParent
+        del parent.nameChildren[spec.name]
+        spec = parent
+    return removed
+
+
+def _remove_binding_properties(spec: Sdf.PrimSpec) -> bool:
+    removed = False
+    for name in BINDING_PROPERTIES:
+        prop = spec.properties.get(name)
+        if prop is not None:
+            spec.RemoveProperty(prop)
+            removed = True
+    return removed
+
+
+def _is_empty_over(spec: Sdf.PrimSpec) -> bool:
+    return (spec.specifier == Sdf.SpecifierOver and not spec.properties and not spec.nameChildren
+            and not [k for k in spec.ListInfoKeys() if k != "specifier"])

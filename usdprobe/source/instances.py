@@ -1,0 +1,130 @@
+"""The scene source for instanced geometry: native instances and PointInstancer instances.
+
+A prototype's meshes are read once (points and fan triangles in the prototype root's
+space, nested native instances flattened into it) and placed per instance by matrices, so
+a thousand instances of a teapot cost one read of the teapot plus a matrix product each.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pxr import Usd, UsdGeom
+
+from ..core.surface import Surface
+from .scene import is_rendered, read_local_mesh
+
+
+@dataclass(frozen=True, slots=True)
+class PrototypePart:
+    """One mesh of a prototype: its points and triangles, and where it sits in the prototype."""
+
+    points: np.ndarray  # (n, 3) in the mesh's local space
+    triangles: np.ndarray  # (m, 3)
+    to_root: np.ndarray  # (4, 4) mesh local → prototype root local (root's own xform excluded)
+
+
+class PrototypeCache:
+    """Reads each prototype's meshes once per bake time."""
+
+    def __init__(self, time: Usd.TimeCode):
+        self.time = time
+        self._parts: dict[str, tuple[PrototypePart, ...]] = {}
+        self._xforms = UsdGeom.XformCache(time)
+        self.problems: list[tuple[str, str]] = []  # (mesh path, reason) for unreadable meshes
+
+    def parts(self, root: Usd.Prim) -> tuple[PrototypePart, ...]:
+        """The renderable meshes under ``root`` (a prototype, an instance or any prim).
+
+        For a native instance this is its prototype's content; for other prims the subtree,
+        with nested instances flattened. Transforms are relative to ``root``, excluding
+        ``root``'s own transform (PointInstancer and instance matrices carry that).
+        """
+        if root.IsInstance():
+            return self.parts(root.GetPrototype())
+        key = str(root.GetPath())
+        if key not in self._parts:
+            self._parts[key] = tuple(self._collect(root))
+        return self._parts[key]
+
+    def _collect(self, root: Usd.Prim):
+        it = iter(Usd.PrimRange(root, Usd.PrimDefaultPredicate))
+        for prim in it:
+            if prim != root and prim.IsInstance():
+                it.PruneChildren()
+                if not is_rendered(prim, self.time):
+                    continue
+                to_root = self._relative(prim, root)
+                for part in self.parts(prim):
+                    yield PrototypePart(part.points, part.triangles, part.to_root @ to_root)
+                continue
+            if not prim.IsA(UsdGeom.Mesh) or not is_rendered(prim, self.time):
+                continue
+            try:
+                points, triangles = read_local_mesh(prim, self.time)
+            except ValueError as exc:
+                self.problems.append((str(prim.GetPath()), str(exc)))
+                continue
+            yield PrototypePart(points, triangles, self._relative(prim, root))
+
+    def _relative(self, prim: Usd.Prim, root: Usd.Prim) -> np.ndarray:
+        if prim == root:
+            return np.eye(4)
+        matrix, _ = self._xforms.ComputeRelativeTransform(prim, root)
+        return np.array(matrix)
+
+
+def place(parts: tuple[PrototypePart, ...], path: str, matrix: np.ndarray) -> Surface:
+    """The surface of one instance: every part moved by ``to_root`` then ``matrix``."""
+    points, triangles, offset = [], [], 0
+    for part in parts:
+        m = part.to_root @ matrix
+        points.append(part.points @ m[:3, :3] + m[3, :3])
+        triangles.append(part.triangles + offset)
+        offset += len(part.points)
+    if not points:
+        return Surface(path, np.zeros((0, 3)), np.zeros((0, 3), np.int64))
+    return Surface(path, np.concatenate(points), np.concatenate(triangles))
+
+
+def instance_matrices(instancer: UsdGeom.PointInstancer, time: Usd.TimeCode,
+                      world: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(world matrices (i, 4, 4), prototype index per instance, shown mask) at ``time``.
+
+    Matrices include each prototype root's own transform (USD's IncludeProtoXform) and the
+    instancer's world transform; instances hidden by invisibleIds or inactiveIds are False
+    in the mask.
+    """
+    if time.IsEarliestTime():
+        # Velocities extrapolate from a numeric time: "earliest" means the first sample.
+        samples = instancer.GetPositionsAttr().GetTimeSamples()
+        time = Usd.TimeCode(samples[0]) if samples else Usd.TimeCode.Default()
+    # IgnoreMask keeps one matrix per instance, so rows line up with protoIndices.
+    local = instancer.ComputeInstanceTransformsAtTime(
+        time, time, UsdGeom.PointInstancer.IncludeProtoXform, UsdGeom.PointInstancer.IgnoreMask)
+    matrices = np.array(local, dtype=np.float64).reshape(-1, 4, 4) @ world
+    proto_indices = np.asarray(instancer.GetProtoIndicesAttr().Get(time) or [], dtype=np.int64)
+    mask = np.asarray(instancer.ComputeMaskAtTime(time), dtype=bool)
+    if mask.size == 0:
+        mask = np.ones(len(matrices), dtype=bool)
+    if not np.isfinite(matrices).all():
+        bad = int(np.flatnonzero(~np.isfinite(matrices).all(axis=(1, 2)))[0])
+        raise ValueError(f"the transform of instance {bad} is not finite at the bake time")
+    return matrices, proto_indices[:len(matrices)], mask
+
+
+def instancer_placements(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.XformCache,
+                         prototypes: PrototypeCache):
+    """(world matrices, prototype index per instance, shown mask, parts per prototype) of a
+    PointInstancer at ``time``; ValueError when protoIndices names a missing prototype."""
+    instancer = UsdGeom.PointInstancer(prim)
+    world = np.array(xforms.GetLocalToWorldTransform(prim))
+    matrices, proto_indices, shown = instance_matrices(instancer, time, world)
+    stage = prim.GetStage()
+    targets = instancer.GetPrototypesRel().GetForwardedTargets()
+    parts = [prototypes.parts(stage.GetPrimAtPath(t)) for t in targets]
+    if len(proto_indices) and (proto_indices.min() < 0 or proto_indices.max() >= len(parts)):
+        raise ValueError(f"protoIndices holds {int(proto_indices.max())}, but the "
+                         f"instancer has {len(parts)} prototype(s)")
+    return matrices, proto_indices, shown, parts

@@ -1,0 +1,1 @@
+"""Validation: findings as data, the RP check registry, file runs and the UsdValidation glue."""
