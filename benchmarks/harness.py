@@ -6,7 +6,8 @@ usage: python benchmarks/harness.py [--meshes N] [--points M] [--probes P] [--ru
 
 A scene of N grid meshes with about M points each and P probes is generated once into
 benchmarks/_work/ (usdc); ``--layout grid`` places the probes on a regular grid of identical
-overlapping boxes (10 × 10 × 3 for P = 300) instead of random sizes. A reference bake, once
+overlapping boxes (10 × 10 × 3 for P = 300) instead of random sizes, ``grid-distinct`` the
+same grid with sizes 0.01 apart (so that volumes never tie). A reference bake, once
 and untimed, records the bake's output sizes. Then, alternately and each in a fresh process:
 
 * the plain I/O floor: open the stage, read every mesh's points and world transform into
@@ -96,12 +97,14 @@ def generate(path: Path, meshes: int, points: int, probes: int, seed: int = 7,
             group.typeName = "Xform"
     # Probe boxes scale with the scene so that each mesh meets a few of them.
     scale = extent / max(np.sqrt(probes), 1.0)
-    if layout == "grid":  # side × side × 3 identical boxes, each reaching into its neighbours
+    if layout in ("grid", "grid-distinct"):  # side × side × 3 boxes reaching into their neighbours
         side_n = max(1, int(round(np.sqrt(probes / 3))))
         step = np.array([extent / side_n, 0.1 * extent / 3, extent / side_n])
         centres = (np.stack(np.meshgrid(*(np.arange(c) + 0.5 for c in (side_n, 3, side_n)),
                                         indexing="ij"), -1).reshape(-1, 3) * step)[:probes]
         sizes = np.broadcast_to(step * 1.5 + (0, 2, 0), centres.shape)
+        if layout == "grid-distinct":  # the same grid, no two volumes alike: no area ranking
+            sizes = sizes + 0.01 * np.arange(len(centres))[:, None] * (1, 0, 0)
         importances = np.ones(len(centres), int)
         blend = float(np.min(step[[0, 2]]) * 0.1)
     else:
@@ -267,7 +270,7 @@ def measure(meshes: int, points: int, probes: int, rule: str, repeat: int,
             jobs: int = 1, extra: tuple[str, ...] = (), layout: str = "random") -> dict:
     """Alternate the plain floor, the fair floor and the bake ``repeat`` times each."""
     WORK.mkdir(exist_ok=True)
-    stem = f"scene2_{meshes}x{points}_p{probes}" + ("_grid" if layout == "grid" else "")
+    stem = f"scene2_{meshes}x{points}_p{probes}" + ("" if layout == "random" else f"_{layout}")
     scene = WORK / f"{stem}.usdc"
     if not scene.exists():  # generated beside it and renamed: a failed run leaves none
         partial = scene.with_name("partial_" + scene.name)
@@ -342,8 +345,9 @@ def main() -> None:
     ap.add_argument("--points", type=int, default=10000)
     ap.add_argument("--probes", type=int, default=8)
     ap.add_argument("--rule", default="urp")
-    ap.add_argument("--layout", choices=("random", "grid"), default="random",
-                    help="probe boxes of random sizes, or a grid of identical ones")
+    ap.add_argument("--layout", choices=("random", "grid", "grid-distinct"), default="random",
+                    help="probe boxes of random sizes, a grid of identical ones, or the same "
+                         "grid with sizes that differ by 0.01 (no ties)")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--json", help="append the result as one JSON line to this file")

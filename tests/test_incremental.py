@@ -193,22 +193,24 @@ def test_on_dirty_is_called_from_the_notice_and_close_stops_listening():
 
 
 def test_forward_plus_reorder_of_unchanged_probes_is_dirtied():
-    """Forward+ ties on |diagonal|² within 1e-6 are not transitive: A < C, but B ties both,
-    and with B present the sort puts C before A. Removing B (far from M) swaps A and C."""
+    """Forward+ ties on |diagonal|² group around the smallest of a run (SPEC's relative
+    1e-6): with B (smallest, far from M) present, {B, A} tie and C, 1.5e-6 above B, does
+    not, so A comes before C; removing B makes A the anchor, A and C tie, and the path
+    puts C (/World/Pa) first. Unchanged probes reorder, and M must be re-baked."""
     stage = Usd.Stage.CreateInMemory("fplus.usda")
     UsdGeom.Xform.Define(stage, "/World")
     add_grid(stage, "/World/M", x0=0, x1=10, nx=6, z0=0, z1=10, nz=6)
     add_grid(stage, "/World/Far", x0=100, x1=101, nx=2, z0=0, z1=1, nz=2)
     base = 10.0
-    # Sizes so that diag² of A, B, C are 300·(1, 1 + 0.75e-6, 1 + 1.5e-6).
+    # Sizes so that diag² of B, A, C are 300·(1, 1 + 0.75e-6, 1 + 1.5e-6).
     grow = [np.sqrt(base**2 + 300.0 * f) - base for f in (0.0, 0.75e-6, 1.5e-6)]
-    add_probe(stage, "/World/Pc", (-4, -5, -5), (6, 5, 5 + grow[0]), blend=3.0)  # A
-    add_probe(stage, "/World/Pb", (200, -5, -5), (210, 5, 5 + grow[1]), blend=3.0)  # B, far
+    add_probe(stage, "/World/Pc", (-4, -5, -5), (6, 5, 5 + grow[1]), blend=3.0)  # A
+    add_probe(stage, "/World/Pb", (200, -5, -5), (210, 5, 5 + grow[0]), blend=3.0)  # B, far
     add_probe(stage, "/World/Pa", (4, -5, -5), (14, 5, 5 + grow[2]), blend=3.0)  # C
     options = BakeOptions(rule="urp-forward-plus")
     probes, _ = read_probes(stage, bake_time(None), "ignore")
     names = [probes.volumes[i].path for i in probes.forward_plus_order]
-    assert names.index("/World/Pa") < names.index("/World/Pc")  # C before A with B present
+    assert names.index("/World/Pc") < names.index("/World/Pa")  # A before C with B present
     with LiveBake(stage, options) as engine:
         before = bindings(stage)["/World/M"][0]
         stage.RemovePrim("/World/Pb")
@@ -216,7 +218,7 @@ def test_forward_plus_reorder_of_unchanged_probes_is_dirtied():
         assert result.paths == {"/World/M"}
         assert result.dirty.reasons["/World/M"].startswith("order ")
         after = bindings(stage)["/World/M"][0]
-        assert before == ["/World/Pa", "/World/Pc"] and after == ["/World/Pc", "/World/Pa"]
+        assert before == ["/World/Pc", "/World/Pa"] and after == ["/World/Pa", "/World/Pc"]
         assert_equal_bindings(bindings(stage), full_bake_bindings(stage, options))
 
 

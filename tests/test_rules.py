@@ -10,6 +10,7 @@ the division). Forward+: front to back w = min(a, 1 − T) while T < 0.99.
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -17,7 +18,7 @@ import pytest
 from boxes import box
 
 from usdprobe.core.rules import RULES, forward_plus_weights, get_rule, urp_weights
-from usdprobe.core.selection import ProbeSet, rank_probes, same_size
+from usdprobe.core.selection import ProbeSet, rank_probes, same_size, tie_groups
 from usdprobe.core.surface import Surface
 from usdprobe.core.volumes import probe_volume
 from usdprobe.errors import UsageError
@@ -346,11 +347,17 @@ def test_rank_area_tie_path_ascending():
     # Identical boxes, the same mesh inside both (area 4 each) → path: /a before /b.
     probes = ProbeSet((box((0, 0, 0), (10, 10, 10), path="/b"),
                        box((0, 0, 0), (10, 10, 10), path="/a")))
+    # Both boxes hold the mesh's bounds wholly: equal areas (its total) without computing them.
     p, t = rect(1, 3, 1, 3, 5)
     ranking = rank_probes(surface(p, t), probes, [0, 1])
     assert ranking.order == (1, 0)
-    assert ranking.areas[0] == pytest.approx(4, abs=1e-12)
-    assert ranking.areas[1] == pytest.approx(4, abs=1e-12)
+    assert ranking.areas == {}
+    # The rectangle x ∈ [−1, 3] straddles the face x = 0: 3·2 = 6 inside each, computed.
+    p, t = rect(-1, 3, 1, 3, 5)
+    ranking = rank_probes(surface(p, t), probes, [0, 1])
+    assert ranking.order == (1, 0)
+    assert ranking.areas[0] == pytest.approx(6, abs=1e-12)
+    assert ranking.areas[1] == pytest.approx(6, abs=1e-12)
 
 
 def test_rank_area_within_relative_tie_goes_to_path():
@@ -533,3 +540,85 @@ def test_empty_surface_binds_nothing():
     empty = Surface("/Empty", np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64))
     assert FPLUS.select(empty, probes, None) == ()
     assert URP.select(empty, probes, None) == ()
+
+
+# ---------------------------------------------------------------- transitive near ties
+
+
+def test_tie_groups_anchor_on_the_first_member():
+    # 1, 1 + 0.6e-6, 1 + 1.2e-6: each within 1e-6 of its neighbour but not the first and
+    # the last. Groups anchor on their first (smallest) member: {1, 1 + 0.6e-6}, {1 + 1.2e-6}.
+    assert tie_groups([1.0, 1 + 0.6e-6, 1 + 1.2e-6]) == [0, 0, 1]
+    assert tie_groups([5.0, 5.0, 7.0, 7 * (1 + 1e-6)]) == [0, 0, 1, 1]
+    assert tie_groups([]) == []
+
+
+def _chain_of_near_ties():
+    # Volumes 1000, 1000(1 + 0.6e-6), 1000(1 + 1.2e-6) (x sizes 10, 10(1 + 0.6e-6), …):
+    # a ~ b and b ~ c but not a ~ c, so the old pairwise comparator was not transitive.
+    # Paths are the reverse of volume order; the mesh holds the same area (its total 4) in
+    # each. Groups: {/c (1000), /b (1000·(1 + 0.6e-6))} by path → /b, /c; then /a.
+    return ProbeSet((box((0, 0, 0), (10 * (1 + 1.2e-6), 10, 10), path="/a"),
+                     box((0, 0, 0), (10 * (1 + 0.6e-6), 10, 10), path="/b"),
+                     box((0, 0, 0), (10, 10, 10), path="/c")))
+
+
+@pytest.mark.parametrize("given", list(itertools.permutations(range(3))))
+def test_near_tied_volumes_rank_the_same_in_any_input_order(given):
+    probes = _chain_of_near_ties()
+    p, t = rect(1, 3, 1, 3, 5)
+    assert rank_probes(surface(p, t), probes, list(given)).order == (1, 2, 0)
+
+
+@pytest.mark.parametrize("given", list(itertools.permutations(range(4))))
+def test_near_tied_areas_rank_the_same_in_any_input_order(given):
+    # Four boxes of one volume (10 × 10 × 10, shifted in x) and the rectangle x ∈ [0, 10],
+    # y ∈ [0, 10] at z = 5 (area 100). Box /w starts at x = 0 (area 100), /x at
+    # 10·0.6e-6 (area 100(1 − 0.6e-6)), /y at 10·1.2e-6 (100(1 − 1.2e-6)), /z at 5 (50).
+    # Largest first, groups anchored on their largest member: {/w, /x} by path, {/y}, {/z}.
+    shifts = {"/y": 10 * 1.2e-6, "/z": 5.0, "/x": 10 * 0.6e-6, "/w": 0.0}
+    probes = ProbeSet(tuple(box((s, 0, 0), (10 + s, 10, 10), path=p) for p, s in shifts.items()))
+    p, t = rect(0, 10, 0, 10, 5)
+    ranking = rank_probes(surface(p, t), probes, list(given))
+    assert [probes.volumes[i].path for i in ranking.order] == ["/w", "/x", "/y", "/z"]
+    assert ranking.areas[3] == pytest.approx(100, abs=1e-9)  # /w holds it wholly
+    assert ranking.areas[1] == pytest.approx(50, abs=1e-9)
+
+
+def test_forward_plus_order_near_ties_are_transitive():
+    # |diag|² of 10 × 10 × 10 is 300; x sizes 10(1 + ε) give 300 + 200ε: ε = 0, 0.9e-6,
+    # 1.8e-6 → relative steps 0.6e-6: /c ~ /b, /b ~ /a, not /c ~ /a. Groups {/c, /b}, {/a}.
+    vols = (box((0, 0, 0), (10 * (1 + 1.8e-6), 10, 10), path="/a"),
+            box((0, 0, 0), (10 * (1 + 0.9e-6), 10, 10), path="/b"),
+            box((0, 0, 0), (10, 10, 10), path="/c"))
+    for given in itertools.permutations(range(3)):
+        shuffled = tuple(vols[i] for i in given)
+        order = ProbeSet(shuffled).forward_plus_order
+        assert [shuffled[i].path for i in order] == ["/b", "/c", "/a"]
+
+
+# ---------------------------------------------------------------- area shortcuts
+
+
+def test_area_ranking_skips_clipping_only_for_boxes_holding_the_bounds_or_missing_them():
+    # The rectangle [1, 3]² at z = 5 (area 4). Boxes of equal volume 1000:
+    #   /in  [0, 10]³ holds its bounds wholly   → total area 4 (no clipping)
+    #   /mid [2, 12] × [0, 10]² holds x ∈ [2, 3] → 1·2 = 2 (clipped)
+    # So /in first although its path sorts later.
+    probes = ProbeSet((box((2, 0, 0), (12, 10, 10), path="/a_mid"),
+                       box((0, 0, 0), (10, 10, 10), path="/z_in")))
+    p, t = rect(1, 3, 1, 3, 5)
+    ranking = rank_probes(surface(p, t), probes, [0, 1])
+    assert ranking.order == (1, 0)
+    assert ranking.areas == {1: pytest.approx(4, abs=1e-12), 0: pytest.approx(2, abs=1e-12)}
+
+
+def test_containment_whole_none_part():
+    from usdprobe.core.area import NONE, PART, WHOLE, containment
+
+    v = box((0, 0, 0), (10, 10, 10))
+    assert containment(v, np.array([0, 0, 0.0]), np.array([10, 10, 10.0])) == WHOLE  # closed
+    assert containment(v, np.array([1, 1, 1.0]), np.array([2, 2, 2.0])) == WHOLE
+    assert containment(v, np.array([11, 1, 1.0]), np.array([12, 2, 2.0])) == NONE
+    assert containment(v, np.array([9, 1, 1.0]), np.array([12, 2, 2.0])) == PART
+    assert containment(v, np.array([np.nan, 1, 1]), np.array([2, 2, 2.0])) == PART

@@ -16,10 +16,28 @@ _MAX_CORNERS = 9
 
 
 def triangle_areas(triangles: np.ndarray) -> np.ndarray:
-    """Areas (m,) of triangles (m, 3, 3)."""
-    e1 = triangles[:, 1] - triangles[:, 0]
-    e2 = triangles[:, 2] - triangles[:, 0]
-    return 0.5 * np.linalg.norm(np.cross(e1, e2), axis=1)
+    """Areas (m,) of triangles (m, 3, 3): ½ |(b − a) × (c − a)|.
+
+    Written out per coordinate (about twice as fast as ``np.cross`` and ``np.linalg.norm``
+    on (m, 3) rows) and summed in their order, ``(x² + y²) + z²``, so the values are those
+    of ``0.5 * np.linalg.norm(np.cross(e1, e2), axis=1)`` bit for bit (a test holds them
+    equal).
+    """
+    t = np.asarray(triangles)
+    ax, ay, az = t[:, 0, 0], t[:, 0, 1], t[:, 0, 2]
+    ux, uy, uz = t[:, 1, 0] - ax, t[:, 1, 1] - ay, t[:, 1, 2] - az
+    vx, vy, vz = t[:, 2, 0] - ax, t[:, 2, 1] - ay, t[:, 2, 2] - az
+    x = uy * vz - uz * vy
+    y = uz * vx - ux * vz
+    z = ux * vy - uy * vx
+    x *= x
+    y *= y
+    z *= z
+    x += y
+    x += z
+    np.sqrt(x, out=x)
+    x *= 0.5
+    return x
 
 
 def _polygon_areas(corners: np.ndarray, counts: np.ndarray) -> np.ndarray:
@@ -30,17 +48,22 @@ def _polygon_areas(corners: np.ndarray, counts: np.ndarray) -> np.ndarray:
     return 0.5 * np.linalg.norm((fan * used[..., None]).sum(axis=1), axis=1)
 
 
-def _clip_plane(corners: np.ndarray, counts: np.ndarray, axis: int, bound: float,
+def _clip_plane(corners: np.ndarray, counts: np.ndarray, axis: int, bound: np.ndarray,
                 keep_below: bool) -> tuple[np.ndarray, np.ndarray]:
-    """Clip padded polygons to the half space x[axis] ≤ bound (or ≥ bound)."""
+    """Clip padded polygons (k, w, 3) to the half space x[axis] ≤ bound (or ≥ bound), one
+    bound (k,) per polygon (rows may belong to different boxes); (k, w', 3) out.
+
+    The corners kept are the polygon's own inside corners and the edge crossings, in edge
+    order, at most `_MAX_CORNERS`; slots past a row's count hold finite filler.
+    """
     k, width, _ = corners.shape
     idx = np.arange(width)[None, :]
     valid = idx < counts[:, None]
     nxt = np.where(idx + 1 < counts[:, None], idx + 1, 0)
     cur = corners
     nex = np.take_along_axis(corners, nxt[..., None], axis=1)
-    s_cur = cur[..., axis] - bound
-    s_nex = nex[..., axis] - bound
+    s_cur = cur[..., axis] - bound[:, None]
+    s_nex = nex[..., axis] - bound[:, None]
     if not keep_below:
         s_cur, s_nex = -s_cur, -s_nex
     in_cur = s_cur <= 0
@@ -51,9 +74,182 @@ def _clip_plane(corners: np.ndarray, counts: np.ndarray, axis: int, bound: float
     hit = cur + t[..., None] * (nex - cur)
     emit = np.stack([cur, hit], axis=2).reshape(k, 2 * width, 3)
     mask = np.stack([valid & in_cur, crossing], axis=2).reshape(k, 2 * width)
-    order = np.argsort(~mask, axis=1, kind="stable")[:, :_MAX_CORNERS]
-    out = np.take_along_axis(emit, order[..., None], axis=1)
-    return out, np.minimum(mask.sum(axis=1), _MAX_CORNERS)
+    # The emitted corners in order, the first _MAX_CORNERS of each row: scattered to their
+    # places (a cumulative count) instead of a sort.
+    place = np.cumsum(mask, axis=1) - 1
+    mask &= place < _MAX_CORNERS
+    new_counts = np.count_nonzero(mask, axis=1)
+    out = np.zeros((k, max(int(new_counts.max(initial=0)), 1), 3))
+    rows, cols = np.nonzero(mask)
+    out[rows, place[rows, cols]] = emit[rows, cols]
+    return out, new_counts
+
+
+# Straddling (box, triangle) pairs clipped per numpy pass: bounds the (k, 18, 3) temporaries.
+_CLIP_CHUNK = 1 << 14
+
+
+def _clipped_areas(polygons: np.ndarray, lo: np.ndarray, hi: np.ndarray, planes: np.ndarray):
+    """(areas (k,), kept (k,)) of triangles (k, 3, 3) clipped to their own boxes [lo, hi]
+    (k, 3) each; ``kept``: the clipped polygon has three corners or more.
+
+    ``planes`` (k, 6) says which of a row's box planes (x ≤ hi, x ≥ lo, y ≤ …, in clipping
+    order) must be clipped against: a plane the prim's bounds lie well inside of leaves
+    every polygon as it is, so its rows skip it.
+    """
+    areas = np.zeros(len(polygons))
+    kept = np.zeros(len(polygons), dtype=bool)
+    for first in range(0, len(polygons), _CLIP_CHUNK):
+        rows = slice(first, first + _CLIP_CHUNK)
+        corners = np.zeros((len(polygons[rows]), _MAX_CORNERS, 3))
+        corners[:, :3] = polygons[rows]
+        counts = np.full(len(corners), 3)
+        bounds = (hi[rows], lo[rows])
+        for plane in range(6):
+            axis, below = plane // 2, plane % 2 == 0
+            sel = np.flatnonzero(planes[rows, plane])
+            if not len(sel):
+                continue
+            width = int(counts[sel].max(initial=1)) or 1
+            clipped, clipped_counts = _clip_plane(corners[sel, :width], counts[sel], axis,
+                                                  bounds[plane % 2][sel, axis], below)
+            corners[sel, :clipped.shape[1]] = clipped
+            counts[sel] = clipped_counts
+        areas[rows] = _polygon_areas(corners, counts)
+        kept[rows] = counts >= 3
+    return areas, kept
+
+
+WHOLE, PART, NONE = "whole", "part", "none"
+
+
+def containment(volume: ProbeVolume, lo: np.ndarray, hi: np.ndarray) -> str:
+    """Whether an axis-aligned probe box holds every point within the bounds [lo, hi]
+    (``WHOLE``: the area inside is the total area), none of them (``NONE``: 0), or must be
+    clipped (``PART``). Oriented boxes are always ``PART``: their exact area is computed in
+    the box frame, whose rounding a shortcut would not reproduce."""
+    if not volume.aligned or not (np.isfinite(lo).all() and np.isfinite(hi).all()):
+        return PART
+    if np.all(lo >= volume.lo) and np.all(hi <= volume.hi):
+        return WHOLE
+    if np.any(hi < volume.lo) or np.any(lo > volume.hi):
+        return NONE
+    return PART
+
+
+def total_area(triangles: np.ndarray) -> float:
+    """The area of the whole soup (m, 3, 3): what `area_inside_box` gives for a box that
+    holds it, bit for bit."""
+    tris = np.asarray(triangles, dtype=np.float64)
+    return float(triangle_areas(tris.reshape(-1, 3, 3)).sum()) if tris.size else 0.0
+
+
+# A box plane is skipped in clipping when the bounds lie inside it by more than this
+# (relative to the coordinates' magnitude): far beyond the rounding of a clipped corner
+# (≈ 1e-16), so skipping it cannot change a corner the plane would have kept.
+_PLANE_MARGIN = 1e-9
+
+
+def areas_inside_boxes(triangles: np.ndarray, volumes) -> list[float]:
+    """`area_inside_box` for several boxes at once, the same numbers bit for bit.
+
+    For axis-aligned boxes, triangles are classified only on the box faces that cut the
+    soup's bounds, and clipped only against the planes that come near them; the
+    straddling (box, triangle) pairs of all boxes are clipped in one batched pass.
+    """
+    tris = np.asarray(triangles, dtype=np.float64)
+    volumes = list(volumes)
+    if tris.size == 0 or not volumes:
+        return [0.0] * len(volumes)
+    tris = tris.reshape(-1, 3, 3)
+    totals = [0.0] * len(volumes)
+    # (box, its straddling triangles in its frame, which of its planes to clip against)
+    pieces: list[tuple[int, np.ndarray, np.ndarray]] = []
+    every_plane = np.ones(6, dtype=bool)
+    areas = None  # per triangle, the same value whatever the batch: computed once
+
+    def collect(box: int, local: np.ndarray, inside: np.ndarray | None, straddle: np.ndarray,
+                planes: np.ndarray, tri_areas: np.ndarray | None = None) -> None:
+        # The same sequence summed as one box alone would sum: identical rounding.
+        if inside is None:  # every triangle is inside
+            totals[box] = float(tri_areas.sum())
+        else:
+            inside_areas = tri_areas[inside] if tri_areas is not None else \
+                triangle_areas(local[inside])
+            totals[box] = float(inside_areas.sum())
+        if straddle.any():
+            pieces.append((box, local[straddle], planes))
+
+    aligned = [b for b, v in enumerate(volumes) if v.aligned]
+    if aligned:  # the world is their frame: per-coordinate bounds of every triangle, once
+        # min/max of three corners as two ufunc calls (a reduction over an axis of length 3
+        # costs several times more); NaN propagates, so finite bounds mean finite triangles.
+        corner = [[tris[:, k, a] for k in range(3)] for a in range(3)]
+        tmin = [np.minimum(np.minimum(c[0], c[1]), c[2]) for c in corner]
+        tmax = [np.maximum(np.maximum(c[0], c[1]), c[2]) for c in corner]
+        soup_lo = np.array([tmin[a].min() for a in range(3)])
+        soup_hi = np.array([tmax[a].max() for a in range(3)])
+        all_finite = bool(np.isfinite(soup_lo).all() and np.isfinite(soup_hi).all())
+        finite = None if all_finite else np.isfinite(tris).all(axis=(1, 2))
+        areas = triangle_areas(tris)
+        for box in aligned:
+            lo, hi = volumes[box].lo, volumes[box].hi
+            if not all_finite:  # the general test, coordinate by coordinate
+                cut_lo = cut_hi = range(3)
+                inside = finite.copy()
+                outside = ~finite
+            else:  # only the faces that cut the bounds can fail a triangle
+                cut_lo = [a for a in range(3) if soup_lo[a] < lo[a]]
+                cut_hi = [a for a in range(3) if soup_hi[a] > hi[a]]
+                inside = None if not (cut_lo or cut_hi) else np.ones(len(tris), dtype=bool)
+                outside = np.zeros(len(tris), dtype=bool)
+            for a in cut_lo:
+                inside &= tmin[a] >= lo[a]
+                outside |= tmax[a] < lo[a]
+            for a in cut_hi:
+                inside &= tmax[a] <= hi[a]
+                outside |= tmin[a] > hi[a]
+            straddle = outside if inside is None else ~outside & ~inside  # none: all False
+            scale = 1.0 + np.maximum(np.maximum(np.abs(lo), np.abs(hi)),
+                                     np.maximum(np.abs(soup_lo), np.abs(soup_hi)))
+            near = _PLANE_MARGIN * scale
+            planes = np.empty(6, dtype=bool) if all_finite else every_plane
+            if all_finite:
+                planes[0::2] = soup_hi > hi - near
+                planes[1::2] = soup_lo < lo + near
+            collect(box, tris, inside, straddle, planes, areas)
+    for box, volume in enumerate(volumes):
+        if volume.aligned:
+            continue
+        local = volume.to_frame(tris.reshape(-1, 3)).reshape(-1, 3, 3)
+        lo, hi = volume.lo, volume.hi
+        # A rotated frame puts points that lie on a face at ±1e-16 of it: snap them onto the
+        # face, so that the closed box holds them as it does for aligned boxes.
+        eps = 1e-9 * float(np.max(hi - lo))
+        local = np.where(np.abs(local - hi) <= eps, hi, local)
+        local = np.where(np.abs(local - lo) <= eps, lo, local)
+        tmin, tmax = local.min(axis=1), local.max(axis=1)
+        finite = np.isfinite(local).all(axis=(1, 2))
+        outside = ~finite | np.any(tmax < lo, axis=1) | np.any(tmin > hi, axis=1)
+        inside = finite & np.all(tmin >= lo, axis=1) & np.all(tmax <= hi, axis=1)
+        collect(box, local, inside, ~outside & ~inside, every_plane)
+    if pieces:  # every box's straddling triangles clipped in one batch
+        def stacked(per_box):
+            return np.concatenate([np.broadcast_to(per_box(b), (len(rows), *np.shape(per_box(b))))
+                                   for b, rows, _ in pieces])
+
+        planes_of = {b: planes for b, _, planes in pieces}
+        clipped, kept = _clipped_areas(np.concatenate([rows for _, rows, _ in pieces]),
+                                       stacked(lambda b: volumes[b].lo),
+                                       stacked(lambda b: volumes[b].hi),
+                                       stacked(planes_of.__getitem__))
+        start = 0
+        for box, rows, _ in pieces:
+            end = start + len(rows)
+            # The box's rows alone, in triangle order, as when clipped alone.
+            totals[box] += float(clipped[start:end][kept[start:end]].sum())
+            start = end
+    return totals
 
 
 def area_inside_box(triangles: np.ndarray, volume: ProbeVolume) -> float:
@@ -61,32 +257,7 @@ def area_inside_box(triangles: np.ndarray, volume: ProbeVolume) -> float:
 
     Degenerate policy: zero-area and NaN triangles contribute 0; an empty soup gives 0.
     """
-    tris = np.asarray(triangles, dtype=np.float64)
-    if tris.size == 0:
-        return 0.0
-    local = volume.to_frame(tris.reshape(-1, 3)).reshape(-1, 3, 3)
-    lo, hi = volume.lo, volume.hi
-    if not volume.aligned:
-        # A rotated frame puts points that lie on a face at ±1e-16 of it: snap them onto the
-        # face, so that the closed box holds them as it does for aligned boxes.
-        eps = 1e-9 * float(np.max(hi - lo))
-        local = np.where(np.abs(local - hi) <= eps, hi, local)
-        local = np.where(np.abs(local - lo) <= eps, lo, local)
-    tmin, tmax = local.min(axis=1), local.max(axis=1)
-    finite = np.isfinite(local).all(axis=(1, 2))
-    outside = ~finite | np.any(tmax < lo, axis=1) | np.any(tmin > hi, axis=1)
-    inside = finite & np.all(tmin >= lo, axis=1) & np.all(tmax <= hi, axis=1)
-    total = float(triangle_areas(local[inside]).sum())
-    straddle = local[~outside & ~inside]
-    if len(straddle) == 0:
-        return total
-    corners = np.zeros((len(straddle), _MAX_CORNERS, 3))
-    corners[:, :3] = straddle
-    counts = np.full(len(straddle), 3)
-    for axis in range(3):
-        corners, counts = _clip_plane(corners, counts, axis, hi[axis], keep_below=True)
-        corners, counts = _clip_plane(corners, counts, axis, lo[axis], keep_below=False)
-    return total + float(_polygon_areas(corners, counts)[counts >= 3].sum())
+    return areas_inside_boxes(triangles, [volume])[0]
 
 
 def area_weighted_mean(values: np.ndarray, points: np.ndarray, triangles: np.ndarray) -> np.ndarray:

@@ -9,13 +9,12 @@ first two keys leave tied), then path; Forward+ orders probes once for the whole
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .area import area_inside_box
+from .area import NONE, WHOLE, areas_inside_boxes, containment
 from .broadphase import ProbeGrid
 from .surface import Surface
 from .volumes import ProbeVolume, overlaps_aabb
@@ -77,46 +76,102 @@ class Ranking:
     areas: dict[int, float]
 
 
+def tie_groups(values: Sequence[float]) -> list[int]:
+    """A group number per value of ``values`` (given in rank order): a group starts at the
+    first value that is not within the relative tie of the group's first member.
+
+    Pairwise "within 1e-6" is not transitive (a ~ b and b ~ c without a ~ c); anchoring each
+    group on its first member makes "same group" an equivalence, so the order built on it
+    is total and transitive, and independent of the order candidates arrive in.
+    """
+    groups: list[int] = []
+    first = None
+    for v in values:
+        if first is None or not same_size(first, v):
+            first = v
+            groups.append(len(groups) and groups[-1] + 1)
+        else:
+            groups.append(groups[-1])
+    return groups
+
+
+def _runs(items: Sequence[int], key) -> list[list[int]]:
+    """``items`` cut into runs of consecutive equal ``key``."""
+    runs: list[list[int]] = []
+    for i in items:
+        if runs and key(runs[-1][0]) == key(i):
+            runs[-1].append(i)
+        else:
+            runs.append([i])
+    return runs
+
+
+def _tied_runs(items: Sequence[int], value) -> list[list[int]]:
+    """``items`` (in rank order of ``value``) cut into their `tie_groups`."""
+    runs: list[list[int]] = []
+    groups = tie_groups([value(i) for i in items])
+    for i, group in zip(items, groups, strict=True):
+        if group == len(runs):
+            runs.append([])
+        runs[-1].append(i)
+    return runs
+
+
 def rank_probes(surface: Surface, probes: ProbeSet, candidates: Sequence[int]) -> Ranking:
     """Order candidates by URP's CPU keys: importance ↓, volume ↑, area inside ↓, path ↑.
 
-    The area of the prim inside a box is computed lazily, only for candidates whose
-    importance and volume tie with another's.
+    Volumes and areas tie within a relative 1e-6 of the smallest volume (largest area) of
+    their group (`tie_groups`). The area of the prim inside a box is computed only for
+    candidates whose importance and volume tie with another's; a box that holds the
+    prim's bounds wholly has the prim's total area and one they miss has 0, without
+    clipping; when every tied box holds it wholly, no area is needed at all. The boxes
+    that must be clipped are clipped together (`areas_inside_boxes`).
     """
+    volumes = probes.volumes
     areas: dict[int, float] = {}
-
-    def area(i: int) -> float:
-        if i not in areas:
-            areas[i] = area_inside_box(surface.triangle_corners, probes.volumes[i])
-        return areas[i]
-
-    def compare(i: int, j: int) -> int:
-        a, b = probes.volumes[i], probes.volumes[j]
-        if a.importance != b.importance:
-            return -1 if a.importance > b.importance else 1
-        if not same_size(a.volume, b.volume):
-            return -1 if a.volume < b.volume else 1
-        area_a, area_b = area(i), area(j)
-        if not same_size(area_a, area_b):
-            return -1 if area_a > area_b else 1
-        return -1 if a.path < b.path else (1 if a.path > b.path else 0)
-
-    order = sorted(candidates, key=functools.cmp_to_key(compare))
+    order: list[int] = []
+    by_size = sorted(candidates, key=lambda i: (-volumes[i].importance, volumes[i].volume))
+    for same_importance in _runs(by_size, lambda i: volumes[i].importance):
+        for tied in _tied_runs(same_importance, lambda i: volumes[i].volume):
+            if len(tied) > 1:
+                tied = _by_area(surface, probes, tied, areas)
+            order.extend(tied)
     return Ranking(tuple(order), areas)
+
+
+def _by_path(items: Sequence[int], probes: ProbeSet) -> list[int]:
+    return sorted(items, key=lambda i: probes.volumes[i].path)
+
+
+def _by_area(surface: Surface, probes: ProbeSet, tied: list[int],
+             areas: dict[int, float]) -> list[int]:
+    """Candidates tied on importance and volume, ordered by area inside ↓ then path ↑;
+    the areas computed are recorded in ``areas``."""
+    kinds = {i: containment(probes.volumes[i], surface.lo, surface.hi) for i in tied}
+    if all(kind == WHOLE for kind in kinds.values()):  # all hold the same total area
+        return _by_path(tied, probes)
+    # Boxes holding the prim wholly cost nothing more there (no face cuts its bounds: the
+    # total area, summed once); boxes missing it hold 0.
+    some = [i for i in tied if kinds[i] != NONE]
+    for i, area in zip(some, areas_inside_boxes(surface.triangle_corners,
+                                                [probes.volumes[i] for i in some]), strict=True):
+        areas[i] = area
+    areas.update((i, 0.0) for i in tied if kinds[i] == NONE)
+    by_area = sorted(tied, key=lambda i: -areas[i])
+    return [i for group in _tied_runs(by_area, areas.__getitem__) for i in _by_path(group, probes)]
 
 
 def forward_plus_order(volumes: Sequence[ProbeVolume]) -> tuple[int, ...]:
     """Stage-wide Forward+ order: importance ↓, |diagonal|² ↑ (relative tie), path ↑.
 
     URP ForwardLights.cs sorts visible probes by importance, then bounds extents
-    sqrMagnitude; the path is the SPEC's deterministic stand-in for engine order.
+    sqrMagnitude; the path is the SPEC's deterministic stand-in for engine order. Sizes tie
+    within 1e-6 of the smallest of their group (`tie_groups`).
     """
-    def compare(i: int, j: int) -> int:
-        a, b = volumes[i], volumes[j]
-        if a.importance != b.importance:
-            return -1 if a.importance > b.importance else 1
-        if not same_size(a.diagonal_squared, b.diagonal_squared):
-            return -1 if a.diagonal_squared < b.diagonal_squared else 1
-        return -1 if a.path < b.path else (1 if a.path > b.path else 0)
-
-    return tuple(sorted(range(len(volumes)), key=functools.cmp_to_key(compare)))
+    by_size = sorted(range(len(volumes)),
+                     key=lambda i: (-volumes[i].importance, volumes[i].diagonal_squared))
+    order: list[int] = []
+    for same_importance in _runs(by_size, lambda i: volumes[i].importance):
+        for tied in _tied_runs(same_importance, lambda i: volumes[i].diagonal_squared):
+            order.extend(sorted(tied, key=lambda i: volumes[i].path))
+    return tuple(order)
