@@ -42,10 +42,15 @@ def triangle_areas(triangles: np.ndarray) -> np.ndarray:
 
 def _polygon_areas(corners: np.ndarray, counts: np.ndarray) -> np.ndarray:
     """Areas of planar convex polygons stored as padded rows (k, V, 3) with counts (k,)."""
+    # np.cross and np.linalg.norm written out, in their order of operations (bit for bit).
     v0 = corners[:, :1]
-    fan = np.cross(corners[:, 1:-1] - v0, corners[:, 2:] - v0)  # (k, V-2, 3)
+    u, v = corners[:, 1:-1] - v0, corners[:, 2:] - v0  # (k, V-2, 3)
     used = np.arange(1, corners.shape[1] - 1)[None, :] < (counts[:, None] - 1)
-    return 0.5 * np.linalg.norm((fan * used[..., None]).sum(axis=1), axis=1)
+    x = (u[..., 1] * v[..., 2] - u[..., 2] * v[..., 1]) * used
+    y = (u[..., 2] * v[..., 0] - u[..., 0] * v[..., 2]) * used
+    z = (u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]) * used
+    x, y, z = x.sum(axis=1), y.sum(axis=1), z.sum(axis=1)
+    return 0.5 * np.sqrt((x * x + y * y) + z * z)
 
 
 def _clip_plane(corners: np.ndarray, counts: np.ndarray, axis: int, bound: np.ndarray,
@@ -57,31 +62,40 @@ def _clip_plane(corners: np.ndarray, counts: np.ndarray, axis: int, bound: np.nd
     order, at most `_MAX_CORNERS`; slots past a row's count hold finite filler.
     """
     k, width, _ = corners.shape
-    idx = np.arange(width)[None, :]
-    valid = idx < counts[:, None]
-    nxt = np.where(idx + 1 < counts[:, None], idx + 1, 0)
-    cur = corners
-    nex = np.take_along_axis(corners, nxt[..., None], axis=1)
-    s_cur = cur[..., axis] - bound[:, None]
+    if (counts == width).all():  # the usual case: every row full, the next corner a roll
+        valid = None
+        nex = np.roll(corners, -1, axis=1)
+    else:
+        idx = np.arange(width)[None, :]
+        valid = idx < counts[:, None]
+        nxt = np.where(idx + 1 < counts[:, None], idx + 1, 0)
+        nex = np.take_along_axis(corners, nxt[..., None], axis=1)
+    s_cur = corners[..., axis] - bound[:, None]
     s_nex = nex[..., axis] - bound[:, None]
     if not keep_below:
         s_cur, s_nex = -s_cur, -s_nex
     in_cur = s_cur <= 0
-    in_nex = s_nex <= 0
-    crossing = valid & (in_cur != in_nex)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(crossing, s_cur / (s_cur - s_nex), 0.0)
-    hit = cur + t[..., None] * (nex - cur)
-    emit = np.stack([cur, hit], axis=2).reshape(k, 2 * width, 3)
-    mask = np.stack([valid & in_cur, crossing], axis=2).reshape(k, 2 * width)
-    # The emitted corners in order, the first _MAX_CORNERS of each row: scattered to their
-    # places (a cumulative count) instead of a sort.
+    crossing = in_cur != (s_nex <= 0)
+    kept_cur = in_cur
+    if valid is not None:
+        crossing &= valid
+        kept_cur = in_cur & valid
+    # Corner i emits itself (if inside) then its edge's crossing (if any): slots 2i, 2i + 1.
+    mask = np.empty((k, 2 * width), dtype=bool)
+    mask[:, 0::2] = kept_cur
+    mask[:, 1::2] = crossing
     place = np.cumsum(mask, axis=1) - 1
     mask &= place < _MAX_CORNERS
     new_counts = np.count_nonzero(mask, axis=1)
     out = np.zeros((k, max(int(new_counts.max(initial=0)), 1), 3))
-    rows, cols = np.nonzero(mask)
-    out[rows, place[rows, cols]] = emit[rows, cols]
+    rows, slots = np.nonzero(mask[:, 0::2])
+    out[rows, place[:, 0::2][rows, slots]] = corners[rows, slots]
+    rows, slots = np.nonzero(mask[:, 1::2])
+    if len(rows):
+        sc, sn = s_cur[rows, slots], s_nex[rows, slots]
+        t = sc / (sc - sn)
+        cur = corners[rows, slots]
+        out[rows, place[:, 1::2][rows, slots]] = cur + t[:, None] * (nex[rows, slots] - cur)
     return out, new_counts
 
 
@@ -115,7 +129,9 @@ def _clipped_areas(polygons: np.ndarray, lo: np.ndarray, hi: np.ndarray, planes:
                                                   bounds[plane % 2][sel, axis], below)
             corners[sel, :clipped.shape[1]] = clipped
             counts[sel] = clipped_counts
-        areas[rows] = _polygon_areas(corners, counts)
+        # Slots past the widest polygon add exact zeros to its fan sum: leave them out.
+        width = max(int(counts.max(initial=0)), 3)
+        areas[rows] = _polygon_areas(corners[:, :width], counts)
         kept[rows] = counts >= 3
     return areas, kept
 
@@ -137,119 +153,155 @@ def containment(volume: ProbeVolume, lo: np.ndarray, hi: np.ndarray) -> str:
     return PART
 
 
-def total_area(triangles: np.ndarray) -> float:
-    """The area of the whole soup (m, 3, 3): what `area_inside_box` gives for a box that
-    holds it, bit for bit."""
-    tris = np.asarray(triangles, dtype=np.float64)
-    return float(triangle_areas(tris.reshape(-1, 3, 3)).sum()) if tris.size else 0.0
-
-
 # A box plane is skipped in clipping when the bounds lie inside it by more than this
 # (relative to the coordinates' magnitude): far beyond the rounding of a clipped corner
 # (≈ 1e-16), so skipping it cannot change a corner the plane would have kept.
 _PLANE_MARGIN = 1e-9
 
 
-def areas_inside_boxes(triangles: np.ndarray, volumes) -> list[float]:
-    """`area_inside_box` for several boxes at once, the same numbers bit for bit.
+def corner_columns(triangles: np.ndarray) -> np.ndarray:
+    """World triangles (m, 3, 3) as (3, 3, m) float64: [coordinate, corner] rows, each
+    contiguous (the layout `areas_inside_boxes` computes in)."""
+    tris = np.asarray(triangles, dtype=np.float64).reshape(-1, 3, 3)
+    return np.ascontiguousarray(tris.transpose(2, 1, 0))
 
-    For axis-aligned boxes, triangles are classified only on the box faces that cut the
-    soup's bounds, and clipped only against the planes that come near them; the
-    straddling (box, triangle) pairs of all boxes are clipped in one batched pass.
+
+def _column_areas(c: np.ndarray) -> np.ndarray:
+    """`triangle_areas` of triangles given as corner columns (3, 3, m), bit for bit."""
+    ax, ay, az = c[0, 0], c[1, 0], c[2, 0]
+    ux, uy, uz = c[0, 1] - ax, c[1, 1] - ay, c[2, 1] - az
+    vx, vy, vz = c[0, 2] - ax, c[1, 2] - ay, c[2, 2] - az
+    x = uy * vz - uz * vy
+    y = uz * vx - ux * vz
+    z = ux * vy - uy * vx
+    x *= x
+    y *= y
+    z *= z
+    x += y
+    x += z
+    np.sqrt(x, out=x)
+    x *= 0.5
+    return x
+
+
+class BoxAreas:
+    """The area of one triangle soup inside each of several boxes, in two steps.
+
+    Building it classifies the triangles against every box (aligned boxes only on the faces
+    that cut the soup's bounds) and gives each box cheap bounds: ``lower`` is the area of
+    the triangles wholly inside, ``upper`` adds the whole area of the straddling ones.
+    `exact` then clips the straddling triangles of the boxes asked for, all in one batch,
+    and gives `area_inside_box`'s numbers bit for bit. Callers that only need to know the
+    largest areas clip only the boxes whose bounds could put them there.
     """
-    tris = np.asarray(triangles, dtype=np.float64)
-    volumes = list(volumes)
-    if tris.size == 0 or not volumes:
-        return [0.0] * len(volumes)
-    tris = tris.reshape(-1, 3, 3)
-    totals = [0.0] * len(volumes)
-    # (box, its straddling triangles in its frame, which of its planes to clip against)
-    pieces: list[tuple[int, np.ndarray, np.ndarray]] = []
-    every_plane = np.ones(6, dtype=bool)
-    areas = None  # per triangle, the same value whatever the batch: computed once
 
-    def collect(box: int, local: np.ndarray, inside: np.ndarray | None, straddle: np.ndarray,
-                planes: np.ndarray, tri_areas: np.ndarray | None = None) -> None:
-        # The same sequence summed as one box alone would sum: identical rounding.
-        if inside is None:  # every triangle is inside
-            totals[box] = float(tri_areas.sum())
-        else:
-            inside_areas = tri_areas[inside] if tri_areas is not None else \
-                triangle_areas(local[inside])
-            totals[box] = float(inside_areas.sum())
-        if straddle.any():
-            pieces.append((box, local[straddle], planes))
+    def __init__(self, columns: np.ndarray, volumes):
+        c = np.asarray(columns, dtype=np.float64)
+        self.volumes = list(volumes)
+        n = len(self.volumes)
+        self.lower = [0.0] * n
+        self.upper = [0.0] * n
+        # box → (its straddling triangles (k, 3, 3) in its frame, the planes to clip against)
+        self._pieces: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        if c.size == 0 or not n:
+            return
+        m = c.shape[2]
+        every_plane = np.ones(6, dtype=bool)
+        aligned = [b for b, v in enumerate(self.volumes) if v.aligned]
+        if aligned:  # the world is their frame: per-coordinate bounds of every triangle, once
+            # NaN propagates through minimum/maximum: finite bounds mean finite triangles.
+            tmin = [np.minimum(np.minimum(c[a, 0], c[a, 1]), c[a, 2]) for a in range(3)]
+            tmax = [np.maximum(np.maximum(c[a, 0], c[a, 1]), c[a, 2]) for a in range(3)]
+            soup_lo = np.array([tmin[a].min() for a in range(3)])
+            soup_hi = np.array([tmax[a].max() for a in range(3)])
+            all_finite = bool(np.isfinite(soup_lo).all() and np.isfinite(soup_hi).all())
+            finite = None if all_finite else np.isfinite(c).all(axis=(0, 1))
+            areas = _column_areas(c)  # per triangle, the same value whatever the batch
+            for box in aligned:
+                lo, hi = self.volumes[box].lo, self.volumes[box].hi
+                if not all_finite:  # the general test, coordinate by coordinate
+                    cut_lo = cut_hi = range(3)
+                    inside = finite.copy()
+                    outside = ~finite
+                else:  # only the faces that cut the bounds can fail a triangle
+                    cut_lo = [a for a in range(3) if soup_lo[a] < lo[a]]
+                    cut_hi = [a for a in range(3) if soup_hi[a] > hi[a]]
+                    inside = None if not (cut_lo or cut_hi) else np.ones(m, dtype=bool)
+                    outside = np.zeros(m, dtype=bool)
+                for a in cut_lo:
+                    inside &= tmin[a] >= lo[a]
+                    outside |= tmax[a] < lo[a]
+                for a in cut_hi:
+                    inside &= tmax[a] <= hi[a]
+                    outside |= tmin[a] > hi[a]
+                # The same sequence summed as this box alone would sum: identical rounding.
+                if inside is None:  # every triangle inside, none to clip
+                    self.lower[box] = self.upper[box] = float(areas.sum())
+                    continue
+                self.lower[box] = self.upper[box] = float(areas[inside].sum())
+                straddle = np.flatnonzero(~outside & ~inside)
+                if not len(straddle):
+                    continue
+                planes = every_plane
+                if all_finite:
+                    scale = 1.0 + np.maximum(np.maximum(np.abs(lo), np.abs(hi)),
+                                             np.maximum(np.abs(soup_lo), np.abs(soup_hi)))
+                    near = _PLANE_MARGIN * scale
+                    planes = np.empty(6, dtype=bool)
+                    planes[0::2] = soup_hi > hi - near
+                    planes[1::2] = soup_lo < lo + near
+                self.upper[box] += float(areas[straddle].sum())
+                self._pieces[box] = (c[:, :, straddle].transpose(2, 1, 0), planes)
+        for box, volume in enumerate(self.volumes):
+            if volume.aligned:
+                continue
+            local = volume.to_frame(c.transpose(2, 1, 0).reshape(-1, 3)).reshape(-1, 3, 3)
+            lo, hi = volume.lo, volume.hi
+            # A rotated frame puts points that lie on a face at ±1e-16 of it: snap them onto
+            # the face, so that the closed box holds them as it does for aligned boxes.
+            eps = 1e-9 * float(np.max(hi - lo))
+            local = np.where(np.abs(local - hi) <= eps, hi, local)
+            local = np.where(np.abs(local - lo) <= eps, lo, local)
+            tmin, tmax = local.min(axis=1), local.max(axis=1)
+            finite = np.isfinite(local).all(axis=(1, 2))
+            outside = ~finite | np.any(tmax < lo, axis=1) | np.any(tmin > hi, axis=1)
+            inside = finite & np.all(tmin >= lo, axis=1) & np.all(tmax <= hi, axis=1)
+            self.lower[box] = self.upper[box] = float(triangle_areas(local[inside]).sum())
+            straddle = ~outside & ~inside
+            if straddle.any():
+                self.upper[box] += float(triangle_areas(local[straddle]).sum())
+                self._pieces[box] = (local[straddle], every_plane)
 
-    aligned = [b for b, v in enumerate(volumes) if v.aligned]
-    if aligned:  # the world is their frame: per-coordinate bounds of every triangle, once
-        # min/max of three corners as two ufunc calls (a reduction over an axis of length 3
-        # costs several times more); NaN propagates, so finite bounds mean finite triangles.
-        corner = [[tris[:, k, a] for k in range(3)] for a in range(3)]
-        tmin = [np.minimum(np.minimum(c[0], c[1]), c[2]) for c in corner]
-        tmax = [np.maximum(np.maximum(c[0], c[1]), c[2]) for c in corner]
-        soup_lo = np.array([tmin[a].min() for a in range(3)])
-        soup_hi = np.array([tmax[a].max() for a in range(3)])
-        all_finite = bool(np.isfinite(soup_lo).all() and np.isfinite(soup_hi).all())
-        finite = None if all_finite else np.isfinite(tris).all(axis=(1, 2))
-        areas = triangle_areas(tris)
-        for box in aligned:
-            lo, hi = volumes[box].lo, volumes[box].hi
-            if not all_finite:  # the general test, coordinate by coordinate
-                cut_lo = cut_hi = range(3)
-                inside = finite.copy()
-                outside = ~finite
-            else:  # only the faces that cut the bounds can fail a triangle
-                cut_lo = [a for a in range(3) if soup_lo[a] < lo[a]]
-                cut_hi = [a for a in range(3) if soup_hi[a] > hi[a]]
-                inside = None if not (cut_lo or cut_hi) else np.ones(len(tris), dtype=bool)
-                outside = np.zeros(len(tris), dtype=bool)
-            for a in cut_lo:
-                inside &= tmin[a] >= lo[a]
-                outside |= tmax[a] < lo[a]
-            for a in cut_hi:
-                inside &= tmax[a] <= hi[a]
-                outside |= tmin[a] > hi[a]
-            straddle = outside if inside is None else ~outside & ~inside  # none: all False
-            scale = 1.0 + np.maximum(np.maximum(np.abs(lo), np.abs(hi)),
-                                     np.maximum(np.abs(soup_lo), np.abs(soup_hi)))
-            near = _PLANE_MARGIN * scale
-            planes = np.empty(6, dtype=bool) if all_finite else every_plane
-            if all_finite:
-                planes[0::2] = soup_hi > hi - near
-                planes[1::2] = soup_lo < lo + near
-            collect(box, tris, inside, straddle, planes, areas)
-    for box, volume in enumerate(volumes):
-        if volume.aligned:
-            continue
-        local = volume.to_frame(tris.reshape(-1, 3)).reshape(-1, 3, 3)
-        lo, hi = volume.lo, volume.hi
-        # A rotated frame puts points that lie on a face at ±1e-16 of it: snap them onto the
-        # face, so that the closed box holds them as it does for aligned boxes.
-        eps = 1e-9 * float(np.max(hi - lo))
-        local = np.where(np.abs(local - hi) <= eps, hi, local)
-        local = np.where(np.abs(local - lo) <= eps, lo, local)
-        tmin, tmax = local.min(axis=1), local.max(axis=1)
-        finite = np.isfinite(local).all(axis=(1, 2))
-        outside = ~finite | np.any(tmax < lo, axis=1) | np.any(tmin > hi, axis=1)
-        inside = finite & np.all(tmin >= lo, axis=1) & np.all(tmax <= hi, axis=1)
-        collect(box, local, inside, ~outside & ~inside, every_plane)
-    if pieces:  # every box's straddling triangles clipped in one batch
-        def stacked(per_box):
-            return np.concatenate([np.broadcast_to(per_box(b), (len(rows), *np.shape(per_box(b))))
-                                   for b, rows, _ in pieces])
+    def exact(self, boxes) -> list[float]:
+        """The exact areas inside ``boxes`` (indices into the volumes)."""
+        boxes = list(boxes)
+        pending = [b for b in boxes if b in self._pieces]
+        totals = {b: self.lower[b] for b in boxes}
+        if pending:  # every box's straddling triangles clipped in one batch
+            rows = [self._pieces[b][0] for b in pending]
 
-        planes_of = {b: planes for b, _, planes in pieces}
-        clipped, kept = _clipped_areas(np.concatenate([rows for _, rows, _ in pieces]),
-                                       stacked(lambda b: volumes[b].lo),
-                                       stacked(lambda b: volumes[b].hi),
-                                       stacked(planes_of.__getitem__))
-        start = 0
-        for box, rows, _ in pieces:
-            end = start + len(rows)
-            # The box's rows alone, in triangle order, as when clipped alone.
-            totals[box] += float(clipped[start:end][kept[start:end]].sum())
-            start = end
-    return totals
+            def stacked(per_box):
+                return np.concatenate([np.broadcast_to(per_box(b), (len(r), *np.shape(per_box(b))))
+                                       for b, r in zip(pending, rows, strict=True)])
+
+            clipped, kept = _clipped_areas(np.concatenate(rows),
+                                           stacked(lambda b: self.volumes[b].lo),
+                                           stacked(lambda b: self.volumes[b].hi),
+                                           stacked(lambda b: self._pieces[b][1]))
+            start = 0
+            for box, r in zip(pending, rows, strict=True):
+                end = start + len(r)
+                # The box's rows alone, in triangle order, as when clipped alone.
+                totals[box] += float(clipped[start:end][kept[start:end]].sum())
+                start = end
+        return [totals[b] for b in boxes]
+
+
+def areas_inside_boxes(columns: np.ndarray, volumes) -> list[float]:
+    """`area_inside_box` for several boxes at once, bit for bit, from the triangles'
+    `corner_columns` (3, 3, m); the straddling triangles of all boxes clipped in one batch."""
+    areas = BoxAreas(columns, volumes)
+    return areas.exact(range(len(areas.volumes)))
 
 
 def area_inside_box(triangles: np.ndarray, volume: ProbeVolume) -> float:
@@ -257,7 +309,7 @@ def area_inside_box(triangles: np.ndarray, volume: ProbeVolume) -> float:
 
     Degenerate policy: zero-area and NaN triangles contribute 0; an empty soup gives 0.
     """
-    return areas_inside_boxes(triangles, [volume])[0]
+    return areas_inside_boxes(corner_columns(triangles), [volume])[0]
 
 
 def area_weighted_mean(values: np.ndarray, points: np.ndarray, triangles: np.ndarray) -> np.ndarray:

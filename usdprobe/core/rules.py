@@ -81,7 +81,7 @@ def urp_select(surface: Surface, probes: ProbeSet, max_probes: int | None) -> tu
     candidates = probes.overlapping(surface.lo, surface.hi)
     if len(candidates) <= 1:
         return tuple(candidates[:slots])
-    return rank_probes(surface, probes, candidates).order[:slots]
+    return rank_probes(surface, probes, candidates, slots).order
 
 
 def forward_plus_weights(points: np.ndarray,

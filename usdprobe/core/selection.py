@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .area import NONE, WHOLE, areas_inside_boxes, containment
+from .area import NONE, WHOLE, BoxAreas, containment
 from .broadphase import ProbeGrid
 from .surface import Surface
 from .volumes import ProbeVolume, overlaps_aabb
@@ -117,15 +117,17 @@ def _tied_runs(items: Sequence[int], value) -> list[list[int]]:
     return runs
 
 
-def rank_probes(surface: Surface, probes: ProbeSet, candidates: Sequence[int]) -> Ranking:
+def rank_probes(surface: Surface, probes: ProbeSet, candidates: Sequence[int],
+                slots: int | None = None) -> Ranking:
     """Order candidates by URP's CPU keys: importance ↓, volume ↑, area inside ↓, path ↑.
 
     Volumes and areas tie within a relative 1e-6 of the smallest volume (largest area) of
     their group (`tie_groups`). The area of the prim inside a box is computed only for
     candidates whose importance and volume tie with another's; a box that holds the
     prim's bounds wholly has the prim's total area and one they miss has 0, without
-    clipping; when every tied box holds it wholly, no area is needed at all. The boxes
-    that must be clipped are clipped together (`areas_inside_boxes`).
+    clipping; when every tied box holds it wholly, no area is needed at all. ``slots``:
+    only the first ``slots`` places are wanted (``order`` holds just those), so boxes whose
+    area bounds keep them out of those places are never clipped.
     """
     volumes = probes.volumes
     areas: dict[int, float] = {}
@@ -133,31 +135,52 @@ def rank_probes(surface: Surface, probes: ProbeSet, candidates: Sequence[int]) -
     by_size = sorted(candidates, key=lambda i: (-volumes[i].importance, volumes[i].volume))
     for same_importance in _runs(by_size, lambda i: volumes[i].importance):
         for tied in _tied_runs(same_importance, lambda i: volumes[i].volume):
+            if slots is not None and len(order) >= slots:
+                return Ranking(tuple(order[:slots]), areas)
             if len(tied) > 1:
-                tied = _by_area(surface, probes, tied, areas)
+                need = None if slots is None else slots - len(order)
+                tied = _by_area(surface, probes, tied, areas, need)
             order.extend(tied)
-    return Ranking(tuple(order), areas)
+    return Ranking(tuple(order if slots is None else order[:slots]), areas)
 
 
 def _by_path(items: Sequence[int], probes: ProbeSet) -> list[int]:
     return sorted(items, key=lambda i: probes.volumes[i].path)
 
 
-def _by_area(surface: Surface, probes: ProbeSet, tied: list[int],
-             areas: dict[int, float]) -> list[int]:
+# Area bounds are widened by this (relative) before they rule a box out: far more than the
+# rounding between a bound and the exact clipped sum (≈ 1e-15).
+_BOUND_SLACK = 1e-9
+
+
+def _by_area(surface: Surface, probes: ProbeSet, tied: list[int], areas: dict[int, float],
+             need: int | None = None) -> list[int]:
     """Candidates tied on importance and volume, ordered by area inside ↓ then path ↑;
-    the areas computed are recorded in ``areas``."""
+    the areas computed are recorded in ``areas``. With ``need``, only the first ``need``
+    places are wanted: a box whose upper area bound lies below (1 − 1e-6) × the need-th
+    largest lower bound cannot reach them (every member of the groups that fill them is
+    within 1e-6 of an area at least that large), so it is left out unclipped."""
     kinds = {i: containment(probes.volumes[i], surface.lo, surface.hi) for i in tied}
     if all(kind == WHOLE for kind in kinds.values()):  # all hold the same total area
         return _by_path(tied, probes)
+    some = [i for i in tied if kinds[i] != NONE]
     # Boxes holding the prim wholly cost nothing more there (no face cuts its bounds: the
     # total area, summed once); boxes missing it hold 0.
-    some = [i for i in tied if kinds[i] != NONE]
-    for i, area in zip(some, areas_inside_boxes(surface.triangle_corners,
-                                                [probes.volumes[i] for i in some]), strict=True):
-        areas[i] = area
-    areas.update((i, 0.0) for i in tied if kinds[i] == NONE)
-    by_area = sorted(tied, key=lambda i: -areas[i])
+    box_areas = BoxAreas(surface.corner_columns, [probes.volumes[i] for i in some])
+    lower = dict.fromkeys(tied, 0.0)
+    upper = dict.fromkeys(tied, 0.0)
+    for k, i in enumerate(some):
+        lower[i], upper[i] = box_areas.lower[k], box_areas.upper[k]
+    contenders = tied
+    if need is not None and need < len(tied):
+        floor = sorted(lower.values(), reverse=True)[need - 1]
+        cutoff = floor * (1 - RELATIVE_TIE) * (1 - _BOUND_SLACK)
+        contenders = [i for i in tied if upper[i] * (1 + _BOUND_SLACK) >= cutoff]
+    wanted = [k for k, i in enumerate(some) if i in set(contenders)]
+    for k, area in zip(wanted, box_areas.exact(wanted), strict=True):
+        areas[some[k]] = area
+    areas.update((i, 0.0) for i in contenders if kinds[i] == NONE)
+    by_area = sorted(contenders, key=lambda i: -areas[i])
     return [i for group in _tied_runs(by_area, areas.__getitem__) for i in _by_path(group, probes)]
 
 

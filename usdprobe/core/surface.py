@@ -45,6 +45,7 @@ class Surface:
     lo: np.ndarray = field(init=False)
     hi: np.ndarray = field(init=False)
     _corners: np.ndarray | None = field(default=None, init=False, repr=False)
+    _columns: np.ndarray | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         if len(self.points):
@@ -67,3 +68,15 @@ class Surface:
         if self._corners is None:
             object.__setattr__(self, "_corners", self.points[self.triangles])
         return self._corners
+
+    @property
+    def corner_columns(self) -> np.ndarray:
+        """World triangles as (3, 3, m) float64 [coordinate, corner] rows (what the area
+        ranking computes in), gathered once by 1-D takes from the point columns."""
+        if self._columns is None:
+            order = np.ascontiguousarray(np.asarray(self.triangles).T)  # (3 corners, m)
+            columns = np.empty((3, *order.shape))
+            for axis in range(3):
+                columns[axis] = np.ascontiguousarray(self.points[:, axis]).take(order)
+            object.__setattr__(self, "_columns", columns)
+        return self._columns

@@ -26,6 +26,15 @@ def fan_triangulate(face_vertex_counts, face_vertex_indices, point_count: int,
     tris_per_face = np.maximum(counts - 2, 0)
     holes = np.asarray(hole_indices, dtype=np.int64).reshape(-1)
     holes = holes[(holes >= 0) & (holes < len(counts))]
+    if len(counts) and not len(holes) and counts[0] >= 3 and (counts == counts[0]).all():
+        # Every face has c corners (all quads, all triangles): the same fans by broadcasting.
+        c = int(counts[0])
+        i = np.arange(1, c - 1)
+        fan = np.stack([np.zeros_like(i), i, i + 1], axis=1).reshape(-1)  # (c − 2) · 3
+        # Flat repeat + tile: long inner loops (a (F, 1, 1) + (c − 2, 3) broadcast is 3× slower).
+        flat = np.repeat(np.arange(0, len(counts) * c, c, dtype=np.int64), len(fan))
+        flat += np.tile(fan, len(counts))
+        return flat.reshape(-1, 3)
     tris_per_face[holes] = 0
     starts = np.cumsum(counts) - counts
     total = int(tris_per_face.sum())
