@@ -1,9 +1,11 @@
-"""A uniform grid over probe boxes, so a prim meets only the probes near it (no pxr).
+"""A sweep over probe boxes sorted by x, so a prim meets only the probes near it (no pxr).
 
 Selection asks, for every prim, which probe boxes meet its bounds. Testing every probe is
-O(prims × probes); the grid makes it O(prims × probes nearby). Cells are about the median
-probe size; a probe spanning more than `_MAX_CELLS_PER_PROBE` cells is kept on a short
-"large" list that every query tests instead of filling the grid.
+O(prims × probes); sorting the probes by their lowest x once makes each query two binary
+searches and a window of the probes whose x range can reach the query's — all numpy, no
+Python loop per probe or cell. Probes far wider than the typical one (more than
+`_WIDE` × the median x width) are kept on a short "large" list that every query takes, so
+one huge box does not widen every window.
 """
 
 from __future__ import annotations
@@ -11,8 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 _MIN_PROBES = 32  # below this a plain vectorised scan is as fast
-_MAX_CELLS_PER_PROBE = 64
-_MAX_CELLS_PER_QUERY = 512  # a larger query falls back to the scan
+_WIDE = 4.0
 
 
 class ProbeGrid:
@@ -23,37 +24,24 @@ class ProbeGrid:
         self.enabled = self.count >= _MIN_PROBES and np.isfinite(lo).all() and np.isfinite(hi).all()
         if not self.enabled:
             return
-        self.origin = lo.min(axis=0)
-        extent = hi.max(axis=0) - self.origin
-        self.cell = np.maximum(np.median(hi - lo, axis=0), np.maximum(extent, 1e-9) / 1024)
-        first = self._cell_of(lo)
-        last = self._cell_of(hi)
-        spans = np.prod(last - first + 1, axis=1)
-        self.large = np.flatnonzero(spans > _MAX_CELLS_PER_PROBE)
-        cells: dict[tuple[int, int, int], list[int]] = {}
-        for probe in np.flatnonzero(spans <= _MAX_CELLS_PER_PROBE):  # a loop per probe, once
-            (x0, y0, z0), (x1, y1, z1) = first[probe], last[probe]
-            for x in range(x0, x1 + 1):
-                for y in range(y0, y1 + 1):
-                    for z in range(z0, z1 + 1):
-                        cells.setdefault((x, y, z), []).append(int(probe))
-        self.cells = {key: np.array(value) for key, value in cells.items()}
-
-    def _cell_of(self, points: np.ndarray) -> np.ndarray:
-        return np.floor((points - self.origin) / self.cell).astype(np.int64)
+        width = hi[:, 0] - lo[:, 0]
+        limit = _WIDE * max(float(np.median(width)), 1e-12)
+        self.large = np.flatnonzero(width > limit)
+        small = np.flatnonzero(width <= limit)
+        self.order = small[np.argsort(lo[small, 0], kind="stable")]
+        self.sorted_lo = np.ascontiguousarray(lo[self.order, 0])
+        # Widened far beyond the rounding of hi − lo, so touching boxes are never missed.
+        magnitude = float(max(np.abs(lo).max(), np.abs(hi).max()))
+        self.reach = (float(width[small].max()) if len(small) else 0.0) * (1 + 1e-9) \
+            + 1e-9 * magnitude
 
     def candidates(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray | None:
-        """Probe indices that may meet [lo, hi], or None: test them all."""
+        """Probe indices that may meet [lo, hi] (in no particular order), or None: test all."""
         if not self.enabled:
             return None
-        (x0, y0, z0), (x1, y1, z1) = self._cell_of(lo), self._cell_of(hi)
-        if (x1 - x0 + 1) * (y1 - y0 + 1) * (z1 - z0 + 1) > _MAX_CELLS_PER_QUERY:
-            return None
-        found = [self.large]
-        for x in range(x0, x1 + 1):
-            for y in range(y0, y1 + 1):
-                for z in range(z0, z1 + 1):
-                    hit = self.cells.get((x, y, z))
-                    if hit is not None:
-                        found.append(hit)
-        return np.unique(np.concatenate(found)) if len(found) > 1 else self.large
+        # A probe whose lowest x exceeds hi.x, or is below lo.x − reach (so its highest x is
+        # below lo.x), cannot meet the box.
+        first = np.searchsorted(self.sorted_lo, lo[0] - self.reach, "left")
+        last = np.searchsorted(self.sorted_lo, hi[0], "right")
+        window = self.order[first:last]
+        return np.concatenate([window, self.large]) if len(self.large) else window

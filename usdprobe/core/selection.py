@@ -1,6 +1,6 @@
 """Which probes a prim is a candidate for, and their order (SPEC §4 selection keys).
 
-The broadphase (`ProbeSet.overlapping`) asks a uniform grid (`broadphase.ProbeGrid`) for the
+The broadphase (`ProbeSet.overlapping`) asks a sweep over x (`broadphase.ProbeGrid`) for the
 probes near a prim, tests their AABBs against its bounds in one numpy expression and refines
 oriented boxes with the exact separating-axis test. The
 URP ranking is importance, then volume, then area inside (computed only for the pairs the
@@ -61,7 +61,7 @@ class ProbeSet:
         probe_lo, probe_hi = (self._lo, self._hi) if near is None else (self._lo[near], self._hi[near])
         meets = ((probe_lo[:, 0] <= hi[0]) & (probe_lo[:, 1] <= hi[1]) & (probe_lo[:, 2] <= hi[2])
                  & (probe_hi[:, 0] >= lo[0]) & (probe_hi[:, 1] >= lo[1]) & (probe_hi[:, 2] >= lo[2]))
-        hits = np.flatnonzero(meets) if near is None else near[meets]
+        hits = np.flatnonzero(meets) if near is None else np.sort(near[meets])
         if self._aligned[hits].all():
             return hits.tolist()
         return [int(i) for i in hits

@@ -128,6 +128,46 @@ def probe_volume(
     return volume, issue
 
 
+_ORIGIN = np.zeros(3)
+_ORIGIN.flags.writeable = False
+_IDENTITY = np.eye(3)
+_IDENTITY.flags.writeable = False
+
+
+def probe_volumes(paths, matrices, box_sizes, box_offsets, importances, blend_distances,
+                  rotation: str = "ignore") -> list[tuple[ProbeVolume | None, VolumeIssue | None]]:
+    """`probe_volume` for many probes at once (stacked (P, 4, 4) matrices, (P, 3) sizes and
+    offsets, (P,) importances and blend distances): the same results in the same order.
+
+    With ``rotation="ignore"`` the arithmetic runs once over all probes (the same
+    operations per element, so the same numbers); ``honor`` goes probe by probe.
+    """
+    if rotation != "ignore":
+        return [probe_volume(path, m, size, offset, importance, blend, rotation)
+                for path, m, size, offset, importance, blend
+                in zip(paths, matrices, box_sizes, box_offsets, importances, blend_distances,
+                       strict=True)]
+    m = np.asarray(matrices, dtype=np.float64).reshape(-1, 4, 4)
+    scale = np.linalg.norm(m[:, :3, :3], axis=2)
+    sizes = np.asarray(box_sizes, dtype=np.float64).reshape(-1, 3)
+    world_size = scale * sizes
+    centre = m[:, 3, :3] + scale * np.asarray(box_offsets, dtype=np.float64).reshape(-1, 3)
+    half = world_size / 2
+    lo, hi = centre - half, centre + half
+    bad_size = ~np.all(np.isfinite(world_size), axis=1) | np.any(world_size <= 0, axis=1)
+    blends = np.asarray(blend_distances, dtype=np.float64).reshape(-1)
+    bad_blend = ~np.isfinite(blends) | (blends < 0)
+    out: list[tuple[ProbeVolume | None, VolumeIssue | None]] = []
+    for i, path in enumerate(paths):
+        if bad_size[i] or bad_blend[i]:  # the single-probe function words the issue
+            out.append(probe_volume(path, m[i], sizes[i], box_offsets[i], importances[i],
+                                    blends[i], rotation))
+            continue
+        out.append((ProbeVolume(path, int(importances[i]), float(blends[i]), _ORIGIN, _IDENTITY,
+                                lo[i], hi[i], aligned=True), None))
+    return out
+
+
 def overlaps_aabb(volume: ProbeVolume, lo: np.ndarray, hi: np.ndarray) -> bool:
     """Whether the probe's box meets the world AABB [lo, hi] (closed intervals).
 

@@ -15,7 +15,7 @@ from pxr import Usd, UsdGeom, UsdSkel, Vt
 from ..core.selection import ProbeSet
 from ..core.surface import Surface, transform_points
 from ..core.topology import TopologyError, check_topology, fan_triangulate
-from ..core.volumes import VolumeIssue, probe_volume
+from ..core.volumes import VolumeIssue, probe_volumes
 from ..tokens import BINDING_API, PROBE_API  # noqa: F401  (re-exported for readers)
 
 # The schema's fallbacks (schema/schema.usda), used when an attribute has no value: the
@@ -85,13 +85,16 @@ def read_probes(stage: Usd.Stage, time: Usd.TimeCode, rotation: str,
     that are not Xformable, have unreadable values or degenerate boxes are reported.
     """
     cache = xform_cache or UsdGeom.XformCache(time)
-    volumes, issues = [], []
+    # USD is read probe by probe; the volumes are computed for all of them at once, and the
+    # issues kept in prim order (an entry is an issue, or an index into the read values).
+    entries: list = []
+    read: list = []
     for prim in probe_prims(stage):
         path = str(prim.GetPath())
         xformable = UsdGeom.Xformable(prim)
         if not xformable:
-            issues.append(VolumeIssue(path, f"ReflectionProbeAPI on a {prim.GetTypeName() or 'typeless'} "
-                                            "prim, which is not Xformable", True))
+            entries.append(VolumeIssue(path, f"ReflectionProbeAPI on a {prim.GetTypeName() or 'typeless'} "
+                                             "prim, which is not Xformable", True))
             continue
         if UsdGeom.Imageable(prim).ComputeVisibility(time) == UsdGeom.Tokens.invisible:
             continue
@@ -101,15 +104,24 @@ def read_probes(stage: Usd.Stage, time: Usd.TimeCode, rotation: str,
             importance = _number(prim, "reflectionProbe:importance", time, ())
             blend = _number(prim, "reflectionProbe:blendDistance", time, ())
         except ValueError as exc:
-            issues.append(VolumeIssue(path, str(exc), True))
+            entries.append(VolumeIssue(path, str(exc), True))
             continue
         if importance != np.round(importance):
-            issues.append(VolumeIssue(path, f"reflectionProbe:importance is {importance:g}; "
-                                            "expected an integer", True))
+            entries.append(VolumeIssue(path, f"reflectionProbe:importance is {importance:g}; "
+                                             "expected an integer", True))
             continue
-        matrix = np.array(cache.GetLocalToWorldTransform(prim))
-        volume, issue = probe_volume(path, matrix, size, offset, int(importance), float(blend),
-                                     rotation)
+        entries.append(len(read))
+        read.append((path, cache.GetLocalToWorldTransform(prim), size, offset, int(importance),
+                     float(blend)))
+    computed = probe_volumes([r[0] for r in read], np.array([r[1] for r in read]).reshape(-1, 4, 4),
+                             [r[2] for r in read], [r[3] for r in read], [r[4] for r in read],
+                             [r[5] for r in read], rotation) if read else []
+    volumes, issues = [], []
+    for entry in entries:
+        if isinstance(entry, VolumeIssue):
+            issues.append(entry)
+            continue
+        volume, issue = computed[entry]
         if issue:
             issues.append(issue)
         if volume:
