@@ -67,6 +67,15 @@ def texture_asset_path(output_layer: str | os.PathLike, prim_path: str) -> str:
     return f"./{texture_folder(output_layer).name}/{texture_file_name(prim_path)}"
 
 
+def _channel_sums(values: np.ndarray) -> np.ndarray:
+    """Σ over the last axis in float64, channel after channel: the order numpy's reduction
+    adds a short axis in (the same sums), several times faster than ``.sum(axis=-1)``."""
+    total = values[..., 0].astype(np.float64)
+    for channel in range(1, values.shape[-1]):
+        total += values[..., channel]
+    return total
+
+
 def to_half(channels: np.ndarray) -> np.ndarray:
     """Weights (…, C) as float16, rounded to nearest, keeping Σ of the channels ≤ 1.
 
@@ -79,9 +88,9 @@ def to_half(channels: np.ndarray) -> np.ndarray:
     values = np.asarray(channels, dtype=np.float32)
     half = values.astype(np.float16)
     # Sums that were ≤ 1 before the float32 rounding of the weights (≈ 1e-7 over at most).
-    intended = values.astype(np.float64).sum(axis=-1) <= 1.0 + 1e-6
+    intended = _channel_sums(values) <= 1.0 + 1e-6
     for _ in range(values.shape[-1]):  # each pass turns one rounded-up channel down
-        over = (half.astype(np.float64).sum(axis=-1) > 1.0) & intended
+        over = (_channel_sums(half) > 1.0) & intended
         if not over.any():
             break
         rows = half[over]
