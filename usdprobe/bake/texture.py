@@ -132,7 +132,7 @@ def triangle_uvs(uv: UVPrimvar, corners: np.ndarray, triangles: np.ndarray,
         what = "face-vertices" if face_varying else "points"
         raise ValueError(f"primvar '{uv.name}' has {len(uv.values)} values ({uv.interpolation}) "
                          f"but the mesh has {expected} {what}")
-    lookup = np.asarray(corners if face_varying else triangles).reshape(-1, 3)
+    lookup = np.asarray(corners if face_varying else triangles, dtype=np.intp).reshape(-1, 3)
     # One 16-byte (u, v) pair per element: a single take, far faster than row indexing.
     pairs = np.ascontiguousarray(uv.values, dtype=np.float64).view(np.complex128).reshape(-1)
     return pairs.take(lookup).view(np.float64).reshape(-1, 3, 2)
@@ -169,7 +169,8 @@ def texel_points(uv_triangles: np.ndarray, world_points: np.ndarray, triangles: 
     flat = np.flatnonzero(owner >= 0)
     tri = owner[flat]
     weights = raster.barycentric.reshape(-1, 3)[flat]
-    triangles = np.asarray(triangles).reshape(-1, 3)
+    # intp indices: numpy converts int32 (USD's) ones on every take, slower than the gather.
+    triangles = np.asarray(triangles, dtype=np.intp).reshape(-1, 3)
     world = np.asarray(world_points, dtype=np.float64)
     # Per coordinate and corner, 1-D gathers from contiguous columns; the points come out
     # as a (t, 3) view of (3, t) columns, the layout the rules compute in.

@@ -8,6 +8,7 @@ Add a rule by adding a `Rule` to `RULES`; the bake looks rules up by name only.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -84,9 +85,25 @@ def urp_select(surface: Surface, probes: ProbeSet, max_probes: int | None) -> tu
     return rank_probes(surface, probes, candidates, slots).order
 
 
+# The last Forward+ selection's weights: (the points, by weak reference; the volumes
+# chosen; their weights; sky). Selecting walks every candidate and so has already computed
+# the chosen probes' weights: the walk over the chosen ones alone gives the same numbers
+# (the others weigh 0 everywhere, so T never differs), and the weigh step reuses them.
+_last_walk: tuple | None = None
+
+
 def forward_plus_weights(points: np.ndarray,
                          volumes: Sequence[ProbeVolume]) -> tuple[np.ndarray, np.ndarray]:
     """URP Forward+ front-to-back fill: w = min(a, 1 − T) while T < 0.99 (SPEC §4)."""
+    last = _last_walk
+    if last is not None and last[0]() is points and len(last[1]) == len(volumes) \
+            and all(a is b for a, b in zip(last[1], volumes, strict=True)):
+        return last[2].copy(), last[3].copy()
+    return _forward_plus_walk(points, volumes)
+
+
+def _forward_plus_walk(points: np.ndarray,
+                       volumes: Sequence[ProbeVolume]) -> tuple[np.ndarray, np.ndarray]:
     n = len(points)
     total = np.zeros(n)
     w = np.zeros((n, len(volumes)))
@@ -110,8 +127,12 @@ def forward_plus_select(surface: Surface, probes: ProbeSet,
     rank = probes.forward_plus_rank
     candidates = sorted(probes.overlapping(surface.lo, surface.hi), key=rank.__getitem__)
     candidates = candidates[:max_probes]
-    w, _ = forward_plus_weights(surface.points, [probes.volumes[i] for i in candidates])
+    volumes = [probes.volumes[i] for i in candidates]
+    w, sky = _forward_plus_walk(surface.points, volumes)
     used = w.max(axis=0, initial=0.0) > 0 if len(w) else np.zeros(len(candidates), bool)
+    global _last_walk
+    _last_walk = (weakref.ref(surface.points), [v for v, keep in zip(volumes, used, strict=True)
+                                                 if keep], w[:, used], sky)
     return tuple(i for i, keep in zip(candidates, used, strict=True) if keep)
 
 

@@ -74,7 +74,9 @@ class Surface:
         """World triangles as (3, 3, m) float64 [coordinate, corner] rows (what the area
         ranking computes in), gathered once by 1-D takes from the point columns."""
         if self._columns is None:
-            order = np.ascontiguousarray(np.asarray(self.triangles).T)  # (3 corners, m)
+            # (3 corners, m) as intp: numpy converts int32 (USD's) indices on every take, 5×
+            # slower than the gather itself.
+            order = np.ascontiguousarray(np.asarray(self.triangles).T, dtype=np.intp)
             columns = np.empty((3, *order.shape))
             for axis in range(3):
                 columns[axis] = np.ascontiguousarray(self.points[:, axis]).take(order)
