@@ -14,9 +14,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import UsageError
+from .engines import bevy, eevee, godot, hdrp
 from .selection import ProbeSet, rank_probes
 from .surface import Surface
-from .volumes import ProbeVolume
+from .volumes import ProbeVolume, VolumeIssue
 from .weights import probe_weight
 
 # URP GlobalIllumination.hlsl: a probe is sampled only above 0.01, the sky only below 0.99.
@@ -27,6 +28,7 @@ DOMINANCE_EPSILON = 1e-4
 
 Selector = Callable[[Surface, ProbeSet, "int | None"], tuple[int, ...]]
 Weigher = Callable[[np.ndarray, Sequence[ProbeVolume]], tuple[np.ndarray, np.ndarray]]
+ProbeIssues = Callable[[ProbeSet], list[VolumeIssue]]
 
 
 @dataclass(frozen=True, slots=True)
@@ -37,6 +39,8 @@ class Rule:
     description: str
     select: Selector
     weigh: Weigher
+    # The rule's own reports on the stage's probes (left out, or read otherwise than authored).
+    probe_issues: ProbeIssues | None = None
 
 
 def _dominance(p0: ProbeVolume, p1: ProbeVolume) -> tuple[bool, bool]:
@@ -131,6 +135,23 @@ RULES: dict[str, Rule] = {
         forward_plus_weights,
     ),
 }
+
+# SPEC §9: engine rules that honour rotation (no --rotation/--scale) and read the §9 properties.
+ENGINE_RULES = {
+    hdrp.NAME: ("Unity HDRP: oriented box or sphere probes (scale ignored), smoothstep blend "
+                "with per-face distances and weight, importance then volume order, front to "
+                "back until the weights reach 1."),
+    godot.NAME: ("Godot 4.5+ Forward+: oriented scaled boxes, squared per-axis blend, smallest "
+                 "first, each probe adds what exceeds the running maximum."),
+    eevee.NAME: ("Blender EEVEE Next 4.2+: cuboid or ellipsoid on the object matrix, linear "
+                 "falloff, smallest first, the expectation of EEVEE's stochastic single pick."),
+    bevy.NAME: ("Bevy 0.19+: oriented scaled boxes with per-axis falloff, summed; the "
+                "environment takes the rest, or the sum is normalised once it reaches 1."),
+}
+for _module in (hdrp, godot, eevee, bevy):
+    _engine = _module.RULE
+    RULES[_engine.name] = Rule(_engine.name, ENGINE_RULES[_engine.name], _engine.select,
+                               _engine.weigh, _engine.probe_issues)
 
 
 def get_rule(name: str) -> Rule:

@@ -39,6 +39,8 @@ class ProbeSet:
     forward_plus_rank: np.ndarray = field(init=False, repr=False)  # probe → its place in that order
     _grid: ProbeGrid = field(init=False, repr=False)
     _aligned: np.ndarray = field(init=False, repr=False)
+    # What the SPEC §9 engine rules derive from these probes, per rule (core.engines.mapping).
+    engine_cache: dict = field(init=False, repr=False, compare=False, default_factory=dict)
 
     def __post_init__(self) -> None:
         lo = np.array([v.world_lo for v in self.volumes]).reshape(-1, 3)

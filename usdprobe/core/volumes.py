@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .probe_fields import ProbeFields
+
 ROTATION_MODES = ("ignore", "honor")
 
 # Rows of a transform whose pairwise |cos| exceeds this are sheared (not a rotation).
@@ -32,6 +34,7 @@ class ProbeVolume:
     lo: np.ndarray  # (3,) box minimum in the frame
     hi: np.ndarray  # (3,) box maximum in the frame
     aligned: bool  # frame is the world frame (rotation ignored or none present)
+    fields: ProbeFields | None = None  # the probe as authored, for the SPEC §9 engine rules
     world_lo: np.ndarray = field(init=False)  # (3,) world AABB of the box
     world_hi: np.ndarray = field(init=False)
     volume: float = field(init=False)  # product of the three world sizes (CPU ranking key)
@@ -82,13 +85,15 @@ def probe_volume(
     importance: int,
     blend_distance: float,
     rotation: str = "ignore",
+    fields: ProbeFields | None = None,
 ) -> tuple[ProbeVolume | None, VolumeIssue | None]:
     """The world volume of a probe (SPEC §3) and, when there is one, what is wrong with it.
 
     ``matrix`` is the 4×4 local-to-world transform with row vectors, as Gf gives it.
     Policies: a box with a world size ≤ 0 (or NaN) on any axis is excluded and reported;
     a negative blend distance is excluded and reported; with ``rotation="honor"`` a
-    sheared transform is reported and its volume taken as with ``ignore``.
+    sheared transform is reported and its volume taken as with ``ignore``. ``fields`` (the
+    probe as authored, SPEC §9) defaults to these arguments with the §9 fallbacks.
     """
     if rotation not in ROTATION_MODES:
         raise ValueError(f"unknown rotation mode {rotation!r}; available: {', '.join(ROTATION_MODES)}")
@@ -107,6 +112,8 @@ def probe_volume(
     if not np.isfinite(blend_distance) or blend_distance < 0:
         return None, VolumeIssue(path, f"blendDistance {blend_distance:g} must be ≥ 0", True)
 
+    if fields is None:
+        fields = ProbeFields(m, box_size, box_offset, float(blend_distance))
     issue = None
     if rotation == "honor":
         axes = rows / scale[:, None]
@@ -116,7 +123,7 @@ def probe_volume(
             origin = box_offset @ rows + translation
             return (
                 ProbeVolume(path, int(importance), float(blend_distance), origin, axes,
-                            -half, half, aligned=False),
+                            -half, half, aligned=False, fields=fields),
                 None,
             )
         issue = VolumeIssue(path, "transform is sheared: its rotation is ignored", False)
@@ -124,7 +131,7 @@ def probe_volume(
     centre = translation + scale * box_offset
     half = world_size / 2
     volume = ProbeVolume(path, int(importance), float(blend_distance), np.zeros(3),
-                         np.eye(3), centre - half, centre + half, aligned=True)
+                         np.eye(3), centre - half, centre + half, aligned=True, fields=fields)
     return volume, issue
 
 

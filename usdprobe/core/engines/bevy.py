@@ -1,0 +1,68 @@
+"""Bevy 0.19+ (SPEC §9 ``bevy``): a unit cube scaled by the transform, per-axis linear
+falloff, order-free sum; the view environment map takes 1 − T, or everything is ÷ T.
+
+Sources (research/engines.md §4): `light_probe.wesl` light_probe_iterator_next
+(saturate((1 − 2|p|)/(2·falloff)), min over axes, falloff clamped to 1e-4),
+`environment_map.wesl` compute_radiances (the env map only while T < 0.9999, then ÷ T).
+Neutral: no 8-nearest or frustum cull. Bevy's capture point is the box centre: boxOffset is
+ignored. The ramp is falloff·size wide, as the code (not the docs) gives.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..volumes import ProbeVolume, VolumeIssue
+from .eevee import offset_ignored
+from .mapping import (
+    EngineProbe,
+    EngineRule,
+    box_reach,
+    local_coordinates,
+    probe_frame,
+    sat,
+    stacked,
+)
+
+NAME = "bevy"
+MIN_FALLOFF = 1e-4  # light_probe.wesl: max(falloff, 1e-4)
+FULL = 0.9999  # environment_map.wesl: the view env map joins only while T < 0.9999
+
+
+def map_probe(volume: ProbeVolume) -> tuple[EngineProbe | None, list[VolumeIssue]]:
+    """Centre t, axes Rᵢ, size Sᵢ = sᵢ·boxSizeᵢ; falloff fᵢ = falloff or blendDistance/Sᵢ."""
+    f = volume.fields
+    frame = probe_frame(f.matrix)
+    if frame.sheared:
+        return None, [VolumeIssue(volume.path, "transform is sheared (or has a zero scale): "
+                                  "bevy takes the probe no part", True)]
+    issues = offset_ignored(volume, NAME)
+    if f.sphere:
+        issues.append(VolumeIssue(volume.path, "sphere probe under bevy (box only): baked as its "
+                                  "bounding box", False))
+    size = frame.scale * f.urp_box_size()
+    falloff = np.full(3, f.falloff) if f.falloff is not None else f.blend_distance / size
+    params = {"inv_size": 1.0 / size, "inv_ramp": 1.0 / (2.0 * np.maximum(falloff, MIN_FALLOFF))}
+    reach = box_reach(frame.axes, size / 2)
+    return EngineProbe(volume.path, frame.translation, frame.axes, reach, (), params), issues
+
+
+def raw_weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> np.ndarray:
+    """w (n, k) = minᵢ sat((1 − 2|vᵢ|)/(2fᵢ)), vᵢ = qᵢ/Sᵢ."""
+    v = np.abs(local_coordinates(points, probes) * stacked(probes, "inv_size")[None])
+    return sat((1.0 - 2.0 * v) * stacked(probes, "inv_ramp")[None]).min(axis=2)
+
+
+def weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> tuple[np.ndarray, np.ndarray]:
+    """T = Σ w: below 0.9999 the weights as they are and sky 1 − T; else w / T and sky 0."""
+    w = raw_weights(points, probes)
+    total = w.sum(axis=1)
+    full = total >= FULL
+    if full.any():
+        w[full] /= total[full, None]
+    return w, np.where(full, 0.0, 1.0 - total)
+
+
+RULE = EngineRule(NAME, map_probe, weights)

@@ -1,0 +1,82 @@
+"""Blender EEVEE Next 4.2+ (SPEC §9 ``eevee``): cuboid or ellipsoid on the object matrix,
+linear score sat(k − g·k), smallest unit volume first, expectation of the stochastic pick.
+
+Sources (research/engines.md §3): `eevee_lightprobe.cc` sync_sphere (influence_scale =
+influence_bias = 1/max(1e-8, falloff)), `eevee_lightprobe_sphere_eval_lib.glsl`
+lightprobe_spheres_select (score > u picks), `eevee_lightprobe_sphere.cc` set_view (volume,
+then location x, y, z). The pick's expectation is wᵢ = max(0, sᵢ − max earlier s), the world
+probe 1 − max s. EEVEE has no capture offset: boxOffset is ignored.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..volumes import ProbeVolume, VolumeIssue
+from .mapping import (
+    EngineProbe,
+    EngineRule,
+    box_reach,
+    ellipsoid_reach,
+    local_coordinates,
+    probe_frame,
+    sat,
+    stacked,
+)
+
+NAME = "eevee"
+MIN_FALLOFF = 1e-8  # sync_sphere: 1 / max(1e-8, falloff)
+
+
+def offset_ignored(volume: ProbeVolume, name: str) -> list[VolumeIssue]:
+    if np.any(volume.fields.box_offset != 0):
+        offset = ", ".join(f"{v:g}" for v in volume.fields.box_offset)
+        return [VolumeIssue(volume.path, f"boxOffset ({offset}) is ignored by {name}: the volume "
+                            "is centred on the prim origin", False)]
+    return []
+
+
+def map_probe(volume: ProbeVolume) -> tuple[EngineProbe | None, list[VolumeIssue]]:
+    """Centre t, axes Rᵢ, half-extents sᵢ·boxSizeᵢ/2 (cuboid) or sᵢ·radius (ellipsoid)."""
+    f = volume.fields
+    frame = probe_frame(f.matrix)
+    if frame.sheared:
+        return None, [VolumeIssue(volume.path, "transform is sheared (or has a zero scale): "
+                                  "eevee takes the probe no part", True)]
+    half = frame.scale * (np.full(3, f.radius) if f.sphere else f.box_size / 2)
+    falloff = f.falloff if f.falloff is not None else min(1.0, f.blend_distance / float(half.min()))
+    centre = frame.translation
+    params = {"inv_half": 1.0 / half, "k": 1.0 / max(MIN_FALLOFF, falloff),
+              "sphere": float(f.sphere)}
+    reach = ellipsoid_reach(frame.axes, half) if f.sphere else box_reach(frame.axes, half)
+    keys = (float(np.prod(half)), *map(float, centre))
+    return EngineProbe(volume.path, centre, frame.axes, reach, keys, params), \
+        offset_ignored(volume, NAME)
+
+
+def scores(points: np.ndarray, probes: Sequence[EngineProbe]) -> np.ndarray:
+    """s (n, k) = sat(k − g·k); g = max|uᵢ| (cuboid) or |u| (ellipsoid), uᵢ = qᵢ/hᵢ."""
+    u = local_coordinates(points, probes) * stacked(probes, "inv_half")[None]
+    sphere = stacked(probes, "sphere").astype(bool)
+    g = np.abs(u).max(axis=2)
+    if sphere.any():
+        us = u[:, sphere]
+        g[:, sphere] = np.sqrt((us * us).sum(axis=2))
+    k = stacked(probes, "k")[None]
+    return sat(k - g * k)
+
+
+def weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> tuple[np.ndarray, np.ndarray]:
+    """E[pick] in order: wᵢ = max(0, sᵢ − m), m = max(m, sᵢ); world (sky) 1 − m."""
+    s = scores(points, probes)
+    best = np.zeros(len(s))
+    for slot in range(s.shape[1]):
+        score = s[:, slot].copy()
+        s[:, slot] = np.maximum(score - best, 0.0)
+        np.maximum(best, score, out=best)
+    return s, 1.0 - best
+
+
+RULE = EngineRule(NAME, map_probe, weights)

@@ -1,0 +1,79 @@
+"""Godot 4.5+ Forward+ (SPEC §9 ``godot``): oriented scaled box, squared per-axis product
+blend, smallest half-diagonal first, running max w = max(0, b − A).
+
+Sources (research/engines.md §2): `scene_forward_lights_inc.glsl` reflection_process (the
+4.5+ blend and accumulation, full precision here), `light_storage.cpp` (sort by
+−|size/2|, visited smallest first), the composite's `env·(1 − A)` sky. Neutral: the
+32-probe word split, clustering and culling are ignored; boxOffset is the negated
+`origin_offset` (projection only), so the box is centred at boxOffset·M.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..volumes import ProbeVolume, VolumeIssue
+from .mapping import (
+    EngineProbe,
+    EngineRule,
+    box_reach,
+    local_coordinates,
+    probe_frame,
+    sat,
+    stacked,
+)
+
+NAME = "godot"
+
+
+def map_probe(volume: ProbeVolume) -> tuple[EngineProbe | None, list[VolumeIssue]]:
+    """The Godot node: centre boxOffset·M, axes Rᵢ, local units scaled by sᵢ; box only."""
+    f = volume.fields
+    frame = probe_frame(f.matrix)
+    if frame.sheared:
+        return None, [VolumeIssue(volume.path, "transform is sheared (or has a zero scale): "
+                                  "godot takes the probe no part", True)]
+    if not f.intensity > 0:
+        return None, [VolumeIssue(volume.path, f"intensity {f.intensity:g} ≤ 0: Godot skips the "
+                                  "probe (reflection_process)", True)]
+    issues = []
+    if f.sphere:
+        issues.append(VolumeIssue(volume.path, "sphere probe under godot (box only): baked as its "
+                                  "bounding box", False))
+    extents = f.urp_box_size() / 2
+    centre = f.box_offset @ frame.rows + frame.translation
+    params = {"inv_scale": 1.0 / frame.scale, "extents": extents, "blend": f.blend_distance}
+    keys = (float(np.linalg.norm(extents)),)  # |size/2| in node-local units, smaller first
+    reach = box_reach(frame.axes, frame.scale * extents)
+    return EngineProbe(volume.path, centre, frame.axes, reach, keys, params), issues
+
+
+def blends(points: np.ndarray, probes: Sequence[EngineProbe]) -> np.ndarray:
+    """b (n, k): 0 outside; 1 with blend 0; else (∏ᵢ sat(1 − aᵢ))², dᵢ = min(bd, eᵢ)."""
+    local = np.abs(local_coordinates(points, probes) * stacked(probes, "inv_scale")[None])
+    extents = stacked(probes, "extents")[None]  # (1, k, 3)
+    blend = stacked(probes, "blend")  # (k,)
+    inside = np.all(local <= extents, axis=2)
+    d = np.minimum(blend[None, :, None], extents)
+    hard = blend == 0
+    d = np.where(hard[None, :, None], 1.0, d)  # any value: hard probes are set to 1 below
+    a = (local - extents + d) / d
+    b = np.prod(sat(1.0 - a), axis=2) ** 2
+    b[:, hard] = 1.0
+    return np.where(inside, b, 0.0)
+
+
+def weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> tuple[np.ndarray, np.ndarray]:
+    """Running max in order: wᵢ = max(0, b − A), A += wᵢ (none once A ≥ 1); sky 1 − A."""
+    b = blends(points, probes)
+    total = np.zeros(len(b))
+    for slot in range(b.shape[1]):
+        w = np.maximum(b[:, slot] - total, 0.0)
+        b[:, slot] = w
+        total += w
+    return b, np.maximum(1.0 - total, 0.0)
+
+
+RULE = EngineRule(NAME, map_probe, weights)

@@ -1,0 +1,92 @@
+"""Unity HDRP (SPEC §9 ``hdrp``): oriented box or sphere, scale ignored, smoothstep alpha,
+importance/volume/shape order, front-to-back fill w = min(raw, 1 − H).
+
+Sources (research/engines.md §1): `HDProbe.influenceToWorld` is TRS with unit scale;
+`VolumeProjection.hlsl` InfluenceBoxWeight/InfluenceSphereWeight; `LightLoop.cs`
+PackProbeKey (importance, then exact volume, then LightVolumeType Sphere=1 before Box=2);
+`LightLoop.hlsl` UpdateLightingHierarchyWeights; the sky takes 1 − H.
+Neutral: blend-normal distances 0 and face fades 1 (factors 1), no camera fade, no caps.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..volumes import ProbeVolume, VolumeIssue
+from .mapping import (
+    EngineProbe,
+    EngineRule,
+    box_reach,
+    local_coordinates,
+    probe_frame,
+    sat,
+    stacked,
+)
+
+NAME = "hdrp"
+MIN_EXTENT = 1e-4  # VolumeProjection.hlsl: extents and blend distances clamped to 1e-4
+MAX_IMPORTANCE = 32767  # HDProbe.importance setter clamps to [0, 32767]
+
+
+def map_probe(volume: ProbeVolume) -> tuple[EngineProbe | None, list[VolumeIssue]]:
+    """The HDRP influence volume: centre t + Σ boxOffsetᵢ·Rᵢ, axes Rᵢ, sizes unscaled."""
+    f = volume.fields
+    frame = probe_frame(f.matrix)
+    if frame.sheared:
+        return None, [VolumeIssue(volume.path, "transform is sheared (or has a zero scale): "
+                                  "hdrp takes the probe no part", True)]
+    centre = frame.translation + f.box_offset @ frame.axes
+    importance = float(min(max(volume.importance, 0), MAX_IMPORTANCE))
+    if f.sphere:
+        radius = max(MIN_EXTENT, f.radius)
+        reach = np.full(3, radius) * (1 + 1e-9) + 1e-9
+        size = (2.0 * f.radius) ** 3
+    else:
+        half = np.maximum(MIN_EXTENT, f.box_size / 2)
+        reach = box_reach(frame.axes, half)
+        size = float(np.prod(f.box_size))
+        radius = 0.0
+    params = {
+        "sphere": float(f.sphere),
+        "half": np.maximum(MIN_EXTENT, f.box_size / 2),
+        "radius": radius,
+        "blend": f.blend_distance,
+        "inv_pos": 1.0 / np.maximum(MIN_EXTENT, f.blend_positive),
+        "inv_neg": 1.0 / np.maximum(MIN_EXTENT, f.blend_negative),
+        "weight": f.weight,
+    }
+    # Order: importance ↓ (as −importance ascending), volume ↑, Sphere (0) before Box (1).
+    keys = (-importance, size, 0.0 if f.sphere else 1.0)
+    return EngineProbe(volume.path, centre, frame.axes, reach, keys, params), []
+
+
+def raw_weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> np.ndarray:
+    """Smoothstep01(α)·weight (n, k) of every probe at every point, before the fill."""
+    q = local_coordinates(points, probes)  # (n, k, 3)
+    half = stacked(probes, "half")[None]  # (1, k, 3)
+    to_pos = (half - q) * stacked(probes, "inv_pos")[None]  # distance to +X +Y +Z / blend
+    to_neg = (half + q) * stacked(probes, "inv_neg")[None]
+    alpha = sat(np.minimum(to_pos.min(axis=2), to_neg.min(axis=2)))
+    sphere = stacked(probes, "sphere").astype(bool)
+    if sphere.any():
+        qs = q[:, sphere]
+        length = np.sqrt((qs * qs).sum(axis=2))
+        r, b = stacked(probes, "radius")[sphere], stacked(probes, "blend")[sphere]
+        alpha[:, sphere] = sat(1.0 - np.maximum(length - (r - b), 0.0) / np.maximum(b, MIN_EXTENT))
+    return alpha * alpha * (3.0 - 2.0 * alpha) * stacked(probes, "weight")[None]
+
+
+def weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> tuple[np.ndarray, np.ndarray]:
+    """Effective weights in order: H = 0; wᵢ = min(raw, 1 − H), none once H ≥ 1; sky 1 − H."""
+    raw = raw_weights(points, probes)
+    total = np.zeros(len(raw))
+    for slot in range(raw.shape[1]):
+        w = np.maximum(np.minimum(raw[:, slot], 1.0 - total), 0.0)
+        raw[:, slot] = w
+        total += w
+    return raw, np.maximum(1.0 - total, 0.0)
+
+
+RULE = EngineRule(NAME, map_probe, weights)

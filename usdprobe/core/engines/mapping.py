@@ -1,0 +1,212 @@
+"""What the SPEC §9 rules share: a probe's frame, local coordinates, order and binding.
+
+Each engine module maps a `ProbeVolume` (its ``fields``, the probe as authored) onto an
+`EngineProbe`: a centre, unit axes (the rows of M normalised), world half-extents for the
+broadphase, an order key and the engine's own parameters. `EngineSet` maps a whole
+`ProbeSet` once (cached on it), orders it and finds a prim's candidates; `engine_rule`
+turns an engine module's mapper and kernel into the registry's ``select`` and ``weigh``.
+Local coordinates of points about every candidate are one matrix product, (n, 3) @ (3, 3k).
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..broadphase import ProbeGrid
+from ..selection import ProbeSet, same_size
+from ..surface import Surface
+from ..volumes import ProbeVolume, VolumeIssue
+
+# Rows of M whose pairwise |cos| exceeds this are sheared (as core.volumes decides it).
+SHEAR_TOLERANCE = 1e-6
+# The broadphase boxes are padded by this (relative) so that a point on a face stays a candidate.
+_PAD = 1e-9
+
+
+@dataclass(frozen=True, slots=True)
+class Frame:
+    """A probe's transform split as SPEC §9 names it: translation t, axes Rᵢ, scales sᵢ."""
+
+    translation: np.ndarray  # (3,)
+    rows: np.ndarray  # (3, 3) rows of M's 3×3 part (scaled axes)
+    axes: np.ndarray  # (3, 3) Rᵢ, unit rows
+    scale: np.ndarray  # (3,) sᵢ
+    sheared: bool
+
+
+def probe_frame(matrix: np.ndarray) -> Frame:
+    """t, R, s of a 4×4 row-vector matrix; a zero scale or a shear makes it ``sheared``."""
+    rows = matrix[:3, :3]
+    scale = np.linalg.norm(rows, axis=1)
+    if not np.all(scale > 0) or not np.all(np.isfinite(rows)):
+        return Frame(matrix[3, :3], rows, np.eye(3), scale, True)
+    axes = rows / scale[:, None]
+    sheared = float(np.abs(axes @ axes.T - np.eye(3)).max()) > SHEAR_TOLERANCE
+    return Frame(matrix[3, :3].copy(), rows, axes, scale, sheared)
+
+
+@dataclass(frozen=True, slots=True)
+class EngineProbe:
+    """One probe as an engine sees it. ``params`` holds the kernel's own values."""
+
+    path: str
+    centre: np.ndarray  # (3,) world
+    axes: np.ndarray  # (3, 3) unit rows
+    reach: np.ndarray  # (3,) world half-size of its axis-aligned bounds (broadphase)
+    keys: tuple[float, ...]  # order key, ascending; equal within relative 1e-6; path last
+    params: dict = field(default_factory=dict)
+
+    @property
+    def world_lo(self) -> np.ndarray:
+        return self.centre - self.reach
+
+    @property
+    def world_hi(self) -> np.ndarray:
+        return self.centre + self.reach
+
+
+def box_reach(axes: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """World half-size of the AABB of a box with half-extents ``half`` along ``axes``."""
+    return (np.abs(axes).T @ half) * (1 + _PAD) + _PAD
+
+
+def ellipsoid_reach(axes: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """World half-size of the AABB of an ellipsoid with semi-axes ``half`` along ``axes``."""
+    return np.sqrt(((axes * half[:, None]) ** 2).sum(axis=0)) * (1 + _PAD) + _PAD
+
+
+def local_coordinates(points: np.ndarray, probes: Sequence[EngineProbe]) -> np.ndarray:
+    """qᵢ = (p − c)·Rᵢ for every point and probe: (n, k, 3), one matrix product."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    k = len(probes)
+    if k == 0:
+        return np.zeros((len(points), 0, 3))
+    axes = np.stack([p.axes for p in probes])  # (k, 3, 3)
+    centres = np.stack([p.centre for p in probes])  # (k, 3)
+    matrix = axes.reshape(3 * k, 3).T  # column 3j+i is R_i of probe j
+    offset = np.einsum("kij,kj->ki", axes, centres).reshape(3 * k)
+    q = points @ matrix
+    q -= offset
+    return q.reshape(len(points), k, 3)
+
+
+def stacked(probes: Sequence[EngineProbe], name: str) -> np.ndarray:
+    """One parameter of every probe stacked: (k, …)."""
+    return np.array([p.params[name] for p in probes], dtype=np.float64)
+
+
+def sat(x: np.ndarray) -> np.ndarray:
+    """clamp(x, 0, 1), NaN to 0 (the GPU's saturate)."""
+    return np.fmin(np.fmax(x, 0.0), 1.0)
+
+
+def compare_keys(a: EngineProbe, b: EngineProbe) -> int:
+    """SPEC §9 order: each key ascending (relative 1e-6 counts as equal), then path."""
+    for x, y in zip(a.keys, b.keys, strict=True):
+        if not same_size(x, y):
+            return -1 if x < y else 1
+    return -1 if a.path < b.path else (1 if a.path > b.path else 0)
+
+
+def ties_but_path(a: EngineProbe, b: EngineProbe) -> bool:
+    """Whether two probes are equal on every key but the path (RP010)."""
+    return all(same_size(x, y) for x, y in zip(a.keys, b.keys, strict=True))
+
+
+Mapper = Callable[[ProbeVolume], "tuple[EngineProbe | None, list[VolumeIssue]]"]
+Kernel = Callable[[np.ndarray, Sequence[EngineProbe]], "tuple[np.ndarray, np.ndarray]"]
+
+
+def mapped(volume: ProbeVolume, name: str, mapper: Mapper):
+    """(EngineProbe | None, its issues) of one probe under one engine, computed once."""
+    if volume.fields is None:
+        raise ValueError(f"{volume.path}: engine rule {name} needs the probe's fields")
+    cache = volume.fields.derived
+    if name not in cache:
+        cache[name] = mapper(volume)
+    return cache[name]
+
+
+class EngineSet:
+    """A stage's probes under one engine: mapped, ordered, with a broadphase grid."""
+
+    def __init__(self, probes: ProbeSet, name: str, mapper: Mapper):
+        self.probes = probes
+        self.mapped = [mapped(v, name, mapper) for v in probes.volumes]
+        self.records = [m[0] for m in self.mapped]
+        self.issues = [issue for m in self.mapped for issue in m[1]]
+        usable = [i for i, r in enumerate(self.records) if r is not None]
+        self.usable = np.array(usable, dtype=np.int64)
+        order = sorted(usable, key=functools.cmp_to_key(
+            lambda i, j: compare_keys(self.records[i], self.records[j])))
+        self.rank = np.full(len(self.records), len(self.records), dtype=np.int64)
+        self.rank[order] = np.arange(len(order))
+        self.order = tuple(order)
+        lo = np.array([self.records[i].world_lo for i in usable]).reshape(-1, 3)
+        hi = np.array([self.records[i].world_hi for i in usable]).reshape(-1, 3)
+        self._lo, self._hi = lo, hi
+        self._grid = ProbeGrid(lo, hi)
+
+    def overlapping(self, lo: np.ndarray, hi: np.ndarray) -> list[int]:
+        """Probe indices (into the ProbeSet) whose bounds meet [lo, hi], in the engine's order."""
+        near = self._grid.candidates(lo, hi)
+        plo, phi = (self._lo, self._hi) if near is None else (self._lo[near], self._hi[near])
+        meets = np.all(plo <= hi, axis=1) & np.all(phi >= lo, axis=1)
+        hits = np.flatnonzero(meets) if near is None else near[meets]
+        found = self.usable[hits]
+        return sorted(found.tolist(), key=self.rank.__getitem__)
+
+
+def engine_set(probes: ProbeSet, name: str, mapper: Mapper) -> EngineSet:
+    """The `EngineSet` of ``probes`` under engine ``name``, built once per ProbeSet."""
+    cache = probes.engine_cache
+    if name not in cache:
+        cache[name] = EngineSet(probes, name, mapper)
+    return cache[name]
+
+
+@dataclass(frozen=True, slots=True)
+class EngineRule:
+    """An engine module's mapper and kernel as the registry's select/weigh/probe_issues."""
+
+    name: str
+    mapper: Mapper
+    kernel: Kernel
+
+    def records(self, volumes: Sequence[ProbeVolume]) -> list[EngineProbe | None]:
+        return [mapped(v, self.name, self.mapper)[0] for v in volumes]
+
+    def weigh(self, points: np.ndarray, volumes: Sequence[ProbeVolume]) -> tuple[np.ndarray, np.ndarray]:
+        """Effective weights (n, k) and sky (n,) of ``volumes`` in slot order; a probe the
+        engine leaves out (sheared, ...) weighs 0."""
+        records = self.records(volumes)
+        kept = [r for r in records if r is not None]
+        n = len(points)
+        if not kept:
+            return np.zeros((n, len(records))), np.ones(n)
+        if len(kept) == len(records):
+            return self.kernel(np.asarray(points), records)
+        w, sky = self.kernel(np.asarray(points), kept)
+        full = np.zeros((n, len(records)))
+        full[:, [i for i, r in enumerate(records) if r is not None]] = w
+        return full, sky
+
+    def select(self, surface: Surface, probes: ProbeSet, max_probes: int | None) -> tuple[int, ...]:
+        """SPEC §9 binding: in the rule's order, every probe with a non-zero weight at one of
+        the prim's points; ``max_probes`` keeps the first N (the bake then weighs only them)."""
+        es = engine_set(probes, self.name, self.mapper)
+        candidates = es.overlapping(surface.lo, surface.hi)
+        if not candidates:
+            return ()
+        w, _ = self.kernel(np.asarray(surface.points), [es.records[i] for i in candidates])
+        used = w.max(axis=0) > 0 if len(w) else np.zeros(len(candidates), bool)
+        chosen = [i for i, keep in zip(candidates, used, strict=True) if keep]
+        return tuple(chosen[:max_probes])
+
+    def probe_issues(self, probes: ProbeSet) -> list[VolumeIssue]:
+        """Probes the engine leaves out or reads differently than authored, with why."""
+        return list(engine_set(probes, self.name, self.mapper).issues)
