@@ -241,7 +241,8 @@ def test_weaker_bake_is_blocked_when_no_probe_applies(one_probe, tmp_path):
 
 
 @pytest.mark.parametrize("field,value,message", [
-    ("rule", "hdrp", "unknown rule 'hdrp'; available: urp, urp-forward-plus"),
+    ("rule", "unreal", "unknown rule 'unreal'; available: urp, urp-forward-plus, hdrp, godot, eevee, "
+     "bevy"),
     ("rotation", "sideways", "unknown rotation mode 'sideways'; available: ignore, honor"),
     ("max_probes", 0, "max probes 0 must be at least 1"),
 ])

@@ -111,8 +111,11 @@ def test_progress_bar_draws_only_on_a_terminal():
 
 @pytest.mark.parametrize("args,message", [
     (["bake", "missing.usda", "-o", "x.usda"], "missing.usda: no such file"),
-    (["bake", "{room}", "-o", "x.usda", "--rule", "hdrp"],
-     "unknown rule 'hdrp'; available: urp, urp-forward-plus"),
+    (["bake", "{room}", "-o", "x.usda", "--rule", "unreal"],
+     "unknown rule 'unreal'; available: urp, urp-forward-plus, hdrp, godot, eevee, bevy"),
+    (["bake", "{room}", "-o", "x.usda", "--rule", "hdrp", "--rotation", "honor"],
+     "--rotation does not apply to rule hdrp: the SPEC §9 engine rules always honour the "
+     "probe's rotation (hdrp ignores its scale, the others apply it); drop --rotation"),
     (["bake", "{room}", "-o", "x.usda", "--rotation", "yes"],
      "unknown rotation mode 'yes'; available: ignore, honor"),
     (["bake", "{room}"], "give either -o OUTPUT (a new layer over INPUT) or --in-place"),

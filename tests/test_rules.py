@@ -68,7 +68,8 @@ def test_registry_names():
 def test_unknown_rule_names_the_available_ones():
     with pytest.raises(UsageError) as info:
         get_rule("x")
-    assert str(info.value) == "unknown rule 'x'; available: urp, urp-forward-plus"
+    assert str(info.value) == ("unknown rule 'x'; available: urp, urp-forward-plus, hdrp, godot, "
+                               "eevee, bevy")
 
 
 # ---------------------------------------------------------------- urp: one probe

@@ -36,6 +36,16 @@ PROBE_PROPERTIES = {
     "reflectionProbe:cubemap": ("asset", None),
 }
 
+# SPEC §9, ReflectionProbeAPI's engine-rule properties: property -> (type, fallback, variability)
+ENGINE_PROPERTIES = {
+    "reflectionProbe:shape": ("token", "box", Sdf.VariabilityUniform),
+    "reflectionProbe:radius": ("float", 5.0, Sdf.VariabilityVarying),
+    "reflectionProbe:blendDistancePositive": ("float3", None, Sdf.VariabilityVarying),
+    "reflectionProbe:blendDistanceNegative": ("float3", None, Sdf.VariabilityVarying),
+    "reflectionProbe:weight": ("float", 1.0, Sdf.VariabilityVarying),
+    "reflectionProbe:falloff": ("float", None, Sdf.VariabilityVarying),
+}
+
 # SPEC §2, ReflectionProbeBindingAPI: attribute -> (type name, variability)
 BINDING_ATTRIBUTES = {
     "primvars:reflectionProbe:weights": ("float[]", Sdf.VariabilityVarying),
@@ -208,9 +218,22 @@ def test_probe_api_fallbacks_on_authored_and_applied_prims(stage: Usd.Stage) -> 
 
 def test_probe_api_has_exactly_the_spec_properties() -> None:
     definition = Usd.SchemaRegistry().FindAppliedAPIPrimDefinition("ReflectionProbeAPI")
-    assert set(definition.GetPropertyNames()) == set(PROBE_PROPERTIES)
+    assert set(definition.GetPropertyNames()) == set(PROBE_PROPERTIES) | set(ENGINE_PROPERTIES)
     for name in PROBE_PROPERTIES:
         assert definition.GetSchemaAttributeSpec(name) is not None, name
+
+
+def test_engine_properties_have_the_spec_types_and_fallbacks(stage: Usd.Stage) -> None:
+    prim = stage.GetPrimAtPath("/World/PlainXform")
+    assert prim.ApplyAPI("ReflectionProbeAPI")
+    for name, (type_name, fallback, variability) in ENGINE_PROPERTIES.items():
+        attr = prim.GetAttribute(name)
+        assert str(attr.GetTypeName()) == type_name, name
+        assert attr.GetVariability() == variability, name
+        assert attr.Get() == fallback, name
+    shape = Usd.SchemaRegistry().FindAppliedAPIPrimDefinition("ReflectionProbeAPI") \
+        .GetSchemaAttributeSpec("reflectionProbe:shape")
+    assert list(shape.allowedTokens) == ["box", "sphere"]
 
 
 def test_probe_api_documentation_survives_as_brief() -> None:
@@ -276,7 +299,8 @@ def test_binding_api_properties(stage: Usd.Stage) -> None:
         assert not mesh.GetAttribute(name).IsDefined()
 
     rule = mesh.GetAttribute("reflectionProbe:rule")
-    assert list(rule.GetMetadata("allowedTokens")) == ["urp", "urp-forward-plus"]
+    assert list(rule.GetMetadata("allowedTokens")) == ["urp", "urp-forward-plus", "hdrp", "godot",
+                                                      "eevee", "bevy"]
 
     primvars = UsdGeom.PrimvarsAPI(mesh)
     for short in (

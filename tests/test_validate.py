@@ -30,9 +30,14 @@ EXPECTED = {
     "RP012": {"/World/Floor.primvars:reflectionProbe:weights"},
     "RP013": {"/World/Floor"},
     "RP014": {"/World/Far"},
+    "RP016": {"/World/Probe"},
+    "RP017": {"/World/Probe.reflectionProbe:boxOffset"},
+    "RP018": {"/World/Probe.reflectionProbe:falloff"},
+    "RP019": {"/World/Probe.reflectionProbe:shape"},
 }
+RULE_OF = {"RP017": "eevee"}  # validated with --rule (the others: the default, urp)
 SEVERITY = {"RP003": "warning", "RP004": "warning", "RP010": "warning", "RP011": "warning",
-            "RP014": "info"}
+            "RP014": "info", "RP016": "warning", "RP017": "warning", "RP018": "info"}
 
 
 def bad_sample(code: str):
@@ -52,7 +57,8 @@ CODES = [pytest.param(c, marks=MISSING_ASSET) if c == "RP005" else c for c in so
 
 
 def test_every_code_has_one_bad_sample_and_one_check():
-    assert sorted(CHECKS) == sorted(EXPECTED) == [f"RP{i:03d}" for i in range(1, 15)]
+    assert sorted(CHECKS) == sorted(EXPECTED) == [f"RP{i:03d}" for i in (*range(1, 15), 16, 17,
+                                                                           18, 19)]
     for code in EXPECTED:
         bad_sample(code)
         assert CHECKS[code].severity == SEVERITY.get(code, "error")
@@ -61,7 +67,7 @@ def test_every_code_has_one_bad_sample_and_one_check():
 
 @pytest.mark.parametrize("code", CODES)
 def test_bad_sample_reports_exactly_its_code(code):
-    result = validate_files([str(bad_sample(code))], check_bake=True)
+    result = validate_files([str(bad_sample(code))], check_bake=True, rule=RULE_OF.get(code))
     assert not result.unopened
     assert {f.code for f in result.findings} == {code}, result.findings
     assert {f.path for f in result.findings} == EXPECTED[code]

@@ -15,6 +15,14 @@ BOX_OFFSET = "reflectionProbe:boxOffset"
 BOX_PROJECTION = "reflectionProbe:boxProjection"
 INTENSITY = "reflectionProbe:intensity"
 CUBEMAP = "reflectionProbe:cubemap"
+# ReflectionProbeAPI, SPEC §9 (engine rules)
+SHAPE = "reflectionProbe:shape"
+RADIUS = "reflectionProbe:radius"
+BLEND_POSITIVE = "reflectionProbe:blendDistancePositive"
+BLEND_NEGATIVE = "reflectionProbe:blendDistanceNegative"
+WEIGHT = "reflectionProbe:weight"
+FALLOFF = "reflectionProbe:falloff"
+ENGINE_PROPERTIES = (SHAPE, RADIUS, BLEND_POSITIVE, BLEND_NEGATIVE, WEIGHT, FALLOFF)
 
 # ReflectionProbeBindingAPI (SPEC §2), what a bake writes
 PROBES_REL = "reflectionProbe:probes"
@@ -24,5 +32,5 @@ SKY_WEIGHT = "primvars:reflectionProbe:skyWeight"
 WEIGHTS_TEXTURE = "primvars:reflectionProbe:weightsTexture"
 
 PROBE_PROPERTIES = (IMPORTANCE, BLEND_DISTANCE, BOX_SIZE, BOX_OFFSET, BOX_PROJECTION, INTENSITY,
-                    CUBEMAP)
+                    CUBEMAP, *ENGINE_PROPERTIES)
 BINDING_SCHEMA_PROPERTIES = (PROBES_REL, RULE, WEIGHTS, SKY_WEIGHT, WEIGHTS_TEXTURE)

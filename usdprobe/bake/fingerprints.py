@@ -21,6 +21,7 @@ import numpy as np
 from pxr import Sdf, Usd, UsdGeom, Vt
 
 from .. import __version__
+from ..core.rules import reach_bounds
 from ..core.selection import ProbeSet
 from ..core.volumes import ProbeVolume
 from ..source.instances import PrototypeCache, instancer_placements, place
@@ -250,7 +251,10 @@ def probe_prints(frames: Sequence[FrameReader]) -> dict[str, ProbePrint]:
                 continue
             h.add(np.array([v.importance, v.blend_distance, float(v.aligned)]), v.origin, v.axes,
                   v.lo, v.hi)
-            lo, hi = np.minimum(lo, v.world_lo), np.maximum(hi, v.world_hi)
+            if v.fields is not None:  # SPEC §9 properties and the transform the engine rules read
+                h.add(v.fields.digest_values())
+            reach_lo, reach_hi = reach_bounds(v)
+            lo, hi = np.minimum(lo, reach_lo), np.maximum(hi, reach_hi)
             keys.append((v.importance, v.diagonal_squared))
         prints[path] = ProbePrint(h.hexdigest(), lo, hi, tuple(keys))
     return prints

@@ -179,6 +179,8 @@ class _Bake:
         for code in codes:
             xforms = UsdGeom.XformCache(code)
             probes, issues = read_probes(stage, code, options.rotation, xforms)
+            if self.rule.probe_issues:  # SPEC §9: what the rule leaves out or reads otherwise
+                issues = [*issues, *self.rule.probe_issues(probes)]
             self.frames.append(_Frame(code, xforms, probes, PrototypeCache(code)))
             for issue in issues:
                 notes = report.probes_excluded if issue.excluded else report.probe_warnings

@@ -25,6 +25,22 @@ def _rules_help() -> str:
     return "; ".join(f"{r.name}: {r.description}" for r in RULES.values())
 
 
+def _rotation(args: argparse.Namespace) -> str:
+    """``--rotation`` as given, else ``ignore``. The SPEC §9 engine rules fix rotation and
+    scale themselves, so giving ``--rotation`` (or ``--scale``: parse it with default None so
+    that this sees whether it was given) with one of them is a usage error."""
+    from ..core.rules import ENGINE_RULES
+
+    rule = getattr(args, "rule", None)
+    if rule in ENGINE_RULES:
+        for flag in ("rotation", "scale"):
+            if getattr(args, flag, None) is not None:
+                raise UsageError(f"--{flag} does not apply to rule {rule}: the SPEC §9 engine rules "
+                                 "always honour the probe's rotation (hdrp ignores its scale, the "
+                                 f"others apply it); drop --{flag}")
+    return args.rotation or "ignore"
+
+
 def _run_bake(args: argparse.Namespace) -> int:
     from ..bake.run import BakeOptions, frame_range
     from ..sink.layers import check_output_path, open_layer, output_layer, save_in_place, save_output
@@ -35,7 +51,7 @@ def _run_bake(args: argparse.Namespace) -> int:
     if args.frames is not None and args.time is not None:
         raise UsageError("give either --time or --frames, not both")
     texture_layer = str(Path(args.output or args.input).resolve())
-    options = BakeOptions(rule=args.rule, rotation=args.rotation, time=args.time,
+    options = BakeOptions(rule=args.rule, rotation=_rotation(args), time=args.time,
                           max_probes=args.max_probes, instancing=args.instancing, frames=frames,
                           mode=args.mode, texture_size=args.texture_size, uv=args.uv,
                           padding=args.padding, texture_layer=texture_layer, jobs=args.jobs,
@@ -101,10 +117,13 @@ def _run_plugin_path(args: argparse.Namespace) -> int:
 
 
 def _run_validate(args: argparse.Namespace) -> int:
+    from ..core.rules import get_rule
     from ..validation.files import text_report, validate_files
 
+    if args.rule is not None:
+        get_rule(args.rule)
     result = validate_files(args.inputs, strict=args.strict, check_bake=args.check_bake,
-                            rotation=args.rotation)
+                            rotation=_rotation(args), rule=args.rule)
     for _file, why in result.unopened:
         print(f"usdprobe: error: {why}", file=sys.stderr)
     if args.json:
@@ -119,7 +138,7 @@ def _run_inspect(args: argparse.Namespace) -> int:
     from ..preview.explain import explain_prim
     from ..sink.layers import open_layer, open_stage
 
-    options = BakeOptions(rule=args.rule, rotation=args.rotation, time=args.time,
+    options = BakeOptions(rule=args.rule, rotation=_rotation(args), time=args.time,
                           max_probes=args.max_probes)
     options.validate()
     explanation = explain_prim(open_stage(open_layer(args.input)), args.prim, options)
@@ -135,7 +154,7 @@ def _run_preview(args: argparse.Namespace) -> int:
     from ..preview.layer import PreviewOptions, open_preview_stage, preview_stage
     from ..sink.layers import check_output_path, open_layer, output_layer, save_output
 
-    options = PreviewOptions(BakeOptions(rule=args.rule, rotation=args.rotation, time=args.time),
+    options = PreviewOptions(BakeOptions(rule=args.rule, rotation=_rotation(args), time=args.time),
                              radiance=args.radiance, png=args.png)
     options.bake.validate()
     check_output_path(args.output, args.input)
@@ -202,9 +221,9 @@ def build_parser() -> argparse.ArgumentParser:
                       help="author into INPUT's root layer instead of a new layer")
     bake.add_argument("--rule", default="urp", metavar="RULE",
                       help=f"engine rule (default urp). {_rules_help()}")
-    bake.add_argument("--rotation", default="ignore", metavar="MODE",
+    bake.add_argument("--rotation", default=None, metavar="MODE",
                       help="ignore (default, Unity ≤ 6.2: world-aligned boxes) or honor "
-                           "(oriented boxes, Unity 6.3's rotation option)")
+                           "(oriented boxes, Unity 6.3's rotation option); urp rules only")
     bake.add_argument("--time", type=_frame_time, default=None, metavar="T",
                       help="time code to evaluate at (default: the earliest time)")
     bake.add_argument("--frames", metavar="A:B[:STEP]",
@@ -259,7 +278,10 @@ def build_parser() -> argparse.ArgumentParser:
     validate.add_argument("--check-bake", action="store_true",
                           help="re-bake in memory with each binding's recorded rule and report "
                                "stale weights (RP013)")
-    validate.add_argument("--rotation", default="ignore", metavar="MODE",
+    validate.add_argument("--rule", default=None, metavar="RULE",
+                          help="the rule the bake uses (default: the rule a bake recorded on the "
+                               "stage, else urp): RP010's order key, RP016–RP019")
+    validate.add_argument("--rotation", default=None, metavar="MODE",
                           help="the rotation mode the bake uses: ignore (default) or honor (RP011, "
                                "RP010, RP013)")
     validate.set_defaults(run=_run_validate)
@@ -274,7 +296,7 @@ def build_parser() -> argparse.ArgumentParser:
     inspect.add_argument("--prim", required=True, metavar="PATH",
                          help="a mesh, a native instance root, or a PointInstancer instance PATH[i]")
     inspect.add_argument("--rule", default="urp", metavar="RULE", help="engine rule (default urp)")
-    inspect.add_argument("--rotation", default="ignore", metavar="MODE", help="ignore (default) or honor")
+    inspect.add_argument("--rotation", default=None, metavar="MODE", help="ignore (default) or honor")
     inspect.add_argument("--time", type=_frame_time, default=None, metavar="T",
                          help="time code (default: the earliest time)")
     inspect.add_argument("--max-probes", type=_positive_int, default=None, metavar="N",
@@ -298,7 +320,7 @@ def build_parser() -> argparse.ArgumentParser:
                          help="show what each point reflects (cubemap irradiance) instead of probe colours")
     preview.add_argument("--rule", default="urp", metavar="RULE",
                          help="rule of the bake on the fly (default urp)")
-    preview.add_argument("--rotation", default="ignore", metavar="MODE",
+    preview.add_argument("--rotation", default=None, metavar="MODE",
                          help="ignore (default) or honor: the bake's and the guides' volumes")
     preview.add_argument("--time", type=_frame_time, default=None, metavar="T",
                          help="time code (default: the earliest time)")

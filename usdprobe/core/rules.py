@@ -148,10 +148,20 @@ ENGINE_RULES = {
     bevy.NAME: ("Bevy 0.19+: oriented scaled boxes with per-axis falloff, summed; the "
                 "environment takes the rest, or the sum is normalised once it reaches 1."),
 }
-for _module in (hdrp, godot, eevee, bevy):
-    _engine = _module.RULE
+ENGINE_RULE_OBJECTS = {m.RULE.name: m.RULE for m in (hdrp, godot, eevee, bevy)}
+for _engine in ENGINE_RULE_OBJECTS.values():
     RULES[_engine.name] = Rule(_engine.name, ENGINE_RULES[_engine.name], _engine.select,
                                _engine.weigh, _engine.probe_issues)
+
+
+def reach_bounds(volume: ProbeVolume) -> tuple[np.ndarray, np.ndarray]:
+    """World AABB of everything a probe can weigh under any rule (for dirty sets)."""
+    lo, hi = volume.world_lo, volume.world_hi
+    for module in (hdrp, godot, eevee, bevy):
+        record = module.RULE.records([volume])[0] if volume.fields is not None else None
+        if record is not None:
+            lo, hi = np.minimum(lo, record.world_lo), np.maximum(hi, record.world_hi)
+    return lo, hi
 
 
 def get_rule(name: str) -> Rule:

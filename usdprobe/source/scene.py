@@ -17,6 +17,7 @@ from ..core.surface import Surface, transform_points
 from ..core.topology import TopologyError, check_topology, fan_triangulate
 from ..core.volumes import VolumeIssue, probe_volume
 from ..tokens import BINDING_API, PROBE_API  # noqa: F401  (re-exported for readers)
+from .probe_fields import read_probe_fields, sphere_problem
 
 # The schema's fallbacks (schema/schema.usda), used when an attribute has no value: the
 # registry supplies them too, but only when usdprobe was registered in time. A test keeps
@@ -108,8 +109,16 @@ def read_probes(stage: Usd.Stage, time: Usd.TimeCode, rotation: str,
                                             "expected an integer", True))
             continue
         matrix = np.array(cache.GetLocalToWorldTransform(prim))
-        volume, issue = probe_volume(path, matrix, size, offset, int(importance), float(blend),
-                                     rotation)
+        try:  # SPEC §9: a sphere is its bounding box for the box volume
+            fields = read_probe_fields(prim, time, matrix, size, offset, float(blend))
+        except ValueError as exc:
+            issues.append(VolumeIssue(path, str(exc), True))
+            continue
+        if problem := sphere_problem(fields):
+            issues.append(VolumeIssue(path, problem, True))
+            continue
+        volume, issue = probe_volume(path, matrix, fields.urp_box_size(), offset,
+                                     int(importance), float(blend), rotation, fields)
         if issue:
             issues.append(issue)
         if volume:

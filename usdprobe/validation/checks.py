@@ -23,6 +23,8 @@ from ..sink.binding import PROBES_REL, RULE, SKY_WEIGHT, WEIGHTS, WEIGHTS_TEXTUR
 from ..source.scene import BINDING_API, PROBE_API, PROBE_FALLBACKS, has_probe_api
 from .findings import ERROR, INFO, INTERNAL_ERROR, WARNING, Finding
 
+ENGINE_RULE_NAMES = ("hdrp", "godot", "eevee", "bevy")  # SPEC §9 rules (core.rules.ENGINE_RULES)
+
 SUM_TOLERANCE = 1e-4  # SPEC §7 RP012: Σ weights + sky may exceed 1 by this much
 STALE_TOLERANCE = 1e-4  # SPEC §7 RP013
 _AXIS_TOLERANCE = 1e-6  # |cos| between axes (or off-diagonal terms) above this: rotated/sheared
@@ -36,6 +38,7 @@ class CheckOptions:
 
     rotation: str = "ignore"
     check_bake: bool = False
+    rule: str | None = None  # None: the rule a bake recorded on the stage, else urp (SPEC §9)
 
     def __post_init__(self) -> None:
         if self.rotation not in ROTATION_MODES:
@@ -43,6 +46,15 @@ class CheckOptions:
 
             raise UsageError(f"unknown rotation mode {self.rotation!r}; "
                              f"available: {', '.join(ROTATION_MODES)}")
+
+
+def _recorded_rule(bindings: list[Usd.Prim]) -> str | None:
+    for prim in bindings:
+        attr = prim.GetAttribute(RULE)
+        value = attr.Get() if attr else None
+        if value:
+            return str(value)
+    return None
 
 
 def has_binding_api(prim: Usd.Prim) -> bool:
@@ -62,6 +74,14 @@ class StageFacts:
     _meshes: dict | None = None
     _fresh: dict | None = None
     _scoped: dict | None = None
+    _rule: str | None = None
+
+    @property
+    def rule(self) -> str:
+        """The rule validated for: the options', else the first one a bake recorded, else urp."""
+        if self._rule is None:
+            self._rule = self.options.rule or _recorded_rule(self.scoped()["binding"]) or "urp"
+        return self._rule
 
     def scoped(self) -> dict[str, list[Usd.Prim]]:
         """Probe, binding and schema (either API) prims, found in one traversal."""
@@ -450,6 +470,9 @@ def probe_order_decided(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
     from ..core.selection import same_size
     from ..core.volumes import overlaps_aabb
 
+    if facts.rule in ENGINE_RULE_NAMES:  # SPEC §9: the rule's own order key (engine_checks)
+        yield from engine_order_ties(prim, facts)
+        return
     path = str(prim.GetPath())
     volumes = {v.path: v for v in facts.probes.volumes}
     mine = volumes.get(path)
@@ -480,6 +503,9 @@ def probe_rotation_honoured(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue
     ``--rotation honor``.
     """
     if not prim.IsA(UsdGeom.Xformable):
+        return
+    if facts.rule in ENGINE_RULE_NAMES:  # SPEC §9: engine rules honour rotation; hdrp drops scale
+        yield from hdrp_scale_ignored(prim, facts)
         return
     rows = facts.matrix(prim)[:3, :3]
     scale = np.linalg.norm(rows, axis=1)
@@ -745,3 +771,11 @@ def mesh_covered_by_a_probe(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue
                                 f"{probes.volumes[nearest].path}, {gaps[nearest]:.3g} away): it "
                                 "reflects only the sky; enlarge or add a probe box to cover it if "
                                 "it should reflect the room")
+
+
+# SPEC §9 engine-rule checks (RP016–RP019) register after RP001–RP014, from their own module.
+from .engine_checks import ENGINE_CHECKS as _ENGINE_CHECKS  # noqa: E402
+from .engine_checks import engine_order_ties, hdrp_scale_ignored  # noqa: E402
+
+for _code, _name, _severity, _scope, _run in _ENGINE_CHECKS:
+    check(_code, _name, _severity, _scope)(_run)

@@ -1,0 +1,204 @@
+"""The SPEC §9 checks RP016–RP019 (engine rules), and RP010/RP011 as the engine rules read them.
+
+`usdprobe.validation.checks` registers `ENGINE_CHECKS` after RP001–RP014 (this module does
+not import it at load time: checks imports this one); each docstring is the user-facing
+description. ``facts.rule`` is the rule validated for (``validate --rule``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from typing import TYPE_CHECKING
+
+import numpy as np
+from pxr import Usd
+
+from ..core.probe_fields import SHAPES
+from ..tokens import (
+    BLEND_NEGATIVE,
+    BLEND_POSITIVE,
+    BOX_OFFSET,
+    FALLOFF,
+    PROBE_API,
+    RADIUS,
+    SHAPE,
+    WEIGHT,
+)
+from .findings import ERROR, INFO, WARNING
+
+if TYPE_CHECKING:
+    from .checks import StageFacts
+
+Issue = tuple[str, str]
+_SCALE_TOLERANCE = 1e-6
+
+BOX_ONLY = ("urp", "urp-forward-plus", "godot", "bevy")
+NO_OFFSET = ("eevee", "bevy")
+# Which rules read each property (SPEC §9 "Properties a rule does not use are ignored").
+READERS = {BLEND_POSITIVE: ("hdrp",), BLEND_NEGATIVE: ("hdrp",), WEIGHT: ("hdrp",),
+           FALLOFF: ("eevee", "bevy")}
+# What each rule orders by, for RP010's message.
+ORDER_KEYS = {"hdrp": "importance, volume and shape", "godot": "half-diagonal |boxSize/2|",
+              "eevee": "volume and centre"}
+
+
+def _authored(prim: Usd.Prim, name: str, time: Usd.TimeCode):
+    """The authored value of a §9 property, or None (unauthored or wrongly typed: RP009)."""
+    attr = prim.GetAttribute(name)
+    if not attr or not attr.HasAuthoredValue():
+        return None
+    from .checks import _authored_type_problem, _schema_property_specs
+
+    expected = _schema_property_specs(PROBE_API).get(name)
+    if expected is not None and _authored_type_problem(attr, expected):
+        return None
+    return attr.Get(time)
+
+
+def _vector(value) -> np.ndarray | None:
+    try:
+        array = np.asarray(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        return None
+    return array if array.shape == (3,) else None
+
+
+def _fmt(values) -> str:
+    return "(" + ", ".join(f"{float(v):g}" for v in values) + ")"
+
+
+def _shape(prim: Usd.Prim, facts: StageFacts) -> str:
+    value = _authored(prim, SHAPE, facts.time)
+    return str(value) if value in SHAPES else "box"
+
+
+def sphere_under_box_rule(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
+    """Sphere probe under a box-only rule: baked as its bounding box.
+
+    ``urp``, ``urp-forward-plus``, ``godot`` and ``bevy`` have box probes only, so a
+    ``reflectionProbe:shape = "sphere"`` probe bakes as the box (2r, 2r, 2r) around its centre.
+    Fix: bake with ``--rule hdrp`` or ``--rule eevee``, or author a box that fits the room.
+    """
+    if facts.rule in BOX_ONLY and _shape(prim, facts) == "sphere":
+        radius = _authored(prim, RADIUS, facts.time)
+        r = 5.0 if radius is None else float(radius)
+        yield str(prim.GetPath()), (f"sphere probe (radius {r:g}) under rule {facts.rule}, which has "
+                                    f"box probes only: baked as its bounding box ({2 * r:g}, "
+                                    f"{2 * r:g}, {2 * r:g}); use --rule hdrp or eevee for spheres")
+
+
+def box_offset_under_centred_rule(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
+    """boxOffset ≠ 0 under ``eevee`` or ``bevy``: ignored, volume centred on the prim origin.
+
+    EEVEE and Bevy capture at the centre of the influence volume and have no offset.
+    Fix: move the probe prim to the box centre and set ``reflectionProbe:boxOffset`` to (0, 0, 0).
+    """
+    if facts.rule not in NO_OFFSET:
+        return
+    offset = _vector(_authored(prim, BOX_OFFSET, facts.time))
+    if offset is not None and np.any(offset != 0):
+        yield (f"{prim.GetPath()}.{BOX_OFFSET}",
+               f"boxOffset {_fmt(offset)} is ignored by rule {facts.rule}: the volume is centred on "
+               "the prim origin; move the prim to the box centre and set boxOffset to (0, 0, 0)")
+
+
+def engine_property_ignored(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
+    """A SPEC §9 property authored that the rule ignores (names it).
+
+    Per-face blends and ``weight`` are read by ``hdrp`` only, ``falloff`` by ``eevee`` and
+    ``bevy`` only, ``radius`` only when ``shape`` is ``sphere``.
+    Fix: none needed for a rule you do not target; remove the property if no rule needs it.
+    """
+    sphere = _shape(prim, facts) == "sphere"
+    for name in (RADIUS, BLEND_POSITIVE, BLEND_NEGATIVE, WEIGHT, FALLOFF):
+        if _authored(prim, name, facts.time) is None:
+            continue
+        if name == RADIUS:
+            if not sphere:
+                yield f"{prim.GetPath()}.{name}", f"{name} is authored but shape is box: it is ignored"
+        elif facts.rule not in READERS[name]:
+            yield (f"{prim.GetPath()}.{name}",
+                   f"{name} is authored but rule {facts.rule} ignores it (read by "
+                   f"{', '.join(READERS[name])} only)")
+
+
+def _bad_number(value, lo: float, hi: float, open_lo: bool) -> bool:
+    v = float(value)
+    if not math.isfinite(v):
+        return True
+    return (v <= lo if open_lo else v < lo) or v > hi
+
+
+def engine_property_values(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
+    """``shape`` not ``box``/``sphere``, radius ≤ 0, a per-face blend < 0, weight ∉ [0, 1],
+    falloff ∉ (0, 1].
+
+    The bake reads an unknown shape as ``box``, clamps weight into [0, 1] and falloff into
+    (0, 1]; a sphere with radius ≤ 0 takes no part.
+    Fix: ``uniform token reflectionProbe:shape = "sphere"``, ``float reflectionProbe:radius = 3``,
+    ``float reflectionProbe:weight = 0.8``, ``float reflectionProbe:falloff = 0.2``.
+    """
+    path, t = str(prim.GetPath()), facts.time
+    shape = _authored(prim, SHAPE, t)
+    if shape is not None and shape not in SHAPES:
+        yield f"{path}.{SHAPE}", f"shape is {shape!r}; valid: box, sphere (baked as box)"
+    radius = _authored(prim, RADIUS, t)
+    if radius is not None and _bad_number(radius, 0.0, math.inf, True):
+        yield f"{path}.{RADIUS}", f"radius {float(radius):g} must be > 0"
+    for name in (BLEND_POSITIVE, BLEND_NEGATIVE):
+        blend = _vector(_authored(prim, name, t))
+        if blend is not None and not np.all(blend >= 0):
+            yield f"{path}.{name}", f"{name.split(':')[1]} {_fmt(blend)}: every face must be ≥ 0"
+    weight = _authored(prim, WEIGHT, t)
+    if weight is not None and _bad_number(weight, 0.0, 1.0, False):
+        yield f"{path}.{WEIGHT}", f"weight {float(weight):g} must be in [0, 1] (baked clamped)"
+    falloff = _authored(prim, FALLOFF, t)
+    if falloff is not None and _bad_number(falloff, 0.0, 1.0, True):
+        yield f"{path}.{FALLOFF}", f"falloff {float(falloff):g} must be in (0, 1] (baked clamped)"
+
+
+# (code, UsdValidation name, severity, scope, check): registered by checks.py in this order.
+ENGINE_CHECKS = (
+    ("RP016", "SphereAsBox", WARNING, "probe", sphere_under_box_rule),
+    ("RP017", "BoxOffsetIgnored", WARNING, "probe", box_offset_under_centred_rule),
+    ("RP018", "EnginePropertyIgnored", INFO, "probe", engine_property_ignored),
+    ("RP019", "BadEngineProperty", ERROR, "probe", engine_property_values),
+)
+
+
+def engine_order_ties(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
+    """RP010 under a §9 rule: an overlapping probe equal on every key of the rule's order but
+    the path. ``bevy`` sums its probes (the order only names slots), so it never reports."""
+    from ..core.engines.mapping import engine_set, ties_but_path
+    from ..core.rules import ENGINE_RULE_OBJECTS
+
+    rule = facts.rule
+    if rule not in ORDER_KEYS:
+        return
+    engine = ENGINE_RULE_OBJECTS[rule]
+    es = engine_set(facts.probes, rule, engine.mapper)
+    path = str(prim.GetPath())
+    mine = next((r for r in es.records if r is not None and r.path == path), None)
+    if mine is None:
+        return
+    for other in es.records:
+        if other is None or other.path == path or not ties_but_path(mine, other):
+            continue
+        if np.all(mine.world_lo <= other.world_hi) and np.all(other.world_lo <= mine.world_hi):
+            yield path, (f"overlaps {other.path} and ties with it on rule {rule}'s order "
+                         f"({ORDER_KEYS[rule]}): which one comes first where both reach is decided "
+                         "only by the prim path; make one smaller"
+                         + (" or give it a higher importance" if rule == "hdrp" else ""))
+
+
+def hdrp_scale_ignored(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
+    """RP011 under a §9 rule: never for rotation; under ``hdrp`` a scaled probe (HDRP ignores
+    the transform's scale, SPEC §3's scale warning)."""
+    if facts.rule != "hdrp":
+        return
+    scale = np.linalg.norm(facts.matrix(prim)[:3, :3], axis=1)
+    if np.abs(scale - 1).max() > _SCALE_TOLERANCE:
+        yield str(prim.GetPath()), (f"the probe's world transform is scaled by {_fmt(scale)} but hdrp "
+                                    "ignores scale (boxSize and radius are world sizes): the bake "
+                                    "uses the unscaled sizes; put the scale into boxSize/radius")
