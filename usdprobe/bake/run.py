@@ -18,7 +18,7 @@ import numpy as np
 from pxr import Sdf, Usd, UsdGeom
 
 from ..core.area import area_weighted_mean
-from ..core.rules import Rule, get_rule
+from ..core.rules import ENGINE_RULES, Rule, get_rule
 from ..core.selection import ProbeSet
 from ..core.surface import Surface
 from ..core.volumes import ROTATION_MODES
@@ -170,7 +170,9 @@ class _Bake:
         self.rule = get_rule(options.rule)
         self.started = _time.perf_counter()
         codes = options.time_codes()
-        report = BakeReport(options.rule, options.rotation,
+        # SPEC §9 rules honour rotation whatever --rotation says (the CLI refuses it with them).
+        rotation = "honor" if options.rule in ENGINE_RULES else options.rotation
+        report = BakeReport(options.rule, rotation,
                             "earliest" if options.time is None else options.time)
         if options.frames is not None:
             report.time = "frames"

@@ -119,6 +119,13 @@ def forward_plus_select(surface: Surface, probes: ProbeSet,
     return tuple(i for i, keep in zip(candidates, used, strict=True) if keep)
 
 
+def sphere_as_box_issues(probes: ProbeSet) -> list[VolumeIssue]:
+    """SPEC §9 RP016 for the urp rules: a sphere probe bakes as its bounding box."""
+    return [VolumeIssue(v.path, f"sphere probe under a urp rule (box only): baked as its "
+                                f"bounding box ({2 * v.fields.radius:g} on each side)", False)
+            for v in probes.volumes if v.fields is not None and v.fields.sphere]
+
+
 RULES: dict[str, Rule] = {
     "urp": Rule(
         "urp",
@@ -126,6 +133,7 @@ RULES: dict[str, Rule] = {
         "area inside), blended by the shader's dominance rule.",
         urp_select,
         urp_weights,
+        sphere_as_box_issues,
     ),
     "urp-forward-plus": Rule(
         "urp-forward-plus",
@@ -133,6 +141,7 @@ RULES: dict[str, Rule] = {
         "importance/size order, until the weights reach 0.99.",
         forward_plus_select,
         forward_plus_weights,
+        sphere_as_box_issues,
     ),
 }
 
