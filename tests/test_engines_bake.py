@@ -12,7 +12,7 @@ import OpenImageIO as oiio
 import pytest
 from conftest import SAMPLES
 from pxr import Gf, Sdf, Usd, UsdGeom
-from scenes import add_grid, add_probe, new_stage, weights_of
+from scenes import EARLIEST, add_grid, add_probe, new_stage, weights_of
 
 from usdprobe.bake.run import BakeOptions, bake_stage
 from usdprobe.cli.app import main
@@ -35,7 +35,7 @@ def sample_stage() -> Usd.Stage:
     return stage
 
 
-def by_path(prim, time=Usd.TimeCode.EarliestTime()):
+def by_path(prim, time=EARLIEST):
     targets, w, sky = weights_of(prim, time)
     return {t: w[:, i] for i, t in enumerate(targets)}, sky
 
