@@ -21,9 +21,10 @@ from .mapping import (
     EngineRule,
     box_reach,
     local_coordinates,
+    min3,
+    per_axis,
     probe_frame,
     sat,
-    stacked,
 )
 
 NAME = "bevy"
@@ -50,19 +51,21 @@ def map_probe(volume: ProbeVolume) -> tuple[EngineProbe | None, list[VolumeIssue
 
 
 def raw_weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> np.ndarray:
-    """w (n, k) = minᵢ sat((1 − 2|vᵢ|)/(2fᵢ)), vᵢ = qᵢ/Sᵢ."""
-    v = np.abs(local_coordinates(points, probes) * stacked(probes, "inv_size")[None])
-    return sat((1.0 - 2.0 * v) * stacked(probes, "inv_ramp")[None]).min(axis=2)
+    """w (k, n) = minᵢ sat((1 − 2|vᵢ|)/(2fᵢ)), vᵢ = qᵢ/Sᵢ."""
+    v = np.abs(local_coordinates(points, probes) * per_axis(probes, "inv_size"))
+    return sat(min3((1.0 - 2.0 * v) * per_axis(probes, "inv_ramp")))
 
 
 def weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> tuple[np.ndarray, np.ndarray]:
     """T = Σ w: below 0.9999 the weights as they are and sky 1 − T; else w / T and sky 0."""
+    if not probes:
+        return np.zeros((len(points), 0)), np.ones(len(points))
     w = raw_weights(points, probes)
-    total = w.sum(axis=1)
+    total = w.sum(axis=0)
     full = total >= FULL
     if full.any():
-        w[full] /= total[full, None]
-    return w, np.where(full, 0.0, 1.0 - total)
+        w[:, full] /= total[full]
+    return np.ascontiguousarray(w.T), np.where(full, 0.0, 1.0 - total)
 
 
 RULE = EngineRule(NAME, map_probe, weights)

@@ -21,6 +21,10 @@ from .mapping import (
     box_reach,
     ellipsoid_reach,
     local_coordinates,
+    max3,
+    norm3,
+    per_axis,
+    per_probe,
     probe_frame,
     sat,
     stacked,
@@ -57,26 +61,27 @@ def map_probe(volume: ProbeVolume) -> tuple[EngineProbe | None, list[VolumeIssue
 
 
 def scores(points: np.ndarray, probes: Sequence[EngineProbe]) -> np.ndarray:
-    """s (n, k) = sat(k − g·k); g = max|uᵢ| (cuboid) or |u| (ellipsoid), uᵢ = qᵢ/hᵢ."""
-    u = local_coordinates(points, probes) * stacked(probes, "inv_half")[None]
+    """s (k, n) = sat(k − g·k); g = max|uᵢ| (cuboid) or |u| (ellipsoid), uᵢ = qᵢ/hᵢ."""
+    u = local_coordinates(points, probes) * per_axis(probes, "inv_half")
     sphere = stacked(probes, "sphere").astype(bool)
-    g = np.abs(u).max(axis=2)
+    g = max3(np.abs(u))
     if sphere.any():
-        us = u[:, sphere]
-        g[:, sphere] = np.sqrt((us * us).sum(axis=2))
-    k = stacked(probes, "k")[None]
+        g[sphere] = norm3(u[sphere])
+    k = per_probe(probes, "k")
     return sat(k - g * k)
 
 
 def weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> tuple[np.ndarray, np.ndarray]:
     """E[pick] in order: wᵢ = max(0, sᵢ − m), m = max(m, sᵢ); world (sky) 1 − m."""
+    if not probes:
+        return np.zeros((len(points), 0)), np.ones(len(points))
     s = scores(points, probes)
-    best = np.zeros(len(s))
-    for slot in range(s.shape[1]):
-        score = s[:, slot].copy()
-        s[:, slot] = np.maximum(score - best, 0.0)
+    best = np.zeros(s.shape[1])
+    for w in s:
+        score = w.copy()
+        np.maximum(w - best, 0.0, out=w)
         np.maximum(best, score, out=best)
-    return s, 1.0 - best
+    return np.ascontiguousarray(s.T), 1.0 - best
 
 
 RULE = EngineRule(NAME, map_probe, weights)

@@ -20,6 +20,7 @@ from .mapping import (
     EngineRule,
     box_reach,
     local_coordinates,
+    per_axis,
     probe_frame,
     sat,
     stacked,
@@ -51,29 +52,31 @@ def map_probe(volume: ProbeVolume) -> tuple[EngineProbe | None, list[VolumeIssue
 
 
 def blends(points: np.ndarray, probes: Sequence[EngineProbe]) -> np.ndarray:
-    """b (n, k): 0 outside; 1 with blend 0; else (∏ᵢ sat(1 − aᵢ))², dᵢ = min(bd, eᵢ)."""
-    local = np.abs(local_coordinates(points, probes) * stacked(probes, "inv_scale")[None])
-    extents = stacked(probes, "extents")[None]  # (1, k, 3)
-    blend = stacked(probes, "blend")  # (k,)
-    inside = np.all(local <= extents, axis=2)
-    d = np.minimum(blend[None, :, None], extents)
+    """b (k, n): 0 outside; 1 with blend 0; else (∏ᵢ sat(1 − aᵢ))², dᵢ = min(bd, eᵢ)."""
+    local = np.abs(local_coordinates(points, probes) * per_axis(probes, "inv_scale"))
+    extents = per_axis(probes, "extents")
+    blend = stacked(probes, "blend")
+    inside = (local <= extents).all(axis=1)
     hard = blend == 0
-    d = np.where(hard[None, :, None], 1.0, d)  # any value: hard probes are set to 1 below
-    a = (local - extents + d) / d
-    b = np.prod(sat(1.0 - a), axis=2) ** 2
-    b[:, hard] = 1.0
-    return np.where(inside, b, 0.0)
+    d = np.where(hard[:, None, None], 1.0, np.minimum(blend[:, None, None], extents))
+    fade = sat(1.0 - (local - extents + d) / d)  # any value for hard probes: set to 1 below
+    b = fade[:, 0] * fade[:, 1] * fade[:, 2]
+    b *= b
+    b[hard] = 1.0
+    b[~inside] = 0.0
+    return b
 
 
 def weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> tuple[np.ndarray, np.ndarray]:
     """Running max in order: wᵢ = max(0, b − A), A += wᵢ (none once A ≥ 1); sky 1 − A."""
+    if not probes:
+        return np.zeros((len(points), 0)), np.ones(len(points))
     b = blends(points, probes)
-    total = np.zeros(len(b))
-    for slot in range(b.shape[1]):
-        w = np.maximum(b[:, slot] - total, 0.0)
-        b[:, slot] = w
+    total = np.zeros(b.shape[1])
+    for w in b:
+        np.maximum(w - total, 0.0, out=w)
         total += w
-    return b, np.maximum(1.0 - total, 0.0)
+    return np.ascontiguousarray(b.T), np.maximum(1.0 - total, 0.0)
 
 
 RULE = EngineRule(NAME, map_probe, weights)

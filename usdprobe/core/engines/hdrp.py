@@ -20,6 +20,10 @@ from .mapping import (
     EngineRule,
     box_reach,
     local_coordinates,
+    min3,
+    norm3,
+    per_axis,
+    per_probe,
     probe_frame,
     sat,
     stacked,
@@ -63,30 +67,30 @@ def map_probe(volume: ProbeVolume) -> tuple[EngineProbe | None, list[VolumeIssue
 
 
 def raw_weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> np.ndarray:
-    """Smoothstep01(α)·weight (n, k) of every probe at every point, before the fill."""
-    q = local_coordinates(points, probes)  # (n, k, 3)
-    half = stacked(probes, "half")[None]  # (1, k, 3)
-    to_pos = (half - q) * stacked(probes, "inv_pos")[None]  # distance to +X +Y +Z / blend
-    to_neg = (half + q) * stacked(probes, "inv_neg")[None]
-    alpha = sat(np.minimum(to_pos.min(axis=2), to_neg.min(axis=2)))
+    """Smoothstep01(α)·weight (k, n) of every probe at every point, before the fill."""
+    q = local_coordinates(points, probes)  # (k, 3, n)
+    half = per_axis(probes, "half")
+    to_pos = (half - q) * per_axis(probes, "inv_pos")  # distance to +X +Y +Z / its blend
+    to_neg = (half + q) * per_axis(probes, "inv_neg")
+    alpha = sat(np.minimum(min3(to_pos), min3(to_neg)))
     sphere = stacked(probes, "sphere").astype(bool)
     if sphere.any():
-        qs = q[:, sphere]
-        length = np.sqrt((qs * qs).sum(axis=2))
-        r, b = stacked(probes, "radius")[sphere], stacked(probes, "blend")[sphere]
-        alpha[:, sphere] = sat(1.0 - np.maximum(length - (r - b), 0.0) / np.maximum(b, MIN_EXTENT))
-    return alpha * alpha * (3.0 - 2.0 * alpha) * stacked(probes, "weight")[None]
+        length = norm3(q[sphere])
+        r, b = per_probe(probes, "radius")[sphere], per_probe(probes, "blend")[sphere]
+        alpha[sphere] = sat(1.0 - np.maximum(length - (r - b), 0.0) / np.maximum(b, MIN_EXTENT))
+    return alpha * alpha * (3.0 - 2.0 * alpha) * per_probe(probes, "weight")
 
 
 def weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> tuple[np.ndarray, np.ndarray]:
     """Effective weights in order: H = 0; wᵢ = min(raw, 1 − H), none once H ≥ 1; sky 1 − H."""
+    if not probes:
+        return np.zeros((len(points), 0)), np.ones(len(points))
     raw = raw_weights(points, probes)
-    total = np.zeros(len(raw))
-    for slot in range(raw.shape[1]):
-        w = np.maximum(np.minimum(raw[:, slot], 1.0 - total), 0.0)
-        raw[:, slot] = w
+    total = np.zeros(raw.shape[1])
+    for w in raw:  # one row per probe, in order
+        np.maximum(np.minimum(w, 1.0 - total, out=w), 0.0, out=w)
         total += w
-    return raw, np.maximum(1.0 - total, 0.0)
+    return np.ascontiguousarray(raw.T), np.maximum(1.0 - total, 0.0)
 
 
 RULE = EngineRule(NAME, map_probe, weights)

@@ -11,6 +11,7 @@ Local coordinates of points about every candidate are one matrix product, (n, 3)
 from __future__ import annotations
 
 import functools
+import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -80,18 +81,44 @@ def ellipsoid_reach(axes: np.ndarray, half: np.ndarray) -> np.ndarray:
 
 
 def local_coordinates(points: np.ndarray, probes: Sequence[EngineProbe]) -> np.ndarray:
-    """qᵢ = (p − c)·Rᵢ for every point and probe: (n, k, 3), one matrix product."""
+    """qᵢ = (p − c)·Rᵢ for every probe, axis and point: (k, 3, n), one matrix product.
+
+    Points run along the last axis so that the kernels combine the three axes as whole
+    contiguous rows (a reduction over a trailing axis of 3 is several times slower).
+    """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     k = len(probes)
-    if k == 0:
-        return np.zeros((len(points), 0, 3))
-    axes = np.stack([p.axes for p in probes])  # (k, 3, 3)
+    axes = np.stack([p.axes for p in probes]).reshape(3 * k, 3)  # row 3j+i is R_i of probe j
     centres = np.stack([p.centre for p in probes])  # (k, 3)
-    matrix = axes.reshape(3 * k, 3).T  # column 3j+i is R_i of probe j
-    offset = np.einsum("kij,kj->ki", axes, centres).reshape(3 * k)
-    q = points @ matrix
+    offset = (axes.reshape(k, 3, 3) @ centres[:, :, None]).reshape(3 * k, 1)
+    q = axes @ points.T
     q -= offset
-    return q.reshape(len(points), k, 3)
+    return q.reshape(k, 3, len(points))
+
+
+def min3(x: np.ndarray) -> np.ndarray:
+    """Minimum over axis 1 of a (k, 3, n) array, as two elementwise minima."""
+    return np.minimum(np.minimum(x[:, 0], x[:, 1]), x[:, 2])
+
+
+def max3(x: np.ndarray) -> np.ndarray:
+    """Maximum over axis 1 of a (k, 3, n) array."""
+    return np.maximum(np.maximum(x[:, 0], x[:, 1]), x[:, 2])
+
+
+def norm3(x: np.ndarray) -> np.ndarray:
+    """Length over axis 1 of a (k, 3, n) array."""
+    return np.sqrt(x[:, 0] * x[:, 0] + x[:, 1] * x[:, 1] + x[:, 2] * x[:, 2])
+
+
+def per_axis(probes: Sequence[EngineProbe], name: str) -> np.ndarray:
+    """A (3,) parameter of every probe, shaped (k, 3, 1) to meet (k, 3, n) coordinates."""
+    return stacked(probes, name)[:, :, None]
+
+
+def per_probe(probes: Sequence[EngineProbe], name: str) -> np.ndarray:
+    """A scalar parameter of every probe, shaped (k, 1) to meet (k, n) values."""
+    return stacked(probes, name)[:, None]
 
 
 def stacked(probes: Sequence[EngineProbe], name: str) -> np.ndarray:
@@ -169,6 +196,12 @@ def engine_set(probes: ProbeSet, name: str, mapper: Mapper) -> EngineSet:
     return cache[name]
 
 
+# select() weighs every candidate; weigh() on the same points and the probes it kept would
+# compute the same columns again (a probe weighing 0 everywhere changes no other weight), so
+# select leaves its result here for that one call. Per thread: dask workers may share a process.
+_LAST = threading.local()
+
+
 @dataclass(frozen=True, slots=True)
 class EngineRule:
     """An engine module's mapper and kernel as the registry's select/weigh/probe_issues."""
@@ -183,6 +216,12 @@ class EngineRule:
     def weigh(self, points: np.ndarray, volumes: Sequence[ProbeVolume]) -> tuple[np.ndarray, np.ndarray]:
         """Effective weights (n, k) and sky (n,) of ``volumes`` in slot order; a probe the
         engine leaves out (sheared, ...) weighs 0."""
+        last = getattr(_LAST, "value", None)
+        if last is not None:
+            _LAST.value = None
+            if last[0] is points and last[1] == self.name and len(last[2]) == len(volumes) \
+                    and all(a is b for a, b in zip(last[2], volumes, strict=True)):
+                return last[3], last[4]
         records = self.records(volumes)
         kept = [r for r in records if r is not None]
         n = len(points)
@@ -202,9 +241,12 @@ class EngineRule:
         candidates = es.overlapping(surface.lo, surface.hi)
         if not candidates:
             return ()
-        w, _ = self.kernel(np.asarray(surface.points), [es.records[i] for i in candidates])
+        w, sky = self.kernel(np.asarray(surface.points), [es.records[i] for i in candidates])
         used = w.max(axis=0) > 0 if len(w) else np.zeros(len(candidates), bool)
         chosen = [i for i, keep in zip(candidates, used, strict=True) if keep]
+        if max_probes is None or len(chosen) <= max_probes:
+            _LAST.value = (surface.points, self.name, tuple(probes.volumes[i] for i in chosen),
+                           np.ascontiguousarray(w[:, used]), sky)
         return tuple(chosen[:max_probes])
 
     def probe_issues(self, probes: ProbeSet) -> list[VolumeIssue]:
