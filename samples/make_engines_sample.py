@@ -7,7 +7,7 @@ Run from the repo root: ``python samples/make_engines_sample.py`` (deterministic
 * ``/World/Ball``: a unit cube moving from x = 0.5 to x = 2.5 over time codes 1–3.
 * ``/World/Crates/A``, ``B``: native instances of ``/CrateProto`` (a 0.5 cube).
 * ``/World/Scatter``: a PointInstancer of three small cubes.
-* Probes: ``Room`` (box 10 × 4 × 10, per-face blends), ``Lamp`` (sphere r = 2, weight 0.8,
+* Probes: ``Room`` (box 10 × 5 × 10, per-face blends), ``Lamp`` (sphere r = 2, weight 0.8,
   falloff 0.3, importance 2), ``Corner`` (a box rotated 30° about Y and scaled 1.5 on x,
   a −X/−Y/−Z blend, boxOffset (0.5, 0, 0)).
 """
@@ -97,11 +97,12 @@ def main() -> None:
     scatter.CreatePositionsAttr().Set([Gf.Vec3f(-1, 0.2, 2), Gf.Vec3f(1.5, 0.2, 1),
                                        Gf.Vec3f(3.5, 0.2, -3.5)])
 
-    probe(stage, "/World/Probes/Room", (0, 2, 0), "room.exr", boxSize=(10, 4, 10),
+    # The floor (y = 0) lies 0.5 inside the bottom faces of Room and Corner: in their blend bands.
+    probe(stage, "/World/Probes/Room", (0, 2, 0), "room.exr", boxSize=(10, 5, 10),
           blendDistance=1.0, blendDistancePositive=(2, 1, 1), importance=1)
     probe(stage, "/World/Probes/Lamp", (2, 1, 0), "table.exr", shape="sphere", radius=2.0,
           blendDistance=0.5, weight=0.8, falloff=0.3, importance=2)
-    probe(stage, "/World/Probes/Corner", (-2.5, 1, -2.5), "cabinet.exr", rotate_y=30.0,
+    probe(stage, "/World/Probes/Corner", (-2.5, 0.5, -2.5), "cabinet.exr", rotate_y=30.0,
           scale=(1.5, 1, 1), boxSize=(3, 2, 3), boxOffset=(0.5, 0, 0), blendDistance=0.5,
           blendDistanceNegative=(1, 0.5, 1), falloff=0.25, importance=1)
     stage.GetRootLayer().documentation = (

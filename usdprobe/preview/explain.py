@@ -16,13 +16,14 @@ from pxr import Sdf, Usd, UsdGeom
 
 from ..bake.run import BakeOptions
 from ..core.area import area_inside_box, triangle_areas
-from ..core.rules import SKY_THRESHOLD, forward_plus_weights, get_rule
+from ..core.rules import ENGINE_RULES, SKY_THRESHOLD, forward_plus_weights, get_rule
 from ..core.selection import ProbeSet, rank_probes, same_size
 from ..core.surface import Surface
 from ..core.weights import probe_weight
 from ..errors import UsageError
 from ..source.instances import PrototypeCache, instance_matrices, place
 from ..source.scene import bake_time, read_probes, read_surface, renderable_prims
+from .explain_engine import explain_engine_surface
 
 _INSTANCE_INDEX = re.compile(r"^(?P<path>.+)\[(?P<index>\d+)\]$")
 
@@ -126,6 +127,8 @@ def explain_surface(surface: Surface, probes: ProbeSet, rule_name: str,
                     max_probes: int | None) -> tuple[tuple[Candidate, ...], tuple[str, ...]]:
     """The candidates of one surface in the rule's order, with reasons (no USD here)."""
     rule = get_rule(rule_name)
+    if rule_name in ENGINE_RULES:  # SPEC §9: the rule's own keys and fill
+        return explain_engine_surface(surface, probes, rule_name, max_probes)
     overlapping = probes.overlapping(surface.lo, surface.hi)
     triangles = surface.triangle_corners
     areas = {i: area_inside_box(triangles, probes.volumes[i]) for i in overlapping}
@@ -203,7 +206,8 @@ def explain_prim(stage: Usd.Stage, prim_path: str, options: BakeOptions | None =
     notes += tuple(f"probe {i.path} {'excluded' if i.excluded else 'warning'}: {i.reason}"
                    for i in issues)
     area = float(triangle_areas(surface.triangle_corners).sum()) if len(surface.triangles) else 0.0
-    return Explanation(prim_path, kind, options.rule, options.rotation,
+    rotation = "honor" if options.rule in ENGINE_RULES else options.rotation  # §9 rules honour it
+    return Explanation(prim_path, kind, options.rule, rotation,
                        "earliest" if options.time is None else options.time, area, candidates, notes)
 
 

@@ -56,7 +56,8 @@ def blends(points: np.ndarray, probes: Sequence[EngineProbe]) -> np.ndarray:
     local = np.abs(local_coordinates(points, probes) * per_axis(probes, "inv_scale"))
     extents = per_axis(probes, "extents")
     blend = stacked(probes, "blend")
-    inside = (local <= extents).all(axis=1)
+    inside = (local[:, 0] <= extents[:, 0]) & (local[:, 1] <= extents[:, 1]) \
+        & (local[:, 2] <= extents[:, 2])
     hard = blend == 0
     d = np.where(hard[:, None, None], 1.0, np.minimum(blend[:, None, None], extents))
     fade = sat(1.0 - (local - extents + d) / d)  # any value for hard probes: set to 1 below
