@@ -248,3 +248,23 @@ def test_unit_scale_moves_nothing_but_hdrp_ignores_scale(tmp_path):
     bake_stage(stage, BakeOptions(rule="hdrp"))
     _, w, _ = weights_of(stage.GetPrimAtPath("/World/Grid"))
     assert w[9, 0] == pytest.approx(0.5) and w[12, 0] == 0.0  # x = 4.5 and x = 6
+
+
+def test_live_refresh_after_section_9_edits_equals_a_full_bake():
+    from usdprobe.bake.incremental import LiveBake
+
+    stage = sample_stage()
+    live = LiveBake(stage, BakeOptions(rule="godot"))
+    live.refresh()
+    lamp = stage.GetPrimAtPath("/World/Probes/Lamp")
+    lamp.GetAttribute("reflectionProbe:intensity").Set(0.0)  # godot skips the probe
+    assert live.pending
+    live.refresh()
+    assert "/World/Probes/Lamp" not in weights_of(stage.GetPrimAtPath("/World/Ball"))[0]
+    full = sample_stage()
+    full.GetPrimAtPath("/World/Probes/Lamp").GetAttribute("reflectionProbe:intensity").Set(0.0)
+    bake_stage(full, BakeOptions(rule="godot"))
+    for path in ("/World/Ball", "/World/Floor"):
+        a, b = weights_of(stage.GetPrimAtPath(path)), weights_of(full.GetPrimAtPath(path))
+        assert a[0] == b[0]
+        np.testing.assert_allclose(a[1], b[1], atol=1e-7)

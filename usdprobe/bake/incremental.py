@@ -544,6 +544,8 @@ def _edit_target(stage: Usd.Stage, layer: Sdf.Layer) -> Usd.EditTarget:
 
 def _matters(name: str, options: BakeOptions) -> bool:
     """Whether an edit of the property ``name`` can change a binding."""
+    if name == "reflectionProbe:intensity" and options.rule == "godot":
+        return True  # SPEC §9: godot skips a probe whose intensity is ≤ 0
     if name in _IGNORED_PROPERTIES or name.startswith(_IGNORED_PREFIXES):
         return False
     if name.startswith("primvars:") and not name.startswith("primvars:skel:"):
