@@ -24,7 +24,7 @@ from usdprobe.bake.texture import (
 from usdprobe.core.rasterise import texel_centres
 from usdprobe.core.rules import get_rule
 from usdprobe.core.weights import probe_weight
-from usdprobe.errors import InputError, UsageError
+from usdprobe.errors import InputError, UnreadablePrimError, UsageError
 from usdprobe.sink.texture_file import (
     RAW_COLOR_SPACE,
     texture_asset_path,
@@ -235,10 +235,10 @@ def test_uvs_outside_overlapping_and_degenerate_are_counted(tmp_path):
 
 def test_a_mesh_without_the_uv_set_is_skipped_with_a_reason(tmp_path):
     stage, prim = plane_scene(tmp_path, uv_kind=None)
-    with pytest.raises(ValueError, match=r"^no primvar 'st' \(texCoord2f\) for the texture bake$"):
+    with pytest.raises(UnreadablePrimError, match=r"^no primvar 'st' \(texCoord2f\) for the texture bake$"):
         bake(prim)
     stage, prim = plane_scene(tmp_path / "..", uv_kind="vertex")
-    with pytest.raises(ValueError, match="no primvar 'map1'"):
+    with pytest.raises(UnreadablePrimError, match="no primvar 'map1'"):
         bake(prim, uv="map1")
 
 
@@ -246,18 +246,18 @@ def test_unusable_uv_primvars_name_what_is_wrong(tmp_path):
     stage, prim = plane_scene(tmp_path, uv_kind=None)
     api = UsdGeom.PrimvarsAPI(prim)
     api.CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, "constant").Set([(0.5, 0.5)])
-    with pytest.raises(ValueError, match="interpolation constant"):
+    with pytest.raises(UnreadablePrimError, match="interpolation constant"):
         read_uv_primvar(prim, bake_time(None), "st")
     api.CreatePrimvar("a", Sdf.ValueTypeNames.FloatArray, "vertex").Set([0.0] * 9)
-    with pytest.raises(ValueError, match="primvar 'a' is float"):
+    with pytest.raises(UnreadablePrimError, match="primvar 'a' is float"):
         read_uv_primvar(prim, bake_time(None), "a")
     api.CreatePrimvar("short", Sdf.ValueTypeNames.TexCoord2fArray, "vertex").Set([(0, 0)] * 5)
-    with pytest.raises(ValueError, match=r"'short' has 5 values \(vertex\) but the mesh has 9 points"):
+    with pytest.raises(UnreadablePrimError, match=r"'short' has 5 values \(vertex\) but the mesh has 9 points"):
         bake(prim, uv="short")
     pv = api.CreatePrimvar("idx", Sdf.ValueTypeNames.TexCoord2fArray, "vertex")
     pv.Set([(0, 0)] * 2)
     pv.SetIndices(Vt.IntArray([0, 1, 2] + [0] * 6))
-    with pytest.raises(ValueError, match="indices hold 2, outside its 2 values"):
+    with pytest.raises(UnreadablePrimError, match="indices hold 2, outside its 2 values"):
         read_uv_primvar(prim, bake_time(None), "idx")
     assert check_uv_name("primvars:st") == "st"
     with pytest.raises(UsageError, match="not a primvar name"):
@@ -269,7 +269,7 @@ def test_uvs_all_outside_leave_nothing_to_bake(tmp_path):
     st = uv_of(GRID) + 1.0  # the UDIM tile 1002 area
     UsdGeom.PrimvarsAPI(prim).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray,
                                             "vertex").Set(Vt.Vec2fArray.FromNumpy(st.astype(np.float32)))
-    with pytest.raises(ValueError, match=r"no texel centre .* 8 with UVs outside \[0, 1\]"):
+    with pytest.raises(UnreadablePrimError, match=r"no texel centre .* 8 with UVs outside \[0, 1\]"):
         bake(prim)
 
 

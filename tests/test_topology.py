@@ -102,6 +102,9 @@ def test_inconsistent_arrays_raise(counts, indices, n, message):
         fan_triangulate(counts, indices, n)
 
 
-def test_topology_error_is_a_value_error():
-    # The reader turns ValueError into a "skipped with reason" note.
-    assert issubclass(TopologyError, ValueError)
+def test_topology_error_is_an_unreadable_prim_error():
+    # Only UnreadablePrimError means "skip the prim with this reason" (every other error is a bug).
+    from usdprobe.errors import UnreadablePrimError, UsdProbeError
+
+    assert issubclass(TopologyError, UnreadablePrimError)
+    assert issubclass(UnreadablePrimError, UsdProbeError)

@@ -19,3 +19,12 @@ class InputError(UsdProbeError):
 
 class RegistrationError(UsdProbeError):
     """The usdprobe schemas are not known to USD's schema registry in this process."""
+
+
+class UnreadablePrimError(UsdProbeError):
+    """A prim the bake cannot read (no or non-finite points, bad topology, a broken
+    instancer, a failed skinning step): it is skipped with this reason, and the rest bakes.
+
+    Only this exception means "skip the prim"; anything else raised while baking a prim is a
+    bug and ends the bake (exit 1, ``internal error``, with the prim's path).
+    """

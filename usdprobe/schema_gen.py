@@ -39,6 +39,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+from .errors import UsdProbeError
 from .plugin import dump_json
 
 PLUGIN_NAME = "usdprobe"
@@ -57,7 +58,7 @@ PLUGINFO = Path("plugInfo") / "plugInfo.json"
 _DIFF_LINES = 40  # lines of unified diff shown per stale file by --check
 
 
-class SchemaGenError(RuntimeError):
+class SchemaGenError(UsdProbeError):
     """usdGenSchema could not run or produced something unexpected."""
 
 

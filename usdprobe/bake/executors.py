@@ -23,8 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from pxr import Sdf, Usd
 
-from ..errors import UsageError
-from ..sink.binding import BindingValues
+from ..errors import UnreadablePrimError, UsageError
 from .report import BakeReport, Note
 from .run import BakeOptions, ItemResult, Progress, _Bake
 
@@ -80,7 +79,7 @@ def compute_shard(source: StageSource, options: BakeOptions,
     local = dataclasses.replace(options, jobs=1, executor="process")
     try:
         bake = _Bake(stage, local, known=entries)
-    except ValueError as exc:
+    except UnreadablePrimError as exc:
         return [Note(path, f"the worker could not read it: {exc}") for path, _ in entries], []
     results = [_compact(bake.compute(item)) for item in bake.items]
     problems = list(dict.fromkeys(p for f in bake.frames for p in f.prototypes.problems))
@@ -93,8 +92,7 @@ def _compact(result: ItemResult | Note) -> ItemResult | Note:
         return result
     b = result.binding
     values = tuple((t, np.asarray(w, np.float32), np.asarray(s, np.float32)) for t, w, s in b.values)
-    return dataclasses.replace(result, binding=BindingValues(b.path, b.probes, b.rule, values,
-                                                             b.texture))
+    return dataclasses.replace(result, binding=dataclasses.replace(b, values=values))
 
 
 def shards(entries: Sequence, count: int) -> list[list]:

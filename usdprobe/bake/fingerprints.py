@@ -18,16 +18,17 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from pxr import Sdf, Usd, UsdGeom, Vt
+from pxr import Sdf, Usd, Vt
 
 from .. import __version__
-from ..core.selection import ProbeSet
 from ..core.volumes import ProbeVolume
-from ..source.instances import PrototypeCache, instancer_placements, place
-from ..source.scene import BakeItem, read_mesh_arrays, read_mesh_surface, read_probes, renderable_prims
+from ..errors import UnreadablePrimError
+from ..source.items import Frame, ItemGeometry, read_frames, read_item
+from ..source.kinds import BakeItem
+from ..source.scene import renderable_prims
 
 CUSTOM_DATA_KEY = "usdprobe:fingerprints"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: digests of the item reader's inputs (source.items)
 _EMPTY_LO, _EMPTY_HI = np.full(3, np.inf), np.full(3, -np.inf)
 
 
@@ -124,115 +125,33 @@ class _Hasher:
         return self._h.hexdigest()
 
 
-@dataclass
-class FrameReader:
-    """What fingerprinting reads once per bake time (fresh caches: USD's never invalidate)."""
-
-    code: Usd.TimeCode
-    xforms: UsdGeom.XformCache
-    prototypes: PrototypeCache
-    probes: ProbeSet
-
-
-def frame_readers(stage: Usd.Stage, options) -> list[FrameReader]:
-    readers = []
-    for code in options.time_codes():
-        xforms = UsdGeom.XformCache(code)
-        probes, _ = read_probes(stage, code, options.rotation, xforms)
-        readers.append(FrameReader(code, xforms, PrototypeCache(code), probes))
-    return readers
-
-
-def bake_items(stage: Usd.Stage, options) -> list[BakeItem]:
-    """The items a bake with ``options`` binds (the first bake time decides, as in the bake)."""
-    codes = options.time_codes()
-    items, _ = renderable_prims(stage, codes[0], codes[1:])
-    return items
-
-
-def item_print(item: BakeItem, frames: Sequence[FrameReader], uv: str | None = None) -> ItemPrint:
-    """The fingerprint of one item over the bake times. An item that cannot be read gets the
-    digest of its reason (it becomes dirty when it becomes readable) and empty bounds."""
-    h = _Hasher(item.kind)
+def item_print(item: BakeItem, geometries: Sequence[ItemGeometry | str]) -> ItemPrint:
+    """The fingerprint of one item from what `read_item` gave at each bake time (a string:
+    the reason it could not be read then; it becomes dirty when it becomes readable)."""
+    h = _Hasher(str(item.kind))
     lo, hi = _EMPTY_LO.copy(), _EMPTY_HI.copy()
+    for geometry in geometries:
+        if isinstance(geometry, str):
+            h.text(f"unreadable: {geometry}")
+            continue
+        h.add(*geometry.inputs)
+        g_lo, g_hi = geometry.bounds
+        lo, hi = np.minimum(lo, g_lo), np.maximum(hi, g_hi)
+    return ItemPrint(str(item.kind), h.hexdigest(), lo, hi)
+
+
+def read_item_print(item: BakeItem, frames: Sequence[Frame], uv: str | None = None) -> ItemPrint:
+    """Read ``item`` at every frame and fingerprint it (without weighing it)."""
+    geometries: list[ItemGeometry | str] = []
     for frame in frames:
         try:
-            for surface, extra in _surfaces(item, frame, uv):
-                h.add(surface.points, *extra)
-                if len(surface.points):
-                    lo, hi = np.minimum(lo, surface.lo), np.maximum(hi, surface.hi)
-        except ValueError as exc:
-            h.text(f"unreadable: {exc}")
-    return ItemPrint(item.kind, h.hexdigest(), lo, hi)
+            geometries.append(read_item(item, frame, uv))
+        except UnreadablePrimError as exc:
+            geometries.append(str(exc))
+    return item_print(item, geometries)
 
 
-def _surfaces(item: BakeItem, frame: FrameReader, uv: str | None):
-    """(surface, extra arrays) pairs: what `bake._bind` weighs for the item at one time."""
-    prim = item.prim
-    if item.kind == "mesh":
-        # The points as stored and the matrix determine the world points: hashing those
-        # skips the transform, and the matrix maps the local box to (conservative) bounds.
-        arrays = read_mesh_arrays(prim, frame.code)
-        matrix = np.array(frame.xforms.GetLocalToWorldTransform(prim))
-        extra = [matrix, arrays.counts, arrays.indices, arrays.holes]
-        if uv:
-            extra.extend(_uv_arrays(prim, uv, frame.code))
-        yield _LocalPoints(arrays.points, *_world_box(arrays.points, matrix)), extra
-        return
-    if item.kind == "skinnedMesh":
-        surface, arrays = read_mesh_surface(prim, frame.code, frame.xforms, item.skin)
-        extra = [arrays.counts, arrays.indices, arrays.holes]
-        if uv:
-            extra.extend(_uv_arrays(prim, uv, frame.code))
-        yield surface, extra
-        return
-    if item.kind == "instance":
-        parts = frame.prototypes.parts(prim)
-        matrix = np.array(frame.xforms.GetLocalToWorldTransform(prim))
-        yield place(parts, str(prim.GetPath()), matrix), [p.triangles for p in parts]
-        return
-    matrices, proto_indices, shown, parts = instancer_placements(prim, frame.code, frame.xforms,
-                                                                 frame.prototypes)
-    yield place((), str(prim.GetPath()), np.eye(4)), [matrices, proto_indices, shown,
-                                                      np.array([len(parts)])]
-    for i, matrix in enumerate(matrices):
-        if shown[i] and 0 <= proto_indices[i] < len(parts) and parts[proto_indices[i]]:
-            tris = [p.triangles for p in parts[proto_indices[i]]]
-            yield place(parts[proto_indices[i]], f"{prim.GetPath()}[{i}]", matrix), tris
-
-
-@dataclass(frozen=True, slots=True)
-class _LocalPoints:
-    """A mesh's stored points with the world bounds they map to (what item_print needs)."""
-
-    points: np.ndarray
-    lo: np.ndarray
-    hi: np.ndarray
-
-
-def _world_box(points: np.ndarray, matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """World AABB of the local AABB's corners: exact without rotation, a superset with it."""
-    # One column at a time: reducing interleaved xyz rows is several times slower.
-    lo = np.array([points[:, i].min() for i in range(3)], dtype=np.float64)
-    hi = np.array([points[:, i].max() for i in range(3)], dtype=np.float64)
-    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                        for z in (lo[2], hi[2])])
-    world = corners @ matrix[:3, :3] + matrix[3, :3]
-    return world.min(axis=0), world.max(axis=0)
-
-
-def _uv_arrays(prim: Usd.Prim, uv: str, code: Usd.TimeCode) -> list[np.ndarray]:
-    primvar = UsdGeom.PrimvarsAPI(prim).GetPrimvar(uv)
-    if not primvar:
-        return [np.array([0])]
-    values = primvar.Get(code)
-    indices = primvar.GetIndices(code)
-    return [np.asarray(values if values is not None else [], dtype=np.float64),
-            np.asarray(indices if indices is not None else [], dtype=np.int64),
-            np.frombuffer(str(primvar.GetInterpolation()).encode(), dtype=np.uint8)]
-
-
-def probe_prints(frames: Sequence[FrameReader]) -> dict[str, ProbePrint]:
+def probe_prints(frames: Sequence[Frame]) -> dict[str, ProbePrint]:
     """Fingerprints of every probe taking part at any bake time."""
     per_probe: dict[str, list[ProbeVolume | None]] = {}
     for f, frame in enumerate(frames):
@@ -257,12 +176,15 @@ def probe_prints(frames: Sequence[FrameReader]) -> dict[str, ProbePrint]:
 
 
 def fingerprint_items(stage: Usd.Stage, options, items: Iterable[BakeItem] | None = None,
-                      frames: Sequence[FrameReader] | None = None) -> Fingerprints:
-    """Fingerprints of every bake item (or of ``items``) and every probe of ``stage``."""
-    frames = frame_readers(stage, options) if frames is None else frames
-    items = bake_items(stage, options) if items is None else items
+                      frames: Sequence[Frame] | None = None) -> Fingerprints:
+    """Fingerprints of ``items`` (default: every bake item) and of every probe of ``stage``
+    (a bake gathers the same in its own pass: `bake_stage` with ``options.fingerprints``)."""
+    codes = options.time_codes()
+    frames = read_frames(stage, codes, options.rotation) if frames is None else frames
+    if items is None:
+        items, _ = renderable_prims(stage, codes[0], codes[1:])
     uv = options.uv if options.mode == "texture" else None
-    prints = {str(i.prim.GetPath()): item_print(i, frames, uv) for i in items}
+    prints = {i.path: read_item_print(i, frames, uv) for i in items}
     return Fingerprints(options_digest(options), prints, probe_prints(frames))
 
 

@@ -39,11 +39,13 @@ the dirty state and calls ``on_dirty`` so the host (usdview) schedules `LiveBake
 from __future__ import annotations
 
 import bisect
+import dataclasses
 import time as _time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import assert_never
 
 import numpy as np
 from pxr import Sdf, Tf, Usd, UsdGeom, UsdLux, UsdShade
@@ -56,18 +58,17 @@ from ..sink.carry import (
     copy_binding,
 )
 from ..sink.layers import open_layer
-from ..source.scene import BakeItem, has_probe_api, renderable_prims
+from ..source.items import read_frames
+from ..source.kinds import BakeItem, ItemKind
+from ..source.scene import has_probe_api, renderable_prims
 from .fingerprints import (
     Fingerprints,
-    FrameReader,
     ItemPrint,
-    bake_items,
     fingerprint_items,
-    frame_readers,
-    item_print,
     options_digest,
     probe_prints,
     read_fingerprints,
+    read_item_print,
     write_fingerprints,
 )
 from .report import BakedPrim, BakeReport, Note
@@ -206,10 +207,10 @@ def bake_with_fingerprints(stage: Usd.Stage, options: BakeOptions | None = None,
     options = options or BakeOptions()
     if previous is not None:
         return incremental_bake(stage, previous, options, progress)
-    report = bake_stage(stage, options, progress)
-    t0 = _time.perf_counter()
-    write_fingerprints(stage.GetEditTarget().GetLayer(), fingerprint_items(stage, options))
-    report.timings["fingerprint"] = _time.perf_counter() - t0
+    # The bake gathers the fingerprints in its own pass over the items (no second read).
+    report = bake_stage(stage, dataclasses.replace(options, fingerprints=True), progress)
+    write_fingerprints(stage.GetEditTarget().GetLayer(), report.fingerprints)
+    report.fingerprints = None
     return report
 
 
@@ -290,12 +291,15 @@ def _reused_prim(item: BakeItem, options: BakeOptions) -> BakedPrim:
     weights = UsdGeom.PrimvarsAPI(prim).GetPrimvar("reflectionProbe:weights")
     interpolation = str(weights.GetInterpolation()) if probes and weights else "none"
     code = options.time_codes()[0]
-    if item.kind == "instance":
-        points = 1
-    elif item.kind == "pointInstancer":
-        points = len(UsdGeom.PointInstancer(prim).GetProtoIndicesAttr().Get(code) or [])
-    else:
-        points = len(UsdGeom.Mesh(prim).GetPointsAttr().Get(code) or [])
+    match item.kind:
+        case ItemKind.INSTANCE:
+            points = 1
+        case ItemKind.POINT_INSTANCER:
+            points = len(UsdGeom.PointInstancer(prim).GetProtoIndicesAttr().Get(code) or [])
+        case ItemKind.MESH | ItemKind.SKINNED_MESH:
+            points = len(UsdGeom.Mesh(prim).GetPointsAttr().Get(code) or [])
+        case _:
+            assert_never(item.kind)
     texture = None
     asset = prim.GetAttribute("primvars:reflectionProbe:weightsTexture")
     if asset and asset.HasAuthoredValue():
@@ -490,15 +494,16 @@ class LiveBake:
     def _refresh(self, pending: _Pending, first: bool = False) -> Refresh:
         started = _time.perf_counter()
         options = self.options
-        frames: list[FrameReader] = frame_readers(self.stage, options)
+        frames = read_frames(self.stage, options.time_codes(), options.rotation)
         if pending.traverse or first:
-            items = bake_items(self.stage, options)
+            codes = options.time_codes()
+            items, _ = renderable_prims(self.stage, codes[0], codes[1:])
             self._items = {str(i.prim.GetPath()): i for i in items}
             self._sorted = sorted(self._items)
         uv = options.uv if options.mode == "texture" else None
         todo = self._items if pending.everything else {
             p: i for p, i in self._items.items() if p in pending.items or p not in self.prints.items}
-        fresh = {p: item_print(i, frames, uv) for p, i in todo.items()}
+        fresh = {p: read_item_print(i, frames, uv) for p, i in todo.items()}
         prints: dict[str, ItemPrint] = {p: fresh.get(p) or self.prints.items[p] for p in self._items}
         new = Fingerprints(self.prints.options, prints, probe_prints(frames))
         dirty = compute_dirty(None if first else self.prints, new, options.rule)

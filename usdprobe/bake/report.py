@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 
 @dataclass(frozen=True, slots=True)
@@ -38,6 +39,7 @@ class BakeReport:
     output: str | None = None
     frames: list[float] | None = None  # time codes baked as time samples, if any
     notes: list[str] = field(default_factory=list)  # how the bake treated the stage as a whole
+    fingerprints: Any = None  # bake.fingerprints.Fingerprints when asked for (not in the JSON)
     incremental: dict | None = None  # --incremental: items re-baked (by reason) and reused
 
     @property

@@ -15,25 +15,20 @@ from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from pxr import Sdf, Usd, UsdGeom
+from pxr import Sdf, Usd
 
 from ..core.area import area_weighted_mean
 from ..core.rules import Rule, get_rule
 from ..core.selection import ProbeSet
 from ..core.surface import Surface
 from ..core.volumes import ROTATION_MODES
-from ..errors import UsageError
+from ..errors import UnreadablePrimError, UsageError
 from ..sink.binding import BindingValues, write_binding
-from ..source.instances import PrototypeCache, instancer_placements, place
-from ..source.scene import (
-    BakeItem,
-    bake_time,
-    composition_problems,
-    items_at,
-    read_mesh_surface,
-    read_probes,
-    renderable_prims,
-)
+from ..source.instances import PrototypeCache
+from ..source.items import Frame, ItemGeometry, read_frames, read_item
+from ..source.kinds import BakeItem, ItemKind
+from ..source.scene import bake_time, composition_problems, items_at, renderable_prims
+from .fingerprints import Fingerprints, ItemPrint, item_print, options_digest, probe_prints
 from .report import BakedPrim, BakeReport, Note
 from .texture import DEFAULT_PADDING, DEFAULT_UV, check_uv_name
 
@@ -70,6 +65,9 @@ class BakeOptions:
     jobs: int = 1  # processes that weigh items (usdprobe.bake.executors)
     executor: str = "process"  # how jobs run: "process" (local) or "dask" (a dask scheduler)
     scheduler: str | None = None  # the dask scheduler address
+    # Gather the fingerprints `--incremental` needs in the same pass (report.fingerprints);
+    # not part of the result, so not part of `options_digest`.
+    fingerprints: bool = False
 
     def validate(self) -> None:
         get_rule(self.rule)
@@ -135,23 +133,14 @@ def stage_frames(stage: Usd.Stage, name: str | None = None) -> tuple[float, ...]
     return frame_range(f"{start!r}:{max(end, start)!r}")
 
 
-@dataclass
-class _Frame:
-    """Everything the bake reads once per time code."""
-
-    code: Usd.TimeCode
-    xforms: UsdGeom.XformCache
-    probes: ProbeSet
-    prototypes: PrototypeCache
-
-
 @dataclass(frozen=True, slots=True)
 class ItemResult:
     """One bake item weighed: what `write_binding` writes, and how the report lists it."""
 
-    kind: str
+    kind: ItemKind
     binding: BindingValues
     texture: dict | None = None
+    fingerprint: ItemPrint | None = None  # with options.fingerprints
 
 
 class _Bake:
@@ -175,15 +164,12 @@ class _Bake:
         if options.frames is not None:
             report.time = "frames"
             report.frames = list(options.frames)
-        self.frames = []
-        for code in codes:
-            xforms = UsdGeom.XformCache(code)
-            probes, issues = read_probes(stage, code, options.rotation, xforms)
-            self.frames.append(_Frame(code, xforms, probes, PrototypeCache(code)))
-            for issue in issues:
-                notes = report.probes_excluded if issue.excluded else report.probe_warnings
-                if all(n.path != issue.path for n in notes):
-                    notes.append(Note(issue.path, issue.reason))
+        self.frames = read_frames(stage, codes, options.rotation)
+        self.prints: dict[str, ItemPrint] = {}
+        for issue in (i for f in self.frames for i in f.issues):
+            notes = report.probes_excluded if issue.excluded else report.probe_warnings
+            if all(n.path != issue.path for n in notes):
+                notes.append(Note(issue.path, issue.reason))
         report.probes = list(dict.fromkeys(v.path for f in self.frames for v in f.probes.volumes))
 
         if known is not None:  # (path, kind) pairs from a process that walked the stage
@@ -204,7 +190,7 @@ class _Bake:
         self.items, self.report = items, report
         self.layer_time = _layer_time(stage)
         self.textures = _Textures(options, stage) if options.mode == "texture" else None
-        if self.textures and any(i.kind in ("instance", "pointInstancer") for i in items):
+        if self.textures and any(not i.kind.per_point for i in items):
             report.notes.append(
                 "texture mode: native instance roots and PointInstancers keep per-instance "
                 "constant weights, as in vertex mode (one texture per prototype cannot hold "
@@ -214,20 +200,26 @@ class _Bake:
         report.timings["weigh"] = report.timings["write"] = 0.0
 
     def compute(self, item: BakeItem) -> ItemResult | Note:
-        """One item's result, or the reason it is skipped."""
+        """One item's result, or the reason it is skipped (only an `UnreadablePrimError`
+        skips; any other exception is a bug and propagates, noted with the prim's path)."""
+        uv = self.options.uv if self.textures else None
         try:
-            per_frame = [_bind(item, self.rule, frame, self.options.max_probes, self.textures)
-                         for frame in self.frames]
-        except ValueError as exc:
-            return Note(str(item.prim.GetPath()), str(exc))
+            geometries = [read_item(item, frame, uv) for frame in self.frames]
+            per_frame = [_bind(g, self.rule, frame, self.options.max_probes, self.textures)
+                         for g, frame in zip(geometries, self.frames, strict=True)]
+        except UnreadablePrimError as exc:
+            return Note(item.path, str(exc))
+        except Exception as exc:
+            exc.add_note(f"while baking {item.path} ({item.kind})")
+            raise
         timed = self.options.frames is not None
         times = [self.layer_time(f.code.GetValue()) for f in self.frames] if timed else [None]
         texture = per_frame[0][3]
-        binding = merge_frames(str(item.prim.GetPath()), self.rule.name, times,
-                               [w[:3] for w in per_frame])
+        binding = merge_frames(item.path, self.rule.name, times, [w[:3] for w in per_frame])
         if texture:
             binding = dataclasses.replace(binding, texture=texture["asset"])
-        return ItemResult(item.kind, binding, texture)
+        fingerprint = item_print(item, geometries) if self.options.fingerprints else None
+        return ItemResult(item.kind, binding, texture, fingerprint)
 
     def write(self, results: Sequence[ItemResult | Note]) -> None:
         """Author a batch of results in one ChangeBlock and list them in the report."""
@@ -237,6 +229,8 @@ class _Bake:
                 if isinstance(result, Note):
                     self.report.skipped.append(result)
                     continue
+                if result.fingerprint is not None:
+                    self.prints[result.binding.path] = result.fingerprint
                 binding = result.binding
                 interpolation = write_binding(self.stage, binding)
                 self.report.baked.append(BakedPrim(binding.path, result.kind,
@@ -248,6 +242,13 @@ class _Bake:
         problems = dict.fromkeys([*extra_problems,
                                   *(p for f in self.frames for p in f.prototypes.problems)])
         self.report.skipped.extend(Note(path, reason) for path, reason in problems)
+        if self.options.fingerprints:
+            skipped = {n.path: n.reason for n in self.report.skipped}
+            for item in self.items:  # an unreadable item's print is that of its reason
+                if item.path not in self.prints and item.path in skipped:
+                    self.prints[item.path] = item_print(item, [skipped[item.path]] * len(self.frames))
+            self.report.fingerprints = Fingerprints(options_digest(self.options), dict(self.prints),
+                                                    probe_prints(self.frames))
         self.report.timings["total"] = _time.perf_counter() - self.started
         return self.report
 
@@ -320,35 +321,38 @@ def uninstance(stage: Usd.Stage, code: Usd.TimeCode, items=None, skipped=(),
     prototypes = prototypes or PrototypeCache(code)
     if items is None:
         items, skipped = renderable_prims(stage, code, later)
-    while roots := [i.prim for i in items if i.kind == "instance" and prototypes.parts(i.prim)]:
+    while roots := [i.prim for i in items if i.kind is ItemKind.INSTANCE and prototypes.parts(i.prim)]:
         for prim in roots:
             prim.SetInstanceable(False)
         items, skipped = renderable_prims(stage, code, later)
     return items, skipped
 
 
-def _bind(item: BakeItem, rule: Rule, frame: _Frame, max_probes: int | None,
+def _bind(geometry: ItemGeometry, rule: Rule, frame: Frame, max_probes: int | None,
           textures: _Textures | None = None):
-    """(probe paths, weights, sky, texture) of one item at one frame (SPEC §5): a mesh per
-    point (and per texel in texture mode); an instance root, or each PointInstancer
-    instance, by the area-weighted mean over its meshes."""
-    texture = None
-    if item.kind in ("mesh", "skinnedMesh"):
-        surface, arrays = read_mesh_surface(item.prim, frame.code, frame.xforms, item.skin)
-        chosen, weights, sky = _weigh(surface, rule, frame.probes, max_probes)
+    """(probe paths, weights, sky, texture) of one item at one frame (SPEC §5): a per-point
+    kind per point (and per texel in texture mode); otherwise one tuple per surface (an
+    instance root, each PointInstancer instance), the area-weighted mean over its meshes."""
+    item, probes = geometry.item, frame.probes
+    if item.kind.per_point:
+        surface = geometry.surfaces[0]
+        assert surface is not None
+        chosen, weights, sky = _weigh(surface, rule, probes, max_probes)
+        texture = None
         if textures is not None and chosen:
-            texture = textures.bake(item.prim, frame, surface, arrays,
-                                    [frame.probes.volumes[i] for i in chosen], rule)
-    elif item.kind == "instance":
-        parts = frame.prototypes.parts(item.prim)
-        if not parts:
-            raise ValueError("native instance whose prototype has no renderable mesh")
-        matrix = np.array(frame.xforms.GetLocalToWorldTransform(item.prim))
-        surface = place(parts, str(item.prim.GetPath()), matrix)
-        chosen, weights, sky = _weigh_mean(surface, rule, frame.probes, max_probes)
-    else:
-        return (*_bind_instancer(item.prim, rule, frame, max_probes), None)
-    return tuple(frame.probes.volumes[i].path for i in chosen), weights, sky, texture
+            texture = textures.bake(item.prim, frame, surface, geometry.arrays,
+                                    [probes.volumes[i] for i in chosen], rule)
+        return tuple(probes.volumes[i].path for i in chosen), weights, sky, texture
+    rows = []
+    for surface in geometry.surfaces:
+        if surface is None:
+            rows.append(((), np.zeros((1, 0)), np.ones(1)))  # not drawn: sky only
+            continue
+        chosen, mean, sky = _weigh_mean(surface, rule, probes, max_probes)
+        rows.append((tuple(probes.volumes[j].path for j in chosen), mean, sky))
+    union, weights = _union_slots([(paths, mean) for paths, mean, _ in rows])
+    stacked = np.concatenate(weights) if rows else np.zeros((0, len(union)))
+    return union, stacked, np.array([sky[0] for _, _, sky in rows]), None
 
 
 class _Textures:
@@ -362,7 +366,7 @@ class _Textures:
                              "into a layer saved on disk, or give texture_layer")
         self.layer = layer
 
-    def bake(self, prim, frame: _Frame, surface: Surface, arrays, volumes, rule: Rule) -> dict:
+    def bake(self, prim, frame: Frame, surface: Surface, arrays, volumes, rule: Rule) -> dict:
         from ..sink.texture_file import texture_asset_path, texture_path, write_weights_exr
         from .texture import bake_texture  # OpenImageIO loads only for texture bakes
 
@@ -384,20 +388,3 @@ def _weigh_mean(surface: Surface, rule: Rule, probes: ProbeSet, max_probes: int 
     chosen, weights, sky = _weigh(surface, rule, probes, max_probes)
     mean = area_weighted_mean(np.column_stack([weights, sky]), surface.points, surface.triangles)
     return chosen, mean[None, :-1], mean[-1:]
-
-
-def _bind_instancer(prim: Usd.Prim, rule: Rule, frame: _Frame, max_probes: int | None):
-    """One tuple per instance; the probes are the union over the instances."""
-    matrices, proto_indices, shown, parts = instancer_placements(prim, frame.code, frame.xforms,
-                                                                 frame.prototypes)
-    rows = []
-    for i, matrix in enumerate(matrices):
-        if not shown[i] or not parts[proto_indices[i]]:
-            rows.append(((), np.zeros((1, 0)), np.ones(1)))  # not drawn: sky only
-            continue
-        surface = place(parts[proto_indices[i]], f"{prim.GetPath()}[{i}]", matrix)
-        chosen, mean, sky = _weigh_mean(surface, rule, frame.probes, max_probes)
-        rows.append((tuple(frame.probes.volumes[j].path for j in chosen), mean, sky))
-    union, weights = _union_slots([(probes, mean) for probes, mean, _ in rows])
-    stacked = np.concatenate(weights) if rows else np.zeros((0, len(union)))
-    return union, stacked, np.array([sky[0] for _, _, sky in rows])

@@ -20,9 +20,9 @@ from pxr import Sdf, Usd, UsdGeom
 from ..core.padding import pad
 from ..core.rasterise import rasterise
 from ..core.rules import Rule, Weigher
-from ..core.topology import TopologyError, fan_triangulate
+from ..core.topology import fan_triangulate
 from ..core.volumes import ProbeVolume
-from ..errors import UsageError
+from ..errors import UnreadablePrimError, UsageError
 
 DEFAULT_UV = "st"
 DEFAULT_PADDING = 4  # SPEC §5: --padding default
@@ -69,21 +69,21 @@ def read_uv_primvar(prim: Usd.Prim, time: Usd.TimeCode, name: str = DEFAULT_UV) 
     name = check_uv_name(name)
     primvar = UsdGeom.PrimvarsAPI(prim).GetPrimvar(name)
     if not primvar or not primvar.HasValue():
-        raise ValueError(f"no primvar '{name}' (texCoord2f) for the texture bake")
+        raise UnreadablePrimError(f"no primvar '{name}' (texCoord2f) for the texture bake")
     type_name = primvar.GetTypeName()
     if type_name not in _UV_TYPES:
-        raise ValueError(f"primvar '{name}' is {type_name}; the texture bake needs texCoord2f[] "
+        raise UnreadablePrimError(f"primvar '{name}' is {type_name}; the texture bake needs texCoord2f[] "
                          "(or texCoord2d[], float2[], double2[])")
     interpolation = primvar.GetInterpolation()
     if interpolation not in _UV_INTERPOLATIONS:
-        raise ValueError(f"primvar '{name}' has interpolation {interpolation}; the texture bake "
+        raise UnreadablePrimError(f"primvar '{name}' has interpolation {interpolation}; the texture bake "
                          "needs vertex, varying or faceVarying")
     if primvar.GetElementSize() != 1:
-        raise ValueError(f"primvar '{name}' has elementSize {primvar.GetElementSize()}; "
+        raise UnreadablePrimError(f"primvar '{name}' has elementSize {primvar.GetElementSize()}; "
                          "the texture bake needs 1 (one UV per point or corner)")
     raw = primvar.Get(time)
     if raw is None:
-        raise ValueError(f"no primvar '{name}' (texCoord2f) for the texture bake: "
+        raise UnreadablePrimError(f"no primvar '{name}' (texCoord2f) for the texture bake: "
                          "it has no value at the bake time")
     values = np.asarray(raw, dtype=np.float64).reshape(-1, 2)
     indices = primvar.GetIndices(time) if primvar.IsIndexed() else None
@@ -91,7 +91,7 @@ def read_uv_primvar(prim: Usd.Prim, time: Usd.TimeCode, name: str = DEFAULT_UV) 
         idx = np.asarray(indices, dtype=np.int64)
         bad = (idx < 0) | (idx >= len(values))
         if bad.any():
-            raise ValueError(f"primvar '{name}' indices hold {int(idx[bad][0])}, outside its "
+            raise UnreadablePrimError(f"primvar '{name}' indices hold {int(idx[bad][0])}, outside its "
                              f"{len(values)} values (0..{len(values) - 1})")
         values = values[idx]
     face_vertices = UsdGeom.Mesh(prim).GetFaceVertexIndicesAttr().Get(time)
@@ -110,12 +110,9 @@ def read_corners(prim: Usd.Prim, time: Usd.TimeCode, point_count: int) -> np.nda
     counts = mesh.GetFaceVertexCountsAttr().Get(time)
     indices = mesh.GetFaceVertexIndicesAttr().Get(time)
     holes = mesh.GetHoleIndicesAttr().Get(time)
-    try:
-        return fan_triangulate(counts if counts is not None else [],
-                               indices if indices is not None else [], point_count,
-                               holes if holes is not None else [])
-    except TopologyError as exc:
-        raise ValueError(str(exc)) from None
+    return fan_triangulate(counts if counts is not None else [],  # TopologyError: unreadable
+                           indices if indices is not None else [], point_count,
+                           holes if holes is not None else [])
 
 
 def triangle_uvs(uv: UVPrimvar, corners: np.ndarray, triangles: np.ndarray,
@@ -130,7 +127,7 @@ def triangle_uvs(uv: UVPrimvar, corners: np.ndarray, triangles: np.ndarray,
     expected = uv.corner_count if face_varying else point_count
     if len(uv.values) != expected:
         what = "face-vertices" if face_varying else "points"
-        raise ValueError(f"primvar '{uv.name}' has {len(uv.values)} values ({uv.interpolation}) "
+        raise UnreadablePrimError(f"primvar '{uv.name}' has {len(uv.values)} values ({uv.interpolation}) "
                          f"but the mesh has {expected} {what}")
     lookup = np.asarray(corners if face_varying else triangles).reshape(-1, 3)
     # One 16-byte (u, v) pair per element: a single take, far faster than row indexing.
@@ -233,7 +230,7 @@ def bake_texture(prim: Usd.Prim, time: Usd.TimeCode, world_points: np.ndarray,
     result = weigh_texels(uv_triangles, world_points, triangles, volumes, rule.weigh, size,
                           padding, uv.name)
     if result.texels == 0:
-        raise ValueError(
+        raise UnreadablePrimError(
             f"no texel centre of the {size}×{size} texture falls inside a UV triangle of "
             f"'{uv.name}' ({len(uv_triangles)} triangles: {result.outside} with UVs outside "
             f"[0, 1], {result.degenerate} of zero UV area); a larger --texture-size may help")

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import UnreadablePrimError
 
-class TopologyError(ValueError):
+
+class TopologyError(UnreadablePrimError):
     """The face arrays do not describe a mesh over the given points."""
 
 

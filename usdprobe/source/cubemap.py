@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import OpenImageIO as oiio
 from pxr import Ar, Sdf, Usd
 
+from ..errors import UsdProbeError
 from ..tokens import CUBEMAP
 
 LAT_LONG = "lat-long"
@@ -49,7 +50,7 @@ _COLOUR_ALIASES = {
 _FLOAT_TYPES = (oiio.HALF, oiio.FLOAT, oiio.DOUBLE)
 
 
-class CubemapError(Exception):
+class CubemapError(UsdProbeError):
     """The file cannot be read (``kind`` "unreadable") or is not a cubemap ("layout")."""
 
     def __init__(self, kind: str, message: str) -> None:

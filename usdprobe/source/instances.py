@@ -13,6 +13,7 @@ import numpy as np
 from pxr import Usd, UsdGeom
 
 from ..core.surface import Surface
+from ..errors import UnreadablePrimError
 from .scene import is_rendered, read_local_mesh
 
 
@@ -63,7 +64,7 @@ class PrototypeCache:
                 continue
             try:
                 points, triangles = read_local_mesh(prim, self.time)
-            except ValueError as exc:
+            except UnreadablePrimError as exc:
                 self.problems.append((str(prim.GetPath()), str(exc)))
                 continue
             yield PrototypePart(points, triangles, self._relative(prim, root))
@@ -110,14 +111,14 @@ def instance_matrices(instancer: UsdGeom.PointInstancer, time: Usd.TimeCode,
         mask = np.ones(len(matrices), dtype=bool)
     if not np.isfinite(matrices).all():
         bad = int(np.flatnonzero(~np.isfinite(matrices).all(axis=(1, 2)))[0])
-        raise ValueError(f"the transform of instance {bad} is not finite at the bake time")
+        raise UnreadablePrimError(f"the transform of instance {bad} is not finite at the bake time")
     return matrices, proto_indices[:len(matrices)], mask
 
 
 def instancer_placements(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.XformCache,
                          prototypes: PrototypeCache):
     """(world matrices, prototype index per instance, shown mask, parts per prototype) of a
-    PointInstancer at ``time``; ValueError when protoIndices names a missing prototype."""
+    PointInstancer at ``time``; UnreadablePrimError when protoIndices names a missing prototype."""
     instancer = UsdGeom.PointInstancer(prim)
     world = np.array(xforms.GetLocalToWorldTransform(prim))
     matrices, proto_indices, shown = instance_matrices(instancer, time, world)
@@ -125,6 +126,6 @@ def instancer_placements(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.Xfo
     targets = instancer.GetPrototypesRel().GetForwardedTargets()
     parts = [prototypes.parts(stage.GetPrimAtPath(t)) for t in targets]
     if len(proto_indices) and (proto_indices.min() < 0 or proto_indices.max() >= len(parts)):
-        raise ValueError(f"protoIndices holds {int(proto_indices.max())}, but the "
+        raise UnreadablePrimError(f"protoIndices holds {int(proto_indices.max())}, but the "
                          f"instancer has {len(parts)} prototype(s)")
     return matrices, proto_indices, shown, parts

@@ -14,9 +14,11 @@ from pxr import Usd, UsdGeom, UsdSkel, Vt
 
 from ..core.selection import ProbeSet
 from ..core.surface import Surface, transform_points
-from ..core.topology import TopologyError, check_topology, fan_triangulate
+from ..core.topology import check_topology, fan_triangulate
 from ..core.volumes import VolumeIssue, probe_volume
+from ..errors import UnreadablePrimError
 from ..tokens import BINDING_API, PROBE_API  # noqa: F401  (re-exported for readers)
+from .kinds import BakeItem, ItemKind
 
 # The schema's fallbacks (schema/schema.usda), used when an attribute has no value: the
 # registry supplies them too, but only when usdprobe was registered in time. A test keeps
@@ -65,7 +67,7 @@ def _number(prim: Usd.Prim, name: str, time: Usd.TimeCode, shape: tuple[int, ...
         array = None
     if array is None or array.shape != shape:
         kind = "a number" if shape == () else f"{shape[0]} numbers"
-        raise ValueError(f"{name} is {value!r}; expected {kind}")
+        raise UnreadablePrimError(f"{name} is {value!r}; expected {kind}")
     return array
 
 
@@ -100,7 +102,7 @@ def read_probes(stage: Usd.Stage, time: Usd.TimeCode, rotation: str,
             offset = _number(prim, "reflectionProbe:boxOffset", time, (3,))
             importance = _number(prim, "reflectionProbe:importance", time, ())
             blend = _number(prim, "reflectionProbe:blendDistance", time, ())
-        except ValueError as exc:
+        except UnreadablePrimError as exc:
             issues.append(VolumeIssue(path, str(exc), True))
             continue
         if importance != np.round(importance):
@@ -115,15 +117,6 @@ def read_probes(stage: Usd.Stage, time: Usd.TimeCode, rotation: str,
         if volume:
             volumes.append(volume)
     return ProbeSet(tuple(volumes)), issues
-
-
-@dataclass(frozen=True, slots=True)
-class BakeItem:
-    """A prim the bake binds: a (skinned) mesh, a native instance root or a PointInstancer."""
-
-    kind: str  # "mesh", "skinnedMesh", "instance" or "pointInstancer"
-    prim: Usd.Prim
-    skin: SkinTarget | None = None
 
 
 def is_rendered(prim: Usd.Prim, time: Usd.TimeCode) -> bool:
@@ -177,7 +170,8 @@ def renderable_prims(stage: Usd.Stage, time: Usd.TimeCode,
         if reason:
             skipped.append(SkippedPrim(str(prim.GetPath()), reason))
             continue
-        kind = "pointInstancer" if instancer else "instance" if prim.IsInstance() else "mesh"
+        kind = (ItemKind.POINT_INSTANCER if instancer else ItemKind.INSTANCE if prim.IsInstance()
+                else ItemKind.MESH)
         items.append(BakeItem(kind, prim))
     if prototypes:  # prototypes kept outside their instancer are not baked as themselves
         kept = []
@@ -192,8 +186,9 @@ def renderable_prims(stage: Usd.Stage, time: Usd.TimeCode,
         items = kept
     if skel_roots:
         skinned = Skinning(skel_roots)
-        items = [BakeItem("skinnedMesh", i.prim, skinned.targets[i.prim.GetPath()])
-                 if i.kind == "mesh" and i.prim.GetPath() in skinned.targets else i for i in items]
+        items = [BakeItem(ItemKind.SKINNED_MESH, i.prim, skinned.targets[i.prim.GetPath()])
+                 if i.kind is ItemKind.MESH and i.prim.GetPath() in skinned.targets else i
+                 for i in items]
     return items, skipped
 
 
@@ -202,12 +197,13 @@ def items_at(stage: Usd.Stage, entries) -> list[BakeItem]:
     worker is handed its items by the process that walked it). Paths inside instances give
     instance proxies, which read like any prim."""
     items, skinnings = [], {}
-    for path, kind in entries:
+    for path, name in entries:
+        kind = ItemKind(name)
         prim = stage.GetPrimAtPath(path)
         if not prim:
-            raise ValueError(f"{path}: no such prim on this stage")
+            raise UnreadablePrimError(f"{path}: no such prim on this stage")
         skin = None
-        if kind == "skinnedMesh":
+        if kind is ItemKind.SKINNED_MESH:
             root = next((p for p in _ancestors(prim) if p.IsA(UsdSkel.Root)), None)
             if root is not None:
                 key = str(root.GetPath())
@@ -255,16 +251,16 @@ class SkinTarget:
             self._apply_blend_shapes(points, time)
         xforms = self.skeleton.ComputeSkinningTransforms(time)
         if not xforms:
-            raise ValueError("its skeleton has no valid skinning transforms at the bake time")
+            raise UnreadablePrimError("its skeleton has no valid skinning transforms at the bake time")
         if self.query.IsRigidlyDeformed():
             matrix = self.query.ComputeSkinnedTransform(xforms, time)
             if matrix is None:
-                raise ValueError("rigid skinning failed at the bake time")
+                raise UnreadablePrimError("rigid skinning failed at the bake time")
             m = np.array(matrix)
             posed = np.asarray(points, dtype=np.float64) @ m[:3, :3] + m[3, :3]
         elif self.query.HasJointInfluences():
             if not self.query.ComputeSkinnedPoints(xforms, points, time):
-                raise ValueError("skinning failed at the bake time (joint influences do not match)")
+                raise UnreadablePrimError("skinning failed at the bake time (joint influences do not match)")
             posed = np.asarray(points, dtype=np.float64)
         else:
             posed = np.asarray(points, dtype=np.float64)
@@ -282,7 +278,7 @@ class SkinTarget:
         if not shapes.ComputeDeformedPoints(sub_weights, shape_indices, sub_indices,
                                             shapes.ComputeBlendShapePointIndices(),
                                             shapes.ComputeSubShapePointOffsets(), points):
-            raise ValueError("blend shapes could not be applied at the bake time")
+            raise UnreadablePrimError("blend shapes could not be applied at the bake time")
 
 
 def composition_problems(stage: Usd.Stage) -> list[SkippedPrim]:
@@ -315,17 +311,17 @@ class MeshArrays:
 
 
 def read_mesh_arrays(prim: Usd.Prim, time: Usd.TimeCode) -> MeshArrays:
-    """A mesh's points and faces at ``time``; ValueError says what is wrong with them."""
+    """A mesh's points and faces at ``time``; UnreadablePrimError says what is wrong with them."""
     mesh = UsdGeom.Mesh(prim)
     points = mesh.GetPointsAttr().Get(time)
     if points is None:
-        raise ValueError("points has no value at the bake time")
+        raise UnreadablePrimError("points has no value at the bake time")
     local = np.asarray(points).reshape(-1, 3)  # a read-only view of the float32 values
     if len(local) == 0:
-        raise ValueError("points is empty")
+        raise UnreadablePrimError("points is empty")
     if not np.isfinite(local.sum()):  # one pass; find the culprit only when there is one
         bad = int(np.flatnonzero(~np.isfinite(local).all(axis=1))[0])
-        raise ValueError(f"points[{bad}] is not finite ({local[bad].tolist()})")
+        raise UnreadablePrimError(f"points[{bad}] is not finite ({local[bad].tolist()})")
 
     def ints(value) -> np.ndarray:  # a view of USD's int32 arrays, no copy
         return np.asarray(value if value is not None else np.zeros(0, np.int32)).reshape(-1)
@@ -333,15 +329,13 @@ def read_mesh_arrays(prim: Usd.Prim, time: Usd.TimeCode) -> MeshArrays:
     arrays = MeshArrays(local, ints(mesh.GetFaceVertexCountsAttr().Get(time)),
                         ints(mesh.GetFaceVertexIndicesAttr().Get(time)),
                         ints(mesh.GetHoleIndicesAttr().Get(time)))
-    try:
-        check_topology(arrays.counts, arrays.indices, len(local))
-    except TopologyError as exc:
-        raise ValueError(str(exc)) from None
+    check_topology(arrays.counts, arrays.indices, len(local))  # TopologyError: unreadable
     return arrays
 
 
 def read_local_mesh(prim: Usd.Prim, time: Usd.TimeCode) -> tuple[np.ndarray, np.ndarray]:
-    """A mesh's local points (n, 3) float64 and fan triangles (m, 3); ValueError says what is wrong."""
+    """A mesh's local points (n, 3) float64 and fan triangles (m, 3); UnreadablePrimError
+    says what is wrong."""
     arrays = read_mesh_arrays(prim, time)
     return np.asarray(arrays.points, dtype=np.float64), arrays.triangles()
 
@@ -360,5 +354,5 @@ def read_mesh_surface(prim: Usd.Prim, time: Usd.TimeCode, xform_cache: UsdGeom.X
 def read_surface(prim: Usd.Prim, time: Usd.TimeCode, xform_cache: UsdGeom.XformCache,
                  skin: SkinTarget | None = None) -> Surface:
     """World-space points (skinned when ``skin`` is given) of a mesh, its fan triangles made
-    on first use; ValueError says what is wrong."""
+    on first use; UnreadablePrimError says what is wrong."""
     return read_mesh_surface(prim, time, xform_cache, skin)[0]

@@ -1,0 +1,128 @@
+"""The item reader: a bake item at one frame as the surfaces the rules weigh.
+
+Every consumer of items — the bake, fingerprints, inspect, preview, validation and the live
+engine — reads them through `read_item`, so what is weighed, what is hashed and what is
+shown cannot drift apart, and a new `ItemKind` is handled here once (exhaustive ``match``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import assert_never
+
+import numpy as np
+from pxr import Usd, UsdGeom
+
+from ..core.selection import ProbeSet
+from ..core.surface import Surface
+from ..core.volumes import VolumeIssue
+from ..errors import UnreadablePrimError
+from .instances import PrototypeCache, PrototypePart, instancer_placements, place
+from .kinds import BakeItem, ItemKind
+from .scene import MeshArrays, read_mesh_surface, read_probes
+
+
+@dataclass
+class Frame:
+    """Everything read once per bake time: transforms, probes and prototypes (fresh caches:
+    USD's caches never invalidate, so a frame is read anew for each bake)."""
+
+    code: Usd.TimeCode
+    xforms: UsdGeom.XformCache
+    probes: ProbeSet
+    prototypes: PrototypeCache
+    issues: tuple[VolumeIssue, ...] = ()
+
+
+def read_frame(stage: Usd.Stage, code: Usd.TimeCode, rotation: str) -> Frame:
+    """The probes and caches of ``stage`` at ``code`` (probe issues kept for the report)."""
+    xforms = UsdGeom.XformCache(code)
+    probes, issues = read_probes(stage, code, rotation, xforms)
+    return Frame(code, xforms, probes, PrototypeCache(code), tuple(issues))
+
+
+def read_frames(stage: Usd.Stage, codes: Sequence[Usd.TimeCode], rotation: str) -> list[Frame]:
+    return [read_frame(stage, code, rotation) for code in codes]
+
+
+@dataclass(frozen=True, slots=True)
+class ItemGeometry:
+    """One item at one frame, as the rules see it.
+
+    ``surfaces``: for a per-point kind (mesh, skinned mesh) one surface, weighed per point;
+    for an instance root one surface (all its meshes placed), weighed by its area mean; for
+    a PointInstancer one per instance, None for an instance that is not drawn (hidden by
+    invisibleIds/inactiveIds, or an empty prototype: sky only). ``arrays``: a mesh's stored
+    arrays (texture mode reads its corners and UVs through them). ``inputs``: the arrays
+    that, with the kind, determine the surfaces exactly — what a fingerprint hashes.
+    """
+
+    item: BakeItem
+    surfaces: tuple[Surface | None, ...]
+    arrays: MeshArrays | None
+    inputs: tuple[np.ndarray, ...]
+
+    @property
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """World AABB of every surface together (empty bounds: lo = +inf, hi = -inf)."""
+        lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+        for s in self.surfaces:
+            if s is not None and len(s.points):
+                lo, hi = np.minimum(lo, s.lo), np.maximum(hi, s.hi)
+        return lo, hi
+
+
+def _part_inputs(parts: Sequence[PrototypePart]) -> list[np.ndarray]:
+    return [a for p in parts for a in (p.points, p.triangles, p.to_root)]
+
+
+def read_item(item: BakeItem, frame: Frame, uv: str | None = None) -> ItemGeometry:
+    """``item`` at ``frame``; UnreadablePrimError says why it cannot be read. ``uv`` (texture
+    mode) adds that UV primvar to a mesh's inputs, since the texels depend on it."""
+    prim, path = item.prim, item.path
+    match item.kind:
+        case ItemKind.MESH | ItemKind.SKINNED_MESH:
+            surface, arrays = read_mesh_surface(prim, frame.code, frame.xforms, item.skin)
+            topology = [arrays.counts, arrays.indices, arrays.holes]
+            if item.skin is None:
+                # The stored points and the matrix determine the world points: hashing
+                # those skips the transform's rounding.
+                matrix = np.array(frame.xforms.GetLocalToWorldTransform(prim))
+                inputs = [arrays.points, matrix, *topology]
+            else:
+                inputs = [surface.points, *topology]
+            if uv:
+                inputs.extend(uv_inputs(prim, uv, frame.code))
+            return ItemGeometry(item, (surface,), arrays, tuple(inputs))
+        case ItemKind.INSTANCE:
+            parts = frame.prototypes.parts(prim)
+            if not parts:
+                raise UnreadablePrimError("native instance whose prototype has no renderable mesh")
+            matrix = np.array(frame.xforms.GetLocalToWorldTransform(prim))
+            return ItemGeometry(item, (place(parts, path, matrix),), None,
+                                (matrix, *_part_inputs(parts)))
+        case ItemKind.POINT_INSTANCER:
+            matrices, proto_indices, shown, parts = instancer_placements(
+                prim, frame.code, frame.xforms, frame.prototypes)
+            surfaces = tuple(
+                place(parts[k], f"{path}[{i}]", matrices[i]) if shown[i] and parts[k] else None
+                for i, k in enumerate(proto_indices.tolist()))
+            inputs = [matrices, proto_indices, shown, np.array([len(parts)])]
+            for proto in parts:
+                inputs.extend(_part_inputs(proto))
+            return ItemGeometry(item, surfaces, None, tuple(inputs))
+        case _:
+            assert_never(item.kind)
+
+
+def uv_inputs(prim: Usd.Prim, uv: str, code: Usd.TimeCode) -> list[np.ndarray]:
+    """A UV primvar's values, indices and interpolation as arrays (for fingerprints)."""
+    primvar = UsdGeom.PrimvarsAPI(prim).GetPrimvar(uv)
+    if not primvar:
+        return [np.array([0])]
+    values = primvar.Get(code)
+    indices = primvar.GetIndices(code)
+    return [np.asarray(values if values is not None else [], dtype=np.float64),
+            np.asarray(indices if indices is not None else [], dtype=np.int64),
+            np.frombuffer(str(primvar.GetInterpolation()).encode(), dtype=np.uint8)]

@@ -1,0 +1,44 @@
+"""What a bake binds: one enumeration of item kinds, and the item record.
+
+Every part of usdprobe that handles items (bake, fingerprints, inspect, preview, validation,
+the live engine) dispatches on `ItemKind` with exhaustive matching, so a kind added here fails
+loudly (mypy, and `assert_never` at run time) wherever it is not handled yet.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from pxr import Usd
+
+if TYPE_CHECKING:
+    from .scene import SkinTarget
+
+
+class ItemKind(enum.StrEnum):
+    """The kinds of bake item; the value is the report's ``kind`` (SPEC §5 report)."""
+
+    MESH = "mesh"  # a UsdGeom.Mesh, weighed per point
+    SKINNED_MESH = "skinnedMesh"  # a mesh posed by UsdSkel, weighed per posed point
+    INSTANCE = "instance"  # a native instance root: one constant tuple (area-weighted mean)
+    POINT_INSTANCER = "pointInstancer"  # a PointInstancer: one tuple per instance
+
+    @property
+    def per_point(self) -> bool:
+        """Whether the binding has one tuple per point of the prim (else one per whole)."""
+        return self in (ItemKind.MESH, ItemKind.SKINNED_MESH)
+
+
+@dataclass(frozen=True, slots=True)
+class BakeItem:
+    """A prim the bake binds, of one `ItemKind`; ``skin`` poses a skinned mesh."""
+
+    kind: ItemKind
+    prim: Usd.Prim
+    skin: SkinTarget | None = None
+
+    @property
+    def path(self) -> str:
+        return str(self.prim.GetPath())
