@@ -330,6 +330,7 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:  # a bug: say so in one line unless debugging
         if os.environ.get("USDPROBE_DEBUG"):
             raise
-        print(f"usdprobe: internal error: {type(exc).__name__}: {exc} "
+        where = "".join(f" ({note})" for note in getattr(exc, "__notes__", ()))  # the prim, if any
+        print(f"usdprobe: internal error{where}: {type(exc).__name__}: {exc} "
               "(set USDPROBE_DEBUG=1 for a traceback)", file=sys.stderr)
         return EXIT_INTERNAL

@@ -1,9 +1,11 @@
-"""The registry of engine rules: which probes a prim binds and the weights per point.
+"""The registry of engine rules: which probes a prim binds, the weights per point, and why.
 
-A rule has two halves so that every output (vertex, texture, instances) shares them:
-``select`` decides the probes of a prim once, from its surface; ``weigh`` turns points and
-the selected volumes (in slot order) into effective weights (n, k) and a sky weight (n,).
-Add a rule by adding a `Rule` to `RULES`; the bake looks rules up by name only.
+A rule has three parts so that every output (vertex, texture, instances) and ``inspect``
+share them: ``select`` decides the probes of a prim once, from its surface; ``weigh`` turns
+points and the selected volumes (in slot order) into effective weights (n, k) and a sky
+weight (n,); ``explain`` orders every candidate and says which key placed it (a rule
+without one gets `explain_by_selection`). Add a rule by adding a `Rule` to `RULES`; the
+bake, inspect and the CLI look rules up by name only.
 """
 
 from __future__ import annotations
@@ -14,19 +16,26 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import UsageError
-from .selection import ProbeSet, rank_probes
+from .choice import Choice, Placement
+from .selection import ProbeSet
 from .surface import Surface
+from .urp import (  # noqa: F401  (re-exported: the URP kernels' public names)
+    DOMINANCE_EPSILON,
+    SAMPLE_THRESHOLD,
+    SKY_THRESHOLD,
+    forward_plus_explain,
+    forward_plus_select,
+    forward_plus_weights,
+    urp_explain,
+    urp_select,
+    urp_weights,
+)
 from .volumes import ProbeVolume
-from .weights import probe_weight
-
-# URP GlobalIllumination.hlsl: a probe is sampled only above 0.01, the sky only below 0.99.
-SAMPLE_THRESHOLD = 0.01
-SKY_THRESHOLD = 0.99
-# URP GlobalIllumination.hlsl: dominance on equal importance needs |Δ diag²| > 1e-4.
-DOMINANCE_EPSILON = 1e-4
 
 Selector = Callable[[Surface, ProbeSet, "int | None"], tuple[int, ...]]
 Weigher = Callable[[np.ndarray, Sequence[ProbeVolume]], tuple[np.ndarray, np.ndarray]]
+# (surface, probes, max probes, area inside per candidate) -> the rule's explanation
+Explainer = Callable[[Surface, ProbeSet, "int | None", dict[int, float]], Choice]
 
 
 @dataclass(frozen=True, slots=True)
@@ -37,82 +46,31 @@ class Rule:
     description: str
     select: Selector
     weigh: Weigher
+    explain: Explainer | None = None  # default: explain_by_selection
 
 
-def _dominance(p0: ProbeVolume, p1: ProbeVolume) -> tuple[bool, bool]:
-    """(probe 0 dominates, probe 1 dominates) as the URP shader decides it."""
-    dv = p0.diagonal_squared - p1.diagonal_squared
-    if p0.importance != p1.importance:
-        return p0.importance > p1.importance, p1.importance > p0.importance
-    return dv < -DOMINANCE_EPSILON, dv > DOMINANCE_EPSILON
 
 
-def urp_weights(points: np.ndarray, volumes: Sequence[ProbeVolume]) -> tuple[np.ndarray, np.ndarray]:
-    """Effective URP Forward/Deferred weights for at most two probes (SPEC §4 ``urp``)."""
-    n = len(points)
-    if not volumes:
-        return np.zeros((n, 0)), np.ones(n)
-    if len(volumes) == 1:
-        a0 = probe_weight(points, volumes[0])
-        w = np.where(a0 > SAMPLE_THRESHOLD, a0, 0.0)
-        sky = np.where(a0 < SKY_THRESHOLD, 1.0 - a0, 0.0)
-        return w[:, None], sky
-    if len(volumes) != 2:
-        raise ValueError(f"urp blends at most two probes, got {len(volumes)}")
-    a0 = probe_weight(points, volumes[0])
-    a1 = probe_weight(points, volumes[1])
-    dom0, dom1 = _dominance(volumes[0], volumes[1])
-    w0 = np.minimum(a0, 1.0 - a1) if dom1 else a0
-    w1 = np.minimum(a1, 1.0 - a0) if dom0 else a1
-    total = w0 + w1
-    # The sky uses T before normalisation, and a skipped (≤ 0.01) probe still counts in T.
-    w = np.empty((len(total), 2))
-    w[:, 0], w[:, 1] = w0, w1
-    if total.max(initial=0.0) > 1.0:  # only a tie can exceed 1 (a dominant probe caps T at 1)
-        w /= np.maximum(total, 1.0)[:, None]
-    w[w <= SAMPLE_THRESHOLD] = 0.0
-    sky = np.where(total < SKY_THRESHOLD, 1.0 - total, 0.0)
-    return w, sky
+def explain_by_selection(rule: Rule, surface: Surface, probes: ProbeSet,
+                         max_probes: int | None) -> Choice:
+    """A rule's choice explained from its halves alone: the bound probes in slot order, then
+    the other candidates by path."""
+    chosen = rule.select(surface, probes, max_probes)
+    w, sky = rule.weigh(surface.points, [probes.volumes[i] for i in chosen])
+    rest = sorted((i for i in probes.overlapping(surface.lo, surface.hi) if i not in chosen),
+                  key=lambda i: probes.volumes[i].path)
+    placements = [Placement(i, "rule", f"slot {s} of {rule.name}", float(w[:, s].max(initial=0.0)))
+                  for s, i in enumerate(chosen)]
+    placements += [Placement(i, "-", f"not bound by {rule.name}", None) for i in rest]
+    return Choice(tuple(placements), tuple(chosen), sky, ())
 
 
-def urp_select(surface: Surface, probes: ProbeSet, max_probes: int | None) -> tuple[int, ...]:
-    """The two best probes overlapping the prim's bounds, by URP's CPU ranking."""
-    slots = 2 if max_probes is None else min(2, max_probes)
-    candidates = probes.overlapping(surface.lo, surface.hi)
-    if len(candidates) <= 1:
-        return tuple(candidates[:slots])
-    return rank_probes(surface, probes, candidates).order[:slots]
-
-
-def forward_plus_weights(points: np.ndarray,
-                         volumes: Sequence[ProbeVolume]) -> tuple[np.ndarray, np.ndarray]:
-    """URP Forward+ front-to-back fill: w = min(a, 1 − T) while T < 0.99 (SPEC §4)."""
-    n = len(points)
-    total = np.zeros(n)
-    w = np.zeros((n, len(volumes)))
-    for slot, volume in enumerate(volumes):
-        open_ = total < SKY_THRESHOLD  # URP stops the cluster loop once T ≥ 0.99
-        if not open_.any():
-            break
-        a = probe_weight(points, volume)
-        w[:, slot] = np.where(open_, np.minimum(a, 1.0 - total), 0.0)
-        total += w[:, slot]
-    sky = np.where(total < SKY_THRESHOLD, 1.0 - total, 0.0)
-    return w, sky
-
-
-def forward_plus_select(surface: Surface, probes: ProbeSet,
-                        max_probes: int | None) -> tuple[int, ...]:
-    """Candidates in the stage's Forward+ order that weigh > 0 at some point of the prim.
-
-    ``max_probes`` keeps only the first N candidates (SPEC §4) before the walk.
-    """
-    rank = probes.forward_plus_rank
-    candidates = sorted(probes.overlapping(surface.lo, surface.hi), key=rank.__getitem__)
-    candidates = candidates[:max_probes]
-    w, _ = forward_plus_weights(surface.points, [probes.volumes[i] for i in candidates])
-    used = w.max(axis=0, initial=0.0) > 0 if len(w) else np.zeros(len(candidates), bool)
-    return tuple(i for i, keep in zip(candidates, used, strict=True) if keep)
+def explain_choice(rule: Rule, surface: Surface, probes: ProbeSet, max_probes: int | None,
+                   areas: dict[int, float]) -> Choice:
+    """``rule``'s explanation of the prim's binding (its own, or `explain_by_selection`)."""
+    if rule.explain is None:
+        return explain_by_selection(rule, surface, probes, max_probes)
+    return rule.explain(surface, probes, max_probes, areas)
 
 
 RULES: dict[str, Rule] = {
@@ -122,6 +80,7 @@ RULES: dict[str, Rule] = {
         "area inside), blended by the shader's dominance rule.",
         urp_select,
         urp_weights,
+        urp_explain,
     ),
     "urp-forward-plus": Rule(
         "urp-forward-plus",
@@ -129,6 +88,7 @@ RULES: dict[str, Rule] = {
         "importance/size order, until the weights reach 0.99.",
         forward_plus_select,
         forward_plus_weights,
+        forward_plus_explain,
     ),
 }
 

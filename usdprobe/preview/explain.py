@@ -10,19 +10,19 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
+from typing import assert_never
 
-import numpy as np
-from pxr import Sdf, Usd, UsdGeom
+from pxr import Sdf, Usd
 
 from ..bake.run import BakeOptions
 from ..core.area import area_inside_box, triangle_areas
-from ..core.rules import SKY_THRESHOLD, forward_plus_weights, get_rule
-from ..core.selection import ProbeSet, rank_probes, same_size
+from ..core.rules import explain_choice, get_rule
+from ..core.selection import ProbeSet
 from ..core.surface import Surface
-from ..core.weights import probe_weight
-from ..errors import UsageError
-from ..source.instances import PrototypeCache, instance_matrices, place
-from ..source.scene import bake_time, read_probes, read_surface, renderable_prims
+from ..errors import UnreadablePrimError, UsageError
+from ..source.items import Frame, read_frame, read_item
+from ..source.kinds import ItemKind
+from ..source.scene import bake_time, renderable_prims
 
 _INSTANCE_INDEX = re.compile(r"^(?P<path>.+)\[(?P<index>\d+)\]$")
 
@@ -97,92 +97,26 @@ class Explanation:
         return "\n".join(lines)
 
 
-def _fmt(value: float) -> str:
-    return f"{value:.4g}"
-
-
-def urp_reason(a, b, area_a: float, area_b: float) -> tuple[str, str]:
-    """(key, words) for why probe volume ``a`` ranks ahead of ``b`` under URP's CPU keys."""
-    if a.importance != b.importance:
-        return "importance", f"importance {a.importance} > {b.importance}"
-    if not same_size(a.volume, b.volume):
-        return "volume", f"tie on importance; volume {_fmt(a.volume)} < {_fmt(b.volume)}"
-    if not same_size(area_a, area_b):
-        return "area", f"tie on importance and volume; area {_fmt(area_a)} > {_fmt(area_b)}"
-    return "path", "tie on importance, volume and area; path"
-
-
-def forward_plus_reason(a, b) -> tuple[str, str]:
-    """(key, words) for why ``a`` comes before ``b`` in the stage's Forward+ order."""
-    if a.importance != b.importance:
-        return "importance", f"importance {a.importance} > {b.importance}"
-    if not same_size(a.diagonal_squared, b.diagonal_squared):
-        return "diagonal", (f"tie on importance; |diag|² {_fmt(a.diagonal_squared)} < "
-                            f"{_fmt(b.diagonal_squared)}")
-    return "path", "tie on importance and |diag|²; path"
-
-
 def explain_surface(surface: Surface, probes: ProbeSet, rule_name: str,
                     max_probes: int | None) -> tuple[tuple[Candidate, ...], tuple[str, ...]]:
-    """The candidates of one surface in the rule's order, with reasons (no USD here)."""
+    """The candidates of one surface in the rule's order, with the rule's reasons (no USD
+    here); the area inside is computed for every candidate, whatever the rule needed."""
     rule = get_rule(rule_name)
-    overlapping = probes.overlapping(surface.lo, surface.hi)
     triangles = surface.triangle_corners
-    areas = {i: area_inside_box(triangles, probes.volumes[i]) for i in overlapping}
-    chosen = rule.select(surface, probes, max_probes)
-    notes: list[str] = []
-    if rule_name == "urp-forward-plus":
-        order = [i for i in probes.forward_plus_order if i in set(overlapping)]
-        walked = order[:max_probes]
-        w, sky = forward_plus_weights(surface.points, [probes.volumes[i] for i in walked])
-        max_w = {i: float(w[:, s].max(initial=0.0)) for s, i in enumerate(walked)}
-        notes.append("Forward+ walks the probes in the stage's order (importance ↓, |diag|² ↑, "
-                     "path) while the running total T < 0.99; each takes min(a, 1 − T)")
-        if max_probes is not None and len(order) > max_probes:
-            notes.append(f"--max-probes {max_probes}: only the first {max_probes} candidates are walked")
-
-        def reason_of(pos: int) -> tuple[str, str]:
-            i = order[pos]
-            if pos + 1 < len(order):
-                key, words = forward_plus_reason(probes.volumes[i], probes.volumes[order[pos + 1]])
-                words = f"{words} (ahead of {probes.volumes[order[pos + 1]].path})"
-            else:
-                key, words = "-", "last in the stage order"
-            if i not in max_w:
-                return key, f"{words}; beyond --max-probes"
-            if max_w[i] == 0:
-                a = probe_weight(surface.points, probes.volumes[i])
-                why = ("a = 0 at every point" if not a.max(initial=0.0) > 0 else
-                       f"the probes before it already reach T ≥ {SKY_THRESHOLD} where a > 0")
-                return key, f"{words}; no weight: {why}"
-            return key, words
-    else:
-        order = list(rank_probes(surface, probes, overlapping).order) if overlapping else []
-        w, sky = rule.weigh(surface.points, [probes.volumes[i] for i in chosen])
-        max_w = {i: float(w[:, s].max(initial=0.0)) for s, i in enumerate(chosen)}
-        slots = 2 if max_probes is None else min(2, max_probes)
-
-        def reason_of(pos: int) -> tuple[str, str]:
-            i = order[pos]
-            if pos + 1 < len(order):
-                j = order[pos + 1]
-                key, words = urp_reason(probes.volumes[i], probes.volumes[j], areas[i], areas[j])
-                words = f"{words} (ahead of {probes.volumes[j].path})"
-            else:
-                key, words = "-", "last candidate"
-            if pos >= slots:
-                words += f"; not selected: urp keeps {slots}"
-            return key, words
-    if len(sky):
-        notes.append(f"sky weight from {float(sky.min()):.3g} to {float(sky.max()):.3g}")
+    areas = {i: area_inside_box(triangles, probes.volumes[i])
+             for i in probes.overlapping(surface.lo, surface.hi)}
+    choice = explain_choice(rule, surface, probes, max_probes, areas)
+    notes = list(choice.notes)
+    if len(choice.sky):
+        notes.append(f"sky weight from {float(choice.sky.min()):.3g} to {float(choice.sky.max()):.3g}")
     candidates = []
-    for pos, i in enumerate(order):
-        v = probes.volumes[i]
-        key, words = reason_of(pos)
-        slot = chosen.index(i) if i in chosen else None
-        candidates.append(Candidate(v.path, v.importance, v.volume, areas[i], v.diagonal_squared,
-                                    v.blend_distance, pos + 1, slot, slot is not None, key, words,
-                                    max_w.get(i)))
+    for rank, place in enumerate(choice.order, start=1):
+        v = probes.volumes[place.probe]
+        slot = choice.chosen.index(place.probe) if place.probe in choice.chosen else None
+        candidates.append(Candidate(v.path, v.importance, v.volume, areas[place.probe],
+                                    v.diagonal_squared, v.blend_distance, rank, slot,
+                                    slot is not None, place.decided_by, place.reason,
+                                    place.max_weight))
     return tuple(candidates), tuple(notes)
 
 
@@ -195,19 +129,18 @@ def explain_prim(stage: Usd.Stage, prim_path: str, options: BakeOptions | None =
     """
     options = options or BakeOptions()
     options.validate()
-    code = bake_time(options.time)
-    xforms = UsdGeom.XformCache(code)
-    probes, issues = read_probes(stage, code, options.rotation, xforms)
-    surface, kind = _prim_surface(stage, prim_path, code, xforms)
-    candidates, notes = explain_surface(surface, probes, options.rule, options.max_probes)
+    frame = read_frame(stage, bake_time(options.time), options.rotation)
+    surface, kind = _prim_surface(stage, prim_path, frame)
+    candidates, notes = explain_surface(surface, frame.probes, options.rule, options.max_probes)
     notes += tuple(f"probe {i.path} {'excluded' if i.excluded else 'warning'}: {i.reason}"
-                   for i in issues)
+                   for i in frame.issues)
     area = float(triangle_areas(surface.triangle_corners).sum()) if len(surface.triangles) else 0.0
     return Explanation(prim_path, kind, options.rule, options.rotation,
                        "earliest" if options.time is None else options.time, area, candidates, notes)
 
 
-def _prim_surface(stage: Usd.Stage, prim_path: str, code, xforms) -> tuple[Surface, str]:
+def _prim_surface(stage: Usd.Stage, prim_path: str, frame: Frame) -> tuple[Surface, str]:
+    """The surface the bake weighs for ``prim_path`` (a bake item, or ``Instancer[i]``)."""
     match = _INSTANCE_INDEX.match(prim_path)
     path, index = (match["path"], int(match["index"])) if match else (prim_path, None)
     if not Sdf.Path.IsValidPathString(path) or not Sdf.Path(path).IsAbsolutePath():
@@ -215,7 +148,7 @@ def _prim_surface(stage: Usd.Stage, prim_path: str, code, xforms) -> tuple[Surfa
     prim = stage.GetPrimAtPath(path)
     if not prim:
         raise UsageError(f"--prim {prim_path}: no such prim on the stage")
-    items, skipped = renderable_prims(stage, code)
+    items, skipped = renderable_prims(stage, frame.code)
     item = next((i for i in items if i.prim.GetPath() == prim.GetPath()), None)
     if item is None:
         why = next((s.reason for s in skipped if s.path == path), None)
@@ -223,23 +156,31 @@ def _prim_surface(stage: Usd.Stage, prim_path: str, code, xforms) -> tuple[Surfa
             why = "inside a native instance: the bake binds the instance root; inspect that"
         raise UsageError(f"--prim {prim_path}: the bake does not bind this {prim.GetTypeName() or 'prim'}"
                          f"{': ' + why if why else ' (only meshes, instance roots and PointInstancers)'}")
-    prototypes = PrototypeCache(code)
-    if item.kind == "mesh":
-        if index is not None:
-            raise UsageError(f"--prim {prim_path}: [i] selects a PointInstancer instance; {path} is a mesh")
-        try:
-            return read_surface(prim, code, xforms), "mesh"
-        except ValueError as exc:
-            raise UsageError(f"--prim {prim_path}: cannot be read: {exc}") from None
-    if item.kind == "instance":
-        matrix = np.array(xforms.GetLocalToWorldTransform(prim))
-        return place(prototypes.parts(prim), path, matrix), "instance"
-    instancer = UsdGeom.PointInstancer(prim)
-    world = np.array(xforms.GetLocalToWorldTransform(prim))
-    matrices, proto_indices, _ = instance_matrices(instancer, code, world)
-    if index is None or index >= len(matrices):
-        raise UsageError(f"--prim {prim_path}: a PointInstancer with {len(matrices)} instances; "
-                         f"name one as {path}[i], i in 0..{max(len(matrices) - 1, 0)}")
-    targets = instancer.GetPrototypesRel().GetForwardedTargets()
-    proto = stage.GetPrimAtPath(targets[proto_indices[index]])
-    return place(prototypes.parts(proto), prim_path, matrices[index]), "pointInstancer instance"
+    try:
+        geometry = read_item(item, frame)
+    except UnreadablePrimError as exc:
+        raise UsageError(f"--prim {prim_path}: cannot be read: {exc}") from None
+    match item.kind:
+        case ItemKind.MESH | ItemKind.SKINNED_MESH | ItemKind.INSTANCE:
+            if index is not None:
+                raise UsageError(f"--prim {prim_path}: [i] selects a PointInstancer instance; "
+                                 f"{path} is a {KIND_NAMES[item.kind]}")
+            surface = geometry.surfaces[0]
+            assert surface is not None
+            return surface, KIND_NAMES[item.kind]
+        case ItemKind.POINT_INSTANCER:
+            count = len(geometry.surfaces)
+            if index is None or index >= count:
+                raise UsageError(f"--prim {prim_path}: a PointInstancer with {count} instances; "
+                                 f"name one as {path}[i], i in 0..{max(count - 1, 0)}")
+            instance = geometry.surfaces[index]
+            if instance is None:
+                raise UsageError(f"--prim {prim_path}: this instance is not drawn (hidden by "
+                                 "invisibleIds/inactiveIds, or its prototype has no mesh): sky only")
+            return instance, "pointInstancer instance"
+        case _:
+            assert_never(item.kind)
+
+
+KIND_NAMES = {ItemKind.MESH: "mesh", ItemKind.SKINNED_MESH: "skinned mesh",
+              ItemKind.INSTANCE: "instance", ItemKind.POINT_INSTANCER: "pointInstancer instance"}

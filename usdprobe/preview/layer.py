@@ -25,6 +25,7 @@ from __future__ import annotations
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import assert_never
 
 import numpy as np
 from pxr import Ar, Sdf, Usd, UsdGeom, UsdLux, Vt
@@ -32,10 +33,12 @@ from pxr import Ar, Sdf, Usd, UsdGeom, UsdLux, Vt
 from ..bake.run import BakeOptions, bake_stage
 from ..core.area import area_weighted_mean
 from ..core.volumes import ProbeVolume
-from ..sink.binding import PROBES_REL, SKY_WEIGHT, WEIGHTS
+from ..errors import UnreadablePrimError
 from ..source.cubemap import CubemapError, cubemap_asset, read_cubemap
-from ..source.instances import PrototypeCache, instance_matrices, place
-from ..source.scene import BINDING_API, bake_time, read_probes, read_surface, renderable_prims
+from ..source.items import Frame, ItemGeometry, read_frame, read_item
+from ..source.kinds import ItemKind
+from ..source.scene import bake_time, renderable_prims
+from ..tokens import BINDING_API, PROBES_REL, SKY_WEIGHT, WEIGHTS
 from .colourspaces import DEFAULT_RENDERING_SPACE, convert_rgb, is_known_space
 from .palette import probe_palette, sky_grey
 from .picture import PictureBox, PictureMesh, render_picture
@@ -307,8 +310,8 @@ def preview_stage(stage: Usd.Stage, options: PreviewOptions | None = None) -> Pr
             stage.SetEditTarget(target)
         report.baked_on_the_fly = True
     code = bake_time(options.bake.time)
-    xforms = UsdGeom.XformCache(code)
-    probes, _ = read_probes(stage, code, options.bake.rotation, xforms)
+    frame = read_frame(stage, code, options.bake.rotation)
+    probes, xforms = frame.probes, frame.xforms
     items, _ = renderable_prims(stage, code)
     colourer = _Colourer(stage, probes, options, report)
     bindings = [(item, *_binding(item.prim)) for item in items]
@@ -319,7 +322,6 @@ def preview_stage(stage: Usd.Stage, options: PreviewOptions | None = None) -> Pr
                       for k, v in colourer.palette(DEFAULT_RENDERING_SPACE).items()}
     spaces = set()
     meshes: list[PictureMesh] = []
-    prototypes = PrototypeCache(code)
     try:
         for item, targets, weights, sky in bindings:
             if not options.colours or (options.paths is not None
@@ -328,9 +330,9 @@ def preview_stage(stage: Usd.Stage, options: PreviewOptions | None = None) -> Pr
             space = rendering_space(item.prim)
             spaces.add(space)
             try:
-                picture = _colour_item(stage, item, targets, weights, sky, space, colourer,
-                                       prototypes, code, xforms)
-            except ValueError as exc:
+                picture = _colour_item(read_item(item, frame), targets, weights, sky, space,
+                                       colourer, frame)
+            except UnreadablePrimError as exc:
                 report.notes.append(f"{item.prim.GetPath()}: not coloured: {exc}")
                 continue
             report.coloured.append(str(item.prim.GetPath()))
@@ -356,66 +358,74 @@ def preview_stage(stage: Usd.Stage, options: PreviewOptions | None = None) -> Pr
     return report
 
 
-def _colour_item(stage, item, targets, weights, sky, space, colourer, prototypes, code, xforms):
+def _colour_item(geometry: ItemGeometry, targets, weights, sky, space, colourer, frame: Frame):
     """Author one item's displayColor; returns its picture meshes (colours in lin_rec709)."""
     radiance = colourer.options.radiance
+    item = geometry.item
     prim = item.prim
-    if item.kind == "mesh":
-        surface = read_surface(prim, code, xforms)
-        triangles = surface.triangles
-        if UsdGeom.Mesh(prim).GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
-            triangles = triangles[:, [0, 2, 1]]
-        rows = max(len(sky), 0 if weights is None else len(weights))
-        normals = _mesh_normals(prim, surface.points, triangles, code, xforms) if radiance else None
-        if radiance and rows == 1:  # constant binding: the colour still follows the normal
-            rows = len(surface.points)
-        if normals is not None and rows != len(surface.points):
-            raise ValueError(f"binding has {rows} rows for {len(surface.points)} points")
-        colours = colourer.colours(targets, weights, sky, normals, space)
-        if len(colours) == 1:
-            _author_display_color(prim, colours, UsdGeom.Tokens.constant, space)
-            per_point = np.repeat(colours, len(surface.points), axis=0)
-        else:
-            if len(colours) != len(surface.points):
-                raise ValueError(f"binding has {len(colours)} rows for {len(surface.points)} points")
-            _author_display_color(prim, colours, UsdGeom.Tokens.vertex, space)
-            per_point = colours
-        shown = convert_rgb(per_point, space, DEFAULT_RENDERING_SPACE)
-        return [PictureMesh(surface.points[triangles], shown[triangles])]
-    if item.kind == "instance":
-        matrix = np.array(xforms.GetLocalToWorldTransform(prim))
-        surface = place(prototypes.parts(prim), str(prim.GetPath()), matrix)
-        colour = _mean_colour(colourer, targets, weights, sky, surface, space, radiance)
-        _author_display_color(prim, colour[None], UsdGeom.Tokens.constant, space)
-        shown = convert_rgb(colour, space, DEFAULT_RENDERING_SPACE)
-        return [PictureMesh(surface.triangle_corners, np.broadcast_to(shown, (len(surface.triangles), 3, 3)))]
-    instancer = UsdGeom.PointInstancer(prim)
-    world = np.array(xforms.GetLocalToWorldTransform(prim))
-    matrices, proto_indices, shown_mask = instance_matrices(instancer, code, world)
-    protos = [prototypes.parts(stage.GetPrimAtPath(t))
-              for t in instancer.GetPrototypesRel().GetForwardedTargets()]
-    n = len(matrices)
-    if weights is not None and len(weights) == 1:
-        weights = np.repeat(weights, n, axis=0)
-    sky = np.broadcast_to(sky, (n,)) if len(sky) == 1 else sky
-    colours, pictures = [], []
-    for i, matrix in enumerate(matrices):
-        surface = place(protos[proto_indices[i]], f"{prim.GetPath()}[{i}]", matrix)
-        row_w = None if weights is None else weights[i:i + 1]
-        colour = _mean_colour(colourer, targets, row_w, sky[i:i + 1], surface, space, radiance)
-        colours.append(colour)
-        if shown_mask[i] and len(surface.triangles):
+    match item.kind:
+        case ItemKind.MESH | ItemKind.SKINNED_MESH:
+            surface = geometry.surfaces[0]
+            assert surface is not None
+            triangles = surface.triangles
+            if UsdGeom.Mesh(prim).GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
+                triangles = triangles[:, [0, 2, 1]]
+            rows = max(len(sky), 0 if weights is None else len(weights))
+            normals = None
+            if radiance:  # a skinned mesh's authored normals are at rest: use the posed faces
+                normals = (_mesh_normals(prim, surface.points, triangles, frame.code, frame.xforms)
+                           if item.kind is ItemKind.MESH else vertex_normals(surface.points, triangles))
+            if radiance and rows == 1:  # constant binding: the colour still follows the normal
+                rows = len(surface.points)
+            if normals is not None and rows != len(surface.points):
+                raise UnreadablePrimError(f"binding has {rows} rows for {len(surface.points)} points")
+            colours = colourer.colours(targets, weights, sky, normals, space)
+            if len(colours) == 1:
+                _author_display_color(prim, colours, UsdGeom.Tokens.constant, space)
+                per_point = np.repeat(colours, len(surface.points), axis=0)
+            else:
+                if len(colours) != len(surface.points):
+                    raise UnreadablePrimError(
+                        f"binding has {len(colours)} rows for {len(surface.points)} points")
+                _author_display_color(prim, colours, UsdGeom.Tokens.vertex, space)
+                per_point = colours
+            shown = convert_rgb(per_point, space, DEFAULT_RENDERING_SPACE)
+            return [PictureMesh(surface.points[triangles], shown[triangles])]
+        case ItemKind.INSTANCE:
+            surface = geometry.surfaces[0]
+            assert surface is not None
+            colour = _mean_colour(colourer, targets, weights, sky, surface, space, radiance)
+            _author_display_color(prim, colour[None], UsdGeom.Tokens.constant, space)
             shown = convert_rgb(colour, space, DEFAULT_RENDERING_SPACE)
-            pictures.append(PictureMesh(surface.triangle_corners,
-                                        np.broadcast_to(shown, (len(surface.triangles), 3, 3))))
-    _author_display_color(prim, np.array(colours).reshape(-1, 3), UsdGeom.Tokens.vertex, space)
-    return pictures
+            return [PictureMesh(surface.triangle_corners,
+                                np.broadcast_to(shown, (len(surface.triangles), 3, 3)))]
+        case ItemKind.POINT_INSTANCER:
+            n = len(geometry.surfaces)
+            if weights is not None and len(weights) == 1:
+                weights = np.repeat(weights, n, axis=0)
+            sky = np.broadcast_to(sky, (n,)) if len(sky) == 1 else sky
+            if len(sky) != n or (weights is not None and len(weights) != n):
+                raise UnreadablePrimError(f"binding has {len(sky)} rows for {n} instances")
+            colours, pictures = [], []
+            for i, surface in enumerate(geometry.surfaces):
+                row_w = None if weights is None else weights[i:i + 1]
+                colour = _mean_colour(colourer, targets, row_w, sky[i:i + 1], surface, space, radiance)
+                colours.append(colour)
+                if surface is not None and len(surface.triangles):
+                    shown = convert_rgb(colour, space, DEFAULT_RENDERING_SPACE)
+                    pictures.append(PictureMesh(surface.triangle_corners,
+                                                np.broadcast_to(shown, (len(surface.triangles), 3, 3))))
+            _author_display_color(prim, np.array(colours).reshape(-1, 3), UsdGeom.Tokens.vertex, space)
+            return pictures
+        case _:
+            assert_never(item.kind)
 
 
 def _mean_colour(colourer, targets, weights, sky, surface, space, radiance) -> np.ndarray:
     """One colour for a whole instance: its constant weights' colour, or in radiance mode the
-    area-weighted mean over its points of what each point reflects."""
-    if not radiance or len(surface.points) == 0:
+    area-weighted mean over its points of what each point reflects (``surface`` None: an
+    instance that is not drawn)."""
+    if not radiance or surface is None or len(surface.points) == 0:
         return colourer.colours(targets, weights, sky, None if not radiance else np.zeros((1, 3)),
                                 space)[0]
     n = len(surface.points)
