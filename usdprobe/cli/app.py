@@ -11,7 +11,6 @@ import argparse
 import json
 import os
 import sys
-from pathlib import Path
 
 from .. import __version__, plugin_path
 from ..errors import UsageError, UsdProbeError
@@ -26,36 +25,30 @@ def _rules_help() -> str:
 
 
 def _run_bake(args: argparse.Namespace) -> int:
+    from ..bake.files import bake_file
     from ..bake.run import BakeOptions, frame_range
-    from ..sink.layers import check_output_path, open_layer, output_layer, save_in_place, save_output
+    from .progress import ProgressBar
 
     if args.incremental and args.no_fingerprints:
         raise UsageError("--incremental stores new fingerprints; drop --no-fingerprints")
-    frames = frame_range(args.frames) if args.frames not in (None, "stage") else None
     if args.frames is not None and args.time is not None:
         raise UsageError("give either --time or --frames, not both")
-    texture_layer = str(Path(args.output or args.input).resolve())
+    if args.in_place == bool(args.output):
+        raise UsageError("give either -o OUTPUT (a new layer over INPUT) or --in-place")
+    frames = frame_range(args.frames) if args.frames not in (None, "stage") else None
     options = BakeOptions(rule=args.rule, rotation=args.rotation, time=args.time,
                           max_probes=args.max_probes, instancing=args.instancing, frames=frames,
                           mode=args.mode, texture_size=args.texture_size, uv=args.uv,
-                          padding=args.padding, texture_layer=texture_layer, jobs=args.jobs,
-                          executor=args.executor, scheduler=args.scheduler)
-    options.validate()
-    if args.in_place == bool(args.output):
-        raise UsageError("give either -o OUTPUT (a new layer over INPUT) or --in-place")
-    if args.output:
-        check_output_path(args.output, args.input)
-    layer = open_layer(args.input)
-    target = layer if args.in_place else output_layer(layer, args.output)
-    report = _bake_layer(target, options, quiet=args.quiet,
-                         frames_of=args.input if args.frames == "stage" else None,
-                         previous=args.incremental, fingerprints=not args.no_fingerprints)
-    if args.in_place:
-        save_in_place(layer)
-    else:
-        save_output(target, layer, args.output)
-    report.input = args.input
-    report.output = args.input if args.in_place else args.output
+                          padding=args.padding, jobs=args.jobs, executor=args.executor,
+                          scheduler=args.scheduler)
+    bar = None if args.quiet else ProgressBar("baking")
+    try:
+        report = bake_file(args.input, args.output, in_place=args.in_place, options=options,
+                           previous=args.incremental, fingerprints=not args.no_fingerprints,
+                           frames_from_stage=args.frames == "stage", progress=bar)
+    finally:
+        if bar:
+            bar.close()
     if args.json:
         print(json.dumps(report.to_json(), indent=2))
     elif not args.quiet:
@@ -65,32 +58,6 @@ def _run_bake(args: argparse.Namespace) -> int:
             print(f"probe {note.path}: {note.reason}", file=sys.stderr)
         print(report.summary())
     return EXIT_OK
-
-
-def _bake_layer(layer, options, quiet: bool, frames_of: str | None = None,
-                previous: str | None = None, fingerprints: bool = True):
-    """Bake a stage on ``layer``; the stage is gone on return, so the layer can be re-pointed
-    (relative sublayer path) without USD recomposing it. The layer records the input
-    fingerprints; with ``previous`` only what changed since that output is re-baked.
-    ``frames_of`` (the input's name, for messages): bake the stage's own time range."""
-    import dataclasses
-
-    from ..bake.incremental import bake_with_fingerprints
-    from ..bake.run import bake_stage, stage_frames
-    from ..sink.layers import open_stage
-    from .progress import ProgressBar
-
-    stage = open_stage(layer)
-    if frames_of:
-        options = dataclasses.replace(options, frames=stage_frames(stage, frames_of))
-    bar = None if quiet else ProgressBar("baking")
-    try:
-        if not fingerprints:
-            return bake_stage(stage, options, progress=bar)
-        return bake_with_fingerprints(stage, options, progress=bar, previous=previous)
-    finally:
-        if bar:
-            bar.close()
 
 
 def _run_plugin_path(args: argparse.Namespace) -> int:

@@ -125,14 +125,29 @@ class StageFacts:
             self.cubemaps[key] = (asset, info)
         return self.cubemaps[key]
 
-    def fresh_binding(self, path: str, rule: str):
-        """(targets, weights (n, k), sky (n,)) a fresh in-memory bake with ``rule`` writes at
-        ``path``, or None when the bake leaves that prim alone."""
+    def fresh_binding(self, path: str, rule: str) -> list:
+        """[(time, (targets, weights (n, k), sky (n,)))] a fresh in-memory bake with ``rule``
+        writes at ``path`` — with the options the output recorded (time or frames,
+        instancing, max probes, …), else the defaults and the validation's rotation mode —
+        at each baked time; empty when the bake leaves that prim alone."""
         if self._fresh is None:
             self._fresh = {}
         if rule not in self._fresh:
-            self._fresh[rule] = _fresh_bake(self.stage, rule, self.options.rotation)
-        return self._fresh[rule].get(path)
+            self._fresh[rule] = _fresh_bake(self.stage, self.bake_options(rule))
+        return self._fresh[rule].get(path, [])
+
+    def bake_options(self, rule: str):
+        """The options a check-bake re-bakes with: recorded ones, for ``rule``, per point."""
+        import dataclasses
+
+        from ..bake.recorded import stage_recorded_options
+        from ..bake.run import BakeOptions
+
+        recorded = stage_recorded_options(self.stage)
+        base = recorded or BakeOptions(rotation=self.options.rotation)
+        # Texture mode's per-point binding is vertex mode's; the textures are not re-made.
+        return dataclasses.replace(base, rule=rule, mode="vertex", jobs=1, executor="process",
+                                   scheduler=None, texture_layer=None)
 
 
 # --- the registry ------------------------------------------------------------------------
@@ -634,35 +649,41 @@ def binding_up_to_date(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
     texture = prim.GetAttribute(WEIGHTS_TEXTURE)
     if texture and texture.HasAuthoredValue() and _primvar(prim, WEIGHTS, facts.time) is None:
         return  # texture mode: the weights live in an image
-    fresh = facts.fresh_binding(path, rule)
-    if fresh is None:
-        return  # the bake leaves this prim alone (not renderable now): nothing to compare
-    stored = _binding_arrays(prim, facts.time)
+    for time, fresh in facts.fresh_binding(path, rule):
+        issue = _stale(prim, path, rule, time, fresh)
+        if issue:
+            yield path, issue
+            return
+
+
+def _stale(prim: Usd.Prim, path: str, rule: str, time: Usd.TimeCode, fresh) -> str | None:
+    """How the binding stored at ``time`` differs from a fresh bake's, or None."""
+    stored = _binding_arrays(prim, time)
     if stored is None:
-        return  # malformed: RP012 reports it
+        return None  # malformed: RP012 reports it
+    at = "" if time.IsEarliestTime() or time.IsDefault() else f" at time {time.GetValue():g}"
     f_targets, f_weights, f_sky = fresh
     s_targets, s_weights, s_sky = stored
     if s_targets != f_targets:
-        yield path, (f"bound to [{', '.join(s_targets)}] but a fresh bake with rule {rule} binds "
-                     f"[{', '.join(f_targets)}]: re-bake (usdprobe bake --rule {rule})")
-        return
+        return (f"bound to [{', '.join(s_targets)}] but a fresh bake with rule {rule} binds "
+                f"[{', '.join(f_targets)}]: re-bake (usdprobe bake --rule {rule})")
     if s_weights.shape != f_weights.shape or s_sky.shape != f_sky.shape:
-        yield path, (f"stored weights cover {len(s_sky)} point(s), a fresh bake {len(f_sky)}: "
-                     f"re-bake (usdprobe bake --rule {rule})")
-        return
+        return (f"stored weights cover {len(s_sky)} point(s){at}, a fresh bake {len(f_sky)}: "
+                f"re-bake (usdprobe bake --rule {rule})")
     diff_w = np.abs(s_weights - f_weights)
     diff_s = np.abs(s_sky - f_sky)
     worst = max(float(diff_w.max(initial=0.0)), float(diff_s.max(initial=0.0)))
-    if worst > STALE_TOLERANCE:
-        if diff_w.size and diff_w.max() >= diff_s.max(initial=0.0):
-            i, j = np.unravel_index(int(np.argmax(diff_w)), diff_w.shape)
-            where = (f"point {i}, slot {j} ({s_targets[j]}): stored {s_weights[i, j]:.6g}, "
-                     f"fresh {f_weights[i, j]:.6g}")
-        else:
-            i = int(np.argmax(diff_s))
-            where = f"point {i}, sky: stored {s_sky[i]:.6g}, fresh {f_sky[i]:.6g}"
-        yield path, (f"stored weights differ from a fresh bake with rule {rule} by up to {worst:.4g} "
-                     f"(> {STALE_TOLERANCE:g}; {where}): re-bake (usdprobe bake --rule {rule})")
+    if worst <= STALE_TOLERANCE:
+        return None
+    if diff_w.size and diff_w.max() >= diff_s.max(initial=0.0):
+        i, j = np.unravel_index(int(np.argmax(diff_w)), diff_w.shape)
+        where = (f"point {i}, slot {j} ({s_targets[j]}): stored {s_weights[i, j]:.6g}, "
+                 f"fresh {f_weights[i, j]:.6g}")
+    else:
+        i = int(np.argmax(diff_s))
+        where = f"point {i}, sky: stored {s_sky[i]:.6g}, fresh {f_sky[i]:.6g}"
+    return (f"stored weights{at} differ from a fresh bake with rule {rule} by up to {worst:.4g} "
+            f"(> {STALE_TOLERANCE:g}; {where}): re-bake (usdprobe bake --rule {rule})")
 
 
 def _binding_arrays(prim: Usd.Prim, time: Usd.TimeCode):
@@ -693,22 +714,25 @@ def _binding_arrays(prim: Usd.Prim, time: Usd.TimeCode):
     return targets, np.asarray(rows, dtype=np.float64), np.asarray(sky_rows[:, 0], dtype=np.float64)
 
 
-def _fresh_bake(stage: Usd.Stage, rule: str, rotation: str) -> dict:
-    """Bake ``stage`` in memory (a sibling stage on the same layers, opinions in its session
-    layer) and read back every binding the bake wrote."""
-    from ..bake.run import BakeOptions, bake_stage
+def _fresh_bake(stage: Usd.Stage, options) -> dict:
+    """Bake ``stage`` in memory with ``options`` (a sibling stage on the same layers,
+    opinions in its session layer) and read back every binding the bake wrote, at each of
+    its times: {path: [(time, arrays)]}."""
+    from ..bake.run import bake_stage
 
     session = Sdf.Layer.CreateAnonymous("usdprobe-check-bake")
     sibling = Usd.Stage.Open(stage.GetRootLayer(), session, stage.GetPathResolverContext(),
                              Usd.Stage.LoadAll)
     sibling.SetEditTarget(Usd.EditTarget(session))
-    report = bake_stage(sibling, BakeOptions(rule=rule, rotation=rotation))
-    time = Usd.TimeCode.EarliestTime()
-    fresh = {}
+    report = bake_stage(sibling, options)
+    times = options.time_codes() if options.frames is not None else [Usd.TimeCode.EarliestTime()]
+    fresh: dict = {}
     for baked in report.baked:
-        arrays = _binding_arrays(sibling.GetPrimAtPath(baked.path), time)
-        if arrays is not None:
-            fresh[baked.path] = arrays
+        prim = sibling.GetPrimAtPath(baked.path)
+        for time in times:
+            arrays = _binding_arrays(prim, time)
+            if arrays is not None:
+                fresh.setdefault(baked.path, []).append((time, arrays))
     return fresh
 
 
