@@ -108,7 +108,7 @@ Executor = Callable[[StageSource, BakeOptions, list[list[tuple[str, str]]]],
                     Iterator[tuple[list[ItemResult | Note], list[tuple[str, str]]]]]
 
 
-def _process_pool(source: StageSource, options: BakeOptions, work: list[list[str]]):
+def _process_pool(source: StageSource, options: BakeOptions, work: list[list[tuple[str, str]]]):
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
@@ -122,7 +122,7 @@ def _process_pool(source: StageSource, options: BakeOptions, work: list[list[str
             yield future.result()
 
 
-def _dask(source: StageSource, options: BakeOptions, work: list[list[str]]):
+def _dask(source: StageSource, options: BakeOptions, work: list[list[tuple[str, str]]]):
     try:
         from distributed import Client
     except ImportError:

@@ -50,10 +50,10 @@ def bake_file(input: str, output: str | None = None, *, in_place: bool = False,
     if output:
         check_output_path(output, input)
     layer = open_layer(input)
-    target = layer if in_place else output_layer(layer, output)
+    target = layer if output is None else output_layer(layer, output)
     report = _bake_layer(target, options, input if frames_from_stage else None, previous,
                          fingerprints, progress)
-    if in_place:
+    if output is None:
         save_in_place(layer)
     else:
         save_output(target, layer, output)

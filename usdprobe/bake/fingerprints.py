@@ -116,7 +116,7 @@ class _Hasher:
             a = np.ascontiguousarray(a)  # a view when it already is: hashed without a copy
             self._h.update(repr((a.dtype.str, a.shape)).encode())
             if a.size:
-                self._h.update(memoryview(a).cast("B"))
+                self._h.update(a.data.cast("B"))
 
     def text(self, value: str) -> None:
         self._h.update(value.encode())
@@ -161,7 +161,7 @@ def probe_prints(frames: Sequence[Frame]) -> dict[str, ProbePrint]:
     for path, volumes in per_probe.items():
         h = _Hasher("probe")
         lo, hi = _EMPTY_LO.copy(), _EMPTY_HI.copy()
-        keys = []
+        keys: list[tuple[int, float] | None] = []
         for v in volumes:
             if v is None:
                 h.text("absent")

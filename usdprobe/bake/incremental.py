@@ -182,8 +182,8 @@ def _reordered_pairs(old: Fingerprints, new: Fingerprints, changed: set[str]) ->
     for f in range(frames):
         ranks = []
         for prints in (old.probes, new.probes):
-            keys = [_OrderKey(p, *v.keys[f]) for p, v in sorted(prints.items())
-                    if f < len(v.keys) and v.keys[f] is not None]
+            keys: list = [_OrderKey(p, *key) for p, v in sorted(prints.items())
+                          if f < len(v.keys) and (key := v.keys[f]) is not None]
             ranks.append({keys[i].path: r for r, i in enumerate(forward_plus_order(keys))})
         common = sorted(p for p in ranks[0] if p in ranks[1] and p not in changed)
         if len(common) < 2:

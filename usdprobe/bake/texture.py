@@ -115,7 +115,7 @@ def read_corners(prim: Usd.Prim, time: Usd.TimeCode, point_count: int) -> np.nda
                            holes if holes is not None else [])
 
 
-def triangle_uvs(uv: UVPrimvar, corners: np.ndarray, triangles: np.ndarray,
+def triangle_uvs(uv: UVPrimvar, corners: np.ndarray | None, triangles: np.ndarray,
                  point_count: int) -> np.ndarray:
     """UVs (m, 3, 2) of each fan triangle's corners.
 

@@ -184,9 +184,9 @@ def rasterise(uv_triangles: np.ndarray, size: int) -> Raster:
             small = some & (count <= SMALL_CANDIDATES)
             big.append(first + np.flatnonzero(some & ~small))
             _cover_small(n, first, t, on_edge, small, owner, bary, multi)
-    big = np.concatenate(big) if big else np.zeros(0, dtype=np.int64)
-    if len(big):
-        _cover_big(n, uv, big, owner, bary, multi)
+    big_triangles = np.concatenate(big) if big else np.zeros(0, dtype=np.int64)
+    if len(big_triangles):
+        _cover_big(n, uv, big_triangles, owner, bary, multi)
     return Raster(size, owner.reshape(n, n), bary.reshape(n, n, 3),
                   int(np.count_nonzero(multi)), outside, degenerate)
 

@@ -59,11 +59,14 @@ class Surface:
         if self._triangles is None:
             made = self.make_triangles() if self.make_triangles else np.zeros((0, 3), np.int64)
             object.__setattr__(self, "_triangles", made)
+            return made
         return self._triangles
 
     @property
     def triangle_corners(self) -> np.ndarray:
         """World triangles (m, 3, 3), gathered once (every tied candidate's area needs them)."""
         if self._corners is None:
-            object.__setattr__(self, "_corners", self.points[self.triangles])
+            corners = self.points[self.triangles]
+            object.__setattr__(self, "_corners", corners)
+            return corners
         return self._corners

@@ -12,11 +12,10 @@ def face_distance(points: np.ndarray, volume: ProbeVolume) -> np.ndarray:
     # float32 points meet float64 bounds: numpy computes in float64 without a copy first.
     q = volume.to_frame(np.asarray(points))
     # One coordinate at a time: contiguous columns reduce far faster than xyz rows.
-    nearest = None
-    for axis in range(3):
+    nearest = np.minimum(q[:, 0] - volume.lo[0], volume.hi[0] - q[:, 0])
+    for axis in (1, 2):
         column = q[:, axis]
-        d = np.minimum(column - volume.lo[axis], volume.hi[axis] - column)
-        nearest = d if nearest is None else np.minimum(nearest, d, out=nearest)
+        np.minimum(nearest, np.minimum(column - volume.lo[axis], volume.hi[axis] - column), out=nearest)
     return nearest
 
 

@@ -66,7 +66,7 @@ class PreviewReport:
 
     coloured: list[str] = field(default_factory=list)
     guides: list[str] = field(default_factory=list)
-    palette: dict[str, tuple[float, float, float]] = field(default_factory=dict)
+    palette: dict[str, tuple[float, ...]] = field(default_factory=dict)  # probe -> RGB
     baked_on_the_fly: bool = False
     mode: str = "weights"
     colour_space: str = DEFAULT_RENDERING_SPACE

@@ -108,7 +108,7 @@ def read_pixels(path: str) -> tuple[np.ndarray, str, int]:
         raise CubemapError("unreadable", f"{path}: {oiio.geterror() or 'no image reader accepts it'}")
     try:
         spec = image.spec()
-        subimages = []
+        subimages: list = []
         while image.seek_subimage(len(subimages), 0):
             pixels = image.read_image(oiio.FLOAT)
             if pixels is None:

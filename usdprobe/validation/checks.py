@@ -116,7 +116,7 @@ class StageFacts:
         key = str(prim.GetPath())
         if key not in self.cubemaps:
             asset = cubemap_asset(prim)
-            info = None
+            info: object = None  # CubemapInfo | CubemapError | None
             if asset is not None and asset.resolved:
                 try:
                     info = read_cubemap(asset)
@@ -598,7 +598,7 @@ def binding_well_formed(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
         else:
             rows = _rows(values, interpolation, k, n)
             if rows is None:
-                want = k if interpolation == UsdGeom.Tokens.constant else \
+                want: object = k if interpolation == UsdGeom.Tokens.constant else \
                     (f"{n} points × {k} targets = {n * k}" if n is not None else "(constant only)")
                 yield weights_path, (f"{interpolation} weights have {len(values)} values; expected "
                                      f"{want}")
@@ -676,7 +676,7 @@ def _stale(prim: Usd.Prim, path: str, rule: str, time: Usd.TimeCode, fresh) -> s
     if worst <= STALE_TOLERANCE:
         return None
     if diff_w.size and diff_w.max() >= diff_s.max(initial=0.0):
-        i, j = np.unravel_index(int(np.argmax(diff_w)), diff_w.shape)
+        i, j = (int(x) for x in np.unravel_index(int(np.argmax(diff_w)), diff_w.shape))
         where = (f"point {i}, slot {j} ({s_targets[j]}): stored {s_weights[i, j]:.6g}, "
                  f"fresh {f_weights[i, j]:.6g}")
     else:
