@@ -11,14 +11,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import reference
 from conftest import SHARED
 from pxr import Usd, UsdGeom
 from scenes import weights_of, wrap_with_probes
 
 from usdprobe.cli.app import main
-from usdprobe.core.rules import get_rule
-from usdprobe.core.surface import Surface
-from usdprobe.source.scene import read_probes, read_surface
 
 ASSETS = SHARED / "assets"
 pytestmark = pytest.mark.skipif(not ASSETS.is_dir(), reason="../shared/assets is not beside the checkout")
@@ -88,21 +86,19 @@ def test_every_asset_bakes_and_binds_everything(tmp_path, capsys, request, entry
     else:
         assert not report["skipped"], report["skipped"]
     assert set(baked) == expected_items(stage)
-    rule = get_rule("urp")
-    code = Usd.TimeCode.EarliestTime()
-    xforms = UsdGeom.XformCache(code)
-    probes, _ = read_probes(stage, code, "ignore", xforms)
+    boxes = reference.probe_boxes(stage)
     for path, entry_report in baked.items():
         prim = stage.GetPrimAtPath(path)
         targets, w, sky = weights_of(prim)
         assert targets == entry_report["probes"]
         assert w.min(initial=0) >= 0 and w.max(initial=0) <= 1 and sky.min() >= 0
         assert np.all(w.sum(axis=1) + sky <= 1 + 1e-5)
-        if entry_report["kind"] == "mesh":  # static mesh: a direct per-point evaluation
-            surface = read_surface(prim, code, xforms)
-            chosen = rule.select(surface, probes, None)
-            assert targets == [probes.volumes[i].path for i in chosen]
-            want, want_sky = rule.weigh(surface.points, [probes.volumes[i] for i in chosen])
+        if entry_report["kind"] == "mesh":  # static mesh: the independent reference (tests/reference.py)
+            points, corners = reference.mesh_world(prim)
+            want_targets, want, want_sky = reference.urp(points, corners, boxes)
+            assert targets == want_targets
+            if w.shape[0] == 1 and len(points) > 1:  # written constant: every point agrees
+                w, sky = np.repeat(w, len(points), axis=0), np.repeat(sky, len(points))
             np.testing.assert_allclose(w, want, atol=1e-6)
             np.testing.assert_allclose(sky, want_sky, atol=1e-6)
 
@@ -122,25 +118,19 @@ def test_skinned_lbs_matches_pixars_baked_points(tmp_path, capsys):
     out, report = bake(tmp_path, entry, "--frames", "1:29:7", capsys=capsys)
     assert report["counts"]["skinnedMeshes"] == 3 and report["frames"] == frames
     stage = Usd.Stage.Open(str(out))
-    rule = get_rule("urp")
     for path in ("/Root/Mesh", "/Root/MeshWithNormals", "/Root/MeshWithFaceVaryingNormals"):
         prim = stage.GetPrimAtPath(path)
         targets = [str(t) for t in prim.GetRelationship("reflectionProbe:probes").GetTargets()]
         for frame in frames:
             code = Usd.TimeCode(frame)
-            probes, _ = read_probes(stage, code, "ignore")
-            # Pixar's UsdSkelBakeSkinning output: posed points in mesh space, posed xforms.
-            pixar = baseline.GetPrimAtPath(path)
-            local = np.array(UsdGeom.Mesh(pixar).GetPointsAttr().Get(code), float)
-            m = np.array(UsdGeom.Xformable(pixar).ComputeLocalToWorldTransform(code))
-            surface = read_surface(pixar, code, UsdGeom.XformCache(code))
-            surface = Surface(path, local @ m[:3, :3] + m[3, :3], surface.triangles)
-            chosen = rule.select(surface, probes, None)
-            want, want_sky = rule.weigh(surface.points, [probes.volumes[i] for i in chosen])
+            # Pixar's UsdSkelBakeSkinning output: posed points in mesh space, posed xforms,
+            # weighed by the independent reference (tests/reference.py).
+            points, corners = reference.mesh_world(baseline.GetPrimAtPath(path), code)
+            chosen, want, want_sky = reference.urp(points, corners, reference.probe_boxes(stage, code))
             _, w, sky = weights_of(prim, code)
             expanded = np.zeros_like(w)
-            for slot, i in enumerate(chosen):
-                expanded[:, targets.index(probes.volumes[i].path)] = want[:, slot]
+            for slot, probe in enumerate(chosen):
+                expanded[:, targets.index(probe)] = want[:, slot]
             np.testing.assert_allclose(w, expanded, atol=1e-5)
             np.testing.assert_allclose(sky, want_sky, atol=1e-5)
 
