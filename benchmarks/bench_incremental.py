@@ -26,8 +26,9 @@ import usdprobe  # noqa: F401  registers the schemas first
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from harness import WORK, generate
 
-from usdprobe.bake.incremental import LiveBake, bake_with_fingerprints, incremental_bake
+from usdprobe.bake.incremental import bake_with_fingerprints, incremental_bake
 from usdprobe.bake.run import BakeOptions, bake_stage
+from usdprobe.live.engine import LiveBake
 
 
 def _move(stage: Usd.Stage, rng, path: str) -> None:

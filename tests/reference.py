@@ -14,6 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from pxr import Usd, UsdGeom
 
+EARLIEST = Usd.TimeCode.EarliestTime()
+
 
 @dataclass(frozen=True)
 class Box:
@@ -32,7 +34,7 @@ class Box:
         return float(np.sum((self.hi - self.lo) ** 2))
 
 
-def probe_boxes(stage: Usd.Stage, time=Usd.TimeCode.EarliestTime()) -> list[Box]:
+def probe_boxes(stage: Usd.Stage, time=EARLIEST) -> list[Box]:
     """SPEC §3, ``--rotation ignore``: centre t + s ⊙ boxOffset, size s ⊙ boxSize."""
     boxes = []
     predicate = Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)
@@ -42,7 +44,7 @@ def probe_boxes(stage: Usd.Stage, time=Usd.TimeCode.EarliestTime()) -> list[Box]
         if UsdGeom.Imageable(prim).ComputeVisibility(time) == UsdGeom.Tokens.invisible:
             continue
 
-        def get(name, fallback):
+        def get(name, fallback, prim=prim):
             attr = prim.GetAttribute(name)
             value = attr.Get(time) if attr else None
             return fallback if value is None else value
@@ -117,7 +119,8 @@ def _tie(a: float, b: float) -> bool:
     return abs(a - b) <= 1e-6 * max(abs(a), abs(b))
 
 
-def urp(points: np.ndarray, corners: np.ndarray, boxes: list[Box]) -> tuple[list[str], np.ndarray, np.ndarray]:
+def urp(points: np.ndarray, corners: np.ndarray,
+        boxes: list[Box]) -> tuple[list[str], np.ndarray, np.ndarray]:
     """(bound probe paths, weights (n, k), sky (n,)) of one prim under SPEC §4 ``urp``."""
     lo, hi = points.min(axis=0), points.max(axis=0)
     candidates = [b for b in boxes if np.all(b.lo <= hi) and np.all(b.hi >= lo)]
@@ -153,7 +156,7 @@ def urp(points: np.ndarray, corners: np.ndarray, boxes: list[Box]) -> tuple[list
     return [p0.path, p1.path], w, np.where(total < 0.99, 1 - total, 0.0)
 
 
-def mesh_world(prim: Usd.Prim, time=Usd.TimeCode.EarliestTime()) -> tuple[np.ndarray, np.ndarray]:
+def mesh_world(prim: Usd.Prim, time=EARLIEST) -> tuple[np.ndarray, np.ndarray]:
     """World points (n, 3) and fan triangles' corners (m, 3, 3) of a static mesh, holes out."""
     mesh = UsdGeom.Mesh(prim)
     m = np.array(mesh.ComputeLocalToWorldTransform(time))

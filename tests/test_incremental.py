@@ -13,9 +13,10 @@ from pxr import Gf, Sdf, Usd, UsdGeom
 from scenes import add_grid, add_probe, new_stage
 
 from usdprobe.bake.fingerprints import Fingerprints, fingerprint_items, read_fingerprints
-from usdprobe.bake.incremental import LiveBake, compute_dirty, incremental_bake
+from usdprobe.bake.incremental import compute_dirty, incremental_bake
 from usdprobe.bake.run import BakeOptions, bake_stage
 from usdprobe.cli.app import main
+from usdprobe.live.engine import LiveBake
 from usdprobe.source.scene import bake_time, read_probes, renderable_prims
 
 WEIGHTS = "primvars:reflectionProbe:weights"

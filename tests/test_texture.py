@@ -252,7 +252,8 @@ def test_unusable_uv_primvars_name_what_is_wrong(tmp_path):
     with pytest.raises(UnreadablePrimError, match="primvar 'a' is float"):
         read_uv_primvar(prim, bake_time(None), "a")
     api.CreatePrimvar("short", Sdf.ValueTypeNames.TexCoord2fArray, "vertex").Set([(0, 0)] * 5)
-    with pytest.raises(UnreadablePrimError, match=r"'short' has 5 values \(vertex\) but the mesh has 9 points"):
+    with pytest.raises(UnreadablePrimError,
+                       match=r"'short' has 5 values \(vertex\) but the mesh has 9 points"):
         bake(prim, uv="short")
     pv = api.CreatePrimvar("idx", Sdf.ValueTypeNames.TexCoord2fArray, "vertex")
     pv.Set([(0, 0)] * 2)

@@ -14,7 +14,6 @@ from dataclasses import dataclass, field
 
 from pxr import Sdf, Usd
 
-from ..bake.incremental import LiveBake, Refresh
 from ..bake.run import BakeOptions
 from ..errors import UsageError
 from ..preview.explain import explain_prim
@@ -22,6 +21,7 @@ from ..preview.layer import GUIDE_NAME, PreviewOptions, preview_stage
 from ..source.scene import bake_time, has_probe_api, probe_prims, renderable_prims
 from ..validation.checks import CheckOptions
 from ..validation.files import ValidationResult, text_report, validate_stage
+from .engine import LiveBake, Refresh
 
 DISPLAY_COLOR = "primvars:displayColor"
 EXPLAIN_LIMIT = 20  # bake items explained per selected prim (a selected root holds thousands)
