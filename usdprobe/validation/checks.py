@@ -102,8 +102,7 @@ class StageFacts:
             from ..source.scene import renderable_prims
 
             items = renderable_prims(self.stage, self.time)[0]
-            self._meshes = {str(i.prim.GetPath()): i for i in items
-                            if i.kind in ("mesh", "skinnedMesh")}
+            self._meshes = {i.path: i for i in items if i.kind.per_point}
         return self._meshes
 
     def matrix(self, prim: Usd.Prim) -> np.ndarray:
@@ -748,16 +747,20 @@ def mesh_covered_by_a_probe(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue
     Fix: enlarge or add a probe box around the mesh, e.g. raise ``reflectionProbe:boxSize``.
     """
     from ..core.weights import probe_weight
-    from ..source.scene import read_surface
+    from ..errors import UnreadablePrimError
+    from ..source.instances import PrototypeCache
+    from ..source.items import Frame, read_item
 
     probes = facts.probes
-    if not len(probes):
-        return
     item = facts.meshes.get(str(prim.GetPath()))
-    try:
-        surface = read_surface(prim, facts.time, facts.xforms, item.skin if item else None)
-    except ValueError:
+    if not len(probes) or item is None:
+        return
+    try:  # the surface the bake weighs, from the same reader
+        frame = Frame(facts.time, facts.xforms, probes, PrototypeCache(facts.time))
+        surface = read_item(item, frame).surfaces[0]
+    except UnreadablePrimError:
         return  # the bake skips it with the reason
+    assert surface is not None
     for i in probes.overlapping(surface.lo, surface.hi):
         if probe_weight(surface.points, probes.volumes[i]).max(initial=0.0) > 0:
             return
