@@ -1,31 +1,36 @@
 """usdprobe: reflection-probe schemas for USD, and a bake that binds probes to meshes.
 
-Architecture (USD at the edges, numpy in the middle)::
+Architecture: folders are the pipeline's stages, and imports run downward only
+(``tests/test_imports.py`` keeps it so)::
 
-    Usd.Stage ──> read ──> probes ──> selection ──> weights ──> author ──> new layer
-      scene.py     │      volumes.py  selection.py  weights.py   author.py  layers.py
-      instances.py │      surface.py  broadphase.py rules.py
-                   │                  area.py
-                   └── world-space points, boxes and matrices as numpy arrays
+    Usd.Stage ─> source/ ─> core/ ─> sink/ ─> layer (and EXR files)
+                 readers    numpy    writers
+                     └──────── bake/ ───────┘   validation/  preview/  live/  cli/
 
-* ``scene`` / ``instances``: walk the stage (references, payloads, variants, native
-  instances, PointInstancers, UsdSkel) and read probes and surfaces in world space (USD in).
-* ``volumes``: probe transforms and box values to world-space boxes (SPEC §3);
-  ``surface`` / ``topology``: a mesh as world points and fan triangles.
-* ``broadphase`` / ``selection`` / ``area``: the probes near a prim, their ranking, the
-  surface area inside a box.
-* ``weights`` / ``rules``: per-point weights of an engine rule (``urp``, ...; SPEC §4).
-* ``author``: writes ReflectionProbeBindingAPI opinions into the edit target (USD out).
-* ``bake`` ties these together (``parallel`` spreads it over processes or dask);
-  ``cli`` is the ``usdprobe`` command.
-* Texture mode: ``rasterise`` and ``padding`` (numpy), ``texture`` (UVs to texel weights),
-  ``texture_file`` (OpenEXR out).
-* Validation: ``checks`` (RP001–RP014, one registry), ``cubemap`` (Ar + OpenImageIO) and
-  ``validate`` produce ``findings``; ``validators`` registers the checks with UsdValidation.
-* Inspection: ``inspect`` (why a prim got its probes), ``preview`` with ``palette``,
-  ``picture`` and ``radiance`` (``cubefaces``, ``colourspaces``).
-* Live updates: ``fingerprints`` and ``carry`` (``--incremental``), ``incremental`` (the
-  notice-driven engine), ``session`` (what the usdview plugin in ``usdview_plugin`` calls).
+* ``core/`` (pure numpy, never pxr): probe ``volumes``, the probe ``weights``, the rule
+  registry ``rules`` with the URP rules in ``urp`` (each rule selects, weighs and explains
+  its ``choice``), ``selection``/``broadphase``/``area`` (candidates and their ranking),
+  ``surface``/``topology``, and texture mode's ``rasterise``/``padding``.
+* ``source/``: the only code that reads a stage. ``kinds`` is the one enumeration of bake
+  item kinds; ``items.read_item`` turns an item and a ``Frame`` into the surfaces the rules
+  weigh — the bake, fingerprints, inspect, preview and validation all read items through it;
+  ``scene`` walks the stage and reads probes, meshes and skinning, ``instances`` the
+  prototypes of native instances and PointInstancers, ``cubemap`` the probes' images.
+* ``sink/``: the only code that writes: ``binding`` (ReflectionProbeBindingAPI opinions),
+  ``texture_file`` (OpenEXR), ``layers`` (output layers, atomic saves), ``carry`` (bindings
+  copied by an incremental bake).
+* ``bake/``: ``run`` (``BakeOptions``, ``bake_stage``), ``files`` (``bake_file``: what the
+  ``bake`` command does), ``executors`` (``--jobs``, dask), ``texture`` (texture mode),
+  ``fingerprints``/``incremental`` (``--incremental``), ``recorded`` (options stored in the
+  output), ``report``.
+* ``validation/``: ``findings`` (records), ``checks`` (RP001… in one registry), ``files``
+  (validating files), ``usd_registry`` (the same checks as UsdValidation validators).
+* ``preview/``: ``explain`` (``inspect``), ``layer`` (the preview layer) with ``palette``,
+  ``picture``, ``radiance``, ``cubefaces`` and ``colourspaces``.
+* ``live/``: ``engine`` (``LiveBake``, notice-driven re-bakes) and ``session`` (what the
+  usdview plugin in ``usdview_plugin`` calls). ``cli/``: the ``usdprobe`` command.
+* ``errors`` (one root, ``UsdProbeError``; only ``UnreadablePrimError`` skips a prim),
+  ``tokens`` (schema names), ``plugin`` (registration), ``schema_gen``.
 
 The codeless schemas live in ``schema/`` with their USD plugin in ``plugInfo/``;
 importing this package registers the plugin (see :mod:`usdprobe.plugin`), which has to
@@ -57,7 +62,8 @@ def _register_validators() -> None:
 
 _register_validators()
 
-_LAZY = {"BakeOptions": "bake.run", "bake_stage": "bake.run", "BakeReport": "bake.report"}
+_LAZY = {"BakeOptions": "bake.run", "bake_stage": "bake.run", "BakeReport": "bake.report",
+         "bake_file": "bake.files"}
 
 
 def __getattr__(name: str):
@@ -69,4 +75,4 @@ def __getattr__(name: str):
     raise AttributeError(f"module 'usdprobe' has no attribute {name!r}")
 
 
-__all__ = ["BakeOptions", "BakeReport", "__version__", "bake_stage", "plugin_path"]
+__all__ = ["BakeOptions", "BakeReport", "__version__", "bake_file", "bake_stage", "plugin_path"]
