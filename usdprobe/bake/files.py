@@ -69,9 +69,9 @@ def _bake_layer(layer: Sdf.Layer, options: BakeOptions, frames_of: str | None,
     stage = open_stage(layer)
     if frames_of:
         options = dataclasses.replace(options, frames=stage_frames(stage, frames_of))
+    record_options(layer, options)  # first: customLayerData is rewritten whole on each set
     if fingerprints:
         report = bake_with_fingerprints(stage, options, progress=progress, previous=previous)
     else:
         report = bake_stage(stage, options, progress=progress)
-    record_options(layer, options)
     return report

@@ -8,7 +8,7 @@ loudly (mypy, and `assert_never` at run time) wherever it is not handled yet.
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from pxr import Usd
@@ -38,7 +38,7 @@ class BakeItem:
     kind: ItemKind
     prim: Usd.Prim
     skin: SkinTarget | None = None
+    path: str = field(init=False)  # the prim's path as text, made once (it is asked often)
 
-    @property
-    def path(self) -> str:
-        return str(self.prim.GetPath())
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "path", str(self.prim.GetPath()))
