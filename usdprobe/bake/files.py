@@ -20,7 +20,7 @@ from ..sink.layers import (
     save_output,
 )
 from .incremental import bake_with_fingerprints
-from .recorded import record_options
+from .recorded import OPTIONS_KEY, options_record, record_options
 from .report import BakeReport
 from .run import BakeOptions, Progress, bake_stage, stage_frames
 
@@ -69,9 +69,9 @@ def _bake_layer(layer: Sdf.Layer, options: BakeOptions, frames_of: str | None,
     stage = open_stage(layer)
     if frames_of:
         options = dataclasses.replace(options, frames=stage_frames(stage, frames_of))
-    record_options(layer, options)  # first: customLayerData is rewritten whole on each set
-    if fingerprints:
-        report = bake_with_fingerprints(stage, options, progress=progress, previous=previous)
-    else:
-        report = bake_stage(stage, options, progress=progress)
+    if fingerprints:  # the options go into the same customLayerData set as the fingerprints
+        return bake_with_fingerprints(stage, options, progress=progress, previous=previous,
+                                      layer_data={OPTIONS_KEY: options_record(options)})
+    report = bake_stage(stage, options, progress=progress)
+    record_options(layer, options)
     return report

@@ -188,10 +188,12 @@ def fingerprint_items(stage: Usd.Stage, options, items: Iterable[BakeItem] | Non
     return Fingerprints(options_digest(options), prints, probe_prints(frames))
 
 
-def write_fingerprints(layer: Sdf.Layer, prints: Fingerprints) -> None:
-    """Store ``prints`` in ``layer``'s customLayerData under ``usdprobe:fingerprints``."""
+def write_fingerprints(layer: Sdf.Layer, prints: Fingerprints, extra: dict | None = None) -> None:
+    """Store ``prints`` in ``layer``'s customLayerData under ``usdprobe:fingerprints`` (and
+    the ``extra`` entries: customLayerData is set whole, so one set is cheaper than two)."""
     data = dict(layer.customLayerData)
     data[CUSTOM_DATA_KEY] = prints.to_dict()
+    data.update(extra or {})
     layer.customLayerData = data
 
 

@@ -156,22 +156,23 @@ def _reordered_pairs(old: Fingerprints, new: Fingerprints, changed: set[str]) ->
 
 def bake_with_fingerprints(stage: Usd.Stage, options: BakeOptions | None = None,
                            progress: Progress | None = None,
-                           previous: str | Sdf.Layer | None = None) -> BakeReport:
+                           previous: str | Sdf.Layer | None = None,
+                           layer_data: dict | None = None) -> BakeReport:
     """A bake that stores its input fingerprints in the edit target's layer, so that its
     output can serve as PREVIOUS of a later ``--incremental`` bake; with ``previous``, an
     `incremental_bake` over it. (What ``usdprobe bake`` runs.)"""
     options = options or BakeOptions()
     if previous is not None:
-        return incremental_bake(stage, previous, options, progress)
+        return incremental_bake(stage, previous, options, progress, layer_data)
     # The bake gathers the fingerprints in its own pass over the items (no second read).
     report = bake_stage(stage, dataclasses.replace(options, fingerprints=True), progress)
-    write_fingerprints(stage.GetEditTarget().GetLayer(), report.fingerprints)
+    write_fingerprints(stage.GetEditTarget().GetLayer(), report.fingerprints, layer_data)
     report.fingerprints = None
     return report
 
 
 def incremental_bake(stage: Usd.Stage, previous: str | Sdf.Layer, options: BakeOptions | None = None,
-                     progress: Progress | None = None) -> BakeReport:
+                     progress: Progress | None = None, layer_data: dict | None = None) -> BakeReport:
     """Bake into the stage's edit target, re-baking only the items whose inputs changed since
     ``previous`` (a bake output of the same input, or its path) and copying the other items'
     bindings from it; the result equals a full bake. Stores the new fingerprints.
@@ -216,7 +217,7 @@ def incremental_bake(stage: Usd.Stage, previous: str | Sdf.Layer, options: BakeO
                     for p in new.items if p in baked or p in reused]
     reported = {n.path for n in report.skipped}
     report.skipped.extend(Note(s.path, s.reason) for s in skipped if s.path not in reported)
-    write_fingerprints(layer, new)
+    write_fingerprints(layer, new, layer_data)
     report.incremental = {
         "previous": previous_file or previous_layer.identifier,
         "rebaked": len(baked), "reused": len(reused), "removed": len(dirty.removed),
