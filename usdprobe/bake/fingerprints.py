@@ -18,6 +18,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+import xxhash
 from pxr import Sdf, Usd, Vt
 
 from .. import __version__
@@ -108,8 +109,9 @@ def options_digest(options) -> str:
 
 class _Hasher:
     def __init__(self, kind: str):
-        # SHA-1 for speed (1.2 GB/s here, vs 0.9 for BLAKE2b): a change detector, not a seal.
-        self._h = hashlib.sha1(kind.encode())
+        # xxh3: a change detector, not a seal — ~18 GB/s here against SHA-1's 1.2, so hashing
+        # every point the bake reads costs a few percent of the bake, not a quarter.
+        self._h = xxhash.xxh3_128(kind.encode())
 
     def add(self, *arrays) -> None:
         for a in arrays:
