@@ -6,7 +6,8 @@ usage: python benchmarks/bench_rules.py [--meshes 1000] [--points 10000] [--prob
 The scene is harness.py's (N grid meshes, P random probes), generated once into
 benchmarks/_work/. Every mesh's world surface is read once; then, per rule, the time of
 ``rule.select`` + ``rule.weigh`` over all meshes (what the rule itself costs, no USD) is
-the median of ``--repeat`` runs, reported per point and against urp. ``--bake`` also times
+the fastest of ``--repeat`` runs (the least disturbed by other work on a shared machine;
+the median is shown too), reported per point and against urp. ``--bake`` also times
 the whole in-process ``bake_stage`` per rule (read + weigh + author).
 """
 
@@ -48,7 +49,7 @@ def main() -> None:
     items = [i for i in renderable_prims(stage, code)[0] if i.kind == "mesh"]
     surfaces = [read_surface(i.prim, code, xforms) for i in items]
     points = sum(len(s.points) for s in surfaces)
-    print(f"{len(surfaces)} meshes, {points:,} points, {a.probes} probes; median of {a.repeat}")
+    print(f"{len(surfaces)} meshes, {points:,} points, {a.probes} probes; best of {a.repeat}")
     base = None
     for name, rule in RULES.items():
         runs, slots = [], 0
@@ -61,10 +62,11 @@ def main() -> None:
                 rule.weigh(surface.points, [probes.volumes[i] for i in chosen])
                 slots += len(chosen)
             runs.append(time.perf_counter() - t0)
-        t = statistics.median(runs)
+        t = min(runs)
         base = base or t
-        line = (f"{name:>17}: select+weigh {t:6.2f} s, {1e9 * t / points:6.1f} ns/point, "
-                f"×{t / base:4.2f} urp, {slots / len(surfaces):.2f} probes bound per mesh")
+        line = (f"{name:>17}: select+weigh {t:6.2f} s (median {statistics.median(runs):.2f}), "
+                f"{1e9 * t / points:6.1f} ns/point, ×{t / base:4.2f} urp, "
+                f"{slots / len(surfaces):.2f} probes bound per mesh")
         if a.bake:
             bakes = []
             for _ in range(a.repeat):
@@ -73,7 +75,7 @@ def main() -> None:
                 t0 = time.perf_counter()
                 bake_stage(fresh, BakeOptions(rule=name))
                 bakes.append(time.perf_counter() - t0)
-            line += f"; bake_stage {statistics.median(bakes):6.2f} s"
+            line += f"; bake_stage {min(bakes):6.2f} s"
         print(line, flush=True)
 
 

@@ -251,7 +251,7 @@ def test_unit_scale_moves_nothing_but_hdrp_ignores_scale(tmp_path):
 
 
 def test_live_refresh_after_section_9_edits_equals_a_full_bake():
-    from usdprobe.bake.incremental import LiveBake
+    from usdprobe.live.engine import LiveBake
 
     stage = sample_stage()
     live = LiveBake(stage, BakeOptions(rule="godot"))

@@ -49,6 +49,10 @@ def _float3(prim: Usd.Prim, name: str, time: Usd.TimeCode) -> np.ndarray | None:
     return array
 
 
+def _or(value: float | None, default: float) -> float:
+    return default if value is None else value
+
+
 def read_probe_fields(prim: Usd.Prim, time: Usd.TimeCode, matrix: np.ndarray,
                       box_size: np.ndarray, box_offset: np.ndarray,
                       blend_distance: float) -> ProbeFields:
@@ -59,10 +63,10 @@ def read_probe_fields(prim: Usd.Prim, time: Usd.TimeCode, matrix: np.ndarray,
     return ProbeFields(
         matrix, box_size, box_offset, float(blend_distance),
         shape=str(shape),
-        radius=_float(prim, RADIUS, time),
+        radius=_or(_float(prim, RADIUS, time), RADIUS_FALLBACK),
         blend_positive=_float3(prim, BLEND_POSITIVE, time),
         blend_negative=_float3(prim, BLEND_NEGATIVE, time),
-        weight=_float(prim, WEIGHT, time),
+        weight=_or(_float(prim, WEIGHT, time), WEIGHT_FALLBACK),
         falloff=_float(prim, FALLOFF, time),
         intensity=1.0 if intensity is None else intensity,
     )

@@ -122,8 +122,7 @@ class StageFacts:
             from ..source.scene import renderable_prims
 
             items = renderable_prims(self.stage, self.time)[0]
-            self._meshes = {str(i.prim.GetPath()): i for i in items
-                            if i.kind in ("mesh", "skinnedMesh")}
+            self._meshes = {i.path: i for i in items if i.kind.per_point}
         return self._meshes
 
     def matrix(self, prim: Usd.Prim) -> np.ndarray:
@@ -136,7 +135,7 @@ class StageFacts:
         key = str(prim.GetPath())
         if key not in self.cubemaps:
             asset = cubemap_asset(prim)
-            info = None
+            info: object = None  # CubemapInfo | CubemapError | None
             if asset is not None and asset.resolved:
                 try:
                     info = read_cubemap(asset)
@@ -145,14 +144,29 @@ class StageFacts:
             self.cubemaps[key] = (asset, info)
         return self.cubemaps[key]
 
-    def fresh_binding(self, path: str, rule: str):
-        """(targets, weights (n, k), sky (n,)) a fresh in-memory bake with ``rule`` writes at
-        ``path``, or None when the bake leaves that prim alone."""
+    def fresh_binding(self, path: str, rule: str) -> list:
+        """[(time, (targets, weights (n, k), sky (n,)))] a fresh in-memory bake with ``rule``
+        writes at ``path`` — with the options the output recorded (time or frames,
+        instancing, max probes, …), else the defaults and the validation's rotation mode —
+        at each baked time; empty when the bake leaves that prim alone."""
         if self._fresh is None:
             self._fresh = {}
         if rule not in self._fresh:
-            self._fresh[rule] = _fresh_bake(self.stage, rule, self.options.rotation)
-        return self._fresh[rule].get(path)
+            self._fresh[rule] = _fresh_bake(self.stage, self.bake_options(rule))
+        return self._fresh[rule].get(path, [])
+
+    def bake_options(self, rule: str):
+        """The options a check-bake re-bakes with: recorded ones, for ``rule``, per point."""
+        import dataclasses
+
+        from ..bake.recorded import stage_recorded_options
+        from ..bake.run import BakeOptions
+
+        recorded = stage_recorded_options(self.stage)
+        base = recorded or BakeOptions(rotation=self.options.rotation)
+        # Texture mode's per-point binding is vertex mode's; the textures are not re-made.
+        return dataclasses.replace(base, rule=rule, mode="vertex", jobs=1, executor="process",
+                                   scheduler=None, texture_layer=None)
 
 
 # --- the registry ------------------------------------------------------------------------
@@ -609,7 +623,7 @@ def binding_well_formed(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
         else:
             rows = _rows(values, interpolation, k, n)
             if rows is None:
-                want = k if interpolation == UsdGeom.Tokens.constant else \
+                want: object = k if interpolation == UsdGeom.Tokens.constant else \
                     (f"{n} points × {k} targets = {n * k}" if n is not None else "(constant only)")
                 yield weights_path, (f"{interpolation} weights have {len(values)} values; expected "
                                      f"{want}")
@@ -660,35 +674,41 @@ def binding_up_to_date(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
     texture = prim.GetAttribute(WEIGHTS_TEXTURE)
     if texture and texture.HasAuthoredValue() and _primvar(prim, WEIGHTS, facts.time) is None:
         return  # texture mode: the weights live in an image
-    fresh = facts.fresh_binding(path, rule)
-    if fresh is None:
-        return  # the bake leaves this prim alone (not renderable now): nothing to compare
-    stored = _binding_arrays(prim, facts.time)
+    for time, fresh in facts.fresh_binding(path, rule):
+        issue = _stale(prim, path, rule, time, fresh)
+        if issue:
+            yield path, issue
+            return
+
+
+def _stale(prim: Usd.Prim, path: str, rule: str, time: Usd.TimeCode, fresh) -> str | None:
+    """How the binding stored at ``time`` differs from a fresh bake's, or None."""
+    stored = _binding_arrays(prim, time)
     if stored is None:
-        return  # malformed: RP012 reports it
+        return None  # malformed: RP012 reports it
+    at = "" if time.IsEarliestTime() or time.IsDefault() else f" at time {time.GetValue():g}"
     f_targets, f_weights, f_sky = fresh
     s_targets, s_weights, s_sky = stored
     if s_targets != f_targets:
-        yield path, (f"bound to [{', '.join(s_targets)}] but a fresh bake with rule {rule} binds "
-                     f"[{', '.join(f_targets)}]: re-bake (usdprobe bake --rule {rule})")
-        return
+        return (f"bound to [{', '.join(s_targets)}] but a fresh bake with rule {rule} binds "
+                f"[{', '.join(f_targets)}]: re-bake (usdprobe bake --rule {rule})")
     if s_weights.shape != f_weights.shape or s_sky.shape != f_sky.shape:
-        yield path, (f"stored weights cover {len(s_sky)} point(s), a fresh bake {len(f_sky)}: "
-                     f"re-bake (usdprobe bake --rule {rule})")
-        return
+        return (f"stored weights cover {len(s_sky)} point(s){at}, a fresh bake {len(f_sky)}: "
+                f"re-bake (usdprobe bake --rule {rule})")
     diff_w = np.abs(s_weights - f_weights)
     diff_s = np.abs(s_sky - f_sky)
     worst = max(float(diff_w.max(initial=0.0)), float(diff_s.max(initial=0.0)))
-    if worst > STALE_TOLERANCE:
-        if diff_w.size and diff_w.max() >= diff_s.max(initial=0.0):
-            i, j = np.unravel_index(int(np.argmax(diff_w)), diff_w.shape)
-            where = (f"point {i}, slot {j} ({s_targets[j]}): stored {s_weights[i, j]:.6g}, "
-                     f"fresh {f_weights[i, j]:.6g}")
-        else:
-            i = int(np.argmax(diff_s))
-            where = f"point {i}, sky: stored {s_sky[i]:.6g}, fresh {f_sky[i]:.6g}"
-        yield path, (f"stored weights differ from a fresh bake with rule {rule} by up to {worst:.4g} "
-                     f"(> {STALE_TOLERANCE:g}; {where}): re-bake (usdprobe bake --rule {rule})")
+    if worst <= STALE_TOLERANCE:
+        return None
+    if diff_w.size and diff_w.max() >= diff_s.max(initial=0.0):
+        i, j = (int(x) for x in np.unravel_index(int(np.argmax(diff_w)), diff_w.shape))
+        where = (f"point {i}, slot {j} ({s_targets[j]}): stored {s_weights[i, j]:.6g}, "
+                 f"fresh {f_weights[i, j]:.6g}")
+    else:
+        i = int(np.argmax(diff_s))
+        where = f"point {i}, sky: stored {s_sky[i]:.6g}, fresh {f_sky[i]:.6g}"
+    return (f"stored weights{at} differ from a fresh bake with rule {rule} by up to {worst:.4g} "
+            f"(> {STALE_TOLERANCE:g}; {where}): re-bake (usdprobe bake --rule {rule})")
 
 
 def _binding_arrays(prim: Usd.Prim, time: Usd.TimeCode):
@@ -719,22 +739,25 @@ def _binding_arrays(prim: Usd.Prim, time: Usd.TimeCode):
     return targets, np.asarray(rows, dtype=np.float64), np.asarray(sky_rows[:, 0], dtype=np.float64)
 
 
-def _fresh_bake(stage: Usd.Stage, rule: str, rotation: str) -> dict:
-    """Bake ``stage`` in memory (a sibling stage on the same layers, opinions in its session
-    layer) and read back every binding the bake wrote."""
-    from ..bake.run import BakeOptions, bake_stage
+def _fresh_bake(stage: Usd.Stage, options) -> dict:
+    """Bake ``stage`` in memory with ``options`` (a sibling stage on the same layers,
+    opinions in its session layer) and read back every binding the bake wrote, at each of
+    its times: {path: [(time, arrays)]}."""
+    from ..bake.run import bake_stage
 
     session = Sdf.Layer.CreateAnonymous("usdprobe-check-bake")
     sibling = Usd.Stage.Open(stage.GetRootLayer(), session, stage.GetPathResolverContext(),
                              Usd.Stage.LoadAll)
     sibling.SetEditTarget(Usd.EditTarget(session))
-    report = bake_stage(sibling, BakeOptions(rule=rule, rotation=rotation))
-    time = Usd.TimeCode.EarliestTime()
-    fresh = {}
+    report = bake_stage(sibling, options)
+    times = options.time_codes() if options.frames is not None else [Usd.TimeCode.EarliestTime()]
+    fresh: dict = {}
     for baked in report.baked:
-        arrays = _binding_arrays(sibling.GetPrimAtPath(baked.path), time)
-        if arrays is not None:
-            fresh[baked.path] = arrays
+        prim = sibling.GetPrimAtPath(baked.path)
+        for time in times:
+            arrays = _binding_arrays(prim, time)
+            if arrays is not None:
+                fresh.setdefault(baked.path, []).append((time, arrays))
     return fresh
 
 
@@ -750,16 +773,20 @@ def mesh_covered_by_a_probe(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue
     Fix: enlarge or add a probe box around the mesh, e.g. raise ``reflectionProbe:boxSize``.
     """
     from ..core.weights import probe_weight
-    from ..source.scene import read_surface
+    from ..errors import UnreadablePrimError
+    from ..source.instances import PrototypeCache
+    from ..source.items import Frame, read_item
 
     probes = facts.probes
-    if not len(probes):
-        return
     item = facts.meshes.get(str(prim.GetPath()))
-    try:
-        surface = read_surface(prim, facts.time, facts.xforms, item.skin if item else None)
-    except ValueError:
+    if not len(probes) or item is None:
+        return
+    try:  # the surface the bake weighs, from the same reader
+        frame = Frame(facts.time, facts.xforms, probes, PrototypeCache(facts.time))
+        surface = read_item(item, frame).surfaces[0]
+    except UnreadablePrimError:
         return  # the bake skips it with the reason
+    assert surface is not None
     for i in probes.overlapping(surface.lo, surface.hi):
         if probe_weight(surface.points, probes.volumes[i]).max(initial=0.0) > 0:
             return

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..probe_fields import ProbeFields
 from ..volumes import ProbeVolume, VolumeIssue
 from .eevee import offset_ignored
 from .mapping import (
@@ -32,14 +33,13 @@ MIN_FALLOFF = 1e-4  # light_probe.wesl: max(falloff, 1e-4)
 FULL = 0.9999  # environment_map.wesl: the view env map joins only while T < 0.9999
 
 
-def map_probe(volume: ProbeVolume) -> tuple[EngineProbe | None, list[VolumeIssue]]:
+def map_probe(volume: ProbeVolume, f: ProbeFields) -> tuple[EngineProbe | None, list[VolumeIssue]]:
     """Centre t, axes Rᵢ, size Sᵢ = sᵢ·boxSizeᵢ; falloff fᵢ = falloff or blendDistance/Sᵢ."""
-    f = volume.fields
     frame = probe_frame(f.matrix)
     if frame.sheared:
         return None, [VolumeIssue(volume.path, "transform is sheared (or has a zero scale): "
                                   "bevy takes the probe no part", True)]
-    issues = offset_ignored(volume, NAME)
+    issues = offset_ignored(volume, f, NAME)
     if f.sphere:
         issues.append(VolumeIssue(volume.path, "sphere probe under bevy (box only): baked as its "
                                   "bounding box", False))

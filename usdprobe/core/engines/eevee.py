@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..probe_fields import ProbeFields
 from ..volumes import ProbeVolume, VolumeIssue
 from .mapping import (
     EngineProbe,
@@ -34,17 +35,17 @@ NAME = "eevee"
 MIN_FALLOFF = 1e-8  # sync_sphere: 1 / max(1e-8, falloff)
 
 
-def offset_ignored(volume: ProbeVolume, name: str) -> list[VolumeIssue]:
-    if np.any(volume.fields.box_offset != 0):
-        offset = ", ".join(f"{v:g}" for v in volume.fields.box_offset)
+def offset_ignored(volume: ProbeVolume, f: ProbeFields, name: str) -> list[VolumeIssue]:
+    """SPEC §9 RP017 in the bake report: a boxOffset the rule ignores."""
+    if np.any(f.box_offset != 0):
+        offset = ", ".join(f"{v:g}" for v in f.box_offset)
         return [VolumeIssue(volume.path, f"boxOffset ({offset}) is ignored by {name}: the volume "
                             "is centred on the prim origin", False)]
     return []
 
 
-def map_probe(volume: ProbeVolume) -> tuple[EngineProbe | None, list[VolumeIssue]]:
+def map_probe(volume: ProbeVolume, f: ProbeFields) -> tuple[EngineProbe | None, list[VolumeIssue]]:
     """Centre t, axes Rᵢ, half-extents sᵢ·boxSizeᵢ/2 (cuboid) or sᵢ·radius (ellipsoid)."""
-    f = volume.fields
     frame = probe_frame(f.matrix)
     if frame.sheared:
         return None, [VolumeIssue(volume.path, "transform is sheared (or has a zero scale): "
@@ -57,7 +58,7 @@ def map_probe(volume: ProbeVolume) -> tuple[EngineProbe | None, list[VolumeIssue
     reach = ellipsoid_reach(frame.axes, half) if f.sphere else box_reach(frame.axes, half)
     keys = (float(np.prod(half)), *map(float, centre))
     return EngineProbe(volume.path, centre, frame.axes, reach, keys, params), \
-        offset_ignored(volume, NAME)
+        offset_ignored(volume, f, NAME)
 
 
 def scores(points: np.ndarray, probes: Sequence[EngineProbe]) -> np.ndarray:

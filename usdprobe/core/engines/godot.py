@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..probe_fields import ProbeFields
 from ..volumes import ProbeVolume, VolumeIssue
 from .mapping import (
     EngineProbe,
@@ -29,9 +30,8 @@ from .mapping import (
 NAME = "godot"
 
 
-def map_probe(volume: ProbeVolume) -> tuple[EngineProbe | None, list[VolumeIssue]]:
+def map_probe(volume: ProbeVolume, f: ProbeFields) -> tuple[EngineProbe | None, list[VolumeIssue]]:
     """The Godot node: centre boxOffset·M, axes Rᵢ, local units scaled by sᵢ; box only."""
-    f = volume.fields
     frame = probe_frame(f.matrix)
     if frame.sheared:
         return None, [VolumeIssue(volume.path, "transform is sheared (or has a zero scale): "

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..probe_fields import ProbeFields
 from ..volumes import ProbeVolume, VolumeIssue
 from .mapping import (
     EngineProbe,
@@ -34,9 +35,8 @@ MIN_EXTENT = 1e-4  # VolumeProjection.hlsl: extents and blend distances clamped 
 MAX_IMPORTANCE = 32767  # HDProbe.importance setter clamps to [0, 32767]
 
 
-def map_probe(volume: ProbeVolume) -> tuple[EngineProbe | None, list[VolumeIssue]]:
+def map_probe(volume: ProbeVolume, f: ProbeFields) -> tuple[EngineProbe | None, list[VolumeIssue]]:
     """The HDRP influence volume: centre t + Σ boxOffsetᵢ·Rᵢ, axes Rᵢ, sizes unscaled."""
-    f = volume.fields
     frame = probe_frame(f.matrix)
     if frame.sheared:
         return None, [VolumeIssue(volume.path, "transform is sheared (or has a zero scale): "
@@ -52,6 +52,7 @@ def map_probe(volume: ProbeVolume) -> tuple[EngineProbe | None, list[VolumeIssue
         reach = box_reach(frame.axes, half)
         size = float(np.prod(f.box_size))
         radius = 0.0
+    assert f.blend_positive is not None and f.blend_negative is not None  # set by __post_init__
     params = {
         "sphere": float(f.sphere),
         "half": np.maximum(MIN_EXTENT, f.box_size / 2),

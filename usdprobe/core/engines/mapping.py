@@ -18,6 +18,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..broadphase import ProbeGrid
+from ..choice import Choice, Placement
+from ..probe_fields import ProbeFields
 from ..selection import ProbeSet, same_size
 from ..surface import Surface
 from ..volumes import ProbeVolume, VolumeIssue
@@ -144,7 +146,7 @@ def ties_but_path(a: EngineProbe, b: EngineProbe) -> bool:
     return all(same_size(x, y) for x, y in zip(a.keys, b.keys, strict=True))
 
 
-Mapper = Callable[[ProbeVolume], "tuple[EngineProbe | None, list[VolumeIssue]]"]
+Mapper = Callable[[ProbeVolume, ProbeFields], "tuple[EngineProbe | None, list[VolumeIssue]]"]
 Kernel = Callable[[np.ndarray, Sequence[EngineProbe]], "tuple[np.ndarray, np.ndarray]"]
 
 
@@ -154,7 +156,7 @@ def mapped(volume: ProbeVolume, name: str, mapper: Mapper):
         raise ValueError(f"{volume.path}: engine rule {name} needs the probe's fields")
     cache = volume.fields.derived
     if name not in cache:
-        cache[name] = mapper(volume)
+        cache[name] = mapper(volume, volume.fields)
     return cache[name]
 
 
@@ -164,19 +166,28 @@ class EngineSet:
     def __init__(self, probes: ProbeSet, name: str, mapper: Mapper):
         self.probes = probes
         self.mapped = [mapped(v, name, mapper) for v in probes.volumes]
-        self.records = [m[0] for m in self.mapped]
+        self.records: list[EngineProbe | None] = [m[0] for m in self.mapped]
         self.issues = [issue for m in self.mapped for issue in m[1]]
         usable = [i for i, r in enumerate(self.records) if r is not None]
         self.usable = np.array(usable, dtype=np.int64)
-        order = sorted(usable, key=functools.cmp_to_key(
-            lambda i, j: compare_keys(self.records[i], self.records[j])))
+        def compare(i: int, j: int) -> int:
+            return compare_keys(self.get(i), self.get(j))
+
+        order = sorted(usable, key=functools.cmp_to_key(compare))
         self.rank = np.full(len(self.records), len(self.records), dtype=np.int64)
         self.rank[order] = np.arange(len(order))
         self.order = tuple(order)
-        lo = np.array([self.records[i].world_lo for i in usable]).reshape(-1, 3)
-        hi = np.array([self.records[i].world_hi for i in usable]).reshape(-1, 3)
+        lo = np.array([self.get(i).world_lo for i in usable]).reshape(-1, 3)
+        hi = np.array([self.get(i).world_hi for i in usable]).reshape(-1, 3)
         self._lo, self._hi = lo, hi
         self._grid = ProbeGrid(lo, hi)
+
+    def get(self, i: int) -> EngineProbe:
+        """The mapped probe ``i`` (one the engine takes part: see ``usable``)."""
+        record = self.records[i]
+        if record is None:
+            raise ValueError(f"{self.probes.volumes[i].path} takes no part in this rule")
+        return record
 
     def overlapping(self, lo: np.ndarray, hi: np.ndarray) -> list[int]:
         """Probe indices (into the ProbeSet) whose bounds meet [lo, hi], in the engine's order."""
@@ -228,7 +239,7 @@ class EngineRule:
         if not kept:
             return np.zeros((n, len(records))), np.ones(n)
         if len(kept) == len(records):
-            return self.kernel(np.asarray(points), records)
+            return self.kernel(np.asarray(points), kept)
         w, sky = self.kernel(np.asarray(points), kept)
         full = np.zeros((n, len(records)))
         full[:, [i for i, r in enumerate(records) if r is not None]] = w
@@ -241,7 +252,7 @@ class EngineRule:
         candidates = es.overlapping(surface.lo, surface.hi)
         if not candidates:
             return ()
-        w, sky = self.kernel(np.asarray(surface.points), [es.records[i] for i in candidates])
+        w, sky = self.kernel(np.asarray(surface.points), [es.get(i) for i in candidates])
         used = w.max(axis=0) > 0 if len(w) else np.zeros(len(candidates), bool)
         chosen = [i for i, keep in zip(candidates, used, strict=True) if keep]
         if max_probes is None or len(chosen) <= max_probes:
@@ -249,6 +260,62 @@ class EngineRule:
                            np.ascontiguousarray(w[:, used]), sky)
         return tuple(chosen[:max_probes])
 
+    def explain(self, surface: Surface, probes: ProbeSet, max_probes: int | None,
+                areas: dict[int, float]) -> Choice:
+        """Every candidate in the rule's order, the key that put it ahead of the next, and
+        why one is not bound (``areas`` is not used: no §9 rule ranks by area)."""
+        es = engine_set(probes, self.name, self.mapper)
+        order = es.overlapping(surface.lo, surface.hi)
+        n = len(surface.points)
+        raw = self.kernel(np.asarray(surface.points), [es.get(i) for i in order])[0] \
+            if order else np.zeros((n, 0))
+        chosen = self.select(surface, probes, max_probes)
+        w, sky = self.weigh(surface.points, [probes.volumes[i] for i in chosen])
+        max_w = {i: float(w[:, s].max(initial=0.0)) for s, i in enumerate(chosen)}
+        placements = []
+        for pos, i in enumerate(order):
+            if pos + 1 < len(order):
+                j = order[pos + 1]
+                key, words = order_reason(self.name, es.get(i), es.get(j))
+                words = f"{words} (ahead of {probes.volumes[j].path})"
+            else:
+                key, words = "-", "last candidate"
+            if i not in chosen:
+                words += ("; no weight at any point" if not raw[:, pos].max(initial=0.0) > 0
+                          else "; beyond --max-probes")
+            placements.append(Placement(i, key, words, max_w.get(i, 0.0)))
+        return Choice(tuple(placements), tuple(chosen), sky, (FILL[self.name],))
+
     def probe_issues(self, probes: ProbeSet) -> list[VolumeIssue]:
         """Probes the engine leaves out or reads differently than authored, with why."""
         return list(engine_set(probes, self.name, self.mapper).issues)
+
+
+# The names of each rule's order keys, in EngineProbe.keys order (the path comes last).
+KEY_NAMES = {"hdrp": ("importance", "volume", "shape"), "godot": ("half-diagonal",),
+             "eevee": ("volume", "centre x", "centre y", "centre z"), "bevy": ()}
+FILL = {
+    "hdrp": "hdrp fills front to back: each probe takes min(w, 1 − H) of what is left "
+            "(w = smoothstep(α)·weight); the sky takes 1 − H",
+    "godot": "godot adds what exceeds the running maximum: w = max(0, b − A); the sky takes 1 − A",
+    "eevee": "eevee picks one probe per sample; the bake writes the expectation, "
+             "max(0, s − the best earlier score), and the world probe (sky) takes 1 − max s",
+    "bevy": "bevy sums its probes (the order only names slots): the environment takes 1 − T "
+            "while T < 0.9999, else every weight is divided by T",
+}
+
+
+def order_reason(rule: str, a: EngineProbe, b: EngineProbe) -> tuple[str, str]:
+    """(key, words) for why ``a`` comes before ``b`` in the rule's order."""
+    names = KEY_NAMES[rule]
+    for i, (name, x, y) in enumerate(zip(names, a.keys, b.keys, strict=True)):
+        if same_size(x, y):
+            continue
+        if name == "importance":
+            words = f"importance {-x:g} > {-y:g}"
+        elif name == "shape":
+            words = "sphere before box"
+        else:
+            words = f"{name} {x:.4g} < {y:.4g}"
+        return name, ("tie on " + ", ".join(names[:i]) + "; " if i else "") + words
+    return "path", ("tie on every key; path" if names else "by path (order-free sum)")
