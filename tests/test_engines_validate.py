@@ -100,3 +100,16 @@ def test_inspect_orders_hdrp_by_importance_then_volume(tmp_path, capsys):
     first, second = json.loads(capsys.readouterr().out)["candidates"]
     assert (first["probe"], first["decidedBy"]) == ("/World/Small", "volume")
     assert second["probe"] == "/World/Big"
+
+
+def test_an_explicit_scale_with_an_engine_rule_is_a_usage_error():
+    # --scale is parsed elsewhere with default None; the check sees whether it was given.
+    from argparse import Namespace
+
+    from usdprobe.cli.app import _rotation
+    from usdprobe.errors import UsageError
+
+    assert _rotation(Namespace(rule="hdrp", rotation=None, scale=None)) == "ignore"
+    assert _rotation(Namespace(rule="urp", rotation="honor", scale="ignore")) == "honor"
+    with pytest.raises(UsageError, match="--scale does not apply to rule bevy"):
+        _rotation(Namespace(rule="bevy", rotation=None, scale="ignore"))

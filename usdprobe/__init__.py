@@ -8,13 +8,16 @@ Architecture: folders are the pipeline's stages, and imports run downward only
                      └──────── bake/ ───────┘   validation/  preview/  live/  cli/
 
 * ``core/`` (pure numpy, never pxr): probe ``volumes``, the probe ``weights``, the rule
-  registry ``rules`` with the URP rules in ``urp`` (each rule selects, weighs and explains
-  its ``choice``), ``selection``/``broadphase``/``area`` (candidates and their ranking),
+  registry ``rules`` with the URP rules in ``urp`` and the SPEC §9 engine rules in
+  ``engines/`` (``hdrp``, ``godot``, ``eevee``, ``bevy`` on a shared ``mapping``; each rule
+  selects, weighs and explains its ``choice``), ``probe_fields`` (a probe as authored),
+  ``selection``/``broadphase``/``area`` (candidates and their ranking),
   ``surface``/``topology``, and texture mode's ``rasterise``/``padding``.
 * ``source/``: the only code that reads a stage. ``kinds`` is the one enumeration of bake
   item kinds; ``items.read_item`` turns an item and a ``Frame`` into the surfaces the rules
   weigh — the bake, fingerprints, inspect, preview and validation all read items through it;
-  ``scene`` walks the stage and reads probes, meshes and skinning, ``instances`` the
+  ``scene`` walks the stage and reads probes (``probe_fields`` their §9 properties), meshes
+  and skinning, ``instances`` the
   prototypes of native instances and PointInstancers, ``cubemap`` the probes' images.
 * ``sink/``: the only code that writes: ``binding`` (ReflectionProbeBindingAPI opinions),
   ``texture_file`` (OpenEXR), ``layers`` (output layers, atomic saves), ``carry`` (bindings
@@ -23,7 +26,8 @@ Architecture: folders are the pipeline's stages, and imports run downward only
   ``bake`` command does), ``executors`` (``--jobs``, dask), ``texture`` (texture mode),
   ``fingerprints``/``incremental`` (``--incremental``), ``recorded`` (options stored in the
   output), ``report``.
-* ``validation/``: ``findings`` (records), ``checks`` (RP001… in one registry), ``files``
+* ``validation/``: ``findings`` (records), ``checks`` (RP001… in one registry;
+  ``engine_checks`` adds RP016–RP019), ``files``
   (validating files), ``usd_registry`` (the same checks as UsdValidation validators).
 * ``preview/``: ``explain`` (``inspect``), ``layer`` (the preview layer) with ``palette``,
   ``picture``, ``radiance``, ``cubefaces`` and ``colourspaces``.

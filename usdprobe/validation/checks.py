@@ -1,5 +1,6 @@
-"""The SPEC §7 checks RP001–RP014: small functions in one registry, each docstring its user-facing
-description (shown by UsdValidation as the validator's doc and in the README).
+"""The SPEC §7 checks RP001–RP014 (and, from `engine_checks`, §9's RP016–RP019): small
+functions in one registry, each docstring its user-facing description (shown by UsdValidation
+as the validator's doc and in the README).
 
 A check looks at one prim (a probe, a binding or a renderable mesh) and yields
 ``(path, message)`` pairs; `run_check` turns them into `Finding` records and turns an exception
