@@ -268,3 +268,21 @@ def test_live_refresh_after_section_9_edits_equals_a_full_bake():
         a, b = weights_of(stage.GetPrimAtPath(path)), weights_of(full.GetPrimAtPath(path))
         assert a[0] == b[0]
         np.testing.assert_allclose(a[1], b[1], atol=1e-7)
+
+
+@pytest.mark.parametrize("rule,lamp_segments", [("hdrp", 144), ("eevee", 144), ("godot", 12),
+                                                ("urp", 12)])
+def test_preview_guides_draw_the_rules_volume(tmp_path, rule, lamp_segments):
+    out = tmp_path / "preview.usda"
+    assert main(["preview", str(SAMPLE), "-o", str(out), "--rule", rule]) == 0
+    stage = Usd.Stage.Open(str(out))
+    lamp = UsdGeom.BasisCurves(stage.GetPrimAtPath("/World/Probes/Lamp").GetChildren()[0])
+    assert len(lamp.GetCurveVertexCountsAttr().Get()) == lamp_segments  # rings or box edges
+    corner = UsdGeom.BasisCurves(stage.GetPrimAtPath("/World/Probes/Corner").GetChildren()[0])
+    local = np.array(corner.GetPointsAttr().Get())
+    centre = (local.min(axis=0) + local.max(axis=0)) / 2
+    # Corner: boxOffset (0.5, 0, 0) under x-scale 1.5; eevee ignores it, hdrp moves the box
+    # 0.5 world units (1/3 local), godot 0.5 local units.
+    expected = {"hdrp": 0.5 / 1.5, "eevee": 0.0, "godot": 0.5}.get(rule)
+    if expected is not None:
+        assert centre == pytest.approx((expected, 0, 0), abs=1e-5)

@@ -18,6 +18,7 @@ import numpy as np
 from ..errors import UsageError
 from .choice import Choice, Placement
 from .engines import bevy, eevee, godot, hdrp
+from .engines.mapping import guide_segments as engine_guide_segments
 from .selection import ProbeSet
 from .surface import Surface
 from .urp import (  # noqa: F401  (re-exported: the URP kernels' public names)
@@ -121,6 +122,14 @@ ENGINE_RULE_OBJECTS = {m.RULE.name: m.RULE for m in (hdrp, godot, eevee, bevy)}
 for _engine in ENGINE_RULE_OBJECTS.values():
     RULES[_engine.name] = Rule(_engine.name, ENGINE_RULES[_engine.name], _engine.select,
                                _engine.weigh, _engine.explain, _engine.probe_issues)
+
+
+def guide_segments(volume: ProbeVolume, rule: str) -> np.ndarray | None:
+    """World segments (m, 2, 3) drawing the volume an engine rule weighs (None: a urp rule,
+    whose volume is the ProbeVolume's box, or a probe the rule leaves out)."""
+    engine = ENGINE_RULE_OBJECTS.get(rule)
+    record = engine.records([volume])[0] if engine is not None and volume.fields else None
+    return None if record is None else engine_guide_segments(record)
 
 
 def reach_bounds(volume: ProbeVolume) -> tuple[np.ndarray, np.ndarray]:

@@ -32,6 +32,7 @@ from pxr import Ar, Sdf, Usd, UsdGeom, UsdLux, Vt
 
 from ..bake.run import BakeOptions, bake_stage
 from ..core.area import area_weighted_mean
+from ..core.rules import guide_segments
 from ..core.volumes import ProbeVolume
 from ..errors import UnreadablePrimError
 from ..source.cubemap import CubemapError, cubemap_asset, read_cubemap
@@ -270,20 +271,24 @@ def _author_display_color(prim: Usd.Prim, colours: np.ndarray, interpolation: st
 
 
 def _author_guide(stage: Usd.Stage, volume: ProbeVolume, colour: np.ndarray, space: str,
-                  time: Usd.TimeCode, xforms: UsdGeom.XformCache) -> str | None:
+                  time: Usd.TimeCode, xforms: UsdGeom.XformCache, rule: str = "urp") -> str | None:
     probe = stage.GetPrimAtPath(volume.path)
     if not probe or probe.IsInstanceProxy():
         return None
     matrix = np.array(xforms.GetLocalToWorldTransform(probe))
     # The guide sits under the probe's transform: draw the bake's world volume in its local space
-    # (for --rotation ignore that is the world-aligned box, whatever the probe's rotation).
-    corners = np.c_[box_corners(volume), np.ones(8)] @ np.linalg.inv(matrix)
-    corners = corners[:, :3]
-    a, b = np.array([(i, i | bit) for i in range(8) for bit in (1, 2, 4) if not i & bit]).T
-    points = np.stack([corners[a], corners[b]], axis=1).reshape(-1, 3)
+    # (for --rotation ignore that is the world-aligned box, whatever the probe's rotation; an
+    # engine rule's own volume, spheres as rings, SPEC §9).
+    segments = guide_segments(volume, rule)
+    if segments is None:
+        corners = box_corners(volume)
+        a, b = np.array([(i, i | bit) for i in range(8) for bit in (1, 2, 4) if not i & bit]).T
+        segments = np.stack([corners[a], corners[b]], axis=1)
+    world = segments.reshape(-1, 3)
+    points = (np.c_[world, np.ones(len(world))] @ np.linalg.inv(matrix))[:, :3]
     curves = UsdGeom.BasisCurves.Define(stage, Sdf.Path(volume.path).AppendChild(GUIDE_NAME))
     curves.CreateTypeAttr(UsdGeom.Tokens.linear)
-    curves.CreateCurveVertexCountsAttr(Vt.IntArray([2] * len(a)))
+    curves.CreateCurveVertexCountsAttr(Vt.IntArray([2] * len(segments)))
     curves.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(points.astype(np.float32)))
     curves.CreateWidthsAttr(Vt.FloatArray([GUIDE_WIDTH]))
     curves.SetWidthsInterpolation(UsdGeom.Tokens.constant)
@@ -342,7 +347,7 @@ def preview_stage(stage: Usd.Stage, options: PreviewOptions | None = None) -> Pr
     for volume in probes.volumes if options.guides else ():
         space = rendering_space(stage.GetPrimAtPath(volume.path))
         colour = colourer.palette(space)[volume.path]
-        guide = _author_guide(stage, volume, colour, space, code, xforms)
+        guide = _author_guide(stage, volume, colour, space, code, xforms, options.bake.rule)
         if guide:
             report.guides.append(guide)
         else:

@@ -47,7 +47,8 @@ def map_probe(volume: ProbeVolume, f: ProbeFields) -> tuple[EngineProbe | None, 
     falloff = np.full(3, f.falloff) if f.falloff is not None else f.blend_distance / size
     params = {"inv_size": 1.0 / size, "inv_ramp": 1.0 / (2.0 * np.maximum(falloff, MIN_FALLOFF))}
     reach = box_reach(frame.axes, size / 2)
-    return EngineProbe(volume.path, frame.translation, frame.axes, reach, (), params), issues
+    return EngineProbe(volume.path, frame.translation, frame.axes, reach, (), params,
+                       size / 2), issues
 
 
 def raw_weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> np.ndarray:

@@ -57,7 +57,7 @@ def map_probe(volume: ProbeVolume, f: ProbeFields) -> tuple[EngineProbe | None, 
               "sphere": float(f.sphere)}
     reach = ellipsoid_reach(frame.axes, half) if f.sphere else box_reach(frame.axes, half)
     keys = (float(np.prod(half)), *map(float, centre))
-    return EngineProbe(volume.path, centre, frame.axes, reach, keys, params), \
+    return EngineProbe(volume.path, centre, frame.axes, reach, keys, params, half, f.sphere), \
         offset_ignored(volume, f, NAME)
 
 

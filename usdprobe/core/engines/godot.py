@@ -48,7 +48,8 @@ def map_probe(volume: ProbeVolume, f: ProbeFields) -> tuple[EngineProbe | None, 
     params = {"inv_scale": 1.0 / frame.scale, "extents": extents, "blend": f.blend_distance}
     keys = (float(np.linalg.norm(extents)),)  # |size/2| in node-local units, smaller first
     reach = box_reach(frame.axes, frame.scale * extents)
-    return EngineProbe(volume.path, centre, frame.axes, reach, keys, params), issues
+    return EngineProbe(volume.path, centre, frame.axes, reach, keys, params,
+                       frame.scale * extents), issues
 
 
 def blends(points: np.ndarray, probes: Sequence[EngineProbe]) -> np.ndarray:

@@ -62,6 +62,8 @@ class EngineProbe:
     reach: np.ndarray  # (3,) world half-size of its axis-aligned bounds (broadphase)
     keys: tuple[float, ...]  # order key, ascending; equal within relative 1e-6; path last
     params: dict = field(default_factory=dict)
+    half: np.ndarray | None = None  # (3,) world half-extents (box) or semi-axes, for guides
+    round: bool = False  # a sphere or ellipsoid (``half`` its semi-axes)
 
     @property
     def world_lo(self) -> np.ndarray:
@@ -319,3 +321,24 @@ def order_reason(rule: str, a: EngineProbe, b: EngineProbe) -> tuple[str, str]:
             words = f"{name} {x:.4g} < {y:.4g}"
         return name, ("tie on " + ", ".join(names[:i]) + "; " if i else "") + words
     return "path", ("tie on every key; path" if names else "by path (order-free sum)")
+
+
+GUIDE_RING_SEGMENTS = 48
+
+
+def guide_segments(probe: EngineProbe) -> np.ndarray:
+    """World line segments (m, 2, 3) that draw the volume: a box's 12 edges, or an
+    ellipsoid's three principal rings."""
+    half = probe.half if probe.half is not None else probe.reach
+    if not probe.round:
+        bits = np.array([[(i >> a) & 1 for a in range(3)] for i in range(8)], dtype=np.float64)
+        corners = probe.centre + ((2 * bits - 1) * half) @ probe.axes
+        a, b = np.array([(i, i | bit) for i in range(8) for bit in (1, 2, 4) if not i & bit]).T
+        return np.stack([corners[a], corners[b]], axis=1)
+    theta = np.linspace(0, 2 * np.pi, GUIDE_RING_SEGMENTS + 1)
+    rings = []
+    for u, v in ((0, 1), (1, 2), (0, 2)):
+        ring = (probe.centre + np.outer(np.cos(theta) * half[u], probe.axes[u])
+                + np.outer(np.sin(theta) * half[v], probe.axes[v]))
+        rings.append(np.stack([ring[:-1], ring[1:]], axis=1))
+    return np.concatenate(rings)
