@@ -229,7 +229,22 @@ def test_plugin_commands_with_a_stand_in_for_usdview(tmp_path):
     lines = {line.split(" ", 1)[0]: line.split(" ", 1)[1] for line in proc.stdout.splitlines()
              if line.startswith(("MENU ", "STATUS ", "SELECTION "))}
     menu, status, selection = lines["MENU"], lines["STATUS"], lines["SELECTION"]
-    assert menu == str(["usdprobe.liveBake", "usdprobe.refresh", "-", "usdprobe.showVolumes",
+    assert menu == str(["usdprobe.liveBake", "usdprobe.refresh", "usdprobe.nextRule", "-",
+                        "usdprobe.showVolumes",
                         "usdprobe.colourWeights", "-", "usdprobe.explain", "usdprobe.validation.files"])
     assert "live bake of 10 prim(s)" in status and "re-baked" in status
     assert "/World/Probes/Left" in selection  # RP010 is reported on the room's Left/Right pair
+
+
+def test_the_rule_picker_rebakes_live_with_the_next_rule(room):
+    session = ProbeSession(room)
+    session.start_live()
+    session.show_volumes(True)
+    first = session.use_rule("hdrp")
+    assert session.options.rule == "hdrp" and session.live.options.rule == "hdrp"
+    assert "/World/Room/Floor" in first.rebaked
+    floor = room.GetPrimAtPath("/World/Room/Floor")
+    assert floor.GetAttribute("reflectionProbe:rule").Get() == "hdrp"
+    result, _ = session.validate()  # for the session's rule: hdrp ignores the Sofa rig's scale
+    assert {f.path for f in result.findings if f.code == "RP011"} == {"/World/Probes/SofaRig/Sofa"}
+    session.close()

@@ -10,11 +10,12 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager, nullcontext
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from pxr import Sdf, Usd
 
 from ..bake.run import BakeOptions
+from ..core.rules import get_rule
 from ..errors import UsageError
 from ..preview.explain import explain_prim
 from ..preview.layer import GUIDE_NAME, PreviewOptions, preview_stage
@@ -137,11 +138,12 @@ def _probe_text(path: str, items) -> str:
     return "\n".join(lines)
 
 
-def validate_text(stage: Usd.Stage, rotation: str = "ignore") -> tuple[ValidationResult, str]:
+def validate_text(stage: Usd.Stage, rotation: str = "ignore",
+                  rule: str | None = None) -> tuple[ValidationResult, str]:
     """Run the RP checks and the stock validators on the composed stage (the session layer's
     bindings included); returns the result and its text report."""
     name = stage.GetRootLayer().identifier
-    findings, notes = validate_stage(stage, name, CheckOptions(rotation=rotation))
+    findings, notes = validate_stage(stage, name, CheckOptions(rotation=rotation, rule=rule))
     result = ValidationResult(files=[name], findings=findings, cubemaps=notes)
     return result, text_report(result)
 
@@ -205,11 +207,26 @@ class ProbeSession:
     def _own_writes(self):
         return self.live.own_writes() if self.live is not None else nullcontext()
 
+    def use_rule(self, rule: str) -> Refresh | None:
+        """Bake with ``rule`` from now on (the menu's rule picker): a live bake restarts with
+        it, and shown colours and guides are redrawn; returns the restarted live bake's first
+        refresh, if one was running."""
+        get_rule(rule)
+        self.options = replace(self.options, rule=rule)
+        result = None
+        if self.live is not None:
+            result = self.start_live(self.live.on_dirty)
+        if self.volumes_shown:
+            self.show_volumes(True)
+        if self.colours_shown:
+            self.show_colours(True)
+        return result
+
     def explain(self, paths: Iterable[str]) -> str:
         return explain_selection(self.stage, paths, self.options)
 
     def validate(self) -> tuple[ValidationResult, str]:
-        return validate_text(self.stage, self.options.rotation)
+        return validate_text(self.stage, self.options.rotation, self.options.rule)
 
     def close(self) -> None:
         self.stop_live()

@@ -31,6 +31,8 @@ COMMANDS = (
     ("usdprobe.liveBake", "Live Bake (Session Layer)", "toggle_live",
      "Bake probe weights into the session layer and keep them current while the stage is edited"),
     ("usdprobe.refresh", "Refresh Now", "refresh", "Re-bake what the edits since the last refresh dirtied"),
+    ("usdprobe.nextRule", "Next Rule", "next_rule",
+     "Switch to the next engine rule (urp, urp-forward-plus, hdrp, godot, eevee, bevy)"),
     None,
     ("usdprobe.showVolumes", "Show Probe Volumes", "toggle_volumes",
      "Outline every probe's volume with a guide prim in the session layer"),
@@ -40,7 +42,7 @@ COMMANDS = (
     ("usdprobe.explain", "Explain Selection", "explain_selection",
      "Print why the selected prims bind the probes they bind (usdprobe inspect)"),
     ("usdprobe.validation.files", "Validate Stage", "validate_stage",
-     "Run the usdprobe checks (RP001-RP014) and select the prims with findings"),
+     "Run the usdprobe checks (RP001-RP019) and select the prims with findings"),
 )
 
 

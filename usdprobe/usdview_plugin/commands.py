@@ -96,3 +96,16 @@ def validate_stage(usdviewApi) -> None:
             prim = usdviewApi.stage.GetPrimAtPath(path)
             if prim:
                 usdviewApi.AddPrimToSelection(prim)
+
+
+def next_rule(usdviewApi) -> None:
+    """The rule picker: switch to the next registered rule (urp → urp-forward-plus → hdrp →
+    godot → eevee → bevy → urp); a live bake, colours and guides follow it."""
+    from usdprobe.core.rules import RULES
+
+    session = _session(usdviewApi)
+    names = list(RULES)
+    rule = names[(names.index(session.options.rule) + 1) % len(names)]
+    session.use_rule(rule)
+    _status(usdviewApi, f"usdprobe: rule {rule} ({RULES[rule].description})")
+    usdviewApi.UpdateViewport()
