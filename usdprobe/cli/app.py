@@ -41,6 +41,13 @@ def _run_bake(args: argparse.Namespace) -> int:
                           mode=args.mode, texture_size=args.texture_size, uv=args.uv,
                           padding=args.padding, jobs=args.jobs, executor=args.executor,
                           scheduler=args.scheduler)
+    if args.tile is not None:
+        from ..bake.tiles import bake_tiled
+
+        if args.in_place or args.incremental:
+            raise UsageError("--tile writes a new output layer; drop --in-place and --incremental")
+        report = bake_tiled(args.input, args.output, options, args.tile, workers=args.jobs)
+        return _print_bake_report(report, args)
     bar = None if args.quiet else ProgressBar("baking")
     try:
         report = bake_file(args.input, args.output, in_place=args.in_place, options=options,
@@ -49,6 +56,10 @@ def _run_bake(args: argparse.Namespace) -> int:
     finally:
         if bar:
             bar.close()
+    return _print_bake_report(report, args)
+
+
+def _print_bake_report(report, args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(report.to_json(), indent=2))
     elif not args.quiet:
@@ -128,6 +139,16 @@ def _frame_time(text: str) -> float:
         raise argparse.ArgumentTypeError(f"time {text!r} is not a number (e.g. 1 or 24.5)") from None
 
 
+def _tile_size(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"tile size {text!r} is not a number > 0 (stage units)")
+    return value
+
+
 def _count(text: str) -> int:
     try:
         value = int(text)
@@ -194,6 +215,10 @@ def build_parser() -> argparse.ArgumentParser:
     bake.add_argument("--padding", type=_count, default=4, metavar="TEXELS",
                       help="texture mode: texels filled around UV islands from the nearest covered "
                            "texel (default 4)")
+    bake.add_argument("--tile", type=_tile_size, default=None, metavar="SIZE",
+                      help="bake by ground-plane tiles of SIZE stage units, each an independent "
+                           "job (--jobs N local processes, or --executor dask), stitched into "
+                           "OUTPUT (docs/distributed.md)")
     bake.add_argument("--jobs", type=_positive_int, default=1, metavar="N",
                       help="weigh prims in N processes (default 1); the results are identical")
     bake.add_argument("--executor", default="process", metavar="NAME",

@@ -1,0 +1,173 @@
+"""Baking by spatial tiles: each tile of the ground plane is baked by an independent job into
+its own layer, and the tiles are stitched into the one output layer (docs/distributed.md).
+
+A bake item belongs to the tile that holds the centre of its world bounds, so every item is
+in exactly one tile. A binding depends only on the item and the probes (SPEC §4), and every
+tile job reads the whole probe set, so each tile bakes its items exactly as a one-machine
+bake does and the stitched layer equals it. Jobs run in local processes or on a
+dask.distributed scheduler; each opens the input itself (workers must see the same files at
+the same paths) and writes ``OUTPUT-stem.tiles/tile_I_J.usdc``; the parent only lists items,
+then copies each baked prim's opinions from the tile layers into the output.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import shutil
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pxr import Usd, UsdGeom
+
+from ..errors import UsageError
+from ..sink.layers import (
+    check_output_path,
+    open_layer,
+    open_stage,
+    output_layer,
+    save_output,
+)
+from ..sink.stitch import stitch
+from ..source.items import read_frames
+from .recorded import OPTIONS_KEY, options_record
+from .report import BakedPrim, BakeReport, Note
+from .run import BakeOptions, bake_stage
+
+
+@dataclass(frozen=True, slots=True)
+class TileJob:
+    """One tile: its key, the items it bakes, and where its layer goes."""
+
+    key: tuple[int, int]
+    paths: tuple[str, ...]
+    layer: str
+
+
+def tile_of(centre: np.ndarray, size: float, up: str) -> tuple[int, int]:
+    """The ground-plane tile (i, j) holding ``centre``: x and z for a Y-up stage, x and y for Z-up."""
+    ground = (centre[0], centre[2]) if up == "Y" else (centre[0], centre[1])
+    return int(np.floor(ground[0] / size)), int(np.floor(ground[1] / size))
+
+
+def plan_tiles(stage: Usd.Stage, options: BakeOptions, size: float,
+               folder: Path) -> tuple[list[TileJob], list[Note]]:
+    """The items of ``stage`` grouped by tile (bounds from USD's BBoxCache: authored extents
+    where present, so the parent does not read every point), and the prims the walk skips."""
+    from ..source.scene import composition_problems, renderable_prims
+
+    codes = options.time_codes()
+    items, skipped = renderable_prims(stage, codes[0], codes[1:])
+    cache = UsdGeom.BBoxCache(codes[0], [UsdGeom.Tokens.default_, UsdGeom.Tokens.render])
+    groups: dict[tuple[int, int], list[str]] = {}
+    up = str(UsdGeom.GetStageUpAxis(stage))
+    for item in items:
+        box = cache.ComputeWorldBound(item.prim).ComputeAlignedRange()
+        centre = np.zeros(3) if box.IsEmpty() else (np.array(box.GetMin()) + np.array(box.GetMax())) / 2
+        groups.setdefault(tile_of(centre, size, up), []).append(item.path)
+    jobs = [TileJob(key, tuple(paths), str(folder / f"tile_{key[0]}_{key[1]}.usdc"))
+            for key, paths in sorted(groups.items())]
+    return jobs, [Note(s.path, s.reason) for s in [*skipped, *composition_problems(stage)]]
+
+
+def bake_tile(input: str, options: BakeOptions, job: TileJob) -> dict:
+    """Bake one tile's items into its own layer (runs in a worker); returns its report as JSON."""
+    import usdprobe  # noqa: F401  registers the schemas in a fresh worker
+
+    layer = open_layer(input)
+    target = output_layer(layer, job.layer)
+    stage = open_stage(target)
+    report = bake_stage(stage, dataclasses.replace(options, jobs=1, executor="process"),
+                        paths=set(job.paths))
+    del stage
+    save_output(target, layer, job.layer)
+    return report.to_json()
+
+
+def _run_local(input: str, options: BakeOptions, jobs: list[TileJob], workers: int) -> Iterator[dict]:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    context = multiprocessing.get_context("forkserver")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        for future in [pool.submit(bake_tile, input, options, job) for job in jobs]:
+            yield future.result()
+
+
+def _run_dask(input: str, options: BakeOptions, jobs: list[TileJob], scheduler: str) -> Iterator[dict]:
+    try:
+        from distributed import Client
+    except ImportError:
+        raise UsageError("the dask executor needs dask.distributed: pip install "
+                         "'usdprobe[dask]'") from None
+    try:
+        client = Client(scheduler, timeout="10s")
+    except OSError as exc:
+        raise UsageError(f"cannot reach the dask scheduler at {scheduler}: {exc}") from None
+    with client:
+        futures = client.map(bake_tile, [input] * len(jobs), [options] * len(jobs), jobs, pure=False)
+        for future in futures:
+            yield future.result()
+
+
+def bake_tiled(input: str, output: str, options: BakeOptions, tile_size: float,
+               workers: int = 2) -> BakeReport:
+    """Bake ``input`` into ``output`` tile by tile (``tile_size`` in stage units) with
+    ``options.executor`` (local processes, ``workers`` of them, or dask at
+    ``options.scheduler``); the output equals a one-machine bake's (without fingerprints:
+    a tiled output is not an ``--incremental`` PREVIOUS)."""
+    if not tile_size > 0 or not np.isfinite(tile_size):
+        raise UsageError(f"tile size {tile_size} must be a finite number > 0 (stage units)")
+    if options.mode == "texture":
+        raise UsageError("a tiled bake is vertex mode only; bake textures without --tile")
+    if options.instancing == "uninstance":
+        raise UsageError("a tiled bake keeps instancing; use --instancing per-instance")
+    options.validate()
+    check_output_path(output, input)
+    folder = Path(output).resolve().with_name(Path(output).stem + ".tiles")
+    layer = open_layer(input)
+    stage = open_stage(layer)
+    jobs, walk_skipped = plan_tiles(stage, options, tile_size, folder)
+    frames = read_frames(stage, options.time_codes(), options.rotation)
+    probes = list(dict.fromkeys(v.path for f in frames for v in f.probes.volumes))
+    del stage, frames
+    folder.mkdir(exist_ok=True)
+    try:
+        if options.executor == "dask":
+            reports = list(_run_dask(input, options, jobs, str(options.scheduler)))
+        else:
+            reports = list(_run_local(input, options, jobs, max(1, workers)))
+        target = output_layer(layer, output)
+        report = _merged_report(reports, options)
+        report.probes = probes
+        report.skipped[:0] = walk_skipped
+        stitch(target, [j.layer for j in jobs], [b.path for b in report.baked])
+        data = dict(target.customLayerData)
+        data[OPTIONS_KEY] = options_record(options)
+        target.customLayerData = data
+        save_output(target, layer, output)
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+    report.input, report.output = input, output
+    report.notes.append(f"baked in {len(jobs)} tile(s) of {tile_size:g} stage units by the "
+                        f"{options.executor} executor (process {os.getpid()} stitched them)")
+    return report
+
+
+def _merged_report(reports: list[dict], options: BakeOptions) -> BakeReport:
+    merged = BakeReport(options.rule, options.rotation,
+                        "earliest" if options.time is None else options.time)
+    if options.frames is not None:
+        merged.time, merged.frames = "frames", list(options.frames)
+    for r in reports:
+        merged.baked.extend(BakedPrim(p["path"], p["kind"], p["points"], tuple(p["probes"]),
+                                      p["interpolation"], p.get("texture")) for p in r["prims"])
+        merged.skipped.extend(Note(s["path"], s["reason"]) for s in r["skipped"])
+        for key, notes in (("excluded", merged.probes_excluded), ("warnings", merged.probe_warnings)):
+            for n in r["probes"][key]:
+                if all(m.path != n["path"] for m in notes):
+                    notes.append(Note(n["path"], n["reason"]))
+    merged.baked.sort(key=lambda b: b.path)
+    return merged
