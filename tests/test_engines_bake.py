@@ -286,3 +286,16 @@ def test_preview_guides_draw_the_rules_volume(tmp_path, rule, lamp_segments):
     expected = {"hdrp": 0.5 / 1.5, "eevee": 0.0, "godot": 0.5}.get(rule)
     if expected is not None:
         assert centre == pytest.approx((expected, 0, 0), abs=1e-5)
+
+
+def test_tiled_bake_with_an_engine_rule_equals_the_one_machine_bake(tmp_path):
+    one, tiled = tmp_path / "one.usda", tmp_path / "tiled.usda"
+    assert main(["bake", str(SAMPLE), "-o", str(one), "--quiet", "--rule", "eevee"]) == 0
+    assert main(["bake", str(SAMPLE), "-o", str(tiled), "--quiet", "--rule", "eevee",
+                 "--tile", "4"]) == 0
+    a, b = Usd.Stage.Open(str(one)), Usd.Stage.Open(str(tiled))
+    for path in ("/World/Floor", "/World/Ball", "/World/Crates/A", "/World/Scatter"):
+        wa, wb = weights_of(a.GetPrimAtPath(path)), weights_of(b.GetPrimAtPath(path))
+        assert wa[0] == wb[0]
+        np.testing.assert_allclose(wa[1], wb[1], atol=1e-7)
+        np.testing.assert_allclose(wa[2], wb[2], atol=1e-7)
