@@ -299,3 +299,17 @@ def test_tiled_bake_with_an_engine_rule_equals_the_one_machine_bake(tmp_path):
         assert wa[0] == wb[0]
         np.testing.assert_allclose(wa[1], wb[1], atol=1e-7)
         np.testing.assert_allclose(wa[2], wb[2], atol=1e-7)
+
+
+def test_bake_reports_values_it_reads_otherwise(tmp_path, capsys):
+    stage = new_stage(tmp_path / "odd.usda")
+    add_probe(stage, "/World/P", (-5, -5, -5), (5, 5, 5), weight=1.5, falloff=2.0)
+    stage.GetPrimAtPath("/World/P").GetAttribute("reflectionProbe:shape").Set("cone")
+    add_grid(stage, "/World/Grid", 0, 4, 5, 0, 1, 2)
+    stage.Save()
+    assert main(["bake", str(tmp_path / "odd.usda"), "-o", str(tmp_path / "x.usda"), "--rule",
+                 "hdrp", "--json"]) == 0
+    warnings = {n["reason"] for n in json.loads(capsys.readouterr().out)["probes"]["warnings"]}
+    assert {"reflectionProbe:weight 1.5 is outside [0, 1]: baked clamped",
+            "reflectionProbe:falloff 2 is outside (0, 1]: baked clamped",
+            "reflectionProbe:shape is 'cone', neither box nor sphere: baked as box"} <= warnings

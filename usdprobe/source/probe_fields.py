@@ -8,7 +8,7 @@ import math
 import numpy as np
 from pxr import Usd
 
-from ..core.probe_fields import RADIUS_FALLBACK, WEIGHT_FALLBACK, ProbeFields
+from ..core.probe_fields import RADIUS_FALLBACK, SHAPES, WEIGHT_FALLBACK, ProbeFields
 from ..tokens import BLEND_NEGATIVE, BLEND_POSITIVE, FALLOFF, INTENSITY, RADIUS, SHAPE, WEIGHT
 
 # The schema's fallbacks of the §9 properties (None: no fallback, the rule derives a value).
@@ -77,3 +77,19 @@ def sphere_problem(fields: ProbeFields) -> str | None:
     if fields.sphere and not (math.isfinite(fields.radius) and fields.radius > 0):
         return f"{RADIUS} is {fields.radius:g}: a sphere probe's radius must be > 0"
     return None
+
+
+def value_problems(prim: Usd.Prim, time: Usd.TimeCode) -> list[str]:
+    """What the bake reads otherwise than authored (SPEC §9 RP019, for the bake report): an
+    unknown shape (read as box), weight outside [0, 1] and falloff outside (0, 1] (clamped)."""
+    problems = []
+    shape = _get(prim, SHAPE, time)
+    if str(shape) not in SHAPES:
+        problems.append(f"{SHAPE} is {str(shape)!r}, neither box nor sphere: baked as box")
+    weight = _float(prim, WEIGHT, time)
+    if weight is not None and not 0 <= weight <= 1:
+        problems.append(f"{WEIGHT} {weight:g} is outside [0, 1]: baked clamped")
+    falloff = _float(prim, FALLOFF, time)
+    if falloff is not None and not 0 < falloff <= 1:
+        problems.append(f"{FALLOFF} {falloff:g} is outside (0, 1]: baked clamped")
+    return problems

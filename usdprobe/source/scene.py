@@ -19,7 +19,7 @@ from ..core.volumes import VolumeIssue, probe_volume
 from ..errors import UnreadablePrimError
 from ..tokens import BINDING_API, PROBE_API  # noqa: F401  (re-exported for readers)
 from .kinds import BakeItem, ItemKind
-from .probe_fields import read_probe_fields, sphere_problem
+from .probe_fields import read_probe_fields, sphere_problem, value_problems
 
 # The schema's fallbacks (schema/schema.usda), used when an attribute has no value: the
 # registry supplies them too, but only when usdprobe was registered in time. A test keeps
@@ -119,6 +119,7 @@ def read_probes(stage: Usd.Stage, time: Usd.TimeCode, rotation: str,
         if problem := sphere_problem(fields):
             issues.append(VolumeIssue(path, problem, True))
             continue
+        issues.extend(VolumeIssue(path, why, False) for why in value_problems(prim, time))
         volume, issue = probe_volume(path, matrix, fields.urp_box_size(), offset,
                                      int(importance), float(blend), rotation, fields)
         if issue:
