@@ -114,8 +114,8 @@ def test_progress_bar_draws_only_on_a_terminal():
     (["bake", "{room}", "-o", "x.usda", "--rule", "unreal"],
      "unknown rule 'unreal'; available: urp, urp-forward-plus, hdrp, godot, eevee, bevy"),
     (["bake", "{room}", "-o", "x.usda", "--rule", "hdrp", "--rotation", "honor"],
-     "--rotation does not apply to rule hdrp: the SPEC §9 engine rules always honour the "
-     "probe's rotation (hdrp ignores its scale, the others apply it); drop --rotation"),
+     "--rotation does not apply to rule hdrp: the engine rules (hdrp, godot, eevee, bevy) always "
+     "honour the probe's rotation (hdrp ignores its scale, the others apply it); drop --rotation"),
     (["bake", "{room}", "-o", "x.usda", "--rotation", "yes"],
      "unknown rotation mode 'yes'; available: ignore, honor"),
     (["bake", "{room}"], "give either -o OUTPUT (a new layer over INPUT) or --in-place"),

@@ -34,9 +34,9 @@ def _rotation(args: argparse.Namespace) -> str:
     if rule in ENGINE_RULES:
         for flag in ("rotation", "scale"):
             if getattr(args, flag, None) is not None:
-                raise UsageError(f"--{flag} does not apply to rule {rule}: the SPEC §9 engine rules "
-                                 "always honour the probe's rotation (hdrp ignores its scale, the "
-                                 f"others apply it); drop --{flag}")
+                raise UsageError(f"--{flag} does not apply to rule {rule}: the engine rules "
+                                 "(hdrp, godot, eevee, bevy) always honour the probe's rotation "
+                                 f"(hdrp ignores its scale, the others apply it); drop --{flag}")
     return args.rotation or "ignore"
 
 

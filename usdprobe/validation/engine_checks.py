@@ -104,7 +104,8 @@ def box_offset_under_centred_rule(prim: Usd.Prim, facts: StageFacts) -> Iterator
 
 
 def engine_property_ignored(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
-    """A SPEC §9 property authored that the rule ignores (names it).
+    """An engine-rule property (radius, per-face blends, weight, falloff) authored that the rule
+    ignores (names it).
 
     Per-face blends and ``weight`` are read by ``hdrp`` only, ``falloff`` by ``eevee`` and
     ``bevy`` only, ``radius`` only when ``shape`` is ``sphere``.
