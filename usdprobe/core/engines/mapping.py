@@ -172,6 +172,7 @@ class EngineSet:
         self.issues = [issue for m in self.mapped for issue in m[1]]
         usable = [i for i, r in enumerate(self.records) if r is not None]
         self.usable = np.array(usable, dtype=np.int64)
+
         def compare(i: int, j: int) -> int:
             return compare_keys(self.get(i), self.get(j))
 
