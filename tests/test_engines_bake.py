@@ -313,3 +313,30 @@ def test_bake_reports_values_it_reads_otherwise(tmp_path, capsys):
     assert {"reflectionProbe:weight 1.5 is outside [0, 1]: baked clamped",
             "reflectionProbe:falloff 2 is outside (0, 1]: baked clamped",
             "reflectionProbe:shape is 'cone', neither box nor sphere: baked as box"} <= warnings
+
+
+@pytest.mark.parametrize("rule", ["urp", "hdrp"])
+def test_a_sphere_with_radius_zero_takes_no_part(tmp_path, capsys, rule):
+    stage = new_stage(tmp_path / "flat.usda")
+    add_probe(stage, "/World/S", (-5, -5, -5), (5, 5, 5), shape="sphere", radius=0.0)
+    add_grid(stage, "/World/Grid", 0, 4, 5, 0, 1, 2)
+    stage.Save()
+    assert main(["bake", str(tmp_path / "flat.usda"), "-o", str(tmp_path / "x.usda"), "--rule",
+                 rule, "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert [n["path"] for n in report["probes"]["excluded"]] == ["/World/S"]
+    assert "radius is 0" in report["probes"]["excluded"][0]["reason"]
+
+
+def test_urp_bakes_a_sphere_as_its_bounding_box_and_says_so(tmp_path, capsys):
+    stage = new_stage(tmp_path / "ball.usda")
+    add_probe(stage, "/World/S", (-5, -5, -5), (5, 5, 5), shape="sphere", radius=3.0)
+    add_grid(stage, "/World/Grid", 0, 5, 11, 0, 1, 3)
+    stage.Save()
+    assert main(["bake", str(tmp_path / "ball.usda"), "-o", str(tmp_path / "x.usda"),
+                 "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert any("bounding box (6 on each side)" in n["reason"] for n in report["probes"]["warnings"])
+    baked = Usd.Stage.Open(str(tmp_path / "x.usda"))
+    _, w, _ = weights_of(baked.GetPrimAtPath("/World/Grid"))
+    assert w[5, 0] == pytest.approx(0.5)  # x = 2.5: 0.5 inside the box's +X face, blend 1
