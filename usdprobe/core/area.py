@@ -215,18 +215,24 @@ class BoxAreas:
             soup_lo = np.array([tmin[a].min() for a in range(3)])
             soup_hi = np.array([tmax[a].max() for a in range(3)])
             all_finite = bool(np.isfinite(soup_lo).all() and np.isfinite(soup_hi).all())
-            finite = None if all_finite else np.isfinite(c).all(axis=(0, 1))
+            finite: np.ndarray = np.asarray(np.isfinite(c).all(axis=(0, 1))) if not all_finite \
+                else np.ones(m, bool)
             areas = _column_areas(c)  # per triangle, the same value whatever the batch
             for box in aligned:
                 lo, hi = self.volumes[box].lo, self.volumes[box].hi
+                cut_lo: list[int]
+                cut_hi: list[int]
                 if not all_finite:  # the general test, coordinate by coordinate
-                    cut_lo = cut_hi = range(3)
+                    cut_lo = cut_hi = [0, 1, 2]
                     inside = finite.copy()
                     outside = ~finite
                 else:  # only the faces that cut the bounds can fail a triangle
                     cut_lo = [a for a in range(3) if soup_lo[a] < lo[a]]
                     cut_hi = [a for a in range(3) if soup_hi[a] > hi[a]]
-                    inside = None if not (cut_lo or cut_hi) else np.ones(m, dtype=bool)
+                    if not (cut_lo or cut_hi):  # every triangle inside, none to clip
+                        self.lower[box] = self.upper[box] = float(areas.sum())
+                        continue
+                    inside = np.ones(m, dtype=bool)
                     outside = np.zeros(m, dtype=bool)
                 for a in cut_lo:
                     inside &= tmin[a] >= lo[a]
@@ -235,9 +241,6 @@ class BoxAreas:
                     inside &= tmax[a] <= hi[a]
                     outside |= tmin[a] > hi[a]
                 # The same sequence summed as this box alone would sum: identical rounding.
-                if inside is None:  # every triangle inside, none to clip
-                    self.lower[box] = self.upper[box] = float(areas.sum())
-                    continue
                 self.lower[box] = self.upper[box] = float(areas[inside].sum())
                 straddle = np.flatnonzero(~outside & ~inside)
                 if not len(straddle):

@@ -60,20 +60,24 @@ class Surface:
         if self._triangles is None:
             made = self.make_triangles() if self.make_triangles else np.zeros((0, 3), np.int64)
             object.__setattr__(self, "_triangles", made)
+            return made
         return self._triangles
 
     @property
     def triangle_corners(self) -> np.ndarray:
         """World triangles (m, 3, 3), gathered once (every tied candidate's area needs them)."""
         if self._corners is None:
-            object.__setattr__(self, "_corners", self.points[self.triangles])
+            corners = self.points[self.triangles]
+            object.__setattr__(self, "_corners", corners)
+            return corners
         return self._corners
 
     @property
     def corner_columns(self) -> np.ndarray:
         """World triangles as (3, 3, m) float64 [coordinate, corner] rows (what the area
         ranking computes in), gathered once by 1-D takes from the point columns."""
-        if self._columns is None:
+        columns = self._columns
+        if columns is None:
             # (3 corners, m) as intp: numpy converts int32 (USD's) indices on every take, 5×
             # slower than the gather itself.
             order = np.ascontiguousarray(np.asarray(self.triangles).T, dtype=np.intp)
@@ -81,4 +85,4 @@ class Surface:
             for axis in range(3):
                 columns[axis] = np.ascontiguousarray(self.points[:, axis]).take(order)
             object.__setattr__(self, "_columns", columns)
-        return self._columns
+        return columns

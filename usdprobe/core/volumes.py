@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .probe_fields import ProbeFields
+
 ROTATION_MODES = ("ignore", "honor")
 
 # Rows of a transform whose pairwise |cos| exceeds this are sheared (not a rotation).
@@ -32,6 +34,7 @@ class ProbeVolume:
     lo: np.ndarray  # (3,) box minimum in the frame
     hi: np.ndarray  # (3,) box maximum in the frame
     aligned: bool  # frame is the world frame (rotation ignored or none present)
+    fields: ProbeFields | None = None  # the probe as authored, for the SPEC §9 engine rules
     world_lo: np.ndarray = field(init=False)  # (3,) world AABB of the box
     world_hi: np.ndarray = field(init=False)
     volume: float = field(init=False)  # product of the three world sizes (CPU ranking key)
@@ -82,13 +85,15 @@ def probe_volume(
     importance: int,
     blend_distance: float,
     rotation: str = "ignore",
+    fields: ProbeFields | None = None,
 ) -> tuple[ProbeVolume | None, VolumeIssue | None]:
     """The world volume of a probe (SPEC §3) and, when there is one, what is wrong with it.
 
     ``matrix`` is the 4×4 local-to-world transform with row vectors, as Gf gives it.
     Policies: a box with a world size ≤ 0 (or NaN) on any axis is excluded and reported;
     a negative blend distance is excluded and reported; with ``rotation="honor"`` a
-    sheared transform is reported and its volume taken as with ``ignore``.
+    sheared transform is reported and its volume taken as with ``ignore``. ``fields`` (the
+    probe as authored, SPEC §9) defaults to these arguments with the §9 fallbacks.
     """
     if rotation not in ROTATION_MODES:
         raise ValueError(f"unknown rotation mode {rotation!r}; available: {', '.join(ROTATION_MODES)}")
@@ -107,6 +112,8 @@ def probe_volume(
     if not np.isfinite(blend_distance) or blend_distance < 0:
         return None, VolumeIssue(path, f"blendDistance {blend_distance:g} must be ≥ 0", True)
 
+    if fields is None:
+        fields = ProbeFields(m, box_size, box_offset, float(blend_distance))
     issue = None
     if rotation == "honor":
         axes = rows / scale[:, None]
@@ -116,7 +123,7 @@ def probe_volume(
             origin = box_offset @ rows + translation
             return (
                 ProbeVolume(path, int(importance), float(blend_distance), origin, axes,
-                            -half, half, aligned=False),
+                            -half, half, aligned=False, fields=fields),
                 None,
             )
         issue = VolumeIssue(path, "transform is sheared: its rotation is ignored", False)
@@ -124,48 +131,8 @@ def probe_volume(
     centre = translation + scale * box_offset
     half = world_size / 2
     volume = ProbeVolume(path, int(importance), float(blend_distance), np.zeros(3),
-                         np.eye(3), centre - half, centre + half, aligned=True)
+                         np.eye(3), centre - half, centre + half, aligned=True, fields=fields)
     return volume, issue
-
-
-_ORIGIN = np.zeros(3)
-_ORIGIN.flags.writeable = False
-_IDENTITY = np.eye(3)
-_IDENTITY.flags.writeable = False
-
-
-def probe_volumes(paths, matrices, box_sizes, box_offsets, importances, blend_distances,
-                  rotation: str = "ignore") -> list[tuple[ProbeVolume | None, VolumeIssue | None]]:
-    """`probe_volume` for many probes at once (stacked (P, 4, 4) matrices, (P, 3) sizes and
-    offsets, (P,) importances and blend distances): the same results in the same order.
-
-    With ``rotation="ignore"`` the arithmetic runs once over all probes (the same
-    operations per element, so the same numbers); ``honor`` goes probe by probe.
-    """
-    if rotation != "ignore":
-        return [probe_volume(path, m, size, offset, importance, blend, rotation)
-                for path, m, size, offset, importance, blend
-                in zip(paths, matrices, box_sizes, box_offsets, importances, blend_distances,
-                       strict=True)]
-    m = np.asarray(matrices, dtype=np.float64).reshape(-1, 4, 4)
-    scale = np.linalg.norm(m[:, :3, :3], axis=2)
-    sizes = np.asarray(box_sizes, dtype=np.float64).reshape(-1, 3)
-    world_size = scale * sizes
-    centre = m[:, 3, :3] + scale * np.asarray(box_offsets, dtype=np.float64).reshape(-1, 3)
-    half = world_size / 2
-    lo, hi = centre - half, centre + half
-    bad_size = ~np.all(np.isfinite(world_size), axis=1) | np.any(world_size <= 0, axis=1)
-    blends = np.asarray(blend_distances, dtype=np.float64).reshape(-1)
-    bad_blend = ~np.isfinite(blends) | (blends < 0)
-    out: list[tuple[ProbeVolume | None, VolumeIssue | None]] = []
-    for i, path in enumerate(paths):
-        if bad_size[i] or bad_blend[i]:  # the single-probe function words the issue
-            out.append(probe_volume(path, m[i], sizes[i], box_offsets[i], importances[i],
-                                    blends[i], rotation))
-            continue
-        out.append((ProbeVolume(path, int(importances[i]), float(blends[i]), _ORIGIN, _IDENTITY,
-                                lo[i], hi[i], aligned=True), None))
-    return out
 
 
 def overlaps_aabb(volume: ProbeVolume, lo: np.ndarray, hi: np.ndarray) -> bool:
