@@ -376,7 +376,7 @@ class _Textures:
         from .texture import bake_texture  # OpenImageIO loads only for texture bakes
 
         o = self.options
-        result = bake_texture(prim, frame.code, surface.points, arrays.corners(),
+        result = bake_texture(prim, frame.code, surface.points, arrays.corners,
                               surface.triangles, volumes, rule, o.texture_size, o.padding, o.uv)
         path = str(prim.GetPath())
         write_weights_exr(texture_path(self.layer, path), result.channels, result.names)

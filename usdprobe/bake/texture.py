@@ -11,7 +11,7 @@ for the prim (exactly as in vertex mode), and pads (:mod:`usdprobe.core.padding`
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -212,20 +212,24 @@ def weigh_texels(uv_triangles: np.ndarray, world_points: np.ndarray, triangles: 
 
 
 def bake_texture(prim: Usd.Prim, time: Usd.TimeCode, world_points: np.ndarray,
-                 corners: np.ndarray | None, triangles: np.ndarray,
+                 corners: np.ndarray | Callable[[], np.ndarray] | None, triangles: np.ndarray,
                  volumes: Sequence[ProbeVolume], rule: Rule, size: int,
                  padding: int = DEFAULT_PADDING, uv_name: str = DEFAULT_UV) -> TextureResult:
     """The weights texture of one mesh: its UV set ``uv_name`` read, rasterised and weighed.
 
     ``world_points`` (n, 3) and ``triangles`` (m, 3) are the mesh's world points and fan
     triangles (as :func:`usdprobe.source.scene.read_surface` gives them); ``corners`` the same
-    triangles as face-vertex indices (``None``: read with `read_corners` when the UVs
-    are faceVarying, the only case that needs them); ``volumes``
+    triangles as face-vertex indices, or a function that makes them (``None``: read with
+    `read_corners`), used only when the UVs are faceVarying, the only case that needs them; ``volumes``
     the probes ``rule.select`` chose for the prim, in slot order. Raises ValueError with the
     skip reason when the prim has no usable UV set or no texel centre falls in its UVs.
     """
     uv = read_uv_primvar(prim, time, uv_name)
-    if corners is None and uv.interpolation == UsdGeom.Tokens.faceVarying:  # else unused
+    if uv.interpolation != UsdGeom.Tokens.faceVarying:
+        corners = None  # vertex and varying UVs are looked up by point: no corners made
+    elif callable(corners):  # made only now that faceVarying UVs need them
+        corners = corners()
+    elif corners is None:
         corners = read_corners(prim, time, len(world_points))
     uv_triangles = triangle_uvs(uv, corners, triangles, len(world_points))
     result = weigh_texels(uv_triangles, world_points, triangles, volumes, rule.weigh, size,
