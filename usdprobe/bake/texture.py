@@ -18,7 +18,7 @@ import numpy as np
 from pxr import Sdf, Usd, UsdGeom
 
 from ..core.padding import pad
-from ..core.rasterise import rasterise
+from ..core.rasterise import IndexedUVs, rasterise
 from ..core.rules import Rule, Weigher
 from ..core.topology import fan_triangulate
 from ..core.volumes import ProbeVolume
@@ -117,7 +117,14 @@ def read_corners(prim: Usd.Prim, time: Usd.TimeCode, point_count: int) -> np.nda
 
 def triangle_uvs(uv: UVPrimvar, corners: np.ndarray | None, triangles: np.ndarray,
                  point_count: int) -> np.ndarray:
-    """UVs (m, 3, 2) of each fan triangle's corners.
+    """UVs (m, 3, 2) of each fan triangle's corners (`indexed_triangle_uvs`, gathered)."""
+    return indexed_triangle_uvs(uv, corners, triangles, point_count)[:]
+
+
+def indexed_triangle_uvs(uv: UVPrimvar, corners: np.ndarray | None, triangles: np.ndarray,
+                         point_count: int) -> IndexedUVs:
+    """The UVs of each fan triangle's corners, as values and indices (the rasteriser gathers
+    them a chunk at a time).
 
     vertex and varying UVs are looked up by point index (``triangles``), faceVarying ones by
     corner index (``corners``, positions in faceVertexIndices). ValueError when the primvar
@@ -129,10 +136,10 @@ def triangle_uvs(uv: UVPrimvar, corners: np.ndarray | None, triangles: np.ndarra
         what = "face-vertices" if face_varying else "points"
         raise UnreadablePrimError(f"primvar '{uv.name}' has {len(uv.values)} values ({uv.interpolation}) "
                          f"but the mesh has {expected} {what}")
-    lookup = np.asarray(corners if face_varying else triangles, dtype=np.intp).reshape(-1, 3)
+    lookup = np.asarray(corners if face_varying else triangles).reshape(-1, 3)
     # One 16-byte (u, v) pair per element: a single take, far faster than row indexing.
     pairs = np.ascontiguousarray(uv.values, dtype=np.float64).view(np.complex128).reshape(-1)
-    return pairs.take(lookup).view(np.float64).reshape(-1, 3, 2)
+    return IndexedUVs(pairs, lookup)
 
 
 @dataclass(frozen=True, slots=True)
@@ -158,7 +165,7 @@ class TextureResult:
                 "uvOutsideTriangles": self.outside, "degenerateUvTriangles": self.degenerate}
 
 
-def texel_points(uv_triangles: np.ndarray, world_points: np.ndarray, triangles: np.ndarray,
+def texel_points(uv_triangles: np.ndarray | IndexedUVs, world_points: np.ndarray, triangles: np.ndarray,
                  size: int):
     """(raster, world positions (t, 3) of the covered texel centres in row-major order)."""
     raster = rasterise(uv_triangles, size)
@@ -166,15 +173,15 @@ def texel_points(uv_triangles: np.ndarray, world_points: np.ndarray, triangles: 
     flat = np.flatnonzero(owner >= 0)
     tri = owner[flat]
     weights = raster.barycentric.reshape(-1, 3)[flat]
-    # intp indices: numpy converts int32 (USD's) ones on every take, slower than the gather.
-    triangles = np.asarray(triangles, dtype=np.intp).reshape(-1, 3)
+    triangles = np.asarray(triangles).reshape(-1, 3)
     world = np.asarray(world_points, dtype=np.float64)
     # Per coordinate and corner, 1-D gathers from contiguous columns; the points come out
     # as a (t, 3) view of (3, t) columns, the layout the rules compute in.
     columns = [np.ascontiguousarray(world[:, j]) for j in range(3)]
     out = np.empty((3, len(flat)))
     for k in range(3):
-        corner = triangles[:, k].take(tri)
+        # intp: numpy converts int32 (USD's) indices on every take, slower than the gather.
+        corner = triangles[:, k].take(tri).astype(np.intp, copy=False)
         wk = np.ascontiguousarray(weights[:, k])
         for j in range(3):
             term = columns[j].take(corner)
@@ -186,7 +193,7 @@ def texel_points(uv_triangles: np.ndarray, world_points: np.ndarray, triangles: 
     return raster, out.T
 
 
-def weigh_texels(uv_triangles: np.ndarray, world_points: np.ndarray, triangles: np.ndarray,
+def weigh_texels(uv_triangles: np.ndarray | IndexedUVs, world_points: np.ndarray, triangles: np.ndarray,
                  volumes: Sequence[ProbeVolume], weigh: Weigher, size: int,
                  padding: int = DEFAULT_PADDING, uv_name: str = DEFAULT_UV) -> TextureResult:
     """Weights per texel of one prim (numpy only).
@@ -231,7 +238,7 @@ def bake_texture(prim: Usd.Prim, time: Usd.TimeCode, world_points: np.ndarray,
         corners = corners()
     elif corners is None:
         corners = read_corners(prim, time, len(world_points))
-    uv_triangles = triangle_uvs(uv, corners, triangles, len(world_points))
+    uv_triangles = indexed_triangle_uvs(uv, corners, triangles, len(world_points))
     result = weigh_texels(uv_triangles, world_points, triangles, volumes, rule.weigh, size,
                           padding, uv.name)
     if result.texels == 0:

@@ -157,7 +157,23 @@ def _inside(t, on_edge, x2, y2):
     return inside, f
 
 
-def rasterise(uv_triangles: np.ndarray, size: int) -> Raster:
+@dataclass(frozen=True, slots=True)
+class IndexedUVs:
+    """UV triangles (m, 3, 2) kept as the UV values and (m, 3) indices into them, gathered a
+    chunk at a time: the whole (m, 3, 2) float64 array (48 bytes a triangle, 100 MB for
+    2 M triangles) never exists. Indexing gives the same rows the full array would."""
+
+    pairs: np.ndarray  # (v,) complex128: one (u, v) pair per value
+    lookup: np.ndarray  # (m, 3) indices into pairs
+
+    def __len__(self) -> int:
+        return len(self.lookup)
+
+    def __getitem__(self, key) -> np.ndarray:
+        return self.pairs.take(self.lookup[key]).view(np.float64).reshape(-1, 3, 2)
+
+
+def rasterise(uv_triangles: np.ndarray | IndexedUVs, size: int) -> Raster:
     """Cover the texel centres of an N × N texture (N = ``size``) with UV triangles (m, 3, 2).
 
     Works on chunks of triangles with numpy (small triangles: one candidate centre per
@@ -166,7 +182,8 @@ def rasterise(uv_triangles: np.ndarray, size: int) -> Raster:
     """
     if size < 1:
         raise ValueError(f"texture size {size} must be at least 1")
-    uv = np.asarray(uv_triangles, dtype=np.float64).reshape(-1, 3, 2)
+    uv = uv_triangles if isinstance(uv_triangles, IndexedUVs) else \
+        np.asarray(uv_triangles, dtype=np.float64).reshape(-1, 3, 2)
     n = size
     owner = np.full(n * n, -1, dtype=np.int64)
     bary = np.zeros((n * n, 3), dtype=np.float64)
