@@ -256,12 +256,14 @@ def test_urp_nan_points_get_sky():
 
 
 def test_urp_blend_zero_pair():
-    # Hard edges: strictly inside both → 1, 1 → tie → 0.5/0.5; on A's face → A 0, B 1.
+    # Hard edges (SPEC v2 §4): strictly inside both → 1, 1 → tie → 0.5/0.5; on A's face x = 0
+    # (inside B) → A 1 (face), B 1 → 0.5/0.5; on A's corner (0,0,0), which is on B's edge
+    # y = z = 0 → A 0, B 1; inside A only → A 1.
     a = box((0, 0, 0), (10, 10, 10), bd=0.0, path="/A")
     b = box((-5, 0, 0), (5, 10, 10), bd=0.0, path="/B")
-    w, sky = urp_weights(pts((2, 5, 5), (0, 5, 5), (7, 5, 5)), [a, b])
-    np.testing.assert_allclose(w, [[0.5, 0.5], [0, 1], [1, 0]], **EXACT)
-    np.testing.assert_allclose(sky, [0, 0, 0], **EXACT)
+    w, sky = urp_weights(pts((2, 5, 5), (0, 5, 5), (0, 0, 0), (7, 5, 5)), [a, b])
+    np.testing.assert_allclose(w, [[0.5, 0.5], [0.5, 0.5], [0, 1], [1, 0]], **EXACT)
+    np.testing.assert_allclose(sky, [0, 0, 0, 0], **EXACT)
 
 
 # ---------------------------------------------------------------- urp: selection

@@ -303,14 +303,15 @@ def test_probeset_of_nothing():
 
 def test_honor_blend_zero_and_mirrored_frame():
     # A mirror (row 0 = −x) is no shear: the frame is kept, the box [−5,5]³ about t = (1,0,0)
-    # is symmetric, so world bounds are t ± 5. With bd 0: strictly inside → 1, on a face → 0.
+    # is symmetric, so world bounds are t ± 5. With bd 0 (SPEC v2 §4): strictly inside → 1, on
+    # a face → 1, outside → 0, on a corner → 0.
     m = matrix(np.diag([-1.0, 1, 1]), (1, 0, 0))
     v, issue = probe_volume("/M", m, (10, 10, 10), (0, 0, 0), 1, 0.0, rotation="honor")
     assert issue is None
     np.testing.assert_allclose(v.world_lo, [-4, -5, -5], rtol=0, atol=1e-12)
     np.testing.assert_allclose(v.world_hi, [6, 5, 5], rtol=0, atol=1e-12)
-    p = np.array([[1.0, 0, 0], [5.999, 0, 0], [6.0, 0, 0], [-4.5, 0, 0]])
-    np.testing.assert_array_equal(probe_weight(p, v), [1, 1, 0, 0])
+    p = np.array([[1.0, 0, 0], [5.999, 0, 0], [6.0, 0, 0], [-4.5, 0, 0], [6.0, 5, -5]])
+    np.testing.assert_array_equal(probe_weight(p, v), [1, 1, 1, 0, 0])
 
 
 def test_honor_rotated_probe_selected_by_exact_overlap():

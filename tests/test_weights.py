@@ -1,8 +1,9 @@
 """The per-point probe weight a (SPEC §4; probes.md §1.2 and §13 items 1–5).
 
 a = clamp(min(d₀, d₁, d₂) / blendDistance, 0, 1) inside the box, 0 outside, where dᵢ is
-the distance to the nearer face on axis i; blendDistance 0 is a hard edge (1 strictly
-inside, 0 on or outside the faces). Every expected value below is derived by hand.
+the distance to the nearer face on axis i; blendDistance 0 is a hard edge (SPEC v2: 1
+strictly inside and on faces and edges, 0 outside and on the 8 corners). Every expected
+value below is derived by hand.
 """
 
 from __future__ import annotations
@@ -73,12 +74,63 @@ def test_non_uniform_box_caps_at_half_the_thin_side():
     assert probe_weight(grid, v).max() == pytest.approx(0.5, abs=1e-12)
 
 
-def test_blend_zero_is_a_hard_edge():
-    # SPEC §4: bd 0 → 1 strictly inside (even 1e-9 from a face), 0 on a face, 0 outside.
+def test_blend_zero_is_a_hard_edge_strictly_inside_and_outside():
+    # SPEC §4: bd 0 → per axis d/0 = +inf inside, −inf outside; min +inf → 1, any −inf → 0.
     v = box(*UNIT10, bd=0.0)
-    pts = np.array([[5, 5, 5], [1e-9, 5, 5], [0, 5, 5], [10, 10, 10], [10.5, 5, 5],
-                    [-1e-9, 5, 5]])
-    np.testing.assert_array_equal(probe_weight(pts, v), [1.0, 1.0, 0.0, 0.0, 0.0, 0.0])
+    pts = np.array([[5, 5, 5], [1e-9, 5, 5], [9.999, 0.001, 5], [10.5, 5, 5],
+                    [-1e-9, 5, 5], [5, 5, 12]])
+    np.testing.assert_array_equal(probe_weight(pts, v), [1.0, 1.0, 1.0, 0.0, 0.0, 0.0])
+
+
+def test_blend_zero_faces_weigh_one():
+    # On a face one axis is 0/0 = NaN, the GPU's min (minNum) drops it, the other two are
+    # +inf → saturate(+inf) = 1. All six faces of [0,10]³.
+    v = box(*UNIT10, bd=0.0)
+    pts = np.array([[0, 5, 5], [10, 5, 5], [5, 0, 5], [5, 10, 5], [5, 5, 0], [5, 5, 10]])
+    np.testing.assert_array_equal(probe_weight(pts, v), [1.0] * 6)
+
+
+def test_blend_zero_edges_weigh_one():
+    # On an edge two axes are NaN, the third +inf → 1 (all three kinds of edge).
+    v = box(*UNIT10, bd=0.0)
+    pts = np.array([[0, 0, 5], [10, 10, 5], [0, 5, 10], [10, 5, 0], [5, 0, 0], [5, 10, 10]])
+    np.testing.assert_array_equal(probe_weight(pts, v), [1.0] * 6)
+
+
+def test_blend_zero_corners_weigh_zero():
+    # At a corner all three axes are NaN: min stays NaN and saturate(NaN) = 0. All 8 corners.
+    v = box(*UNIT10, bd=0.0)
+    corners = np.array([[x, y, z] for x in (0, 10) for y in (0, 10) for z in (0, 10)], float)
+    np.testing.assert_array_equal(probe_weight(corners, v), [0.0] * 8)
+
+
+def test_blend_zero_on_a_face_plane_but_outside_weighs_zero():
+    # x = 0 is a face plane (NaN) but z = 11 is outside (−inf): minNum keeps −inf → 0; likewise
+    # on the x = 0 and y = 0 planes with z = −1 (the continuation of an edge).
+    v = box(*UNIT10, bd=0.0)
+    pts = np.array([[0, 5, 11], [0, 0, -1], [10, 10, 10.5]])
+    np.testing.assert_array_equal(probe_weight(pts, v), [0.0, 0.0, 0.0])
+
+
+def test_blend_zero_on_the_faces_of_an_offset_box():
+    # Box [-3,1]×[2,4]×[10,20] (exact binary sizes): a face, an edge, a corner, inside.
+    v = box((-3, 2, 10), (1, 4, 20), bd=0.0)
+    pts = np.array([[1, 3, 15], [-3, 4, 15], [1, 4, 20], [0, 3, 11]])
+    np.testing.assert_array_equal(probe_weight(pts, v), [1.0, 1.0, 0.0, 1.0])
+
+
+def test_blend_zero_oriented_box_faces():
+    # --rotation honor, probe turned 90° about z (exact matrix), box 4×2×2 at the origin:
+    # local x runs along world y, local y along world −x. World (0, 2, 0) is local (2, 0, 0),
+    # on the +x face → 1; (1, 2, 0) is local (2, −1, 0), an edge → 1; (1, 2, 1) is local
+    # (2, −1, 1), a corner → 0; (0, 2.5, 0) is outside → 0; the origin is inside → 1.
+    from usdprobe.core.volumes import probe_volume
+
+    m = np.array([[0, 1, 0, 0], [-1, 0, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], float)
+    v, issue = probe_volume("/P", m, (4, 2, 2), (0, 0, 0), 1, 0.0, rotation="honor")
+    assert issue is None and not v.aligned
+    pts = np.array([[0, 2, 0], [1, 2, 0], [1, 2, 1], [0, 2.5, 0], [0, 0, 0]], float)
+    np.testing.assert_array_equal(probe_weight(pts, v), [1.0, 1.0, 0.0, 0.0, 1.0])
 
 
 def test_nan_points_weigh_zero():

@@ -24,12 +24,34 @@ def probe_weight(points: np.ndarray, volume: ProbeVolume) -> np.ndarray:
     """Weight a (n,) of the probe at world points (n, 3).
 
     a = clamp(min(d₀, d₁, d₂) / blendDistance, 0, 1) inside the box, 0 outside. With a
-    blend distance of 0 the edge is hard: 1 strictly inside, 0 on or outside the faces
-    (the shader divides by zero there; on a face that is 0/0, which saturates to 0).
-    NaN points get weight 0.
+    blend distance of 0 the edge is hard, as the GPU evaluates it (`hard_edge_weight`): 1
+    strictly inside and on the faces and edges, 0 outside and on the 8 corners.
+    Points with a NaN coordinate get weight 0 (they have no place relative to the box).
     """
-    d = face_distance(points, volume)
     if volume.blend_distance == 0:
-        return (d > 0).astype(np.float64)
+        return hard_edge_weight(points, volume)
+    d = face_distance(points, volume)
     # fmax/fmin pick the number over a NaN: NaN points come out 0 without another pass.
     return np.fmin(np.fmax(d / volume.blend_distance, 0.0), 1.0)
+
+
+def hard_edge_weight(points: np.ndarray, volume: ProbeVolume) -> np.ndarray:
+    """Weight a (n,) of a blend-0 probe: URP ``CalculateProbeWeight`` divided by zero (SPEC §4).
+
+    Per axis ``min(p - lo, hi - p) / 0`` is +inf inside, NaN on a face, −inf outside; the
+    GPU's ``min`` is IEEE 754-2008 minNum (a NaN operand is dropped: np.fmin) and
+    ``saturate(NaN)`` is 0. So one NaN axis (a face) or two (an edge) leave the other axes to
+    decide, and only a corner (three NaN axes) or any outside axis gives 0.
+    """
+    q = volume.to_frame(np.asarray(points))
+    reach = None
+    unplaced = None
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for axis in range(3):
+            column = q[:, axis]
+            per_axis = np.minimum(column - volume.lo[axis], volume.hi[axis] - column) / 0.0
+            nan = np.isnan(column)
+            reach = per_axis if reach is None else np.fmin(reach, per_axis, out=reach)
+            unplaced = nan if unplaced is None else np.logical_or(unplaced, nan, out=unplaced)
+    # reach > 0 is False for NaN (saturate(NaN) = 0) and for −inf.
+    return ((reach > 0) & ~unplaced).astype(np.float64)
