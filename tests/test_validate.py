@@ -100,11 +100,19 @@ def test_clean_samples_have_no_findings_at_all():
     assert result.findings == []
 
 
-def test_room_warns_only_about_left_and_right():
+def test_room_warns_about_left_and_right_and_the_scaled_sofa():
     result = validate_files([str(SAMPLES / "room.usda")])
     assert {(f.code, f.path) for f in result.findings} == {
-        ("RP010", "/World/Probes/Left"), ("RP010", "/World/Probes/Right")}
+        ("RP010", "/World/Probes/Left"), ("RP010", "/World/Probes/Right"),
+        ("RP011", "/World/Probes/SofaRig/Sofa")}
     assert result.exit_code(strict=True) == 1
+    # SofaRig scales by (2, 1.5, 2): Unity would take boxSize (1.3, 0.8, 0.6) as world units.
+    (sofa,) = [f for f in result.findings if f.code == "RP011"]
+    assert "from /World/Probes/SofaRig" in sofa.message and "1.3 × 0.8 × 0.6" in sofa.message
+    assert "2.6 × 1.2 × 1.2" in sofa.message and "--scale ignore" in sofa.message
+    # With --scale ignore the bake already does what Unity does: no scale warning.
+    ignore = validate_files([str(SAMPLES / "room.usda")], scale="ignore")
+    assert "RP011" not in {f.code for f in ignore.findings}
     # The cubemaps are described (layout, face size, colour space), not reported.
     notes = {n.path: n.description for n in result.cubemaps}
     assert notes["/World/Probes/Right.reflectionProbe:cubemap"].startswith("vertical cross, 96×128")

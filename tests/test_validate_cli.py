@@ -28,7 +28,7 @@ def run(capsys, *args):
 
 @pytest.mark.parametrize("args, expected", [
     ((CLEAN,), 0),
-    ((ROOM,), 0),  # RP010 warnings only
+    ((ROOM,), 0),  # RP010 and RP011 (scaled SofaRig) warnings only
     ((ROOM, "--strict"), 1),
     ((sample("RP003"),), 0),
     ((sample("RP003"), "--strict"), 1),
@@ -38,6 +38,7 @@ def run(capsys, *args):
     ((sample("RP013"),), 0),
     ((sample("RP013"), "--check-bake"), 1),
     ((sample("RP011"), "--rotation", "honor", "--strict"), 0),
+    ((ROOM, "--scale", "sideways"), 2),
 ])
 def test_exit_codes(capsys, args, expected):
     assert run(capsys, *args)[0] == expected
@@ -47,11 +48,12 @@ def test_json_is_exactly_the_spec_shape(capsys):
     code, out, _ = run(capsys, ROOM, sample("RP001"), "--json")
     data = json.loads(out)  # nothing but the object on stdout
     assert set(data) == {"findings", "summary"}
-    assert data["summary"] == {"error": 1, "warning": 2, "info": 0}
+    assert data["summary"] == {"error": 1, "warning": 3, "info": 0}
     assert all(set(f) == {"file", "code", "severity", "path", "message"} for f in data["findings"])
     assert [(f["file"], f["code"], f["path"]) for f in data["findings"]] == [
         (str(ROOM), "RP010", "/World/Probes/Left"),
         (str(ROOM), "RP010", "/World/Probes/Right"),
+        (str(ROOM), "RP011", "/World/Probes/SofaRig/Sofa"),
         (sample("RP001"), "RP001", "/World/Probe.reflectionProbe:boxSize"),
     ]
     assert code == 1

@@ -99,7 +99,7 @@ def _vt(values) -> Vt.DoubleArray:
 def options_digest(options) -> str:
     """Digest of every bake option that shapes a binding, and of usdprobe's version (a new
     version may weigh differently, so its bakes never reuse an older one's)."""
-    keys = ("rule", "rotation", "time", "max_probes", "instancing", "frames", "mode",
+    keys = ("rule", "rotation", "scale", "time", "max_probes", "instancing", "frames", "mode",
             "texture_size", "uv", "padding")
     text = repr((__version__, *(getattr(options, k) for k in keys)))
     return hashlib.blake2b(text.encode(), digest_size=16).hexdigest()
@@ -138,7 +138,7 @@ def frame_readers(stage: Usd.Stage, options) -> list[FrameReader]:
     readers = []
     for code in options.time_codes():
         xforms = UsdGeom.XformCache(code)
-        probes, _ = read_probes(stage, code, options.rotation, xforms)
+        probes, _ = read_probes(stage, code, options.rotation, xforms, options.scale)
         readers.append(FrameReader(code, xforms, PrototypeCache(code), probes))
     return readers
 

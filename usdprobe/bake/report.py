@@ -39,6 +39,7 @@ class BakeReport:
     frames: list[float] | None = None  # time codes baked as time samples, if any
     notes: list[str] = field(default_factory=list)  # how the bake treated the stage as a whole
     incremental: dict | None = None  # --incremental: items re-baked (by reason) and reused
+    scale: str = "honor"  # --scale
 
     @property
     def probes_used(self) -> list[str]:
@@ -53,6 +54,7 @@ class BakeReport:
             "output": self.output,
             "rule": self.rule,
             "rotation": self.rotation,
+            "scale": self.scale,
             "time": self.time,
             "frames": self.frames,
             "counts": {

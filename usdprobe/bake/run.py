@@ -21,7 +21,7 @@ from ..core.area import area_weighted_mean
 from ..core.rules import Rule, get_rule
 from ..core.selection import ProbeSet
 from ..core.surface import Surface
-from ..core.volumes import ROTATION_MODES
+from ..core.volumes import ROTATION_MODES, SCALE_MODES
 from ..errors import UsageError
 from ..sink.binding import BindingValues, write_binding
 from ..source.instances import PrototypeCache, instancer_placements, place
@@ -58,6 +58,7 @@ class BakeOptions:
 
     rule: str = "urp"
     rotation: str = "ignore"
+    scale: str = "honor"  # "ignore": box size and offset in world units, as Unity (SPEC §3)
     time: float | None = None
     max_probes: int | None = None
     instancing: str = "per-instance"
@@ -89,6 +90,8 @@ class BakeOptions:
         if self.rotation not in ROTATION_MODES:
             raise UsageError(f"unknown rotation mode {self.rotation!r}; "
                              f"available: {', '.join(ROTATION_MODES)}")
+        if self.scale not in SCALE_MODES:
+            raise UsageError(f"unknown scale mode {self.scale!r}; available: {', '.join(SCALE_MODES)}")
         if self.max_probes is not None and self.max_probes < 1:
             raise UsageError(f"max probes {self.max_probes} must be at least 1")
         if self.jobs < 1:
@@ -171,14 +174,14 @@ class _Bake:
         self.started = _time.perf_counter()
         codes = options.time_codes()
         report = BakeReport(options.rule, options.rotation,
-                            "earliest" if options.time is None else options.time)
+                            "earliest" if options.time is None else options.time, scale=options.scale)
         if options.frames is not None:
             report.time = "frames"
             report.frames = list(options.frames)
         self.frames = []
         for code in codes:
             xforms = UsdGeom.XformCache(code)
-            probes, issues = read_probes(stage, code, options.rotation, xforms)
+            probes, issues = read_probes(stage, code, options.rotation, xforms, options.scale)
             self.frames.append(_Frame(code, xforms, probes, PrototypeCache(code)))
             for issue in issues:
                 notes = report.probes_excluded if issue.excluded else report.probe_warnings

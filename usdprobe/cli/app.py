@@ -35,7 +35,7 @@ def _run_bake(args: argparse.Namespace) -> int:
     if args.frames is not None and args.time is not None:
         raise UsageError("give either --time or --frames, not both")
     texture_layer = str(Path(args.output or args.input).resolve())
-    options = BakeOptions(rule=args.rule, rotation=args.rotation, time=args.time,
+    options = BakeOptions(rule=args.rule, rotation=args.rotation, scale=args.scale, time=args.time,
                           max_probes=args.max_probes, instancing=args.instancing, frames=frames,
                           mode=args.mode, texture_size=args.texture_size, uv=args.uv,
                           padding=args.padding, texture_layer=texture_layer, jobs=args.jobs,
@@ -104,7 +104,7 @@ def _run_validate(args: argparse.Namespace) -> int:
     from ..validation.files import text_report, validate_files
 
     result = validate_files(args.inputs, strict=args.strict, check_bake=args.check_bake,
-                            rotation=args.rotation)
+                            rotation=args.rotation, scale=args.scale)
     for _file, why in result.unopened:
         print(f"usdprobe: error: {why}", file=sys.stderr)
     if args.json:
@@ -119,7 +119,7 @@ def _run_inspect(args: argparse.Namespace) -> int:
     from ..preview.explain import explain_prim
     from ..sink.layers import open_layer, open_stage
 
-    options = BakeOptions(rule=args.rule, rotation=args.rotation, time=args.time,
+    options = BakeOptions(rule=args.rule, rotation=args.rotation, scale=args.scale, time=args.time,
                           max_probes=args.max_probes)
     options.validate()
     explanation = explain_prim(open_stage(open_layer(args.input)), args.prim, options)
@@ -135,7 +135,8 @@ def _run_preview(args: argparse.Namespace) -> int:
     from ..preview.layer import PreviewOptions, open_preview_stage, preview_stage
     from ..sink.layers import check_output_path, open_layer, output_layer, save_output
 
-    options = PreviewOptions(BakeOptions(rule=args.rule, rotation=args.rotation, time=args.time),
+    options = PreviewOptions(BakeOptions(rule=args.rule, rotation=args.rotation, scale=args.scale,
+                                         time=args.time),
                              radiance=args.radiance, png=args.png)
     options.bake.validate()
     check_output_path(args.output, args.input)
@@ -181,6 +182,10 @@ def _positive_int(text: str) -> int:
     return value
 
 
+_SCALE_HELP = ("honor (default, USD: the probe's and its parents' scale apply to boxSize and "
+               "boxOffset) or ignore (Unity: boxSize and boxOffset are world units)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="usdprobe",
@@ -205,6 +210,7 @@ def build_parser() -> argparse.ArgumentParser:
     bake.add_argument("--rotation", default="ignore", metavar="MODE",
                       help="ignore (default, Unity ≤ 6.2: world-aligned boxes) or honor "
                            "(oriented boxes, Unity 6.3's rotation option)")
+    bake.add_argument("--scale", default="honor", metavar="MODE", help=_SCALE_HELP)
     bake.add_argument("--time", type=_frame_time, default=None, metavar="T",
                       help="time code to evaluate at (default: the earliest time)")
     bake.add_argument("--frames", metavar="A:B[:STEP]",
@@ -262,6 +268,8 @@ def build_parser() -> argparse.ArgumentParser:
     validate.add_argument("--rotation", default="ignore", metavar="MODE",
                           help="the rotation mode the bake uses: ignore (default) or honor (RP011, "
                                "RP010, RP013)")
+    validate.add_argument("--scale", default="honor", metavar="MODE",
+                          help="the scale mode the bake uses (RP010, RP011, RP013): " + _SCALE_HELP)
     validate.set_defaults(run=_run_validate)
 
     inspect = commands.add_parser(
@@ -275,6 +283,7 @@ def build_parser() -> argparse.ArgumentParser:
                          help="a mesh, a native instance root, or a PointInstancer instance PATH[i]")
     inspect.add_argument("--rule", default="urp", metavar="RULE", help="engine rule (default urp)")
     inspect.add_argument("--rotation", default="ignore", metavar="MODE", help="ignore (default) or honor")
+    inspect.add_argument("--scale", default="honor", metavar="MODE", help=_SCALE_HELP)
     inspect.add_argument("--time", type=_frame_time, default=None, metavar="T",
                          help="time code (default: the earliest time)")
     inspect.add_argument("--max-probes", type=_positive_int, default=None, metavar="N",
@@ -300,6 +309,7 @@ def build_parser() -> argparse.ArgumentParser:
                          help="rule of the bake on the fly (default urp)")
     preview.add_argument("--rotation", default="ignore", metavar="MODE",
                          help="ignore (default) or honor: the bake's and the guides' volumes")
+    preview.add_argument("--scale", default="honor", metavar="MODE", help=_SCALE_HELP)
     preview.add_argument("--time", type=_frame_time, default=None, metavar="T",
                          help="time code (default: the earliest time)")
     preview.add_argument("--json", action="store_true", help="print the preview report as JSON")

@@ -15,6 +15,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 ROTATION_MODES = ("ignore", "honor")
+# --scale honor: USD's convention (a prim's transform applies to what it authors); ignore:
+# Unity's (box size and offset are world units whatever the GameObject's scale).
+SCALE_MODES = ("honor", "ignore")
 
 # Rows of a transform whose pairwise |cos| exceeds this are sheared (not a rotation).
 _SHEAR_TOLERANCE = 1e-6
@@ -82,20 +85,26 @@ def probe_volume(
     importance: int,
     blend_distance: float,
     rotation: str = "ignore",
+    scale_mode: str = "honor",
 ) -> tuple[ProbeVolume | None, VolumeIssue | None]:
     """The world volume of a probe (SPEC §3) and, when there is one, what is wrong with it.
 
     ``matrix`` is the 4×4 local-to-world transform with row vectors, as Gf gives it.
+    ``scale_mode="ignore"`` takes every sᵢ as 1 (box size and offset in world units, as
+    Unity does); the axes of an oriented box are still M's normalised rows.
     Policies: a box with a world size ≤ 0 (or NaN) on any axis is excluded and reported;
     a negative blend distance is excluded and reported; with ``rotation="honor"`` a
     sheared transform is reported and its volume taken as with ``ignore``.
     """
     if rotation not in ROTATION_MODES:
         raise ValueError(f"unknown rotation mode {rotation!r}; available: {', '.join(ROTATION_MODES)}")
+    if scale_mode not in SCALE_MODES:
+        raise ValueError(f"unknown scale mode {scale_mode!r}; available: {', '.join(SCALE_MODES)}")
     m = np.asarray(matrix, dtype=np.float64)
     rows = m[:3, :3]
     translation = m[3, :3]
-    scale = np.linalg.norm(rows, axis=1)
+    row_lengths = np.linalg.norm(rows, axis=1)
+    scale = row_lengths if scale_mode == "honor" else np.ones(3)
     box_size = np.asarray(box_size, dtype=np.float64)
     box_offset = np.asarray(box_offset, dtype=np.float64)
     world_size = scale * box_size
@@ -109,11 +118,13 @@ def probe_volume(
 
     issue = None
     if rotation == "honor":
-        axes = rows / scale[:, None]
+        with np.errstate(divide="ignore", invalid="ignore"):  # a zero row reads as sheared
+            axes = rows / row_lengths[:, None]
         cosines = np.abs(axes @ axes.T - np.eye(3))
         if cosines.max() <= _SHEAR_TOLERANCE:
             half = world_size / 2
-            origin = box_offset @ rows + translation
+            # boxOffset · M; with the scale ignored, the offset along the unit axes.
+            origin = box_offset @ (rows if scale_mode == "honor" else axes) + translation
             return (
                 ProbeVolume(path, int(importance), float(blend_distance), origin, axes,
                             -half, half, aligned=False),

@@ -64,15 +64,17 @@ class Explanation:
     prim_area: float
     candidates: tuple[Candidate, ...]
     notes: tuple[str, ...] = field(default=())
+    scale: str = "honor"
 
     def to_json(self) -> dict:
         return {"prim": self.prim, "kind": self.kind, "rule": self.rule, "rotation": self.rotation,
+                "scale": self.scale,
                 "time": self.time, "primArea": self.prim_area,
                 "candidates": [c.to_json() for c in self.candidates], "notes": list(self.notes)}
 
     def to_text(self) -> str:
         lines = [f"{self.prim} ({self.kind}, surface area {self.prim_area:.4g})",
-                 f"rule {self.rule}, rotation {self.rotation}, time {self.time}"]
+                 f"rule {self.rule}, rotation {self.rotation}, scale {self.scale}, time {self.time}"]
         if not self.candidates:
             lines.append("no probe volume meets the prim's bounds: sky only")
         else:
@@ -197,14 +199,15 @@ def explain_prim(stage: Usd.Stage, prim_path: str, options: BakeOptions | None =
     options.validate()
     code = bake_time(options.time)
     xforms = UsdGeom.XformCache(code)
-    probes, issues = read_probes(stage, code, options.rotation, xforms)
+    probes, issues = read_probes(stage, code, options.rotation, xforms, options.scale)
     surface, kind = _prim_surface(stage, prim_path, code, xforms)
     candidates, notes = explain_surface(surface, probes, options.rule, options.max_probes)
     notes += tuple(f"probe {i.path} {'excluded' if i.excluded else 'warning'}: {i.reason}"
                    for i in issues)
     area = float(triangle_areas(surface.triangle_corners).sum()) if len(surface.triangles) else 0.0
     return Explanation(prim_path, kind, options.rule, options.rotation,
-                       "earliest" if options.time is None else options.time, area, candidates, notes)
+                       "earliest" if options.time is None else options.time, area, candidates, notes,
+                       options.scale)
 
 
 def _prim_surface(stage: Usd.Stage, prim_path: str, code, xforms) -> tuple[Surface, str]:

@@ -78,7 +78,8 @@ def probe_prims(stage: Usd.Stage) -> Iterator[Usd.Prim]:
 
 
 def read_probes(stage: Usd.Stage, time: Usd.TimeCode, rotation: str,
-                xform_cache: UsdGeom.XformCache | None = None) -> tuple[ProbeSet, list[VolumeIssue]]:
+                xform_cache: UsdGeom.XformCache | None = None,
+                scale: str = "honor") -> tuple[ProbeSet, list[VolumeIssue]]:
     """The probes that take part at ``time``, and every probe left out or altered, with why.
 
     Invisible probes take no part (not reported: hiding is a deliberate choice); probes
@@ -109,7 +110,7 @@ def read_probes(stage: Usd.Stage, time: Usd.TimeCode, rotation: str,
             continue
         matrix = np.array(cache.GetLocalToWorldTransform(prim))
         volume, issue = probe_volume(path, matrix, size, offset, int(importance), float(blend),
-                                     rotation)
+                                     rotation, scale)
         if issue:
             issues.append(issue)
         if volume:

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom
 
-from ..core.volumes import ROTATION_MODES
+from ..core.volumes import ROTATION_MODES, SCALE_MODES
 from ..sink.binding import PROBES_REL, RULE, SKY_WEIGHT, WEIGHTS, WEIGHTS_TEXTURE
 from ..source.scene import BINDING_API, PROBE_API, PROBE_FALLBACKS, has_probe_api
 from .findings import ERROR, INFO, INTERNAL_ERROR, WARNING, Finding
@@ -32,17 +32,22 @@ Issue = tuple[str, str]  # (prim or property path, message)
 
 @dataclass(frozen=True, slots=True)
 class CheckOptions:
-    """How to validate: the rotation mode the bake would use and whether to re-bake (RP013)."""
+    """How to validate: the rotation and scale modes the bake would use and whether to
+    re-bake (RP013)."""
 
     rotation: str = "ignore"
     check_bake: bool = False
+    scale: str = "honor"
 
     def __post_init__(self) -> None:
-        if self.rotation not in ROTATION_MODES:
-            from ..errors import UsageError
+        from ..errors import UsageError
 
+        if self.rotation not in ROTATION_MODES:
             raise UsageError(f"unknown rotation mode {self.rotation!r}; "
                              f"available: {', '.join(ROTATION_MODES)}")
+        if self.scale not in SCALE_MODES:
+            raise UsageError(f"unknown scale mode {self.scale!r}; "
+                             f"available: {', '.join(SCALE_MODES)}")
 
 
 def has_binding_api(prim: Usd.Prim) -> bool:
@@ -92,7 +97,8 @@ class StageFacts:
         if self._probes is None:
             from ..source.scene import read_probes
 
-            self._probes = read_probes(self.stage, self.time, self.options.rotation, self.xforms)[0]
+            self._probes = read_probes(self.stage, self.time, self.options.rotation, self.xforms,
+                                       self.options.scale)[0]
         return self._probes
 
     @property
@@ -131,7 +137,8 @@ class StageFacts:
         if self._fresh is None:
             self._fresh = {}
         if rule not in self._fresh:
-            self._fresh[rule] = _fresh_bake(self.stage, rule, self.options.rotation)
+            self._fresh[rule] = _fresh_bake(self.stage, rule, self.options.rotation,
+                                            self.options.scale)
         return self._fresh[rule].get(path)
 
 
@@ -471,13 +478,17 @@ def probe_order_decided(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
 
 @check("RP011", "RotationIgnored", WARNING, "probe")
 def probe_rotation_honoured(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
-    """Probe rotated or sheared while the rule ignores rotation.
+    """Probe rotated or sheared while the rule ignores rotation, or scaled (Unity ignores that).
 
     With ``--rotation ignore`` (the default, Unity ≤ 6.2) the volume is the world axis-aligned
     box of the scaled size, so a rotation of the probe or a parent is silently dropped; with
-    ``--rotation honor`` a sheared transform still falls back to that.
+    ``--rotation honor`` a sheared transform still falls back to that. With ``--scale honor``
+    (the default, USD's convention) a scale on the probe or a parent scales its box, which
+    Unity never does (its box size and offset are world units): such a scene bakes differently
+    in Unity.
     Fix: remove the rotation (keep translate and scale), or bake and validate with
-    ``--rotation honor``.
+    ``--rotation honor``; remove the scale (put it into boxSize), or bake with ``--scale ignore``
+    to reproduce Unity.
     """
     if not prim.IsA(UsdGeom.Xformable):
         return
@@ -487,6 +498,9 @@ def probe_rotation_honoured(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue
         return
     axes = rows / scale[:, None]
     sheared = np.abs(axes @ axes.T - np.eye(3)).max() > _AXIS_TOLERANCE
+    # A shear lengthens rows too; its own message below says to remove it.
+    if not sheared and facts.options.scale == "honor" and np.abs(scale - 1).max() > _AXIS_TOLERANCE:
+        yield str(prim.GetPath()), _scale_message(prim, facts, scale)
     off_diagonal = np.abs(axes - np.diag(np.diag(axes))).max() > _AXIS_TOLERANCE
     path = str(prim.GetPath())
     if sheared:
@@ -499,6 +513,33 @@ def probe_rotation_honoured(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue
         yield path, (f"the probe's world transform is rotated (by {angle:.3g}°) but rotation mode is "
                      "ignore: the bake uses the world axis-aligned box, not the rotated one; remove "
                      "the rotation or validate and bake with --rotation honor")
+
+
+def _scale_message(prim: Usd.Prim, facts: StageFacts, scale: np.ndarray) -> str:
+    """What a scaled probe bakes to here (--scale honor) and in Unity (scale ignored)."""
+    scaled_by = [str(p.GetPath()) for p in _self_and_ancestors(prim)
+                 if np.abs(np.linalg.norm(np.array(UsdGeom.Xformable(p).GetLocalTransformation(
+                     facts.time))[:3, :3], axis=1) - 1).max() > _AXIS_TOLERANCE]
+    size = np.array(prim.GetAttribute("reflectionProbe:boxSize").Get(facts.time) or (10, 10, 10),
+                    dtype=np.float64)
+
+    def vec(v: np.ndarray) -> str:
+        return " × ".join(f"{x:.4g}" for x in v)
+
+    return (f"the probe's world transform is scaled by ({', '.join(f'{s:.4g}' for s in scale)}), "
+            f"from {', '.join(reversed(scaled_by)) or 'its parents'}: this bake (--scale honor) "
+            f"scales its box to {vec(scale * size)} world units, but Unity ignores a probe's scale "
+            f"and would use boxSize {vec(size)} as world units (and boxOffset unscaled); move the "
+            "scale into boxSize, or bake with --scale ignore to reproduce Unity")
+
+
+def _self_and_ancestors(prim: Usd.Prim) -> list[Usd.Prim]:
+    chain = []
+    while prim and not prim.IsPseudoRoot():
+        if prim.IsA(UsdGeom.Xformable):
+            chain.append(prim)
+        prim = prim.GetParent()
+    return chain
 
 
 # --- baked data checks ---------------------------------------------------------------------
@@ -693,7 +734,7 @@ def _binding_arrays(prim: Usd.Prim, time: Usd.TimeCode):
     return targets, np.asarray(rows, dtype=np.float64), np.asarray(sky_rows[:, 0], dtype=np.float64)
 
 
-def _fresh_bake(stage: Usd.Stage, rule: str, rotation: str) -> dict:
+def _fresh_bake(stage: Usd.Stage, rule: str, rotation: str, scale: str = "honor") -> dict:
     """Bake ``stage`` in memory (a sibling stage on the same layers, opinions in its session
     layer) and read back every binding the bake wrote."""
     from ..bake.run import BakeOptions, bake_stage
@@ -702,7 +743,7 @@ def _fresh_bake(stage: Usd.Stage, rule: str, rotation: str) -> dict:
     sibling = Usd.Stage.Open(stage.GetRootLayer(), session, stage.GetPathResolverContext(),
                              Usd.Stage.LoadAll)
     sibling.SetEditTarget(Usd.EditTarget(session))
-    report = bake_stage(sibling, BakeOptions(rule=rule, rotation=rotation))
+    report = bake_stage(sibling, BakeOptions(rule=rule, rotation=rotation, scale=scale))
     time = Usd.TimeCode.EarliestTime()
     fresh = {}
     for baked in report.baked:

@@ -72,12 +72,12 @@ class ValidationResult:
 
 
 def validate_files(paths: Sequence[str], strict: bool = False, check_bake: bool = False,
-                   rotation: str = "ignore") -> ValidationResult:
+                   rotation: str = "ignore", scale: str = "honor") -> ValidationResult:
     """Validate every file in ``paths``; see `ValidationResult.exit_code` (``strict`` is kept
     for the caller's exit code only)."""
     from ..sink.layers import open_layer, open_stage
 
-    options = CheckOptions(rotation=rotation, check_bake=check_bake)
+    options = CheckOptions(rotation=rotation, check_bake=check_bake, scale=scale)
     result = ValidationResult(files=list(paths))
     for path in paths:
         try:
