@@ -35,7 +35,8 @@ def test_per_point_weights_follow_the_blend_ramp(one_probe):
     np.testing.assert_allclose(w[:, 0], np.where(a > 0.01, a, 0), atol=1e-7)
     np.testing.assert_allclose(sky, 1 - a, atol=1e-7)  # a < 0.99 everywhere
     assert interpolation(prim, "reflectionProbe:weights") == "vertex"
-    assert prim.GetAttribute("primvars:reflectionProbe:weights").GetMetadata("elementSize") is None
+    # Authored even when 1 (SPEC §2): a prim referencing this one must not inherit another size.
+    assert prim.GetAttribute("primvars:reflectionProbe:weights").GetMetadata("elementSize") == 1
     assert prim.GetAttribute("reflectionProbe:rule").Get() == "urp"
     assert prim.GetAttribute("reflectionProbe:rule").GetVariability() == Sdf.VariabilityUniform
     assert "ReflectionProbeBindingAPI" in prim.GetAppliedSchemas()

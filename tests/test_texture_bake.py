@@ -84,4 +84,6 @@ def test_a_vertex_rebake_removes_the_texture(plane, capsys):
     assert layer.GetAttributeAtPath("/World/Plane.primvars:reflectionProbe:weightsTexture")
     assert main(["bake", str(plane), "--in-place", "--quiet"]) == 0
     layer.Reload()
-    assert not layer.GetAttributeAtPath("/World/Plane.primvars:reflectionProbe:weightsTexture")
+    # Blocked, not removed (SPEC §2: a value must not show through from anywhere).
+    spec = layer.GetAttributeAtPath("/World/Plane.primvars:reflectionProbe:weightsTexture")
+    assert spec.default == Sdf.ValueBlock()

@@ -71,7 +71,7 @@ from .fingerprints import (
     write_fingerprints,
 )
 from .report import BakedPrim, BakeReport, Note
-from .run import BakeOptions, Progress, bake_stage, uninstance
+from .run import BakeOptions, Progress, bake_stage, uninstance, uninstance_shadowed
 
 __all__ = ["DirtySet", "LiveBake", "Refresh", "bake_with_fingerprints", "compute_dirty",
            "fingerprint_items", "incremental_bake", "write_fingerprints"]
@@ -229,6 +229,8 @@ def incremental_bake(stage: Usd.Stage, previous: str | Sdf.Layer, options: BakeO
     if options.instancing == "uninstance":
         uninstance(stage, options.time_codes()[0], later=options.time_codes()[1:])
     items, skipped = renderable_prims(stage, options.time_codes()[0], options.time_codes()[1:])
+    items, skipped, _ = uninstance_shadowed(stage, options.time_codes()[0], items, skipped,
+                                            options.time_codes()[1:])
     new = fingerprint_items(stage, options, items)
     old = read_fingerprints(previous_layer)
     dirty = compute_dirty(old, new, options.rule)

@@ -24,7 +24,7 @@ from ..core.surface import Surface
 from ..core.volumes import ROTATION_MODES, SCALE_MODES
 from ..errors import UsageError
 from ..sink.binding import BindingValues, write_binding
-from ..source.instances import PrototypeCache, instancer_placements, place
+from ..source.instances import PrototypeCache, instancer_placements, place, shadowed_instances
 from ..source.scene import (
     BakeItem,
     bake_time,
@@ -198,6 +198,8 @@ class _Bake:
             if options.instancing == "uninstance":
                 items, skipped = uninstance(stage, codes[0], items, skipped,
                                             self.frames[0].prototypes, codes[1:])
+            items, skipped, shadowed = uninstance_shadowed(stage, codes[0], items, skipped, codes[1:])
+            report.notes.extend(shadowed)
             if paths is not None:
                 wanted = {str(p) for p in paths}
                 items = [i for i in items if str(i.prim.GetPath()) in wanted]
@@ -328,6 +330,24 @@ def uninstance(stage: Usd.Stage, code: Usd.TimeCode, items=None, skipped=(),
             prim.SetInstanceable(False)
         items, skipped = renderable_prims(stage, code, later)
     return items, skipped
+
+
+def uninstance_shadowed(stage: Usd.Stage, code: Usd.TimeCode, items, skipped,
+                        later: Sequence[Usd.TimeCode] = ()):
+    """Turn instancing off on native instances whose prototype composes another baked prim's
+    binding (an internal reference to a baked source: its opinions would beat the instance
+    root's constant weights), so that their meshes bake per point with complete opinions of
+    their own; returns (items, skipped, report notes)."""
+    notes = []
+    while shadowed := shadowed_instances(items):
+        for prim, source in shadowed:
+            prim.SetInstanceable(False)
+            notes.append(f"{prim.GetPath()}: uninstanced and baked per point, because its "
+                         f"prototype composes the binding baked on {source} (an internal "
+                         "reference or inherit in the same layer stack), which would override "
+                         "the instance's constant weights")
+        items, skipped = renderable_prims(stage, code, later)
+    return items, skipped, notes
 
 
 def _bind(item: BakeItem, rule: Rule, frame: _Frame, max_probes: int | None,

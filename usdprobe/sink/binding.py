@@ -88,24 +88,21 @@ def _write_primvar(prim_spec: Sdf.PrimSpec, name: str, samples, element_size: in
         else:
             layer.SetTimeSample(spec.path, time, array)
     spec.SetInfo("interpolation", interpolation)
-    if element_size > 1:
-        spec.SetInfo("elementSize", element_size)
+    # Even 1: a prim that references a baked prim (same layer stack) would inherit its size.
+    spec.SetInfo("elementSize", element_size)
     return interpolation
 
 
 def write_binding(stage: Usd.Stage, binding: BindingValues) -> str:
     """Author ReflectionProbeBindingAPI on the prim at ``binding.path`` in the edit target.
 
-    A prim no probe affects gets an empty relationship, no weights (a weaker layer's are
-    blocked) and a constant sky weight of 1. Returns the interpolation written for weights
-    (``none`` when there are no probes). Uses only the Sdf API, so it is safe inside a
-    ChangeBlock.
+    A prim no probe affects gets an empty relationship, blocked weights and a constant sky
+    weight of 1. Every property the binding does not use is blocked, not left unauthored
+    (SPEC §2): the opinions also reach every prim that references this one in the same
+    layer stack, and a weaker layer's or a referenced prim's values must not show through.
+    Returns the interpolation written for weights (``none`` when there are no probes). Uses
+    only the Sdf API, so it is safe inside a ChangeBlock.
     """
-    block_weaker = False
-    if not binding.probes:  # only then can a weaker layer's weights show through
-        prim = stage.GetPrimAtPath(binding.path)
-        weaker = prim.GetAttribute(WEIGHTS) if prim else None
-        block_weaker = bool(weaker and weaker.HasAuthoredValue())
     target = stage.GetEditTarget()
     layer = target.GetLayer()
     spec_path = target.MapToSpecPath(Sdf.Path(binding.path))
@@ -133,17 +130,13 @@ def write_binding(stage: Usd.Stage, binding: BindingValues) -> str:
                                        k, fresh)
     else:
         interpolation = "none"
-        existing = layer.GetAttributeAtPath(spec_path.AppendProperty(WEIGHTS))
-        if existing is not None:
-            prim_spec.RemoveProperty(existing)
-        if block_weaker:
-            spec = _attribute_spec(prim_spec, WEIGHTS, Sdf.ValueTypeNames.FloatArray)
-            spec.default = Sdf.ValueBlock()
+        spec = _attribute_spec(prim_spec, WEIGHTS, Sdf.ValueTypeNames.FloatArray, fresh=fresh)
+        spec.default = Sdf.ValueBlock()
     _write_primvar(prim_spec, SKY_WEIGHT, [(t, sky) for t, _, sky in binding.values], 1, fresh)
+    spec = _attribute_spec(prim_spec, WEIGHTS_TEXTURE, Sdf.ValueTypeNames.Asset, fresh=fresh)
     if binding.texture:
-        spec = _attribute_spec(prim_spec, WEIGHTS_TEXTURE, Sdf.ValueTypeNames.Asset, fresh=fresh)
         spec.default = Sdf.AssetPath(binding.texture)
         spec.SetInfo("interpolation", "constant")
-    elif not fresh and (stale := layer.GetAttributeAtPath(spec_path.AppendProperty(WEIGHTS_TEXTURE))):
-        prim_spec.RemoveProperty(stale)  # a vertex bake replaces a texture bake
+    else:  # a vertex bake: no texture, from a previous bake or a referenced prim
+        spec.default = Sdf.ValueBlock()
     return interpolation

@@ -128,3 +128,48 @@ def instancer_placements(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.Xfo
         raise ValueError(f"protoIndices holds {int(proto_indices.max())}, but the "
                          f"instancer has {len(parts)} prototype(s)")
     return matrices, proto_indices, shown, parts
+
+
+def shadowed_instances(items) -> list[tuple[Usd.Prim, str]]:
+    """Native instance roots whose prototype composes another bake item's opinions, each with
+    the first such item's path: ``[(instance root, baked path), ...]``.
+
+    The bake's layer sits in the root layer stack, so what it writes on a prim that another
+    prim references in the same layer stack (an internal reference, an inherit) composes into
+    the referencing prim too; inside a prototype those opinions sit on the meshes and beat
+    the instance root's constant primvars. ``items`` are the bake items (`BakeItem`s); a
+    prototype is examined once however many instances share it.
+    """
+    baked = {item.prim.GetPath() for item in items}
+    verdicts: dict = {}
+    found = []
+    for item in items:
+        if item.kind != "instance":
+            continue
+        prototype = item.prim.GetPrototype()
+        key = prototype.GetPath()
+        if key not in verdicts:
+            verdicts[key] = _composed_bake_item(prototype, baked)
+        if verdicts[key] is not None:
+            found.append((item.prim, verdicts[key]))
+    return found
+
+
+def _composed_bake_item(prototype: Usd.Prim, baked: set) -> str | None:
+    """The first bake item path whose opinions (same layer stack as the stage's root) compose
+    into a prim below ``prototype``, nested instances' prototypes included; else None."""
+    for prim in Usd.PrimRange(prototype, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)):
+        if prim == prototype:
+            continue  # the instance root's own binding is authored on the instance
+        index = prim.GetPrimIndex()
+        if not index.IsValid():
+            continue
+        root = index.rootNode
+        stack = [*root.children]
+        while stack:
+            node = stack.pop()
+            stack.extend(node.children)
+            if node.layerStack == root.layerStack and \
+                    node.path.StripAllVariantSelections() in baked:
+                return str(node.path.StripAllVariantSelections())
+    return None

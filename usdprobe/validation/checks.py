@@ -556,6 +556,27 @@ def _element_count(prim: Usd.Prim, time: Usd.TimeCode) -> int | None:
     return None
 
 
+def _shadowed_instance_root(prim: Usd.Prim) -> str | None:
+    """Why a binding on a prim inside a native instance shadows the instance root's, if it does."""
+    root = prim.GetParent()
+    while root and not root.IsInstance():
+        root = root.GetParent()
+    if not root or not has_binding_api(root):
+        return None
+    source = "another prim"
+    for name in (SKY_WEIGHT, WEIGHTS, PROBES_REL):
+        prop = prim.GetProperty(name)
+        stack = prop.GetPropertyStack(Usd.TimeCode.Default()) if prop else []
+        if stack:
+            source = str(stack[0].path.GetPrimPath())
+            break
+    return (f"this prim inside the native instance {root.GetPath()} carries a binding of its own, "
+            f"composed from {source} (an internal reference or inherit to a baked prim), which "
+            f"overrides the instance root's constant weights: a renderer shows {source}'s weights "
+            "here, wherever the instance is; re-bake (usdprobe uninstances such instances) or bake "
+            "with --instancing uninstance")
+
+
 def _primvar(prim: Usd.Prim, name: str, time: Usd.TimeCode):
     """(values as float64 array, interpolation, elementSize), or None when absent or blocked."""
     attr = prim.GetAttribute(name)
@@ -587,12 +608,18 @@ def binding_well_formed(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
 
     A ``ReflectionProbeBindingAPI`` prim must hold one weight per target per point (``vertex``)
     or one tuple for the whole prim (``constant``), each in [0, 1], never more than 1 with the
-    sky, and target only probes.
+    sky, and target only probes. What composes is checked, prims inside native instances
+    included: a prototype mesh with a binding of its own (composed through an internal
+    reference to a baked prim) overrides its instance root's constant weights.
     Fix: re-bake with ``usdprobe bake``; do not edit baked weights by hand.
     """
     path = str(prim.GetPath())
     if any(True for _ in _property_types(prim, BINDING_API)):
         return  # RP009 reports the wrongly typed property; its values mean nothing
+    if prim.IsInstanceProxy():
+        shadowed = _shadowed_instance_root(prim)
+        if shadowed is not None:
+            yield path, shadowed
     rel = prim.GetRelationship(PROBES_REL)
     targets = list(rel.GetTargets()) if rel else []
     rel_path = f"{path}.{PROBES_REL}"
