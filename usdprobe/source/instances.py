@@ -1,8 +1,9 @@
 """The scene source for instanced geometry: native instances and PointInstancer instances.
 
 A prototype's meshes are read once (points and fan triangles in the prototype root's
-space, nested native instances flattened into it) and placed per instance by matrices, so
-a thousand instances of a teapot cost one read of the teapot plus a matrix product each.
+space, nested native instances and nested PointInstancers' instances flattened into it) and
+placed per instance by matrices, so a thousand instances of a teapot cost one read of the
+teapot plus a matrix product each.
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pxr import Usd, UsdGeom
+from pxr import Sdf, Usd, UsdGeom
 
 from ..core.surface import Surface
 from .scene import is_rendered, read_local_mesh
@@ -38,8 +39,11 @@ class PrototypeCache:
         """The renderable meshes under ``root`` (a prototype, an instance or any prim).
 
         For a native instance this is its prototype's content; for other prims the subtree,
-        with nested instances flattened. Transforms are relative to ``root``, excluding
-        ``root``'s own transform (PointInstancer and instance matrices carry that).
+        with nested instances flattened: a nested native instance contributes its prototype's
+        meshes, a nested PointInstancer each shown instance of its prototypes (inner ×
+        outer placement, SPEC §5 nesting; its prototypes are not also read as themselves).
+        Transforms are relative to ``root``, excluding ``root``'s own transform
+        (PointInstancer and instance matrices carry that).
         """
         if root.IsInstance():
             return self.parts(root.GetPrototype())
@@ -49,8 +53,20 @@ class PrototypeCache:
         return self._parts[key]
 
     def _collect(self, root: Usd.Prim):
+        # Prototypes of PointInstancers in this subtree are placed through their instancer.
+        instanced = [Sdf.Path(t) for prim in Usd.PrimRange(root, Usd.PrimDefaultPredicate)
+                     if prim != root and prim.IsA(UsdGeom.PointInstancer)
+                     for t in UsdGeom.PointInstancer(prim).GetPrototypesRel().GetForwardedTargets()]
         it = iter(Usd.PrimRange(root, Usd.PrimDefaultPredicate))
         for prim in it:
+            if instanced and any(prim.GetPath().HasPrefix(t) for t in instanced):
+                it.PruneChildren()
+                continue
+            if prim != root and prim.IsA(UsdGeom.PointInstancer):
+                it.PruneChildren()
+                if is_rendered(prim, self.time):
+                    yield from self._nested_instancer(prim, root)
+                continue
             if prim != root and prim.IsInstance():
                 it.PruneChildren()
                 if not is_rendered(prim, self.time):
@@ -67,6 +83,25 @@ class PrototypeCache:
                 self.problems.append((str(prim.GetPath()), str(exc)))
                 continue
             yield PrototypePart(points, triangles, self._relative(prim, root))
+
+    def _nested_instancer(self, prim: Usd.Prim, root: Usd.Prim):
+        """The parts of every shown instance of a PointInstancer below ``root``, each placed
+        by its instance matrix (prototype xform included) × the instancer's place in root."""
+        try:
+            matrices, proto_indices, shown = instance_matrices(
+                UsdGeom.PointInstancer(prim), self.time, self._relative(prim, root))
+            targets = UsdGeom.PointInstancer(prim).GetPrototypesRel().GetForwardedTargets()
+            if len(proto_indices) and (proto_indices.min() < 0 or proto_indices.max() >= len(targets)):
+                raise ValueError(f"protoIndices holds {int(proto_indices.max())}, but the "
+                                 f"instancer has {len(targets)} prototype(s)")
+        except ValueError as exc:
+            self.problems.append((str(prim.GetPath()), str(exc)))
+            return
+        stage = prim.GetStage()
+        protos = [self.parts(stage.GetPrimAtPath(t)) for t in targets]
+        for i in np.flatnonzero(shown[:len(proto_indices)]):
+            for part in protos[proto_indices[i]]:
+                yield PrototypePart(part.points, part.triangles, part.to_root @ matrices[i])
 
     def _relative(self, prim: Usd.Prim, root: Usd.Prim) -> np.ndarray:
         if prim == root:
