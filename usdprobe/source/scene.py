@@ -250,10 +250,15 @@ class SkinTarget:
     def world_points(self, local: np.ndarray, time: Usd.TimeCode) -> np.ndarray:
         """Posed world points, in UsdSkel's order: blend shapes on the rest points, then
         skinning in skeleton space, then the skeleton's world transform (USD ignores the
-        mesh's own transform once it is skinned)."""
+        mesh's own transform once it is skinned). A mesh no joint influences (a Skeleton
+        without joints that drives only blend shapes is valid UsdSkel, SPEC §5 v2) gets
+        no skinning step and keeps its own transform, as UsdSkelBakeSkinning does."""
         points = Vt.Vec3fArray.FromNumpy(np.asarray(local, dtype=np.float32))
         if self.query.HasBlendShapes():
             self._apply_blend_shapes(points, time)
+        if not self.query.HasJointInfluences():
+            mesh = np.array(UsdGeom.Xformable(self.query.GetPrim()).ComputeLocalToWorldTransform(time))
+            return np.asarray(points, dtype=np.float64) @ mesh[:3, :3] + mesh[3, :3]
         xforms = self.skeleton.ComputeSkinningTransforms(time)
         if not xforms:
             raise ValueError("its skeleton has no valid skinning transforms at the bake time")
@@ -263,11 +268,9 @@ class SkinTarget:
                 raise ValueError("rigid skinning failed at the bake time")
             m = np.array(matrix)
             posed = np.asarray(points, dtype=np.float64) @ m[:3, :3] + m[3, :3]
-        elif self.query.HasJointInfluences():
+        else:
             if not self.query.ComputeSkinnedPoints(xforms, points, time):
                 raise ValueError("skinning failed at the bake time (joint influences do not match)")
-            posed = np.asarray(points, dtype=np.float64)
-        else:
             posed = np.asarray(points, dtype=np.float64)
         skel = np.array(UsdGeom.Xformable(self.skeleton.GetPrim()).ComputeLocalToWorldTransform(time))
         return posed @ skel[:3, :3] + skel[3, :3]
