@@ -23,10 +23,11 @@ from ..core.selection import ProbeSet
 from ..core.surface import Surface
 from ..core.volumes import ROTATION_MODES, SCALE_MODES
 from ..errors import UsageError
-from ..sink.binding import BindingValues, write_binding
+from ..sink.binding import BindingValues, collapse, write_binding
 from ..source.instances import PrototypeCache, instancer_placements, place, shadowed_instances
 from ..source.scene import (
     BakeItem,
+    EmptyPoints,
     bake_time,
     composition_problems,
     items_at,
@@ -220,12 +221,13 @@ class _Bake:
 
     def compute(self, item: BakeItem) -> ItemResult | Note:
         """One item's result, or the reason it is skipped."""
+        timed = self.options.frames is not None
         try:
-            per_frame = [_bind(item, self.rule, frame, self.options.max_probes, self.textures)
-                         for frame in self.frames]
+            per_frame = [_bind_or_empty(item, self.rule, frame, self.options.max_probes,
+                                        self.textures, timed) for frame in self.frames]
+            per_frame = _sky_only_where_empty(per_frame)
         except ValueError as exc:
             return Note(str(item.prim.GetPath()), str(exc))
-        timed = self.options.frames is not None
         times = [self.layer_time(f.code.GetValue()) for f in self.frames] if timed else [None]
         texture = per_frame[0][3]
         binding = merge_frames(str(item.prim.GetPath()), self.rule.name, times,
@@ -245,7 +247,8 @@ class _Bake:
                 binding = result.binding
                 interpolation = write_binding(self.stage, binding)
                 self.report.baked.append(BakedPrim(binding.path, result.kind,
-                                                   len(binding.values[0][2]), binding.probes,
+                                                   max(len(v[2]) for v in binding.values),
+                                                   binding.probes,
                                                    interpolation, result.texture))
         self.report.timings["write"] += _time.perf_counter() - t0
 
@@ -348,6 +351,32 @@ def uninstance_shadowed(stage: Usd.Stage, code: Usd.TimeCode, items, skipped,
                          "the instance's constant weights")
         items, skipped = renderable_prims(stage, code, later)
     return items, skipped, notes
+
+
+def _bind_or_empty(item: BakeItem, rule: Rule, frame: _Frame, max_probes: int | None,
+                   textures: _Textures | None, timed: bool):
+    """`_bind`, or None for a mesh with no points at this frame of a ``--frames`` bake."""
+    try:
+        return _bind(item, rule, frame, max_probes, textures)
+    except EmptyPoints:
+        if not timed:
+            raise
+        return None
+
+
+def _sky_only_where_empty(per_frame: list) -> list:
+    """Frames where a mesh has no points are sky only (SPEC §5 v2 frames: sky 1, weights 0):
+    one constant tuple when every other frame's binding is constant, else no tuples (a
+    vertex primvar of a mesh without points is empty)."""
+    if None not in per_frame:
+        return per_frame
+    found = [f for f in per_frame if f is not None]
+    if not found:
+        raise EmptyPoints("points is empty at every bake time")
+    constant = all(collapse(np.column_stack([w, sky]))[1] == "constant" for _, w, sky, _ in found)
+    rows = 1 if constant else 0
+    return [f if f is not None else ((), np.zeros((rows, 0)), np.ones(rows), None)
+            for f in per_frame]
 
 
 def _bind(item: BakeItem, rule: Rule, frame: _Frame, max_probes: int | None,

@@ -34,9 +34,9 @@ class BindingValues:
 def collapse(values: np.ndarray) -> tuple[np.ndarray, str]:
     """(float32 values, interpolation): one row and ``constant`` when every row agrees."""
     v = np.asarray(values, dtype=np.float32)
+    if not len(v):  # a frame where the mesh has no points
+        return v.reshape(0, v.shape[1] if v.ndim > 1 else 1), "vertex"
     rows = v.reshape(len(v), -1)
-    if not len(rows):
-        return rows, "vertex"
     # Most per-point rows differ early: on long arrays compare a few rows first.
     if len(rows) > 64 and (rows[1:8] != rows[0]).any():
         return rows, "vertex"

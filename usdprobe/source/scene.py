@@ -299,6 +299,10 @@ def composition_problems(stage: Usd.Stage) -> list[SkippedPrim]:
     return problems
 
 
+class EmptyPoints(ValueError):
+    """A mesh with no points at a time (caches often start empty): nothing to read then."""
+
+
 @dataclass(frozen=True, slots=True)
 class MeshArrays:
     """A mesh's arrays at one time, checked: local points (n, 3) float32 and its faces."""
@@ -326,7 +330,7 @@ def read_mesh_arrays(prim: Usd.Prim, time: Usd.TimeCode) -> MeshArrays:
         raise ValueError("points has no value at the bake time")
     local = np.asarray(points).reshape(-1, 3)  # a read-only view of the float32 values
     if len(local) == 0:
-        raise ValueError("points is empty")
+        raise EmptyPoints("points is empty")
     if not np.isfinite(local.sum()):  # one pass; find the culprit only when there is one
         bad = int(np.flatnonzero(~np.isfinite(local).all(axis=1))[0])
         raise ValueError(f"points[{bad}] is not finite ({local[bad].tolist()})")
