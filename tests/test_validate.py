@@ -225,3 +225,8 @@ def test_unknown_rotation_is_a_usage_error():
     with pytest.raises(UsageError, match="unknown rotation mode 'sideways'; available: ignore, honor"):
         CheckOptions(rotation="sideways")
     assert checks.CHECKS["RP013"].needs_bake
+
+
+def test_rp004_says_what_forward_plus_does_without_a_cubemap():
+    (f,) = [f for f in validate_files([str(bad_sample("RP004"))]).findings if f.code == "RP004"]
+    assert "usdprobe still bakes it" in f.message and "Forward+ skips" in f.message

@@ -340,8 +340,9 @@ def blend_distance_reaches_full_weight(prim: Usd.Prim, facts: StageFacts) -> Ite
 def cubemap_authored(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
     """No cubemap authored.
 
-    ``reflectionProbe:cubemap`` has no fallback: a probe without one still takes weight from
-    the sky in a bake, but a renderer has nothing to show.
+    ``reflectionProbe:cubemap`` has no fallback. usdprobe's bake keeps such a probe (it takes
+    its share of the weights), but Unity 6's Forward+ skips a probe that has no cubemap, and
+    any renderer has nothing to show for it.
     Fix: ``asset reflectionProbe:cubemap = @./cubemaps/room.exr@``.
     """
     attr = prim.GetAttribute("reflectionProbe:cubemap")
@@ -351,7 +352,9 @@ def cubemap_authored(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
     asset, _ = facts.cubemap(prim)
     if asset is None:
         yield (f"{prim.GetPath()}.reflectionProbe:cubemap",
-               "no cubemap is authored: the probe has no environment image; author "
+               "no cubemap is authored: the probe has no environment image; usdprobe still "
+               "bakes it (it takes its share of the weights), but Unity 6's Forward+ skips a "
+               "probe without a cubemap, so the weights would differ there; author "
                "reflectionProbe:cubemap as a lat-long, cross, strip or cube file (SPEC §6)")
 
 
