@@ -182,10 +182,12 @@ def test_python_m_usdprobe_and_the_console_script(tmp_path):
                     reason="../shared/conformance is not beside this checkout")
 def test_public_conformance_scenes(tmp_path):
     r = subprocess.run([sys.executable, str(SHARED / "conformance" / "check.py"),
-                        "--usdprobe", f"{sys.executable} -m usdprobe", "--keep", str(tmp_path)],
+                        "--usdprobe", f"{sys.executable} -m usdprobe", "--keep", str(tmp_path),
+                        "--v2"],
                        capture_output=True, text=True, cwd=Path(__file__).parent.parent)
     assert r.returncode == 0, r.stdout[-3000:]
-    assert r.stdout.strip().splitlines()[-1] == "20 passed, 0 failed"
+    # v2: the blend-0 faces-and-edges scenes, baked with --scale honor and ignore as well.
+    assert r.stdout.strip().splitlines()[-1] == "28 passed, 0 failed"
 
 
 def test_frames_stage_uses_the_stage_time_range(tmp_path, capsys):
