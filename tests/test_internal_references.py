@@ -262,3 +262,31 @@ def test_validate_finds_nothing_on_a_fresh_bake(tmp_path):
     findings, _ = validate_stage(Usd.Stage.Open(str(tmp_path / "out.usda")), "out.usda",
                                  CheckOptions(check_bake=True))
     assert {f.code for f in findings} <= {"RP004", "RP014"}
+
+
+def test_live_bake_uninstances_in_its_own_layer(tmp_path):
+    from usdprobe.bake.incremental import LiveBake
+
+    (tmp_path / "scene.usda").write_text(SCENE)
+    stage = Usd.Stage.Open(str(tmp_path / "scene.usda"))
+    with LiveBake(stage) as live:
+        assert "/World/Instanced/Geo" in live.last.rebaked
+        assert not stage.GetPrimAtPath("/World/Instanced").IsInstance()
+        assert weights_of(stage.GetPrimAtPath("/World/Instanced/Geo"))[0] == []
+    assert not stage.GetRootLayer().dirty  # the session layer holds the uninstancing
+    assert stage.GetSessionLayer().GetPrimAtPath("/World/Instanced").instanceable is False
+
+
+def test_incremental_bake_of_the_uninstanced_copy(tmp_path, capsys):
+    from usdprobe.cli.app import main
+
+    (tmp_path / "scene.usda").write_text(SCENE)
+    first, second = tmp_path / "first.usda", tmp_path / "second.usda"
+    assert main(["bake", str(tmp_path / "scene.usda"), "-o", str(first), "--quiet"]) == 0
+    assert main(["bake", str(tmp_path / "scene.usda"), "-o", str(second), "--incremental",
+                 str(first), "--quiet"]) == 0
+    stage = Usd.Stage.Open(str(second))
+    assert not stage.GetPrimAtPath("/World/Instanced").IsInstance()
+    targets, _, sky = weights_of(stage.GetPrimAtPath("/World/Instanced/Geo"))
+    assert targets == [] and list(sky) == [1, 1, 1]
+    assert weights_of(stage.GetPrimAtPath("/World/Copy/Geo"))[0] == ["/World/Probes/C"]

@@ -56,6 +56,7 @@ from ..sink.carry import (
     copy_binding,
 )
 from ..sink.layers import open_layer
+from ..source.instances import shadowed_instances
 from ..source.scene import BakeItem, has_probe_api, renderable_prims
 from .fingerprints import (
     Fingerprints,
@@ -494,7 +495,7 @@ class LiveBake:
         options = self.options
         frames: list[FrameReader] = frame_readers(self.stage, options)
         if pending.traverse or first:
-            items = bake_items(self.stage, options)
+            items = self._shadow_free(bake_items(self.stage, options))
             self._items = {str(i.prim.GetPath()): i for i in items}
             self._sorted = sorted(self._items)
         uv = options.uv if options.mode == "texture" else None
@@ -510,6 +511,22 @@ class LiveBake:
                          tuple(cleared), _time.perf_counter() - started, report)
         self.history.append(result)
         return result
+
+    def _shadow_free(self, items: list[BakeItem]) -> list[BakeItem]:
+        """``items`` after uninstancing, in the engine's layer, the native instances whose
+        prototype composes another baked prim (as a bake does, so that their meshes are
+        fingerprinted and baked per point)."""
+        if not shadowed_instances(items):
+            return items
+        stage, target = self.stage, self.stage.GetEditTarget()
+        stage.SetEditTarget(_edit_target(stage, self.layer))
+        self._writing = True
+        try:
+            codes = self.options.time_codes()
+            return uninstance_shadowed(stage, codes[0], items, [], codes[1:])[0]
+        finally:
+            self._writing = False
+            stage.SetEditTarget(target)
 
     def _write(self, dirty: DirtySet) -> tuple[BakeReport | None, list[str]]:
         """The sink: bake the dirty items into the engine's layer, clear the bindings of items
