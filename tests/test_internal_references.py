@@ -290,3 +290,47 @@ def test_incremental_bake_of_the_uninstanced_copy(tmp_path, capsys):
     targets, _, sky = weights_of(stage.GetPrimAtPath("/World/Instanced/Geo"))
     assert targets == [] and list(sky) == [1, 1, 1]
     assert weights_of(stage.GetPrimAtPath("/World/Copy/Geo"))[0] == ["/World/Probes/C"]
+
+
+def test_instances_of_an_asset_baked_on_its_own_are_uninstanced(tmp_path):
+    # asset.baked.usda binds its Geo to the asset's own probe; the shot instances it 40 units
+    # away from every probe: the prototype's binding would show, so the instance is baked
+    # per point (sky only here) instead.
+    (tmp_path / "asset.usda").write_text("""#usda 1.0
+(defaultPrim = "Asset")
+def Xform "Asset"
+{
+    def Mesh "Geo"
+    {
+        int[] faceVertexCounts = [3]
+        int[] faceVertexIndices = [0, 1, 2]
+        point3f[] points = [(1, 0, 1), (2, 0, 1), (1, 0, 2)]
+        uniform token subdivisionScheme = "none"
+    }
+}
+""")
+    (tmp_path / "asset.baked.usda").write_text("""#usda 1.0
+(defaultPrim = "Asset"
+ subLayers = [@./asset.usda@])
+over "Asset"
+{
+    over "Geo" (prepend apiSchemas = ["ReflectionProbeBindingAPI"])
+    {
+        float[] primvars:reflectionProbe:skyWeight = [0] (interpolation = "constant")
+        float[] primvars:reflectionProbe:weights = [1] (interpolation = "constant")
+        rel reflectionProbe:probes = [</Asset/Probe>]
+    }
+}
+""")
+    (tmp_path / "shot.usda").write_text(SCENE.replace(
+        'references = </Proto>', 'references = @./asset.baked.usda@'))
+    stage = Usd.Stage.Open(str(tmp_path / "shot.usda"))
+    report = bake_stage(stage)
+    assert not stage.GetPrimAtPath("/World/Clean").IsInstance()
+    (note,) = [n for n in report.notes if n.startswith("/World/Clean:")]
+    assert "holds a binding already (on Geo" in note
+    # Geo at (26,0,1), (27,0,1), (26,0,2): ≥ 1 inside C → (1), sky 0, now on the mesh itself.
+    targets, w, sky = weights_of(stage.GetPrimAtPath("/World/Clean/Geo"))
+    assert targets == ["/World/Probes/C"]
+    np.testing.assert_array_equal(w, [[1]] * 3)
+    np.testing.assert_array_equal(sky, [0, 0, 0])

@@ -343,12 +343,11 @@ def uninstance_shadowed(stage: Usd.Stage, code: Usd.TimeCode, items, skipped,
     their own; returns (items, skipped, report notes)."""
     notes = []
     while shadowed := shadowed_instances(items):
-        for prim, source in shadowed:
+        for prim, reason in shadowed:
             prim.SetInstanceable(False)
             notes.append(f"{prim.GetPath()}: uninstanced and baked per point, because its "
-                         f"prototype composes the binding baked on {source} (an internal "
-                         "reference or inherit in the same layer stack), which would override "
-                         "the instance's constant weights")
+                         f"prototype {reason}, which would override the instance's constant "
+                         "weights")
         items, skipped = renderable_prims(stage, code, later)
     return items, skipped, notes
 

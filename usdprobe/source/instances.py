@@ -14,6 +14,7 @@ import numpy as np
 from pxr import Sdf, Usd, UsdGeom
 
 from ..core.surface import Surface
+from ..tokens import BINDING_API
 from .scene import is_rendered, read_local_mesh
 
 
@@ -166,14 +167,15 @@ def instancer_placements(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.Xfo
 
 
 def shadowed_instances(items) -> list[tuple[Usd.Prim, str]]:
-    """Native instance roots whose prototype composes another bake item's opinions, each with
-    the first such item's path: ``[(instance root, baked path), ...]``.
+    """Native instance roots whose prototype would show another binding than the instance
+    root's, each with why: ``[(instance root, reason), ...]``.
 
     The bake's layer sits in the root layer stack, so what it writes on a prim that another
     prim references in the same layer stack (an internal reference, an inherit) composes into
     the referencing prim too; inside a prototype those opinions sit on the meshes and beat
-    the instance root's constant primvars. ``items`` are the bake items (`BakeItem`s); a
-    prototype is examined once however many instances share it.
+    the instance root's constant primvars. A prototype prim that already holds a binding (a
+    referenced asset baked on its own) shadows the root the same way. ``items`` are the bake
+    items (`BakeItem`s); a prototype is examined once however many instances share it.
     """
     baked = {item.prim.GetPath() for item in items}
     verdicts: dict = {}
@@ -191,11 +193,15 @@ def shadowed_instances(items) -> list[tuple[Usd.Prim, str]]:
 
 
 def _composed_bake_item(prototype: Usd.Prim, baked: set) -> str | None:
-    """The first bake item path whose opinions (same layer stack as the stage's root) compose
-    into a prim below ``prototype``, nested instances' prototypes included; else None."""
+    """Why a prim below ``prototype`` (nested instances' prototypes included) would carry a
+    binding of its own: a bake item whose opinions (same layer stack as the stage's root)
+    compose into it, or a binding it already holds; else None."""
     for prim in Usd.PrimRange(prototype, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)):
         if prim == prototype:
             continue  # the instance root's own binding is authored on the instance
+        if BINDING_API in prim.GetPrimTypeInfo().GetAppliedAPISchemas():
+            name = prim.GetPath().MakeRelativePath(prototype.GetPath())
+            return f"holds a binding already (on {name}, e.g. from a baked asset it references)"
         index = prim.GetPrimIndex()
         if not index.IsValid():
             continue
@@ -204,7 +210,8 @@ def _composed_bake_item(prototype: Usd.Prim, baked: set) -> str | None:
         while stack:
             node = stack.pop()
             stack.extend(node.children)
-            if node.layerStack == root.layerStack and \
-                    node.path.StripAllVariantSelections() in baked:
-                return str(node.path.StripAllVariantSelections())
+            source = node.path.StripAllVariantSelections()
+            if node.layerStack == root.layerStack and source in baked:
+                return (f"composes the binding baked on {source} (an internal reference or "
+                        "inherit in the same layer stack)")
     return None
