@@ -265,7 +265,7 @@ def test_validate_finds_nothing_on_a_fresh_bake(tmp_path):
 
 
 def test_live_bake_uninstances_in_its_own_layer(tmp_path):
-    from usdprobe.bake.incremental import LiveBake
+    from usdprobe.live.engine import LiveBake
 
     (tmp_path / "scene.usda").write_text(SCENE)
     stage = Usd.Stage.Open(str(tmp_path / "scene.usda"))

@@ -12,11 +12,10 @@ def face_distance(points: np.ndarray, volume: ProbeVolume) -> np.ndarray:
     # float32 points meet float64 bounds: numpy computes in float64 without a copy first.
     q = volume.to_frame(np.asarray(points))
     # One coordinate at a time: contiguous columns reduce far faster than xyz rows.
-    nearest = None
-    for axis in range(3):
+    nearest = np.minimum(q[:, 0] - volume.lo[0], volume.hi[0] - q[:, 0])
+    for axis in (1, 2):
         column = q[:, axis]
-        d = np.minimum(column - volume.lo[axis], volume.hi[axis] - column)
-        nearest = d if nearest is None else np.minimum(nearest, d, out=nearest)
+        np.minimum(nearest, np.minimum(column - volume.lo[axis], volume.hi[axis] - column), out=nearest)
     return nearest
 
 
@@ -44,14 +43,13 @@ def hard_edge_weight(points: np.ndarray, volume: ProbeVolume) -> np.ndarray:
     decide, and only a corner (three NaN axes) or any outside axis gives 0.
     """
     q = volume.to_frame(np.asarray(points))
-    reach = None
-    unplaced = None
     with np.errstate(divide="ignore", invalid="ignore"):
-        for axis in range(3):
+        reach = np.minimum(q[:, 0] - volume.lo[0], volume.hi[0] - q[:, 0]) / 0.0
+        unplaced = np.isnan(q[:, 0])
+        for axis in (1, 2):
             column = q[:, axis]
             per_axis = np.minimum(column - volume.lo[axis], volume.hi[axis] - column) / 0.0
-            nan = np.isnan(column)
-            reach = per_axis if reach is None else np.fmin(reach, per_axis, out=reach)
-            unplaced = nan if unplaced is None else np.logical_or(unplaced, nan, out=unplaced)
+            np.fmin(reach, per_axis, out=reach)
+            np.logical_or(unplaced, np.isnan(column), out=unplaced)
     # reach > 0 is False for NaN (saturate(NaN) = 0) and for −inf.
     return ((reach > 0) & ~unplaced).astype(np.float64)
