@@ -334,3 +334,22 @@ over "Asset"
     assert targets == ["/World/Probes/C"]
     np.testing.assert_array_equal(w, [[1]] * 3)
     np.testing.assert_array_equal(sky, [0, 0, 0])
+
+
+def test_tiled_bake_uninstances_the_copy_like_a_plain_bake(tmp_path, capsys):
+    from usdprobe.cli.app import main
+
+    (tmp_path / "scene.usda").write_text(SCENE)
+    plain, tiled = tmp_path / "plain.usda", tmp_path / "tiled.usda"
+    assert main(["bake", str(tmp_path / "scene.usda"), "-o", str(plain), "--quiet"]) == 0
+    # Tiles of 10 units: Source, Copy and Instanced land in different tiles.
+    assert main(["bake", str(tmp_path / "scene.usda"), "-o", str(tiled), "--tile", "10",
+                 "--quiet"]) == 0
+    a, b = Usd.Stage.Open(str(plain)), Usd.Stage.Open(str(tiled))
+    assert not b.GetPrimAtPath("/World/Instanced").IsInstance()
+    for path in ("/World/Source/Geo", "/World/Copy/Geo", "/World/Instanced/Geo", "/World/Clean"):
+        ta, wa, sa = weights_of(a.GetPrimAtPath(path))
+        tb, wb, sb = weights_of(b.GetPrimAtPath(path))
+        assert ta == tb, path
+        np.testing.assert_array_equal(wa, wb)
+        np.testing.assert_array_equal(sa, sb)

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pxr import Usd, UsdGeom
+from pxr import Sdf, Usd, UsdGeom
 
 from ..errors import UsageError
 from ..sink.layers import (
@@ -32,9 +32,10 @@ from ..sink.layers import (
 )
 from ..sink.stitch import stitch
 from ..source.items import read_frames
+from ..source.scene import renderable_prims
 from .recorded import OPTIONS_KEY, options_record
 from .report import BakedPrim, BakeReport, Note
-from .run import BakeOptions, bake_stage
+from .run import BakeOptions, bake_stage, uninstance_shadowed
 
 
 @dataclass(frozen=True, slots=True)
@@ -129,6 +130,7 @@ def bake_tiled(input: str, output: str, options: BakeOptions, tile_size: float,
     folder = Path(output).resolve().with_name(Path(output).stem + ".tiles")
     layer = open_layer(input)
     stage = open_stage(layer)
+    uninstanced, shadow_notes = _uninstance_shadowed(stage, options)
     jobs, walk_skipped = plan_tiles(stage, options, tile_size, folder)
     frames = read_frames(stage, options.time_codes(), options.rotation, options.scale)
     probes = list(dict.fromkeys(v.path for f in frames for v in f.probes.volumes))
@@ -144,6 +146,9 @@ def bake_tiled(input: str, output: str, options: BakeOptions, tile_size: float,
         report.probes = probes
         report.skipped[:0] = walk_skipped
         stitch(target, [j.layer for j in jobs], [b.path for b in report.baked])
+        for path in uninstanced:  # as every tile job did on its own stage
+            Sdf.CreatePrimInLayer(target, path).instanceable = False
+        report.notes.extend(shadow_notes)
         data = dict(target.customLayerData)
         data[OPTIONS_KEY] = options_record(options)
         target.customLayerData = data
@@ -154,6 +159,28 @@ def bake_tiled(input: str, output: str, options: BakeOptions, tile_size: float,
     report.notes.append(f"baked in {len(jobs)} tile(s) of {tile_size:g} stage units by the "
                         f"{options.executor} executor (process {os.getpid()} stitched them)")
     return report
+
+
+def _uninstance_shadowed(stage: Usd.Stage, options: BakeOptions) -> tuple[list[str], list[str]]:
+    """Uninstance, in ``stage``'s session layer, the instances a bake uninstances because their
+    prototype would show another binding (`run.uninstance_shadowed`), so that the tiles are
+    planned over the meshes the tile jobs bake; returns (instance root paths, report notes)."""
+    codes = options.time_codes()
+    items, skipped = renderable_prims(stage, codes[0], codes[1:])
+    target = stage.GetEditTarget()
+    stage.SetEditTarget(Usd.EditTarget(stage.GetSessionLayer()))
+    try:
+        _, _, notes = uninstance_shadowed(stage, codes[0], items, skipped, codes[1:])
+    finally:
+        stage.SetEditTarget(target)
+    session, roots = stage.GetSessionLayer(), []
+
+    def visit(path: Sdf.Path) -> None:
+        if path.IsPrimPath() and session.GetPrimAtPath(path).GetInfo("instanceable") is False:
+            roots.append(str(path))
+
+    session.Traverse(Sdf.Path.absoluteRootPath, visit)
+    return sorted(roots), notes
 
 
 def _merged_report(reports: list[dict], options: BakeOptions) -> BakeReport:
