@@ -145,9 +145,7 @@ def bake_tiled(input: str, output: str, options: BakeOptions, tile_size: float,
         report = _merged_report(reports, options)
         report.probes = probes
         report.skipped[:0] = walk_skipped
-        stitch(target, [j.layer for j in jobs], [b.path for b in report.baked])
-        for path in uninstanced:  # as every tile job did on its own stage
-            Sdf.CreatePrimInLayer(target, path).instanceable = False
+        stitch(target, [j.layer for j in jobs], [b.path for b in report.baked], uninstanced)
         report.notes.extend(shadow_notes)
         data = dict(target.customLayerData)
         data[OPTIONS_KEY] = options_record(options)

@@ -3,12 +3,16 @@ tiles) into one output layer."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 from pxr import Sdf
 
 
-def stitch(output: Sdf.Layer, tile_layers: list[str], baked: list[str]) -> None:
+def stitch(output: Sdf.Layer, tile_layers: list[str], baked: list[str],
+           uninstanced: Sequence[str] = ()) -> None:
     """Copy every baked prim's opinions from the tile layers into ``output`` (parents before
-    children: a copy replaces a prim's whole spec, and the tiles hold disjoint prims)."""
+    children: a copy replaces a prim's whole spec, and the tiles hold disjoint prims), and
+    turn instancing off on the ``uninstanced`` prims, as every tile job did."""
     where: dict[str, Sdf.Layer] = {}
     for path in tile_layers:
         layer = Sdf.Layer.FindOrOpen(path)
@@ -19,6 +23,8 @@ def stitch(output: Sdf.Layer, tile_layers: list[str], baked: list[str]) -> None:
             source = where[prim_path]
             Sdf.CreatePrimInLayer(output, prim_path)
             Sdf.CopySpec(source, prim_path, output, prim_path)
+        for prim_path in uninstanced:
+            Sdf.CreatePrimInLayer(output, prim_path).instanceable = False
 
 
 def layer_prims(layer: Sdf.Layer) -> list[str]:
