@@ -230,3 +230,48 @@ def test_unknown_rotation_is_a_usage_error():
 def test_rp004_says_what_forward_plus_does_without_a_cubemap():
     (f,) = [f for f in validate_files([str(bad_sample("RP004"))]).findings if f.code == "RP004"]
     assert "usdprobe still bakes it" in f.message and "Forward+ skips" in f.message
+
+
+@pytest.mark.parametrize("value", ["inf", "nan", "-inf"])
+def test_rp002_reports_a_non_finite_blend_distance_and_rp003_stays_quiet(tmp_path, value):
+    # SPEC §7 v2: a non-finite blend distance is RP002 (an error), never RP003.
+    text = moved_text("RP002")
+    path = tmp_path / "blend.usda"
+    import re
+
+    path.write_text(re.sub(r"float reflectionProbe:blendDistance = [^\n]+",
+                           f"float reflectionProbe:blendDistance = {value}", text))
+    findings = validate_files([str(path)]).findings
+    codes = {f.code for f in findings}
+    assert "RP002" in codes and "RP003" not in codes
+    (f,) = [f for f in findings if f.code == "RP002"]
+    assert "not a finite number" in f.message
+
+
+def test_rp003_follows_the_scale_mode(tmp_path):
+    # The room's Sofa probe: boxSize (1.3, 0.8, 0.6), blend 0.25, under SofaRig's scale
+    # (2, 1.5, 2): world (2.6, 1.2, 1.2), half the smallest 0.6 ≥ 0.25: quiet. With
+    # --scale ignore the box is (1.3, 0.8, 0.6): half of 0.6 is 0.3 ≥ 0.25: quiet too; a
+    # blend of 0.35 is then too large (> 0.3) though fine with the scale honoured (≤ 0.6).
+    path = tmp_path / "room.usda"
+    path.write_text(f"""#usda 1.0
+(subLayers = [@{(SAMPLES / "room.usda").as_posix()}@])
+over "World"
+{{
+    over "Probes"
+    {{
+        over "SofaRig"
+        {{
+            over "Sofa"
+            {{
+                float reflectionProbe:blendDistance = 0.35
+            }}
+        }}
+    }}
+}}
+""")
+    honor = validate_files([str(path)])
+    ignore = validate_files([str(path)], scale="ignore")
+    sofa = "/World/Probes/SofaRig/Sofa.reflectionProbe:blendDistance"
+    assert ("RP003", sofa) not in {(f.code, f.path) for f in honor.findings}
+    assert ("RP003", sofa) in {(f.code, f.path) for f in ignore.findings}
