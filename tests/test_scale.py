@@ -29,7 +29,7 @@ EXACT = {"rtol": 0, "atol": 1e-12}
 
 
 def volume(rotation, scale, bd=0.5):
-    v, issue = probe_volume("/P", M, SIZE, OFFSET, 1, bd, rotation, scale)
+    v, issue = probe_volume("/P", M, SIZE, OFFSET, 1, bd, rotation, scale_mode=scale)
     assert issue is None
     return v
 
@@ -86,7 +86,7 @@ def test_weights_follow_the_scale_mode():
 
 def test_unknown_scale_mode():
     with pytest.raises(ValueError, match="unknown scale mode 'sideways'; available: honor, ignore"):
-        probe_volume("/P", M, SIZE, OFFSET, 1, 0.5, "ignore", "sideways")
+        probe_volume("/P", M, SIZE, OFFSET, 1, 0.5, "ignore", scale_mode="sideways")
     with pytest.raises(UsageError, match="unknown scale mode"):
         BakeOptions(scale="sideways").validate()
 
@@ -163,3 +163,11 @@ def guide_points(path):
     m = np.array(UsdGeom.Xformable(guide).ComputeLocalToWorldTransform(Usd.TimeCode.Default()))
     pts = np.array(UsdGeom.BasisCurves(guide).GetPointsAttr().Get(), float)
     return (np.c_[pts, np.ones(len(pts))] @ m)[:, :3]
+
+
+def test_scale_is_a_usage_error_with_an_engine_rule(tmp_path, capsys):
+    _scene(tmp_path)
+    path = str(tmp_path / "scaled.usda")
+    assert main(["bake", path, "-o", str(tmp_path / "o.usda"), "--rule", "hdrp",
+                 "--scale", "ignore"]) == 2
+    assert "--scale does not apply to rule hdrp" in capsys.readouterr().err

@@ -16,7 +16,7 @@ from pxr import Sdf, Usd
 
 from ..bake.run import BakeOptions
 from ..core.area import area_inside_box, triangle_areas
-from ..core.rules import explain_choice, get_rule
+from ..core.rules import ENGINE_RULES, explain_choice, get_rule
 from ..core.selection import ProbeSet
 from ..core.surface import Surface
 from ..errors import UnreadablePrimError, UsageError
@@ -115,7 +115,8 @@ def explain_surface(surface: Surface, probes: ProbeSet, rule_name: str,
     for rank, place in enumerate(choice.order, start=1):
         v = probes.volumes[place.probe]
         slot = choice.chosen.index(place.probe) if place.probe in choice.chosen else None
-        candidates.append(Candidate(v.path, v.importance, v.volume, areas[place.probe],
+        area = areas[place.probe] if place.probe in areas else area_inside_box(triangles, v)
+        candidates.append(Candidate(v.path, v.importance, v.volume, area,
                                     v.diagonal_squared, v.blend_distance, rank, slot,
                                     slot is not None, place.decided_by, place.reason,
                                     place.max_weight))
@@ -137,7 +138,8 @@ def explain_prim(stage: Usd.Stage, prim_path: str, options: BakeOptions | None =
     notes += tuple(f"probe {i.path} {'excluded' if i.excluded else 'warning'}: {i.reason}"
                    for i in frame.issues)
     area = float(triangle_areas(surface.triangle_corners).sum()) if len(surface.triangles) else 0.0
-    return Explanation(prim_path, kind, options.rule, options.rotation,
+    rotation = "honor" if options.rule in ENGINE_RULES else options.rotation  # §9 rules honour it
+    return Explanation(prim_path, kind, options.rule, rotation,
                        "earliest" if options.time is None else options.time, area, candidates, notes,
                        options.scale)
 
