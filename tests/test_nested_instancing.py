@@ -219,3 +219,49 @@ def test_nested_prototypes_are_not_read_twice(stage):
     m = parts[0].to_root
     np.testing.assert_allclose(np.array([0, 0, 1, 1.0]) @ m, [4, 0, 1, 1], **TOL)
     assert Gf.Matrix4d(m.tolist()).ExtractTranslation() == pytest.approx(Gf.Vec3d(2, 0, 1))
+
+
+def test_a_prototype_that_is_itself_a_point_instancer(tmp_path):
+    # /World/Outer2 instances /World/Outer2/Protos/PI directly (the prototype is the inner
+    # instancer): PI's own translate (0,0,1) is the prototype's xform, its one instance is
+    # Tri scaled 2, turned 90° about Y, at (2,0,0) → (2,0,1), (2,0,−1), (4,0,1) as for Inner;
+    # Outer2's one instance at (50,0,0) → (52,0,1), (52,0,−1), (54,0,1).
+    text = SCENE.replace('def Xform "Probes"', '''def PointInstancer "Outer2"
+    {
+        rel prototypes = [</World/Outer2/Protos/PI>]
+        int[] protoIndices = [0]
+        point3f[] positions = [(50, 0, 0)]
+        def Scope "Protos"
+        {
+            def PointInstancer "PI"
+            {
+                double3 xformOp:translate = (0, 0, 1)
+                uniform token[] xformOpOrder = ["xformOp:translate"]
+                rel prototypes = [</World/Outer2/Protos/PI/Protos/Tri>]
+                int[] protoIndices = [0]
+                point3f[] positions = [(2, 0, 0)]
+                quatf[] orientationsf = [(0.70710677, 0, 0.70710677, 0)]
+                float3[] scales = [(2, 2, 2)]
+                def Scope "Protos"
+                {
+                    def Mesh "Tri"
+                    {''' + TRI + '''                    }
+                }
+            }
+        }
+    }
+
+    def Xform "Probes"''')
+    (tmp_path / "nested2.usda").write_text(text)
+    stage = Usd.Stage.Open(str(tmp_path / "nested2.usda"))
+    code = Usd.TimeCode.Default()
+    prim = stage.GetPrimAtPath("/World/Outer2")
+    matrices, indices, _, parts = instancer_placements(prim, code, UsdGeom.XformCache(code),
+                                                       PrototypeCache(code))
+    surface = place(parts[indices[0]], "/World/Outer2[0]", matrices[0])
+    np.testing.assert_allclose(surface.points, [(52, 0, 1), (52, 0, -1), (54, 0, 1)], **TOL)
+    cache = UsdGeom.BBoxCache(code, [UsdGeom.Tokens.default_])
+    (box,) = cache.ComputePointInstanceWorldBounds(UsdGeom.PointInstancer(prim), [0])
+    r = box.ComputeAlignedRange()
+    np.testing.assert_allclose(surface.lo, r.GetMin(), **TOL)
+    np.testing.assert_allclose(surface.hi, r.GetMax(), **TOL)

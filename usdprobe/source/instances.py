@@ -56,6 +56,10 @@ class PrototypeCache:
         return self._parts[key]
 
     def _collect(self, root: Usd.Prim):
+        if root.IsA(UsdGeom.PointInstancer):  # a prototype that is itself an instancer
+            if is_rendered(root, self.time):
+                yield from self._nested_instancer(root, root)
+            return
         # Prototypes of PointInstancers in this subtree are placed through their instancer.
         instanced = [Sdf.Path(t) for prim in Usd.PrimRange(root, Usd.PrimDefaultPredicate)
                      if prim != root and prim.IsA(UsdGeom.PointInstancer)
