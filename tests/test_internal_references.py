@@ -292,10 +292,9 @@ def test_incremental_bake_of_the_uninstanced_copy(tmp_path, capsys):
     assert weights_of(stage.GetPrimAtPath("/World/Copy/Geo"))[0] == ["/World/Probes/C"]
 
 
-def test_instances_of_an_asset_baked_on_its_own_are_uninstanced(tmp_path):
-    # asset.baked.usda binds its Geo to the asset's own probe; the shot instances it 40 units
-    # away from every probe: the prototype's binding would show, so the instance is baked
-    # per point (sky only here) instead.
+def _baked_asset_shot(tmp_path):
+    """asset.baked.usda binds its Geo to the asset's own probe; shot.usda instances it as
+    /World/Clean (SCENE with the class reference swapped for the asset)."""
     (tmp_path / "asset.usda").write_text("""#usda 1.0
 (defaultPrim = "Asset")
 def Xform "Asset"
@@ -324,6 +323,12 @@ over "Asset"
 """)
     (tmp_path / "shot.usda").write_text(SCENE.replace(
         'references = </Proto>', 'references = @./asset.baked.usda@'))
+
+
+def test_instances_of_an_asset_baked_on_its_own_are_uninstanced(tmp_path):
+    # The prototype's binding (to the asset's own probe) would show instead of the instance
+    # root's, so the instance is baked per point.
+    _baked_asset_shot(tmp_path)
     stage = Usd.Stage.Open(str(tmp_path / "shot.usda"))
     report = bake_stage(stage)
     assert not stage.GetPrimAtPath("/World/Clean").IsInstance()
@@ -353,3 +358,27 @@ def test_tiled_bake_uninstances_the_copy_like_a_plain_bake(tmp_path, capsys):
         assert ta == tb, path
         np.testing.assert_array_equal(wa, wb)
         np.testing.assert_array_equal(sa, sb)
+
+
+def test_validate_reports_an_instance_shadowed_by_an_asset_baked_on_its_own(tmp_path):
+    # The baked asset of the test above, instanced under /World/Clean, whose root holds a
+    # constant binding of its own (as a bake that did not uninstance would write).
+    _baked_asset_shot(tmp_path)
+    (tmp_path / "v1.usda").write_text("""#usda 1.0
+(subLayers = [@./shot.usda@])
+over "World"
+{
+    over "Clean" (prepend apiSchemas = ["ReflectionProbeBindingAPI"])
+    {
+        float[] primvars:reflectionProbe:skyWeight = [0] (interpolation = "constant")
+        float[] primvars:reflectionProbe:weights = [1] (interpolation = "constant")
+        rel reflectionProbe:probes = [</World/Probes/C>]
+        uniform token reflectionProbe:rule = "urp"
+    }
+}
+""")
+    stage = Usd.Stage.Open(str(tmp_path / "v1.usda"))
+    assert stage.GetPrimAtPath("/World/Clean").IsInstance()
+    findings, _ = validate_stage(stage, "v1.usda", CheckOptions())
+    (f,) = [f for f in findings if (f.code, f.path) == ("RP012", "/World/Clean/Geo")]
+    assert "composed from /Asset/Geo" in f.message and "/World/Clean" in f.message

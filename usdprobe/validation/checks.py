@@ -606,11 +606,12 @@ def _element_count(prim: Usd.Prim, time: Usd.TimeCode) -> int | None:
 
 
 def _shadowed_instance_root(prim: Usd.Prim) -> str | None:
-    """Why a binding on a prim inside a native instance shadows the instance root's, if it does."""
+    """Why a binding on a prim inside a native instance shadows the instance root's, if it does
+    (the bound root may be an outer one: nested instances are baked through the outermost)."""
     root = prim.GetParent()
-    while root and not root.IsInstance():
+    while root and not root.IsPseudoRoot() and not (root.IsInstance() and has_binding_api(root)):
         root = root.GetParent()
-    if not root or not has_binding_api(root):
+    if not root or root.IsPseudoRoot():
         return None
     source = "another prim"
     for name in (SKY_WEIGHT, WEIGHTS, PROBES_REL):
@@ -620,7 +621,8 @@ def _shadowed_instance_root(prim: Usd.Prim) -> str | None:
             source = str(stack[0].path.GetPrimPath())
             break
     return (f"this prim inside the native instance {root.GetPath()} carries a binding of its own, "
-            f"composed from {source} (an internal reference or inherit to a baked prim), which "
+            f"composed from {source} (an internal reference to a baked prim, or an asset baked on "
+            "its own), which "
             f"overrides the instance root's constant weights: a renderer shows {source}'s weights "
             "here, wherever the instance is; re-bake (usdprobe uninstances such instances) or bake "
             "with --instancing uninstance")
