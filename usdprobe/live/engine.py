@@ -30,9 +30,10 @@ from pxr import Sdf, Tf, Usd, UsdGeom, UsdLux, UsdShade
 from ..bake.fingerprints import Fingerprints, ItemPrint, options_digest, probe_prints, read_item_print
 from ..bake.incremental import DirtySet, compute_dirty
 from ..bake.report import BakeReport
-from ..bake.run import BakeOptions, bake_stage
+from ..bake.run import BakeOptions, bake_stage, uninstance_shadowed
 from ..errors import UsageError
 from ..sink.carry import BINDING_PROPERTIES, clear_binding
+from ..source.instances import shadowed_instances
 from ..source.items import read_frames
 from ..source.kinds import BakeItem
 from ..source.scene import has_probe_api, renderable_prims
@@ -240,10 +241,11 @@ class LiveBake:
     def _refresh(self, pending: _Pending, first: bool = False) -> Refresh:
         started = _time.perf_counter()
         options = self.options
-        frames = read_frames(self.stage, options.time_codes(), options.rotation)
+        frames = read_frames(self.stage, options.time_codes(), options.rotation, options.scale)
         if pending.traverse or first:
             codes = options.time_codes()
             items, _ = renderable_prims(self.stage, codes[0], codes[1:])
+            items = self._shadow_free(items)
             self._items = {str(i.prim.GetPath()): i for i in items}
             self._sorted = sorted(self._items)
         uv = options.uv if options.mode == "texture" else None
@@ -259,6 +261,22 @@ class LiveBake:
                          tuple(cleared), _time.perf_counter() - started, report)
         self.history.append(result)
         return result
+
+    def _shadow_free(self, items: list[BakeItem]) -> list[BakeItem]:
+        """``items`` after uninstancing, in the engine's layer, the native instances whose
+        prototype would show another binding than their root's (as a bake does, so that
+        their meshes are fingerprinted and baked per point)."""
+        if not shadowed_instances(items):
+            return items
+        stage, target = self.stage, self.stage.GetEditTarget()
+        stage.SetEditTarget(_edit_target(stage, self.layer))
+        self._writing = True
+        try:
+            codes = self.options.time_codes()
+            return uninstance_shadowed(stage, codes[0], items, [], codes[1:])[0]
+        finally:
+            self._writing = False
+            stage.SetEditTarget(target)
 
     def _write(self, dirty: DirtySet) -> tuple[BakeReport | None, list[str]]:
         """The sink: bake the dirty items into the engine's layer, clear the bindings of items

@@ -64,15 +64,17 @@ class Explanation:
     prim_area: float
     candidates: tuple[Candidate, ...]
     notes: tuple[str, ...] = field(default=())
+    scale: str = "honor"
 
     def to_json(self) -> dict:
         return {"prim": self.prim, "kind": self.kind, "rule": self.rule, "rotation": self.rotation,
+                "scale": self.scale,
                 "time": self.time, "primArea": self.prim_area,
                 "candidates": [c.to_json() for c in self.candidates], "notes": list(self.notes)}
 
     def to_text(self) -> str:
         lines = [f"{self.prim} ({self.kind}, surface area {self.prim_area:.4g})",
-                 f"rule {self.rule}, rotation {self.rotation}, time {self.time}"]
+                 f"rule {self.rule}, rotation {self.rotation}, scale {self.scale}, time {self.time}"]
         if not self.candidates:
             lines.append("no probe volume meets the prim's bounds: sky only")
         else:
@@ -130,7 +132,7 @@ def explain_prim(stage: Usd.Stage, prim_path: str, options: BakeOptions | None =
     """
     options = options or BakeOptions()
     options.validate()
-    frame = read_frame(stage, bake_time(options.time), options.rotation)
+    frame = read_frame(stage, bake_time(options.time), options.rotation, options.scale)
     surface, kind = _prim_surface(stage, prim_path, frame)
     candidates, notes = explain_surface(surface, frame.probes, options.rule, options.max_probes)
     notes += tuple(f"probe {i.path} {'excluded' if i.excluded else 'warning'}: {i.reason}"
@@ -138,7 +140,8 @@ def explain_prim(stage: Usd.Stage, prim_path: str, options: BakeOptions | None =
     area = float(triangle_areas(surface.triangle_corners).sum()) if len(surface.triangles) else 0.0
     rotation = "honor" if options.rule in ENGINE_RULES else options.rotation  # §9 rules honour it
     return Explanation(prim_path, kind, options.rule, rotation,
-                       "earliest" if options.time is None else options.time, area, candidates, notes)
+                       "earliest" if options.time is None else options.time, area, candidates, notes,
+                       options.scale)
 
 
 def _prim_surface(stage: Usd.Stage, prim_path: str, frame: Frame) -> tuple[Surface, str]:

@@ -1,8 +1,9 @@
 """The scene source for instanced geometry: native instances and PointInstancer instances.
 
 A prototype's meshes are read once (points and fan triangles in the prototype root's
-space, nested native instances flattened into it) and placed per instance by matrices, so
-a thousand instances of a teapot cost one read of the teapot plus a matrix product each.
+space, nested native instances and nested PointInstancers' instances flattened into it) and
+placed per instance by matrices, so a thousand instances of a teapot cost one read of the
+teapot plus a matrix product each.
 """
 
 from __future__ import annotations
@@ -10,10 +11,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pxr import Usd, UsdGeom
+from pxr import Sdf, Usd, UsdGeom
 
 from ..core.surface import Surface
 from ..errors import UnreadablePrimError
+from ..tokens import BINDING_API
+from .kinds import ItemKind
 from .scene import is_rendered, read_local_mesh
 
 
@@ -39,8 +42,11 @@ class PrototypeCache:
         """The renderable meshes under ``root`` (a prototype, an instance or any prim).
 
         For a native instance this is its prototype's content; for other prims the subtree,
-        with nested instances flattened. Transforms are relative to ``root``, excluding
-        ``root``'s own transform (PointInstancer and instance matrices carry that).
+        with nested instances flattened: a nested native instance contributes its prototype's
+        meshes, a nested PointInstancer each shown instance of its prototypes (inner ×
+        outer placement, SPEC §5 nesting; its prototypes are not also read as themselves).
+        Transforms are relative to ``root``, excluding ``root``'s own transform
+        (PointInstancer and instance matrices carry that).
         """
         if root.IsInstance():
             return self.parts(root.GetPrototype())
@@ -50,8 +56,24 @@ class PrototypeCache:
         return self._parts[key]
 
     def _collect(self, root: Usd.Prim):
+        if root.IsA(UsdGeom.PointInstancer):  # a prototype that is itself an instancer
+            if is_rendered(root, self.time):
+                yield from self._nested_instancer(root, root)
+            return
+        # Prototypes of PointInstancers in this subtree are placed through their instancer.
+        instanced = [Sdf.Path(t) for prim in Usd.PrimRange(root, Usd.PrimDefaultPredicate)
+                     if prim != root and prim.IsA(UsdGeom.PointInstancer)
+                     for t in UsdGeom.PointInstancer(prim).GetPrototypesRel().GetForwardedTargets()]
         it = iter(Usd.PrimRange(root, Usd.PrimDefaultPredicate))
         for prim in it:
+            if instanced and any(prim.GetPath().HasPrefix(t) for t in instanced):
+                it.PruneChildren()
+                continue
+            if prim != root and prim.IsA(UsdGeom.PointInstancer):
+                it.PruneChildren()
+                if is_rendered(prim, self.time):
+                    yield from self._nested_instancer(prim, root)
+                continue
             if prim != root and prim.IsInstance():
                 it.PruneChildren()
                 if not is_rendered(prim, self.time):
@@ -68,6 +90,25 @@ class PrototypeCache:
                 self.problems.append((str(prim.GetPath()), str(exc)))
                 continue
             yield PrototypePart(points, triangles, self._relative(prim, root))
+
+    def _nested_instancer(self, prim: Usd.Prim, root: Usd.Prim):
+        """The parts of every shown instance of a PointInstancer below ``root``, each placed
+        by its instance matrix (prototype xform included) × the instancer's place in root."""
+        try:
+            matrices, proto_indices, shown = instance_matrices(
+                UsdGeom.PointInstancer(prim), self.time, self._relative(prim, root))
+            targets = UsdGeom.PointInstancer(prim).GetPrototypesRel().GetForwardedTargets()
+            if len(proto_indices) and (proto_indices.min() < 0 or proto_indices.max() >= len(targets)):
+                raise UnreadablePrimError(f"protoIndices holds {int(proto_indices.max())}, but "
+                                          f"the instancer has {len(targets)} prototype(s)")
+        except UnreadablePrimError as exc:
+            self.problems.append((str(prim.GetPath()), str(exc)))
+            return
+        stage = prim.GetStage()
+        protos = [self.parts(stage.GetPrimAtPath(t)) for t in targets]
+        for i in np.flatnonzero(shown[:len(proto_indices)]):
+            for part in protos[proto_indices[i]]:
+                yield PrototypePart(part.points, part.triangles, part.to_root @ matrices[i])
 
     def _relative(self, prim: Usd.Prim, root: Usd.Prim) -> np.ndarray:
         if prim == root:
@@ -129,3 +170,54 @@ def instancer_placements(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.Xfo
         raise UnreadablePrimError(f"protoIndices holds {int(proto_indices.max())}, but the "
                          f"instancer has {len(parts)} prototype(s)")
     return matrices, proto_indices, shown, parts
+
+
+def shadowed_instances(items) -> list[tuple[Usd.Prim, str]]:
+    """Native instance roots whose prototype would show another binding than the instance
+    root's, each with why: ``[(instance root, reason), ...]``.
+
+    The bake's layer sits in the root layer stack, so what it writes on a prim that another
+    prim references in the same layer stack (an internal reference, an inherit) composes into
+    the referencing prim too; inside a prototype those opinions sit on the meshes and beat
+    the instance root's constant primvars. A prototype prim that already holds a binding (a
+    referenced asset baked on its own) shadows the root the same way. ``items`` are the bake
+    items (`BakeItem`s); a prototype is examined once however many instances share it.
+    """
+    baked = {item.prim.GetPath() for item in items}
+    verdicts: dict = {}
+    found = []
+    for item in items:
+        if item.kind != ItemKind.INSTANCE:
+            continue
+        prototype = item.prim.GetPrototype()
+        key = prototype.GetPath()
+        if key not in verdicts:
+            verdicts[key] = _composed_bake_item(prototype, baked)
+        if verdicts[key] is not None:
+            found.append((item.prim, verdicts[key]))
+    return found
+
+
+def _composed_bake_item(prototype: Usd.Prim, baked: set) -> str | None:
+    """Why a prim below ``prototype`` (nested instances' prototypes included) would carry a
+    binding of its own: a bake item whose opinions (same layer stack as the stage's root)
+    compose into it, or a binding it already holds; else None."""
+    for prim in Usd.PrimRange(prototype, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)):
+        if prim == prototype:
+            continue  # the instance root's own binding is authored on the instance
+        if BINDING_API in prim.GetPrimTypeInfo().GetAppliedAPISchemas():
+            name = prim.GetPath().MakeRelativePath(prototype.GetPath())
+            return f"holds a binding already (on {name}, e.g. from a baked asset it references)"
+        index = prim.GetPrimIndex()
+        if not index.IsValid():
+            continue
+        root = index.rootNode
+        stack = [*root.children]
+        while stack:
+            node = stack.pop()
+            stack.extend(node.children)
+            source = node.path.StripAllVariantSelections()
+            if node.layerStack == root.layerStack and source in baked:
+                return (f"composes the binding baked on {source} (an internal reference or "
+                        "inherit in the same layer stack)")
+    return None

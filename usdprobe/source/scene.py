@@ -81,7 +81,8 @@ def probe_prims(stage: Usd.Stage) -> Iterator[Usd.Prim]:
 
 
 def read_probes(stage: Usd.Stage, time: Usd.TimeCode, rotation: str,
-                xform_cache: UsdGeom.XformCache | None = None) -> tuple[ProbeSet, list[VolumeIssue]]:
+                xform_cache: UsdGeom.XformCache | None = None,
+                scale: str = "honor") -> tuple[ProbeSet, list[VolumeIssue]]:
     """The probes that take part at ``time``, and every probe left out or altered, with why.
 
     Invisible probes take no part (not reported: hiding is a deliberate choice); probes
@@ -121,7 +122,7 @@ def read_probes(stage: Usd.Stage, time: Usd.TimeCode, rotation: str,
             continue
         issues.extend(VolumeIssue(path, why, False) for why in value_problems(prim, time))
         volume, issue = probe_volume(path, matrix, fields.urp_box_size(), offset,
-                                     int(importance), float(blend), rotation, fields)
+                                     int(importance), float(blend), rotation, fields, scale)
         if issue:
             issues.append(issue)
         if volume:
@@ -255,10 +256,15 @@ class SkinTarget:
     def world_points(self, local: np.ndarray, time: Usd.TimeCode) -> np.ndarray:
         """Posed world points, in UsdSkel's order: blend shapes on the rest points, then
         skinning in skeleton space, then the skeleton's world transform (USD ignores the
-        mesh's own transform once it is skinned)."""
+        mesh's own transform once it is skinned). A mesh no joint influences (a Skeleton
+        without joints that drives only blend shapes is valid UsdSkel, SPEC §5 v2) gets
+        no skinning step and keeps its own transform, as UsdSkelBakeSkinning does."""
         points = Vt.Vec3fArray.FromNumpy(np.asarray(local, dtype=np.float32))
         if self.query.HasBlendShapes():
             self._apply_blend_shapes(points, time)
+        if not self.query.HasJointInfluences():
+            mesh = np.array(UsdGeom.Xformable(self.query.GetPrim()).ComputeLocalToWorldTransform(time))
+            return np.asarray(points, dtype=np.float64) @ mesh[:3, :3] + mesh[3, :3]
         xforms = self.skeleton.ComputeSkinningTransforms(time)
         if not xforms:
             raise UnreadablePrimError("its skeleton has no valid skinning transforms at the bake time")
@@ -268,11 +274,9 @@ class SkinTarget:
                 raise UnreadablePrimError("rigid skinning failed at the bake time")
             m = np.array(matrix)
             posed = np.asarray(points, dtype=np.float64) @ m[:3, :3] + m[3, :3]
-        elif self.query.HasJointInfluences():
+        else:
             if not self.query.ComputeSkinnedPoints(xforms, points, time):
                 raise UnreadablePrimError("skinning failed at the bake time (joint influences do not match)")
-            posed = np.asarray(points, dtype=np.float64)
-        else:
             posed = np.asarray(points, dtype=np.float64)
         skel = np.array(UsdGeom.Xformable(self.skeleton.GetPrim()).ComputeLocalToWorldTransform(time))
         return posed @ skel[:3, :3] + skel[3, :3]
@@ -299,6 +303,10 @@ def composition_problems(stage: Usd.Stage) -> list[SkippedPrim]:
         path = str(site.path) if site is not None else "/"
         problems.append(SkippedPrim(path, f"not composed, so not baked: {str(error).strip()}"))
     return problems
+
+
+class EmptyPoints(UnreadablePrimError):
+    """A mesh with no points at a time (caches often start empty): nothing to read then."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -328,7 +336,7 @@ def read_mesh_arrays(prim: Usd.Prim, time: Usd.TimeCode) -> MeshArrays:
         raise UnreadablePrimError("points has no value at the bake time")
     local = np.asarray(points).reshape(-1, 3)  # a read-only view of the float32 values
     if len(local) == 0:
-        raise UnreadablePrimError("points is empty")
+        raise EmptyPoints("points is empty")
     if not np.isfinite(local.sum()):  # one pass; find the culprit only when there is one
         bad = int(np.flatnonzero(~np.isfinite(local).all(axis=1))[0])
         raise UnreadablePrimError(f"points[{bad}] is not finite ({local[bad].tolist()})")
