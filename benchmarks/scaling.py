@@ -22,7 +22,7 @@ PROBES = (8, 100, 1_000)
 
 
 def table(rows: list[dict]) -> str:
-    lines = ["| meshes | probes | floor s | bake s | bake / floor | bake µs per mesh | floor MiB | "
+    lines = ["| meshes | probes | fair floor s | bake s | bake / floor | bake µs per mesh | floor MiB | "
              "bake MiB |", "|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         lines.append(f"| {r['meshes']:,} | {r['probes']:,} | {r['floor_s']:.2f} | {r['bake_s']:.2f} "
@@ -47,7 +47,7 @@ def plot(rows: list[dict], path: Path) -> None:
         ax_mesh.plot(meshes, [r["bake_us_per_mesh"] for r in sel], "o-", label=f"{probes} probes")
     floor = [r for r in rows if r["probes"] == PROBES[0]]
     ax_time.plot([r["meshes"] for r in floor], [r["floor_s"] for r in floor], "k--",
-                 label="I/O floor")
+                 label="fair floor")
     for ax in (ax_time, ax_mesh):
         ax.set_xscale("log")
         ax.set_xlabel("meshes")
@@ -55,7 +55,7 @@ def plot(rows: list[dict], path: Path) -> None:
         ax.legend()
     ax_time.set_yscale("log")
     ax_time.set_ylabel("wall time (s), median")
-    ax_time.set_title("bake vs I/O floor")
+    ax_time.set_title("bake vs the fair floor")
     ax_mesh.set_ylabel("bake wall time per mesh (µs)")
     ax_mesh.set_title("cost per mesh (flat = no meshes × probes term)")
     fig.tight_layout()
