@@ -215,3 +215,45 @@ def test_rotated_probe_triangle_on_its_rotated_face(deg):
     v, (a0, a1, a2) = _rotated_y(deg)
     t = tris([5 * a0, 5 * a0 + 2 * a1, 5 * a0 + 3 * a2])
     assert area_inside_box(t, v) == pytest.approx(3, abs=1e-9)
+
+
+def test_triangle_areas_equal_numpy_cross_and_norm_bit_for_bit():
+    # The written-out cross product must round exactly as np.cross + np.linalg.norm do:
+    # area ranking ties depend on these numbers.
+    rng = np.random.default_rng(11)
+    t = rng.normal(size=(5000, 3, 3)) * rng.uniform(1e-3, 1e3, (5000, 1, 1))
+    reference = 0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1)
+    assert np.array_equal(triangle_areas(t), reference)
+
+
+def test_box_areas_bounds_then_exact():
+    # The rectangle [1, 3]² at z = 5 (two triangles, area 4) against three boxes:
+    #   [0, 10]³ holds it wholly           → lower = upper = exact = 4;
+    #   [2, 12] × [0, 10]² cuts it at x = 2 → exact 1·2 = 2; lower 0 (no triangle wholly
+    #     inside), upper 4 (both straddle);
+    #   [20, 30]³ misses it                → 0.
+    from usdprobe.core.area import BoxAreas, corner_columns
+
+    boxes = [BOX, box((2, 0, 0), (12, 10, 10)), box((20, 20, 20), (30, 30, 30))]
+    areas = BoxAreas(corner_columns(square(1, 3, 1, 3, 5)), boxes)
+    assert areas.lower == pytest.approx([4, 0, 0], abs=1e-12)
+    assert areas.upper == pytest.approx([4, 4, 0], abs=1e-12)
+    assert areas.exact([0, 1, 2]) == pytest.approx([4, 2, 0], abs=1e-12)
+    assert areas.exact([1]) == pytest.approx([2], abs=1e-12)  # any subset, any order
+
+
+def test_batched_areas_equal_one_box_at_a_time():
+    # Several aligned and rotated boxes, partly overlapping a random soup: the batch gives
+    # each box's area_inside_box bit for bit.
+    from usdprobe.core.area import areas_inside_boxes, corner_columns
+
+    rng = np.random.default_rng(5)
+    t = rng.uniform(-4, 14, size=(400, 3, 3))
+    c = s = math.sqrt(0.5)
+    m = np.eye(4)
+    m[:3, :3] = [[c, s, 0], [-s, c, 0], [0, 0, 1]]
+    m[3, :3] = (5, 5, 5)
+    rotated, _ = probe_volume("/R", m, (8, 6, 10), (0, 0, 0), 1, 1.0, rotation="honor")
+    boxes = [BOX, box((5, 0, 0), (10, 10, 10)), rotated, box((-100,) * 3, (100,) * 3),
+             box((50, 50, 50), (60, 60, 60))]
+    assert areas_inside_boxes(corner_columns(t), boxes) == [area_inside_box(t, b) for b in boxes]
