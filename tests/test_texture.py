@@ -303,11 +303,12 @@ def test_exr_has_half_channels_by_name_raw_colour_space_and_top_row_first(tmp_pa
     path = tmp_path / "room.probes.textures" / "World_Room_Floor.exr"
     write_weights_exr(path, values, channel_names(2))
     spec, pixels = read_exr(path)
-    assert set(spec.channelnames) == {"w0", "w1", "sky"} and spec.nchannels == 3
+    assert spec.channelnames == ("R", "G", "B") and spec.nchannels == 3  # SPEC §5 v2
+    assert spec.get_string_attribute("usdprobe:channels") == "w0,w1,sky"
     assert spec.format == oiio.TypeDesc("half")
     assert spec.getattribute("oiio:ColorSpace") == RAW_COLOR_SPACE == "data"
     assert (spec.width, spec.height) == (n, n)
-    by_name = {name: pixels[..., spec.channelnames.index(name)] for name in spec.channelnames}
+    by_name = {"w0": pixels[..., 0], "w1": pixels[..., 1], "sky": pixels[..., 2]}
     np.testing.assert_allclose(by_name["w0"], values[..., 0], atol=5e-4)
     np.testing.assert_allclose(by_name["w1"], values[..., 1], atol=5e-4)
     np.testing.assert_allclose(by_name["sky"], values[..., 2], atol=5e-4)

@@ -30,11 +30,14 @@ def plane(tmp_path):
 
 
 def read_exr(path):
+    """(spec, {what a channel holds: its pixels}), by the file's ``usdprobe:channels`` map."""
     image = oiio.ImageInput.open(str(path))
     spec = image.spec()
     pixels = image.read_image(oiio.FLOAT)
     image.close()
-    return spec, {name: pixels[:, :, i] for i, name in enumerate(spec.channelnames)}
+    held = spec.get_string_attribute("usdprobe:channels").split(",")
+    assert list(spec.channelnames) == ["R", "G", "B", "A"][:len(held)]
+    return spec, {name: pixels[:, :, i] for i, name in enumerate(held)}
 
 
 def test_every_texel_holds_the_weight_at_its_surface_point(plane, tmp_path, capsys):
@@ -44,18 +47,20 @@ def test_every_texel_holds_the_weight_at_its_surface_point(plane, tmp_path, caps
     assert main(["bake", str(plane), "-o", str(out), "--mode", "texture", "--texture-size",
                  str(n), "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
-    (baked,) = report["prims"]
+    baked, no_uv = report["prims"]
+    assert no_uv["path"] == "/World/NoUV" and "texture" in no_uv  # per point, with the reason
     assert baked["texture"]["texels"] == n * n
     assert baked["texture"]["asset"] == "./plane.probes.textures/World_Plane.exr"
-    assert report["skipped"] == [{"path": "/World/NoUV",
-                                  "reason": "no primvar 'st' (texCoord2f) for the texture bake"}]
+    assert report["skipped"] == []  # SPEC §5 v2: the UV-less mesh gets per-point weights
+    assert "/World/NoUV: texture mode: no primvar 'st' (texCoord2f) for the texture bake; " \
+           "per-point weights instead" in report["notes"]
     stage = Usd.Stage.Open(str(out))
     prim = stage.GetPrimAtPath("/World/Plane")
     asset = prim.GetAttribute("primvars:reflectionProbe:weightsTexture").Get()
     assert asset.resolvedPath == str(out.parent / "plane.probes.textures" / "World_Plane.exr")
     spec, channels = read_exr(asset.resolvedPath)
     assert (spec.width, spec.height) == (n, n) and spec.format == oiio.HALF
-    assert sorted(spec.channelnames) == ["sky", "w0"]
+    assert list(spec.channelnames) == ["R", "G"] and sorted(channels) == ["sky", "w0"]
     # Texel (col, row) ↔ st = ((col + .5)/n, 1 - (row + .5)/n) ↔ world (10 s, 0, 10 t).
     col, row = np.meshgrid(np.arange(n), np.arange(n))
     x, z = 10 * (col + 0.5) / n, 10 * (1 - (row + 0.5) / n)

@@ -26,3 +26,35 @@ WEIGHTS_TEXTURE = "primvars:reflectionProbe:weightsTexture"
 PROBE_PROPERTIES = (IMPORTANCE, BLEND_DISTANCE, BOX_SIZE, BOX_OFFSET, BOX_PROJECTION, INTENSITY,
                     CUBEMAP)
 BINDING_SCHEMA_PROPERTIES = (PROBES_REL, RULE, WEIGHTS, SKY_WEIGHT, WEIGHTS_TEXTURE)
+
+# v2 names with an index (SPEC §2 slots layout, §5 texture files), not in the schema: a prim
+# holds as many as it has slots or texture files.
+WEIGHT_SLOT_PREFIX = "primvars:reflectionProbe:weight"  # + slot index: weight0, weight1, …
+PRIMVAR_LAYOUTS = ("packed", "slots", "both")  # --primvars; packed = WEIGHTS with elementSize
+TEXTURE_CHANNELS_ATTRIBUTE = "usdprobe:channels"  # EXR header: what each file's R, G, B, A hold
+
+
+def weight_slot(slot: int) -> str:
+    """The slots-layout primvar of slot ``slot``: ``primvars:reflectionProbe:weight{slot}``."""
+    return f"{WEIGHT_SLOT_PREFIX}{slot}"
+
+
+def weights_texture(index: int) -> str:
+    """The asset primvar of texture file ``index``: ``weightsTexture``, then ``weightsTexture{i}``."""
+    return WEIGHTS_TEXTURE if index == 0 else f"{WEIGHTS_TEXTURE}{index}"
+
+
+def is_binding_property(name: str) -> bool:
+    """Whether a bake owns the property ``name`` (every layout's names, indexed ones included)."""
+    if name in BINDING_SCHEMA_PROPERTIES:
+        return True
+    slot = name.removeprefix(WEIGHT_SLOT_PREFIX)
+    if slot != name and _is_index(slot):
+        return True
+    texture = name.removeprefix(WEIGHTS_TEXTURE)
+    return texture != name and _is_index(texture) and texture != "0"
+
+
+def _is_index(text: str) -> bool:
+    """Decimal digits without a leading zero (``0``, ``7``, ``12``; not ``07`` or ``²``)."""
+    return text.isascii() and text.isdigit() and (text == "0" or text[0] != "0")

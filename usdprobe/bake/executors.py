@@ -24,7 +24,6 @@ import numpy as np
 from pxr import Sdf, Usd
 
 from ..errors import UsageError
-from ..sink.binding import BindingValues
 from .report import BakeReport, Note
 from .run import BakeOptions, ItemResult, Progress, _Bake
 
@@ -93,8 +92,7 @@ def _compact(result: ItemResult | Note) -> ItemResult | Note:
         return result
     b = result.binding
     values = tuple((t, np.asarray(w, np.float32), np.asarray(s, np.float32)) for t, w, s in b.values)
-    return dataclasses.replace(result, binding=BindingValues(b.path, b.probes, b.rule, values,
-                                                             b.texture))
+    return dataclasses.replace(result, binding=dataclasses.replace(b, values=values))
 
 
 def shards(entries: Sequence, count: int) -> list[list]:

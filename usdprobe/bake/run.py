@@ -34,6 +34,7 @@ from ..source.scene import (
     read_probes,
     renderable_prims,
 )
+from ..tokens import PRIMVAR_LAYOUTS
 from .report import BakedPrim, BakeReport, Note
 from .texture import DEFAULT_PADDING, DEFAULT_UV, check_uv_name
 
@@ -70,9 +71,13 @@ class BakeOptions:
     jobs: int = 1  # processes that weigh items (usdprobe.bake.executors)
     executor: str = "process"  # how jobs run: "process" (local) or "dask" (a dask scheduler)
     scheduler: str | None = None  # the dask scheduler address
+    primvars: str = "packed"  # PRIMVAR_LAYOUTS: packed weights, one primvar per slot, or both
 
     def validate(self) -> None:
         get_rule(self.rule)
+        if self.primvars not in PRIMVAR_LAYOUTS:
+            raise UsageError(f"unknown primvar layout {self.primvars!r}; available: "
+                             f"{', '.join(PRIMVAR_LAYOUTS)}")
         if self.mode not in MODES:
             raise UsageError(f"unknown mode {self.mode!r}; available: {', '.join(MODES)}")
         if self.mode == "texture":
@@ -225,8 +230,8 @@ class _Bake:
         texture = per_frame[0][3]
         binding = merge_frames(str(item.prim.GetPath()), self.rule.name, times,
                                [w[:3] for w in per_frame])
-        if texture:
-            binding = dataclasses.replace(binding, texture=texture["asset"])
+        binding = dataclasses.replace(binding, layout=self.options.primvars,
+                                      textures=tuple(texture.get("assets", ())) if texture else ())
         return ItemResult(item.kind, binding, texture)
 
     def write(self, results: Sequence[ItemResult | Note]) -> None:
@@ -239,6 +244,9 @@ class _Bake:
                     continue
                 binding = result.binding
                 interpolation = write_binding(self.stage, binding)
+                if result.texture and "perPoint" in result.texture:
+                    self.report.notes.append(f"{binding.path}: texture mode: "
+                                             f"{result.texture['perPoint']}; per-point weights instead")
                 self.report.baked.append(BakedPrim(binding.path, result.kind,
                                                    len(binding.values[0][2]), binding.probes,
                                                    interpolation, result.texture))
@@ -363,15 +371,19 @@ class _Textures:
         self.layer = layer
 
     def bake(self, prim, frame: _Frame, surface: Surface, arrays, volumes, rule: Rule) -> dict:
-        from ..sink.texture_file import texture_asset_path, texture_path, write_weights_exr
+        from ..sink.texture_file import pack_channels, write_weights_textures
         from .texture import bake_texture  # OpenImageIO loads only for texture bakes
 
         o = self.options
-        result = bake_texture(prim, frame.code, surface.points, arrays.corners(),
-                              surface.triangles, volumes, rule, o.texture_size, o.padding, o.uv)
+        try:
+            result = bake_texture(prim, frame.code, surface.points, arrays.corners(),
+                                  surface.triangles, volumes, rule, o.texture_size, o.padding, o.uv)
+        except ValueError as exc:  # SPEC §5 v2: no usable UV set: the per-point binding instead
+            return {"perPoint": str(exc)}
         path = str(prim.GetPath())
-        write_weights_exr(texture_path(self.layer, path), result.channels, result.names)
-        return {"asset": texture_asset_path(self.layer, path), **result.report}
+        assets = write_weights_textures(self.layer, path, result.channels, result.names)
+        return {"asset": assets[0], "assets": assets,
+                "channels": [list(held) for _, held in pack_channels(result.names)], **result.report}
 
 
 def _weigh(surface: Surface, rule: Rule, probes: ProbeSet, max_probes: int | None):

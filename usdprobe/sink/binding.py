@@ -11,9 +11,22 @@ from dataclasses import dataclass
 import numpy as np
 from pxr import Sdf, Usd, Vt
 
-from ..tokens import BINDING_API, PROBES_REL, RULE, SKY_WEIGHT, WEIGHTS, WEIGHTS_TEXTURE
+from ..tokens import (
+    BINDING_API,
+    PRIMVAR_LAYOUTS,
+    PROBES_REL,
+    RULE,
+    SKY_WEIGHT,
+    WEIGHTS,
+    WEIGHTS_TEXTURE,
+    is_binding_property,
+    weight_slot,
+    weights_texture,
+)
 
-BINDING_PROPERTIES = (PROBES_REL, RULE, WEIGHTS, SKY_WEIGHT, WEIGHTS_TEXTURE)  # what a bake owns
+# What a bake owns with fixed names; the slots layout and texture files add indexed names
+# (`usdprobe.tokens.is_binding_property` knows them all).
+BINDING_PROPERTIES = (PROBES_REL, RULE, WEIGHTS, SKY_WEIGHT, WEIGHTS_TEXTURE)
 
 
 @dataclass(frozen=True, slots=True)
@@ -28,7 +41,8 @@ class BindingValues:
     probes: tuple[str, ...]
     rule: str
     values: tuple[tuple[float | None, np.ndarray, np.ndarray], ...]
-    texture: str | None = None  # texture mode: asset path of the weights EXR, layer-relative
+    textures: tuple[str, ...] = ()  # texture mode: asset paths of the weights EXRs, layer-relative
+    layout: str = "packed"  # PRIMVAR_LAYOUTS: packed `weights`, one primvar per slot, or both
 
 
 def collapse(values: np.ndarray) -> tuple[np.ndarray, str]:
@@ -68,16 +82,20 @@ def _apply_binding_api(prim_spec: Sdf.PrimSpec) -> None:
 
 
 def _write_primvar(prim_spec: Sdf.PrimSpec, name: str, samples, element_size: int,
-                   fresh: bool = False) -> str:
-    """Write (time, values) samples of one primvar; ``constant`` only if every sample is.
+                   fresh: bool = False, constant: bool | None = None,
+                   explicit_size: bool = False) -> str:
+    """Write (time, values) samples of one primvar; ``constant`` only if every sample is
+    (or as ``constant`` says, for primvars that must share one interpolation).
 
     Samples that all hold the same values are written once, as the default.
+    ``explicit_size`` writes ``elementSize`` even when it is 1.
     """
     samples = [(t, np.asarray(v, dtype=np.float32)) for t, v in samples]
     if len(samples) > 1 and all(np.array_equal(v, samples[0][1]) for _, v in samples[1:]):
         samples = [(None, samples[0][1])]
     collapsed = [collapse(values) for _, values in samples]
-    constant = all(interp == "constant" for _, interp in collapsed)
+    if constant is None:
+        constant = all(interp == "constant" for _, interp in collapsed)
     interpolation = "constant" if constant else "vertex"
     spec = _attribute_spec(prim_spec, name, Sdf.ValueTypeNames.FloatArray, fresh=fresh)
     layer = prim_spec.layer
@@ -88,29 +106,60 @@ def _write_primvar(prim_spec: Sdf.PrimSpec, name: str, samples, element_size: in
         else:
             layer.SetTimeSample(spec.path, time, array)
     spec.SetInfo("interpolation", interpolation)
-    if element_size > 1:
+    if element_size > 1 or explicit_size:
         spec.SetInfo("elementSize", element_size)
     return interpolation
+
+
+def _all_constant(samples) -> bool:
+    """Whether every sample's rows agree (what `collapse` would write as ``constant``)."""
+    return all(collapse(np.asarray(v, dtype=np.float32))[1] == "constant" for _, v in samples)
+
+
+def _stale_names(stage: Usd.Stage, path: str, prim_spec: Sdf.PrimSpec, fresh: bool) -> set[str]:
+    """Binding primvars the prim has now, composed or in the edit target's spec."""
+    names = set() if fresh else {n for n in prim_spec.properties.keys() if is_binding_property(n)}
+    prim = stage.GetPrimAtPath(path)
+    if prim:
+        names.update(p.GetName() for p in prim.GetAuthoredPropertiesInNamespace("primvars:reflectionProbe")
+                     if is_binding_property(p.GetName()))
+    return names
+
+
+def _has_weaker_value(stage: Usd.Stage, path: str, name: str, layer: Sdf.Layer) -> bool:
+    """Whether a layer other than ``layer`` holds a value for the attribute (to block it)."""
+    prim = stage.GetPrimAtPath(path)
+    attr = prim.GetAttribute(name) if prim else None
+    if not attr:
+        return False
+    for spec in attr.GetPropertyStack(Usd.TimeCode.Default()):
+        if spec.layer != layer and (spec.HasDefaultValue()
+                                    or spec.layer.GetNumTimeSamplesForPath(spec.path)):
+            return True
+    return False
 
 
 def write_binding(stage: Usd.Stage, binding: BindingValues) -> str:
     """Author ReflectionProbeBindingAPI on the prim at ``binding.path`` in the edit target.
 
-    A prim no probe affects gets an empty relationship, no weights (a weaker layer's are
-    blocked) and a constant sky weight of 1. Returns the interpolation written for weights
-    (``none`` when there are no probes). Uses only the Sdf API, so it is safe inside a
-    ChangeBlock.
+    Writes the layout ``binding.layout`` (SPEC §2): ``packed`` (``weights`` with
+    ``elementSize`` = targets), ``slots`` (``weight0 … weight{k-1}``, each with the
+    interpolation of ``skyWeight``) or ``both``. A prim no probe affects gets an empty
+    relationship, no weights and a constant sky weight of 1. Every binding primvar the prim
+    had that this write does not author (another layout's, more slots or texture files than
+    now) is removed from the edit target and blocked where a weaker layer holds a value.
+    Returns the interpolation written for weights (``none`` when there are no probes). Uses
+    only the Sdf API, so it is safe inside a ChangeBlock.
     """
-    block_weaker = False
-    if not binding.probes:  # only then can a weaker layer's weights show through
-        prim = stage.GetPrimAtPath(binding.path)
-        weaker = prim.GetAttribute(WEIGHTS) if prim else None
-        block_weaker = bool(weaker and weaker.HasAuthoredValue())
+    if binding.layout not in PRIMVAR_LAYOUTS:
+        raise ValueError(f"unknown primvar layout {binding.layout!r}; available: "
+                         f"{', '.join(PRIMVAR_LAYOUTS)}")
     target = stage.GetEditTarget()
     layer = target.GetLayer()
     spec_path = target.MapToSpecPath(Sdf.Path(binding.path))
     prim_spec = layer.GetPrimAtPath(spec_path)
     fresh = prim_spec is None  # a new spec has no properties to replace (the usual case)
+    before = _stale_names(stage, binding.path, prim_spec, fresh)  # read before any write
     if fresh:
         prim_spec = Sdf.CreatePrimInLayer(layer, spec_path)
         prim_spec.SetInfo("apiSchemas", Sdf.TokenListOp.Create(prependedItems=[BINDING_API]))
@@ -128,22 +177,37 @@ def write_binding(stage: Usd.Stage, binding: BindingValues) -> str:
     rule.default = binding.rule
 
     k = len(binding.probes)
-    if k:
+    written = {PROBES_REL, RULE, SKY_WEIGHT}
+    sky_samples = [(t, sky) for t, _, sky in binding.values]
+    shared = None  # slots: one interpolation for every slot and the sky
+    interpolation = "none"
+    if k and binding.layout in ("slots", "both"):
+        shared = _all_constant(sky_samples) and _all_constant([(t, w) for t, w, _ in binding.values])
+        for slot in range(k):
+            name = weight_slot(slot)
+            interpolation = _write_primvar(prim_spec, name,
+                                           [(t, np.asarray(w)[:, slot]) for t, w, _ in binding.values],
+                                           1, fresh, constant=shared, explicit_size=True)
+            written.add(name)
+    if k and binding.layout in ("packed", "both"):
         interpolation = _write_primvar(prim_spec, WEIGHTS, [(t, w) for t, w, _ in binding.values],
                                        k, fresh)
-    else:
-        interpolation = "none"
-        existing = layer.GetAttributeAtPath(spec_path.AppendProperty(WEIGHTS))
+        written.add(WEIGHTS)
+    _write_primvar(prim_spec, SKY_WEIGHT, sky_samples, 1, fresh, constant=shared,
+                   explicit_size=shared is not None)
+    for index, asset in enumerate(binding.textures):
+        name = weights_texture(index)
+        spec = _attribute_spec(prim_spec, name, Sdf.ValueTypeNames.Asset, fresh=fresh)
+        spec.default = Sdf.AssetPath(asset)
+        spec.SetInfo("interpolation", "constant")
+        written.add(name)
+    for name in sorted(before - written):
+        existing = layer.GetAttributeAtPath(spec_path.AppendProperty(name))
         if existing is not None:
             prim_spec.RemoveProperty(existing)
-        if block_weaker:
-            spec = _attribute_spec(prim_spec, WEIGHTS, Sdf.ValueTypeNames.FloatArray)
+        if _has_weaker_value(stage, binding.path, name, layer):
+            type_name = Sdf.ValueTypeNames.Asset if name.startswith(WEIGHTS_TEXTURE) \
+                else Sdf.ValueTypeNames.FloatArray
+            spec = _attribute_spec(prim_spec, name, type_name, fresh=True)
             spec.default = Sdf.ValueBlock()
-    _write_primvar(prim_spec, SKY_WEIGHT, [(t, sky) for t, _, sky in binding.values], 1, fresh)
-    if binding.texture:
-        spec = _attribute_spec(prim_spec, WEIGHTS_TEXTURE, Sdf.ValueTypeNames.Asset, fresh=fresh)
-        spec.default = Sdf.AssetPath(binding.texture)
-        spec.SetInfo("interpolation", "constant")
-    elif not fresh and (stale := layer.GetAttributeAtPath(spec_path.AppendProperty(WEIGHTS_TEXTURE))):
-        prim_spec.RemoveProperty(stale)  # a vertex bake replaces a texture bake
     return interpolation

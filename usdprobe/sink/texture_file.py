@@ -1,9 +1,11 @@
 """The texture sink: writes a prim's weights texture as OpenEXR and names the file (SPEC §5).
 
-Files go under ``OUTPUT-stem.textures/`` beside the output layer, one per prim, named
-after the prim path; the layer references them with a path relative to itself. Each file
-is half float, with one channel per probe slot (``w0 … w{k-1}``) and one ``sky``, tagged
-as non-colour data so that no reader applies a colour transform, and written atomically.
+Files go under ``OUTPUT-stem.textures/`` beside the output layer, named after the prim
+path; the layer references them with a path relative to itself. A prim's channel list
+``[w0 … w{k-1}, sky]`` is packed four to a file, in order, into channels named ``R``, ``G``,
+``B``, ``A`` (the only names Blender and OpenUSD's Hio read by position); each file's header
+string ``usdprobe:channels`` says what they hold. Files are half float, tagged as non-colour
+data so that no reader applies a colour transform, and written atomically.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import numpy as np
 import OpenImageIO as oiio
 
 from ..errors import InputError
+from ..tokens import TEXTURE_CHANNELS_ATTRIBUTE
 
 # OpenImageIO 3.x's colour-interop name for non-colour data ("Raw", "raw", "data" are all
 # accepted and written as colorInteropID "data"); a reader honouring it does no transform.
@@ -29,6 +32,7 @@ _UNSAFE = re.compile(r"[^A-Za-z0-9_.-]+")
 _RESERVED = {"CON", "PRN", "AUX", "NUL", *(f"COM{i}" for i in range(10)),
              *(f"LPT{i}" for i in range(10))}
 _MAX_STEM = 180  # bytes: leaves room under the usual 255-byte file-name limit
+FILE_CHANNELS = ("R", "G", "B", "A")  # SPEC §5 v2: a file's channels, in this order
 
 
 def texture_folder(output_layer: str | os.PathLike) -> Path:
@@ -37,8 +41,9 @@ def texture_folder(output_layer: str | os.PathLike) -> Path:
     return out.with_name(f"{out.stem}.textures")
 
 
-def texture_file_name(prim_path: str) -> str:
-    """A filesystem-safe file name, unique per prim path: ``/World/Room/Floor`` → ``World_Room_Floor.exr``.
+def texture_file_name(prim_path: str, index: int = 0) -> str:
+    """A filesystem-safe file name, unique per prim path: ``/World/Room/Floor`` → ``World_Room_Floor.exr``
+    (file ``index`` > 0 of the prim: ``World_Room_Floor.{index}.exr``; no stem holds ``.``).
 
     Paths whose names are plain letters and digits map to their names joined by ``_``, which
     is unambiguous among such paths. Any other path (names with ``_`` or other characters,
@@ -53,18 +58,60 @@ def texture_file_name(prim_path: str) -> str:
     stem = path.replace("/", "_")
     if not _PLAIN_NAME.match(path) or len(stem) > _MAX_STEM or stem.upper() in _RESERVED:
         digest = hashlib.sha1(str(prim_path).encode()).hexdigest()[:10]
-        stem = f"{_UNSAFE.sub('_', stem)[:_MAX_STEM]}-{digest}"
-    return f"{stem}.exr"
+        stem = f"{_UNSAFE.sub('_', stem).replace('.', '_')[:_MAX_STEM]}-{digest}"
+    return f"{stem}.{index}.exr" if index else f"{stem}.exr"
 
 
-def texture_path(output_layer: str | os.PathLike, prim_path: str) -> Path:
-    """Where the weights texture of ``prim_path`` goes for the output layer ``output_layer``."""
-    return texture_folder(output_layer) / texture_file_name(prim_path)
+def texture_path(output_layer: str | os.PathLike, prim_path: str, index: int = 0) -> Path:
+    """Where weights texture file ``index`` of ``prim_path`` goes for the output layer ``output_layer``."""
+    return texture_folder(output_layer) / texture_file_name(prim_path, index)
 
 
-def texture_asset_path(output_layer: str | os.PathLike, prim_path: str) -> str:
+def texture_asset_path(output_layer: str | os.PathLike, prim_path: str, index: int = 0) -> str:
     """The asset path the output layer writes for it: ``./room.probes.textures/World_Room_Floor.exr``."""
-    return f"./{texture_folder(output_layer).name}/{texture_file_name(prim_path)}"
+    return f"./{texture_folder(output_layer).name}/{texture_file_name(prim_path, index)}"
+
+
+def pack_channels(names: Sequence[str]) -> list[tuple[int, tuple[str, ...]]]:
+    """The files of a channel list: (first channel, the names it holds) per file, four a file
+    (SPEC §5: ``w0, w1, sky`` → one file; ``w0 … w4, sky`` → ``w0–w3`` and ``w4, sky``)."""
+    step = len(FILE_CHANNELS)
+    return [(first, tuple(names[first:first + step])) for first in range(0, len(names), step)]
+
+
+def write_weights_textures(output_layer: str | os.PathLike, prim_path: str, channels: np.ndarray,
+                           names: Sequence[str]) -> list[str]:
+    """Write one prim's (N, M, C) weights, named ``names``, as its texture files (`pack_channels`);
+    returns their layer-relative asset paths, file 0 first. Files a previous bake wrote beyond
+    these are removed, so the folder holds exactly what the layer references."""
+    assets = []
+    files = pack_channels(names)
+    half = to_half(channels)  # over the whole list: Σ weights + sky ≤ 1 across the files
+    for index, (first, held) in enumerate(files):
+        write_weights_exr(texture_path(output_layer, prim_path, index),
+                          half[:, :, first:first + len(held)], held)
+        assets.append(texture_asset_path(output_layer, prim_path, index))
+    index = len(files)
+    while (extra := texture_path(output_layer, prim_path, index)).exists():
+        extra.unlink()
+        index += 1
+    return assets
+
+
+def read_channel_map(path: str | os.PathLike) -> tuple[str, ...]:
+    """What each channel of a weights texture holds (its ``usdprobe:channels`` header), in
+    channel order; InputError when the file or the attribute cannot be read."""
+    image = oiio.ImageInput.open(str(path))
+    if image is None:
+        raise InputError(f"{path}: OpenImageIO cannot read it: {oiio.geterror()}")
+    try:
+        text = image.spec().get_string_attribute(TEXTURE_CHANNELS_ATTRIBUTE)
+    finally:
+        image.close()
+    if not text:
+        raise InputError(f"{path}: no '{TEXTURE_CHANNELS_ATTRIBUTE}' header attribute (a usdprobe "
+                         "v1 texture, or not a usdprobe weights texture)")
+    return tuple(text.split(","))
 
 
 def to_half(channels: np.ndarray) -> np.ndarray:
@@ -94,7 +141,8 @@ def to_half(channels: np.ndarray) -> np.ndarray:
 
 def write_weights_exr(path: str | os.PathLike, channels: np.ndarray,
                       names: Sequence[str]) -> None:
-    """Write (N, M, C) weights as a half-float OpenEXR with channels ``names``, atomically.
+    """Write (N, M, C ≤ 4) weights as a half-float OpenEXR, atomically: channels ``R, G, B, A``
+    (as many as needed) holding ``names``, recorded in the header string ``usdprobe:channels``.
 
     Row 0 of ``channels`` is the top scanline. The file is tagged ``oiio:ColorSpace`` =
     ``data`` (raw, no colour transform) and zip-compressed (lossless). It is written to a
@@ -103,16 +151,17 @@ def write_weights_exr(path: str | os.PathLike, channels: np.ndarray,
     """
     path = Path(path)
     values = np.asarray(channels)
-    if values.ndim != 3 or values.shape[2] != len(names):
+    if values.ndim != 3 or values.shape[2] != len(names) or len(names) > len(FILE_CHANNELS):
         raise ValueError(f"channels of shape {values.shape} do not match the {len(names)} "
-                         f"names {list(names)}")
+                         f"names {list(names)} (at most {len(FILE_CHANNELS)} a file)")
     height, width, count = values.shape
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"{path.parent}: cannot create the texture folder: {exc.strerror}") from None
     spec = oiio.ImageSpec(width, height, count, oiio.HALF)
-    spec.channelnames = tuple(names)
+    spec.channelnames = FILE_CHANNELS[:count]
+    spec.attribute(TEXTURE_CHANNELS_ATTRIBUTE, ",".join(names))
     spec.attribute("oiio:ColorSpace", RAW_COLOR_SPACE)
     spec.attribute("compression", "zip")
     tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.exr")
