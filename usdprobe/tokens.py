@@ -44,12 +44,17 @@ def weights_texture(index: int) -> str:
     return WEIGHTS_TEXTURE if index == 0 else f"{WEIGHTS_TEXTURE}{index}"
 
 
+def slot_index(name: str) -> int | None:
+    """The slot of a slots-layout primvar name (``…:weight3`` → 3), else None."""
+    slot = name.removeprefix(WEIGHT_SLOT_PREFIX)
+    return int(slot) if slot != name and _is_index(slot) else None
+
+
 def is_binding_property(name: str) -> bool:
     """Whether a bake owns the property ``name`` (every layout's names, indexed ones included)."""
     if name in BINDING_SCHEMA_PROPERTIES:
         return True
-    slot = name.removeprefix(WEIGHT_SLOT_PREFIX)
-    if slot != name and _is_index(slot):
+    if slot_index(name) is not None:
         return True
     texture = name.removeprefix(WEIGHTS_TEXTURE)
     return texture != name and _is_index(texture) and texture != "0"

@@ -100,7 +100,7 @@ def options_digest(options) -> str:
     """Digest of every bake option that shapes a binding, and of usdprobe's version (a new
     version may weigh differently, so its bakes never reuse an older one's)."""
     keys = ("rule", "rotation", "time", "max_probes", "instancing", "frames", "mode",
-            "texture_size", "uv", "padding")
+            "texture_size", "uv", "padding", "primvars")
     text = repr((__version__, *(getattr(options, k) for k in keys)))
     return hashlib.blake2b(text.encode(), digest_size=16).hexdigest()
 

@@ -50,13 +50,15 @@ from pxr import Sdf, Tf, Usd, UsdGeom, UsdLux, UsdShade
 
 from ..core.selection import forward_plus_order
 from ..errors import InputError, UsageError
+from ..sink.binding import BINDING_PROPERTIES
 from ..sink.carry import (
-    BINDING_PROPERTIES,
     clear_binding,
     copy_binding,
 )
 from ..sink.layers import open_layer
+from ..source.binding_reader import read_binding
 from ..source.scene import BakeItem, has_probe_api, renderable_prims
+from ..tokens import is_binding_property
 from .fingerprints import (
     Fingerprints,
     FrameReader,
@@ -285,11 +287,10 @@ def _previous_layer(previous: str | Sdf.Layer) -> tuple[Sdf.Layer, str | None]:
 def _reused_prim(item: BakeItem, options: BakeOptions) -> BakedPrim:
     """The report entry of a binding copied from the previous output (as the bake reports it)."""
     prim = item.prim
-    rel = prim.GetRelationship("reflectionProbe:probes")
-    probes = tuple(str(t) for t in rel.GetTargets()) if rel else ()
-    weights = UsdGeom.PrimvarsAPI(prim).GetPrimvar("reflectionProbe:weights")
-    interpolation = str(weights.GetInterpolation()) if probes and weights else "none"
     code = options.time_codes()[0]
+    stored = read_binding(prim, code)
+    probes = stored.targets if stored else ()
+    interpolation = stored.interpolation if probes else "none"
     if item.kind == "instance":
         points = 1
     elif item.kind == "pointInstancer":
@@ -544,7 +545,7 @@ def _edit_target(stage: Usd.Stage, layer: Sdf.Layer) -> Usd.EditTarget:
 
 def _matters(name: str, options: BakeOptions) -> bool:
     """Whether an edit of the property ``name`` can change a binding."""
-    if name in _IGNORED_PROPERTIES or name.startswith(_IGNORED_PREFIXES):
+    if name in _IGNORED_PROPERTIES or name.startswith(_IGNORED_PREFIXES) or is_binding_property(name):
         return False
     if name.startswith("primvars:") and not name.startswith("primvars:skel:"):
         uv = f"primvars:{options.uv}"

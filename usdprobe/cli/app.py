@@ -39,7 +39,8 @@ def _run_bake(args: argparse.Namespace) -> int:
                           max_probes=args.max_probes, instancing=args.instancing, frames=frames,
                           mode=args.mode, texture_size=args.texture_size, uv=args.uv,
                           padding=args.padding, texture_layer=texture_layer, jobs=args.jobs,
-                          executor=args.executor, scheduler=args.scheduler)
+                          executor=args.executor, scheduler=args.scheduler,
+                          primvars=args.primvars)
     options.validate()
     if args.in_place == bool(args.output):
         raise UsageError("give either -o OUTPUT (a new layer over INPUT) or --in-place")
@@ -217,9 +218,14 @@ def build_parser() -> argparse.ArgumentParser:
                       help="per-instance (default: each native instance root gets constant "
                            "weights, the area-weighted mean over its meshes) or uninstance "
                            "(instanceable = false where needed, then per-point weights)")
+    bake.add_argument("--primvars", default="packed", metavar="LAYOUT",
+                      help="packed (default: primvars:reflectionProbe:weights with elementSize = "
+                           "probes), slots (one float primvar per slot, weight0 … weight{k-1}: for "
+                           "Blender and other readers that ignore elementSize) or both")
     bake.add_argument("--mode", default="vertex", metavar="MODE",
-                      help="vertex (default: one weight tuple per point) or texture (one half-float "
-                           "EXR per mesh under OUTPUT-stem.textures/, channels w0 … w{k-1}, sky)")
+                      help="vertex (default: one weight tuple per point) or texture (half-float "
+                           "EXRs per mesh under OUTPUT-stem.textures/: w0 … w{k-1}, sky in channels "
+                           "R, G, B, A, four a file)")
     bake.add_argument("--texture-size", type=_positive_int, default=512, metavar="N",
                       help="texture mode: N × N texels per mesh (default 512)")
     bake.add_argument("--uv", default="st", metavar="NAME",

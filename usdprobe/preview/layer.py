@@ -32,7 +32,7 @@ from pxr import Ar, Sdf, Usd, UsdGeom, UsdLux, Vt
 from ..bake.run import BakeOptions, bake_stage
 from ..core.area import area_weighted_mean
 from ..core.volumes import ProbeVolume
-from ..sink.binding import PROBES_REL, SKY_WEIGHT, WEIGHTS
+from ..source.binding_reader import binding_targets, read_binding
 from ..source.cubemap import CubemapError, cubemap_asset, read_cubemap
 from ..source.instances import PrototypeCache, instance_matrices, place
 from ..source.scene import BINDING_API, bake_time, read_probes, read_surface, renderable_prims
@@ -119,16 +119,12 @@ def vertex_normals(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
 
 
 def _binding(prim: Usd.Prim) -> tuple[list[str], np.ndarray | None, np.ndarray]:
-    """(probe paths, weights (rows, k) or None, sky (rows,)) as authored on ``prim``."""
-    rel = prim.GetRelationship(PROBES_REL)
-    targets = [str(t) for t in rel.GetForwardedTargets()] if rel else []
-    sky_attr = prim.GetAttribute(SKY_WEIGHT)
-    sky = np.asarray(sky_attr.Get() if sky_attr and sky_attr.HasValue() else [1.0], dtype=np.float64)
-    weights_attr = prim.GetAttribute(WEIGHTS)
-    if not targets or not (weights_attr and weights_attr.HasValue()):
-        return targets, None, sky
-    weights = np.asarray(weights_attr.Get(), dtype=np.float64).reshape(-1, len(targets))
-    return targets, weights, sky
+    """(probe paths, weights (rows, k) or None, sky (rows,)) as authored on ``prim``, in any
+    primvar layout (a binding that cannot be read shows as sky)."""
+    stored = read_binding(prim)
+    if stored is None:
+        return list(binding_targets(prim)), None, np.ones(1)
+    return list(stored.targets), stored.weights if stored.targets else None, stored.sky
 
 
 class _Colourer:
@@ -284,9 +280,8 @@ def _author_guide(stage: Usd.Stage, volume: ProbeVolume, colour: np.ndarray, spa
     curves.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(points.astype(np.float32)))
     curves.CreateWidthsAttr(Vt.FloatArray([GUIDE_WIDTH]))
     curves.SetWidthsInterpolation(UsdGeom.Tokens.constant)
-    half = GUIDE_WIDTH / 2
-    curves.CreateExtentAttr(Vt.Vec3fArray.FromNumpy(
-        np.array([points.min(axis=0) - half, points.max(axis=0) + half], dtype=np.float32)))
+    # The extent validators compute (UsdGeom's own plugin, widths included), to the last ulp.
+    curves.CreateExtentAttr(UsdGeom.Boundable.ComputeExtentFromPlugins(curves, Usd.TimeCode.Default()))
     curves.CreatePurposeAttr(UsdGeom.Tokens.guide)
     _author_display_color(curves.GetPrim(), colour[None], UsdGeom.Tokens.constant, space)
     return str(curves.GetPath())

@@ -11,9 +11,13 @@ from pathlib import Path
 
 from pxr import Sdf
 
-from ..tokens import BINDING_API
-from .binding import BINDING_PROPERTIES, WEIGHTS_TEXTURE
+from ..tokens import BINDING_API, WEIGHTS_TEXTURE, is_binding_property
 from .texture_file import texture_asset_path, texture_path
+
+
+def _binding_names(spec: Sdf.PrimSpec) -> list[str]:
+    """The binding properties a prim spec holds, every layout's indexed names included."""
+    return [name for name in spec.properties.keys() if is_binding_property(name)]
 
 
 def copy_binding(source: Sdf.Layer, source_path: Sdf.Path, target: Sdf.Layer, target_path: Sdf.Path,
@@ -26,7 +30,7 @@ def copy_binding(source: Sdf.Layer, source_path: Sdf.Path, target: Sdf.Layer, ta
     False when ``source`` holds no binding there (nothing is written).
     """
     spec = source.GetPrimAtPath(source_path)
-    if spec is None or not any(name in spec.properties for name in BINDING_PROPERTIES):
+    if spec is None or not _binding_names(spec):
         return False
     prim_spec = target.GetPrimAtPath(target_path) or Sdf.CreatePrimInLayer(target, target_path)
     _remove_binding_properties(prim_spec)
@@ -37,18 +41,21 @@ def copy_binding(source: Sdf.Layer, source_path: Sdf.Path, target: Sdf.Layer, ta
         else:
             ops.prependedItems = list(ops.prependedItems) + [BINDING_API]
         prim_spec.SetInfo("apiSchemas", ops)
-    for name in BINDING_PROPERTIES:
-        if name in spec.properties:
-            Sdf.CopySpec(source, source_path.AppendProperty(name), target,
-                         target_path.AppendProperty(name))
-    texture = prim_spec.attributes.get(WEIGHTS_TEXTURE)
-    if texture is not None and texture_layers is not None:
+    for name in _binding_names(spec):
+        Sdf.CopySpec(source, source_path.AppendProperty(name), target,
+                     target_path.AppendProperty(name))
+    for name in _binding_names(prim_spec) if texture_layers is not None else ():
+        texture = prim_spec.attributes.get(name)
+        if not name.startswith(WEIGHTS_TEXTURE) or not isinstance(texture.default, Sdf.AssetPath):
+            continue  # not a texture file, or a value block
+        index = int(name.removeprefix(WEIGHTS_TEXTURE) or 0)
         old_file = Path(texture_layers[0]).parent / texture.default.path
-        new_file = texture_path(texture_layers[1], str(target_path))
+        new_file = texture_path(texture_layers[1], str(target_path), index)
         if old_file.resolve() != new_file.resolve() and old_file.is_file():
             new_file.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(old_file, new_file)
-        texture.default = Sdf.AssetPath(texture_asset_path(texture_layers[1], str(target_path)))
+        texture.default = Sdf.AssetPath(texture_asset_path(texture_layers[1], str(target_path),
+                                                           index))
     return True
 
 
@@ -78,13 +85,10 @@ def clear_binding(layer: Sdf.Layer, path: Sdf.Path) -> bool:
 
 
 def _remove_binding_properties(spec: Sdf.PrimSpec) -> bool:
-    removed = False
-    for name in BINDING_PROPERTIES:
-        prop = spec.properties.get(name)
-        if prop is not None:
-            spec.RemoveProperty(prop)
-            removed = True
-    return removed
+    names = _binding_names(spec)
+    for name in names:
+        spec.RemoveProperty(spec.properties[name])
+    return bool(names)
 
 
 def _is_empty_over(spec: Sdf.PrimSpec) -> bool:

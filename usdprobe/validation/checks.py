@@ -20,7 +20,9 @@ from pxr import Sdf, Usd, UsdGeom
 
 from ..core.volumes import ROTATION_MODES
 from ..sink.binding import PROBES_REL, RULE, SKY_WEIGHT, WEIGHTS, WEIGHTS_TEXTURE
+from ..source.binding_reader import binding_targets, layouts_present, primvar_values, read_binding
 from ..source.scene import BINDING_API, PROBE_API, PROBE_FALLBACKS, has_probe_api
+from ..tokens import slot_index, weight_slot
 from .findings import ERROR, INFO, INTERNAL_ERROR, WARNING, Finding
 
 SUM_TOLERANCE = 1e-4  # SPEC §7 RP012: Σ weights + sky may exceed 1 by this much
@@ -515,17 +517,7 @@ def _element_count(prim: Usd.Prim, time: Usd.TimeCode) -> int | None:
     return None
 
 
-def _primvar(prim: Usd.Prim, name: str, time: Usd.TimeCode):
-    """(values as float64 array, interpolation, elementSize), or None when absent or blocked."""
-    attr = prim.GetAttribute(name)
-    if not attr or not attr.HasAuthoredValue():
-        return None
-    value = attr.Get(time)
-    if value is None:
-        return None
-    primvar = UsdGeom.Primvar(attr)
-    return (np.asarray(value, dtype=np.float64).reshape(-1), primvar.GetInterpolation(),
-            primvar.GetElementSize())
+_primvar = primvar_values
 
 
 def _rows(values: np.ndarray, interpolation: str, k: int, n: int | None) -> np.ndarray | None:
@@ -568,10 +560,14 @@ def binding_well_formed(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
     weights = _primvar(prim, WEIGHTS, facts.time)
     texture = prim.GetAttribute(WEIGHTS_TEXTURE)
     rows = None
+    slot_rows = yield from _slot_issues(prim, path, k, n, facts.time)
     if weights is None:
-        if k and not (texture and texture.HasAuthoredValue()):
+        rows = slot_rows
+        if k and slot_rows is None and not _has_slots(prim, facts.time) and \
+                not (texture and texture.HasAuthoredValue()):
             yield weights_path, (f"the binding has {k} target(s) but no weights; a bake writes "
-                                 f"{k} weight(s) per point (elementSize {k})")
+                                 f"{k} weight(s) per point (elementSize {k}), or one primvar per "
+                                 f"slot ({weight_slot(0)} … {weight_slot(k - 1)})")
     else:
         values, interpolation, element_size = weights
         if element_size != max(k, 1) or (k == 0 and len(values)):
@@ -592,6 +588,12 @@ def binding_well_formed(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
             yield weights_path, (f"weights[{bad}] is {values[bad]:g}, outside [0, 1]; every weight "
                                  "must be in [0, 1]")
             rows = None
+    if rows is not None and slot_rows is not None and rows.shape == slot_rows.shape and \
+            np.abs(rows - slot_rows).max(initial=0.0) > 1e-6:
+        i, j = np.unravel_index(int(np.argmax(np.abs(rows - slot_rows))), rows.shape)
+        yield f"{path}.{weight_slot(j)}", (f"at point {i} {weight_slot(j)} is {slot_rows[i, j]:g} but "
+                                          f"weights holds {rows[i, j]:g}; both layouts must hold "
+                                          "the same values")
     sky = _primvar(prim, SKY_WEIGHT, facts.time)
     sky_rows = None
     if sky is not None:
@@ -614,6 +616,57 @@ def binding_well_formed(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
                                  "must not exceed 1")
 
 
+def _has_slots(prim: Usd.Prim, time: Usd.TimeCode) -> bool:
+    return any(primvar_values(prim, name, time) is not None
+               for name in prim.GetPropertyNames() if slot_index(name) is not None)
+
+
+def _slot_issues(prim: Usd.Prim, path: str, k: int, n: int | None, time: Usd.TimeCode):
+    """Issues of the slots layout (SPEC §2): ``weight0 … weight{k-1}`` all there, plain
+    floats (elementSize 1), one interpolation shared with ``skyWeight``, one value per
+    element (or one), in [0, 1]; no slot beyond the targets. Returns the rows (n, k) or None."""
+    slots = {slot_index(name): name for name in prim.GetPropertyNames()
+             if slot_index(name) is not None and primvar_values(prim, name, time) is not None}
+    if not slots:
+        return None
+    for slot in sorted(i for i in slots if i >= k):
+        yield f"{path}.{slots[slot]}", (f"slot primvar {slots[slot]} but the binding has {k} target(s); "
+                                        f"slots run from {weight_slot(0)} to weight{k - 1}" if k else
+                                        f"slot primvar {slots[slot]} but the binding has no targets; "
+                                        "a sky-only prim has no weights")
+    missing = [weight_slot(i) for i in range(k) if i not in slots]
+    if missing:
+        yield f"{path}.{missing[0]}", (f"the binding has {k} target(s) but no {missing[0]}; the slots "
+                                       f"layout has one primvar per target ({weight_slot(0)} … "
+                                       f"{weight_slot(k - 1)})")
+        return None
+    sky = primvar_values(prim, SKY_WEIGHT, time)
+    columns = []
+    for slot in range(k):
+        name = weight_slot(slot)
+        values, interpolation, element_size = primvar_values(prim, name, time)
+        if element_size != 1:
+            yield f"{path}.{name}", f"elementSize is {element_size}; a slot primvar holds one float (1)"
+            return None
+        if sky is not None and interpolation != sky[1]:
+            yield f"{path}.{name}", (f"interpolation is {interpolation} but skyWeight's is {sky[1]}; "
+                                     "slot primvars share skyWeight's interpolation")
+            return None
+        column = _rows(values, interpolation, 1, n)
+        if column is None:
+            want = 1 if interpolation == UsdGeom.Tokens.constant else n
+            yield f"{path}.{name}", (f"{interpolation} {name.rsplit(':', 1)[1]} has {len(values)} "
+                                     f"values; expected {want}")
+            return None
+        if not np.all((values >= 0) & (values <= 1)):
+            bad = int(np.flatnonzero(~((values >= 0) & (values <= 1)))[0])
+            yield f"{path}.{name}", (f"{name.rsplit(':', 1)[1]}[{bad}] is {values[bad]:g}, outside "
+                                     "[0, 1]; every weight must be in [0, 1]")
+            return None
+        columns.append(column[:, 0])
+    return np.column_stack(columns)
+
+
 @check("RP013", "StaleBinding", ERROR, "binding", stage_wide=True, needs_bake=True)
 def binding_up_to_date(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
     """Stale binding (``--check-bake``): the stored weights differ from a fresh bake by > 1e-4.
@@ -632,7 +685,8 @@ def binding_up_to_date(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
                      f"available: {', '.join(RULES)}")
         return
     texture = prim.GetAttribute(WEIGHTS_TEXTURE)
-    if texture and texture.HasAuthoredValue() and _primvar(prim, WEIGHTS, facts.time) is None:
+    if texture and texture.HasAuthoredValue() and \
+            not layouts_present(prim, len(binding_targets(prim)), facts.time):
         return  # texture mode: the weights live in an image
     fresh = facts.fresh_binding(path, rule)
     if fresh is None:
@@ -666,31 +720,12 @@ def binding_up_to_date(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
 
 
 def _binding_arrays(prim: Usd.Prim, time: Usd.TimeCode):
-    """(targets, weights (n, k), sky (n,)) as stored on ``prim``, or None when malformed."""
-    rel = prim.GetRelationship(PROBES_REL)
-    targets = [str(t) for t in rel.GetTargets()] if rel else []
-    n = _element_count(prim, time)
-    k = len(targets)
-    weights = _primvar(prim, WEIGHTS, time)
-    sky = _primvar(prim, SKY_WEIGHT, time)
-    if sky is None:
+    """(targets, weights (n, k), sky (n,)) as stored on ``prim`` in any layout, or None when
+    malformed."""
+    stored = read_binding(prim, time, _element_count(prim, time))
+    if stored is None:
         return None
-    sky_rows = _rows(sky[0], sky[1], 1, n)
-    if sky_rows is None:
-        return None
-    count = len(sky_rows)
-    if k == 0:
-        return targets, np.zeros((count, 0)), sky_rows[:, 0]
-    if weights is None:
-        return None
-    rows = _rows(weights[0], weights[1], k, n)
-    if rows is None:
-        return None
-    if len(rows) != count:
-        rows = np.broadcast_to(rows[:1], (count, k)) if len(rows) == 1 else rows
-        if len(sky_rows) == 1:
-            sky_rows = np.broadcast_to(sky_rows, (len(rows), 1))
-    return targets, np.asarray(rows, dtype=np.float64), np.asarray(sky_rows[:, 0], dtype=np.float64)
+    return list(stored.targets), stored.weights, stored.sky
 
 
 def _fresh_bake(stage: Usd.Stage, rule: str, rotation: str) -> dict:
