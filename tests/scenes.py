@@ -135,3 +135,28 @@ def wrap_with_probes(entry: Path, out: Path, time: Usd.TimeCode | None = None) -
                   importance=importance, blend=float(size.max() / 20))
     layer.Save()
     return out
+
+
+def add_texel_grid(stage: Usd.Stage, path: str, n: int, size: float = 10.0) -> UsdGeom.Mesh:
+    """A grid on y = 0 over [0, size]² with st = (x, z) / size whose inner n × n points sit
+    at the texel centres of an n × n texture (SPEC §5: texel (col, row) ↔ st ((col + .5)/n,
+    1 − (row + .5)/n)); a ring of points on the border (st 0 and 1) keeps those centres
+    inside the UV triangles, never on an edge of the layout."""
+    coords = np.concatenate([[0.0], (np.arange(n) + 0.5) * size / n, [size]])
+    gx, gz = np.meshgrid(coords, coords)
+    points = np.stack([gx.ravel(), np.zeros(gx.size), gz.ravel()], axis=1)
+    counts, indices = grid_faces(n + 2, n + 2)
+    mesh = add_mesh(stage, path, points, counts, indices)
+    st = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray,
+                                                   UsdGeom.Tokens.vertex)
+    st.Set([Gf.Vec2f(float(x / size), float(z / size)) for x, _, z in points])
+    return mesh
+
+
+def texel_of_points(points, n: int, size: float = 10.0):
+    """(mask of the points of `add_texel_grid` at texel centres, their rows, their cols)."""
+    points = np.asarray(points, float)
+    cols = points[:, 0] / size * n - 0.5
+    rows = (1 - points[:, 2] / size) * n - 0.5
+    inner = (cols > -0.25) & (cols < n - 0.75) & (rows > -0.25) & (rows < n - 0.75)
+    return inner, np.rint(rows[inner]).astype(int), np.rint(cols[inner]).astype(int)

@@ -27,11 +27,14 @@ from usdprobe.core.weights import probe_weight
 from usdprobe.errors import InputError, UsageError
 from usdprobe.sink.texture_file import (
     RAW_COLOR_SPACE,
+    pack_channels,
+    read_channel_map,
     texture_asset_path,
     texture_file_name,
     texture_path,
     to_half,
     write_weights_exr,
+    write_weights_textures,
 )
 from usdprobe.source.scene import bake_time, read_probes, read_surface
 
@@ -371,3 +374,32 @@ def test_texture_result_is_a_frozen_record(tmp_path):
     assert isinstance(result, TextureResult)
     with pytest.raises(AttributeError):
         result.size = 8
+
+
+def test_channels_pack_four_to_a_file_in_list_order():
+    # SPEC §5 v2 examples: urp → one RGB file; 5 slots → RGBA w0–w3, then RG w4, sky
+    assert pack_channels(channel_names(2)) == [(0, ("w0", "w1", "sky"))]
+    assert pack_channels(channel_names(5)) == [(0, ("w0", "w1", "w2", "w3")), (4, ("w4", "sky"))]
+    assert pack_channels(channel_names(3)) == [(0, ("w0", "w1", "w2", "sky"))]
+    assert pack_channels(channel_names(4)) == [(0, ("w0", "w1", "w2", "w3")), (4, ("sky",))]
+
+
+def test_texture_files_hold_their_slice_and_a_rebake_with_fewer_removes_the_rest(tmp_path):
+    layer = tmp_path / "out.usda"
+    n = 3
+    values = np.zeros((n, n, 6), np.float32)
+    for c in range(5):
+        values[..., c] = 0.01 * (c + 1)  # w_c = 0.01 (c + 1)
+    values[..., 5] = 1 - values[..., :5].sum(axis=-1)
+    assets = write_weights_textures(layer, "/World/Floor", values, channel_names(5))
+    assert assets == ["./out.textures/World_Floor.exr", "./out.textures/World_Floor.1.exr"]
+    first, second = texture_path(layer, "/World/Floor"), texture_path(layer, "/World/Floor", 1)
+    assert read_channel_map(first) == ("w0", "w1", "w2", "w3")
+    assert read_channel_map(second) == ("w4", "sky")
+    spec, pixels = read_exr(second)
+    assert spec.channelnames == ("R", "G")
+    np.testing.assert_allclose(pixels[..., 0], 0.05, atol=5e-4)
+    np.testing.assert_allclose(pixels[..., 1], 0.85, atol=5e-4)
+    assert write_weights_textures(layer, "/World/Floor", values[..., [0, 1, 5]],
+                                  channel_names(2)) == ["./out.textures/World_Floor.exr"]
+    assert sorted(p.name for p in first.parent.iterdir()) == ["World_Floor.exr"]

@@ -90,3 +90,45 @@ def test_a_vertex_rebake_removes_the_texture(plane, capsys):
     assert main(["bake", str(plane), "--in-place", "--quiet"]) == 0
     layer.Reload()
     assert not layer.GetAttributeAtPath("/World/Plane.primvars:reflectionProbe:weightsTexture")
+
+
+def test_more_than_ten_forward_plus_slots_each_channel_where_the_map_says(tmp_path, capsys):
+    """12 probes bind every point (Forward+): 13 channels in files of 4, 4, 4, 1; every
+    channel's texels at the grid's points equal the layer's per-point weights of the slot its
+    file's ``usdprobe:channels`` names (SPEC §5 v2), and the name order (w10 after w1 when
+    sorted as text) never decides the position."""
+    from scenes import add_texel_grid, texel_of_points, weights_of
+
+    n = 12
+    stage = new_stage(tmp_path / "many.usda")
+    mesh = add_texel_grid(stage, "/World/Floor", n)
+    for i in range(12):  # shifted boxes, blends so wide that no weight nears 1: Σ < 0.99
+        add_probe(stage, f"/World/Probes/P{i:02d}", (-1 - 0.3 * i, -5, -1 + 0.2 * i),
+                  (11 - 0.4 * i, 5, 11 + 0.1 * i), importance=i % 3, blend=60 + 5 * i)
+    stage.Save()
+    out = tmp_path / "many.probes.usda"
+    assert main(["bake", str(tmp_path / "many.usda"), "-o", str(out), "--rule", "urp-forward-plus",
+                 "--mode", "texture", "--texture-size", str(n), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    (baked,) = report["prims"]
+    assert baked["texture"]["channels"] == [["w0", "w1", "w2", "w3"], ["w4", "w5", "w6", "w7"],
+                                            ["w8", "w9", "w10", "w11"], ["sky"]]
+    baked_stage = Usd.Stage.Open(str(out))
+    prim = baked_stage.GetPrimAtPath("/World/Floor")
+    targets, weights, sky = weights_of(prim)
+    assert len(targets) == 12 and weights.shape == ((n + 2) ** 2, 12)
+    assert len({tuple(np.round(row, 4)) for row in weights.T}) == 12  # twelve distinct slots
+    inner, rows, cols = texel_of_points(mesh.GetPointsAttr().Get(), n)
+    assert inner.sum() == n * n
+    seen = []
+    for index in range(4):
+        name = "primvars:reflectionProbe:weightsTexture" + (str(index) if index else "")
+        asset = prim.GetAttribute(name).Get()
+        assert asset.path == baked["texture"]["assets"][index]
+        spec, channels = read_exr(asset.resolvedPath)  # asserts R, G, B, A in order
+        for held, texels in channels.items():
+            want = (sky if held == "sky" else weights[:, int(held[1:])])[inner]
+            np.testing.assert_allclose(texels[rows, cols], want, atol=5e-4, err_msg=held)
+            seen.append(held)
+    assert seen == [*(f"w{i}" for i in range(12)), "sky"]
+    assert not prim.GetAttribute("primvars:reflectionProbe:weightsTexture4").IsValid()

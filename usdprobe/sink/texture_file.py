@@ -169,7 +169,7 @@ def write_weights_exr(path: str | os.PathLike, channels: np.ndarray,
         out = oiio.ImageOutput.create(str(tmp))
         if out is None:
             raise InputError(f"{path}: OpenImageIO cannot write EXR: {oiio.geterror()}")
-        ok = out.open(str(tmp), spec) and out.write_image(to_half(values))
+        ok = out.open(str(tmp), spec) and out.write_image(np.ascontiguousarray(to_half(values)))
         error = out.geterror()
         ok = out.close() and ok
         if not ok:
