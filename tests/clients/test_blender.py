@@ -1,0 +1,130 @@
+"""Blender (the ``bpy`` module) reads the slots layout, the preview and the texture EXRs
+exactly as pxr does (issue 11, SPEC §2 slots layout, §5 v2 textures)."""
+
+from __future__ import annotations
+
+import numpy as np
+import OpenImageIO as oiio
+import pytest
+from client_runs import asset, blender, need, per_point, run
+from conftest import SAMPLES
+from pxr import Usd
+from scenes import add_probe, add_texel_grid, new_stage, texel_of_points, wrap_with_probes, weights_of
+
+SLOT = "primvars:reflectionProbe:weight{}"
+SKY = "primvars:reflectionProbe:skyWeight"
+SCENES = {  # name: (entry, bake options) — a room, a skinned asset, an uninstanced instancer
+    "room": (None, ()),
+    "skinned": ("usd-wg-assets/CesiumMan/CesiumMan.usdz", ()),
+    "instanced": ("usd-wg-assets/SubdivisionSurfaces/Creases_SpinningPyramids.usda",
+                  ("--instancing", "uninstance")),
+}
+
+
+@pytest.fixture(scope="module")
+def baked(tmp_path_factory):
+    """Each scene baked with --primvars slots, and its preview: {name: (bake, preview, report)}."""
+    need("bpy", "Blender (bpy)")
+    done = {}
+
+    def get(name):
+        if name not in done:
+            folder = tmp_path_factory.mktemp(name)
+            entry, options = SCENES[name]
+            source = SAMPLES / "room.usda" if entry is None else \
+                wrap_with_probes(asset(entry), folder / f"{name}.usda")
+            out = folder / f"{name}.probes.usda"
+            report = run("bake", str(source), "-o", str(out), "--primvars", "slots", *options)
+            preview = folder / f"{name}.preview.usda"
+            run("preview", str(out), "-o", str(preview))
+            done[name] = (out, preview, report)
+        return done[name]
+    return get
+
+
+def _meshes(report) -> list[str]:
+    paths = [p["path"] for p in report["prims"] if p["kind"] in ("mesh", "skinnedMesh")]
+    assert paths
+    return paths
+
+
+@pytest.mark.parametrize("scene", list(SCENES))
+def test_blender_reads_every_slot_and_the_sky_as_pxr_does(baked, scene, tmp_path):
+    out, _, report = baked(scene)
+    paths = _meshes(report)
+    seen = blender(tmp_path / "meshes.npz", "meshes", out, *paths)
+    stage = Usd.Stage.Open(str(out))
+    for path in paths:
+        prim = stage.GetPrimAtPath(path)
+        targets, _, _ = weights_of(prim)
+        assert int(seen[f"{path}|#points"][0]) == len(per_point(prim, SKY))
+        for name in [SLOT.format(i) for i in range(len(targets))] + [SKY]:
+            got = seen.get(f"{path}|{name.removeprefix('primvars:')}")
+            assert got is not None, f"{path}: Blender has no attribute {name}"
+            np.testing.assert_allclose(got, per_point(prim, name), atol=1e-6, err_msg=f"{path} {name}")
+        assert f"{path}|reflectionProbe:weight{len(targets)}" not in seen
+
+
+@pytest.mark.parametrize("scene", list(SCENES))
+def test_blender_colour_attribute_equals_the_previews_display_colour(baked, scene, tmp_path):
+    _, preview, report = baked(scene)
+    paths = _meshes(report)
+    seen = blender(tmp_path / "preview.npz", "meshes", preview, *paths)
+    stage = Usd.Stage.Open(str(preview))
+    empty = []
+    for path in paths:
+        prim = stage.GetPrimAtPath(path)
+        colours = per_point(prim, "primvars:displayColor")
+        if not len(colours):
+            empty.append(path)
+            continue
+        got = seen.get(f"{path}|displayColor")
+        assert got is not None, f"{path}: Blender has no displayColor attribute"
+        np.testing.assert_allclose(got[:, :3], colours, atol=1e-6, err_msg=path)
+    if empty and scene == "skinned":
+        pytest.xfail(f"item model: the preview leaves skinned meshes uncoloured ({', '.join(empty)})")
+    assert not empty, f"meshes without displayColor: {empty}"
+
+
+def _texture_scene(tmp_path, probes: int):
+    n = 8
+    stage = new_stage(tmp_path / "grid.usda")
+    mesh = add_texel_grid(stage, "/World/Floor", n)
+    for i in range(probes):  # wide blends: every probe weighs every point, Σ < 0.99
+        add_probe(stage, f"/World/Probes/P{i}", (-1 - 0.5 * i, -5, -1 + 0.3 * i),
+                  (11 - 0.3 * i, 5, 11 + 0.2 * i), blend=40 + 7 * i)
+    stage.Save()
+    return tmp_path / "grid.usda", mesh.GetPointsAttr().Get(), n
+
+
+@pytest.mark.parametrize("rule, probes, files", [("urp", 2, 1), ("urp-forward-plus", 5, 2)])
+def test_blender_and_openimageio_read_the_texture_channels_by_position(tmp_path, rule, probes, files):
+    need("bpy", "Blender (bpy)")
+    source, points, n = _texture_scene(tmp_path, probes)
+    out = tmp_path / "grid.probes.usda"
+    report = run("bake", str(source), "-o", str(out), "--rule", rule, "--mode", "texture",
+                 "--texture-size", str(n))
+    (entry,) = report["prims"]
+    channel_map = entry["texture"]["channels"]
+    assert len(channel_map) == files
+    stage = Usd.Stage.Open(str(out))
+    prim = stage.GetPrimAtPath("/World/Floor")
+    targets, weights, sky = weights_of(prim)
+    assert len(targets) == probes
+    inner, rows, cols = texel_of_points(points, n)
+    name = "primvars:reflectionProbe:weightsTexture"
+    exrs = [prim.GetAttribute(name + (str(i) if i else "")).Get().resolvedPath for i in range(files)]
+    seen = blender(tmp_path / "images.npz", "images", *exrs)
+    for exr, held in zip(exrs, channel_map, strict=True):
+        image = oiio.ImageInput.open(exr)
+        spec = image.spec()
+        pixels = image.read_image(oiio.FLOAT)
+        image.close()
+        assert spec.get_string_attribute("usdprobe:channels") == ",".join(held)
+        for position, what in enumerate(held):
+            want = (sky if what == "sky" else weights[:, int(what[1:])])[inner]
+            by_name = pixels[..., spec.channelindex("RGBA"[position])]
+            np.testing.assert_array_equal(by_name, pixels[..., position])
+            np.testing.assert_allclose(pixels[rows, cols, position], want, atol=5e-4, err_msg=what)
+            np.testing.assert_allclose(seen[exr][rows, cols, position], want, atol=5e-4,
+                                       err_msg=f"Blender {exr} {what}")
