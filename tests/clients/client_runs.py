@@ -25,7 +25,11 @@ INSTALL = "pip install '.[clients]'"
 
 def need(module: str, client: str) -> None:
     """Skip the test when ``module`` (the client) is not installed."""
-    if importlib.util.find_spec(module) is None:
+    try:
+        found = importlib.util.find_spec(module) is not None
+    except ModuleNotFoundError:  # a parent package (``omni``) is missing
+        found = False
+    if not found:
         pytest.skip(f"{client} is not installed (module '{module}'): {INSTALL}")
 
 
@@ -55,7 +59,10 @@ def blender(target: Path, mode: str, *args: str) -> dict[str, np.ndarray]:
         return {key: data[key] for key in data.files}
 
 
-def per_point(prim: Usd.Prim, name: str, time=Usd.TimeCode.EarliestTime()) -> np.ndarray:
+EARLIEST = Usd.TimeCode.EarliestTime()
+
+
+def per_point(prim: Usd.Prim, name: str, time=EARLIEST) -> np.ndarray:
     """A primvar's values per point as pxr flattens them, constant ones repeated."""
     primvar = UsdGeom.PrimvarsAPI(prim).GetPrimvar(name)
     values = np.array(primvar.ComputeFlattened(time), dtype=np.float64)

@@ -9,7 +9,7 @@ import pytest
 from client_runs import asset, blender, need, per_point, run
 from conftest import SAMPLES
 from pxr import Usd
-from scenes import add_probe, add_texel_grid, new_stage, texel_of_points, wrap_with_probes, weights_of
+from scenes import add_probe, add_texel_grid, new_stage, texel_of_points, weights_of, wrap_with_probes
 
 SLOT = "primvars:reflectionProbe:weight{}"
 SKY = "primvars:reflectionProbe:skyWeight"
