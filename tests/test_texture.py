@@ -309,7 +309,8 @@ def test_exr_has_half_channels_by_name_raw_colour_space_and_top_row_first(tmp_pa
     assert spec.channelnames == ("R", "G", "B") and spec.nchannels == 3  # SPEC §5 v2
     assert spec.get_string_attribute("usdprobe:channels") == "w0,w1,sky"
     assert spec.format == oiio.TypeDesc("half")
-    assert spec.getattribute("oiio:ColorSpace") == RAW_COLOR_SPACE == "data"
+    # the file's own tag (OpenImageIO 3.1+ also read it back as oiio:ColorSpace "data")
+    assert spec.get_string_attribute("colorInteropID") == RAW_COLOR_SPACE == "data"
     assert (spec.width, spec.height) == (n, n)
     by_name = {"w0": pixels[..., 0], "w1": pixels[..., 1], "sky": pixels[..., 2]}
     np.testing.assert_allclose(by_name["w0"], values[..., 0], atol=5e-4)

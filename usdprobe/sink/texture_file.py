@@ -163,6 +163,9 @@ def write_weights_exr(path: str | os.PathLike, channels: np.ndarray,
     spec.channelnames = FILE_CHANNELS[:count]
     spec.attribute(TEXTURE_CHANNELS_ATTRIBUTE, ",".join(names))
     spec.attribute("oiio:ColorSpace", RAW_COLOR_SPACE)
+    # The EXR header field itself: OpenImageIO 3.0 (the one numpy < 2 gets, e.g. beside bpy)
+    # writes no colour tag for "data" on its own; 3.1+ write this field from the line above.
+    spec.attribute("colorInteropID", RAW_COLOR_SPACE)
     spec.attribute("compression", "zip")
     tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.exr")
     try:
