@@ -132,3 +132,31 @@ def test_more_than_ten_forward_plus_slots_each_channel_where_the_map_says(tmp_pa
             seen.append(held)
     assert seen == [*(f"w{i}" for i in range(12)), "sky"]
     assert not prim.GetAttribute("primvars:reflectionProbe:weightsTexture4").IsValid()
+
+
+def test_incremental_carries_every_texture_file_of_a_prim(tmp_path, capsys):
+    from scenes import add_texel_grid
+
+    stage = new_stage(tmp_path / "five.usda")
+    add_texel_grid(stage, "/World/Floor", 4)
+    for i in range(5):
+        add_probe(stage, f"/World/Probes/P{i}", (-1 - 0.5 * i, -5, -1), (11, 5, 11), blend=50 + 5 * i)
+    stage.Save()
+    first, second = tmp_path / "a" / "first.usda", tmp_path / "b" / "second.usda"
+    first.parent.mkdir()
+    second.parent.mkdir()
+    common = ["--rule", "urp-forward-plus", "--mode", "texture", "--texture-size", "4", "--quiet"]
+    assert main(["bake", str(tmp_path / "five.usda"), "-o", str(first), *common]) == 0
+    capsys.readouterr()
+    assert main(["bake", str(tmp_path / "five.usda"), "-o", str(second), "--incremental", str(first),
+                 *common[:-1], "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["incremental"]["reused"] == 1  # copied, not re-baked
+    baked = Usd.Stage.Open(str(second))
+    prim = baked.GetPrimAtPath("/World/Floor")
+    for index, name in enumerate(("weightsTexture", "weightsTexture1")):
+        asset = prim.GetAttribute(f"primvars:reflectionProbe:{name}").Get()
+        suffix = f".{index}" if index else ""
+        assert asset.path == f"./second.textures/World_Floor{suffix}.exr"
+        assert asset.resolvedPath == str(second.parent / "second.textures" / f"World_Floor{suffix}.exr")
+    spec, channels = read_exr(prim.GetAttribute("primvars:reflectionProbe:weightsTexture1").Get().resolvedPath)
+    assert sorted(channels) == ["sky", "w4"]
