@@ -116,25 +116,17 @@ def _all_constant(samples) -> bool:
     return all(collapse(np.asarray(v, dtype=np.float32))[1] == "constant" for _, v in samples)
 
 
-def _stale_names(stage: Usd.Stage, path: str, prim_spec: Sdf.PrimSpec, fresh: bool) -> set[str]:
-    """Binding primvars the prim has now, composed or in the edit target's spec."""
-    names = set() if fresh else {n for n in prim_spec.properties.keys() if is_binding_property(n)}
-    prim = stage.GetPrimAtPath(path)
-    if prim:
-        names.update(p.GetName() for p in prim.GetAuthoredPropertiesInNamespace("primvars:reflectionProbe")
-                     if is_binding_property(p.GetName()))
-    return names
+def _stale_names(stack, prim_spec: Sdf.PrimSpec, fresh: bool) -> set[str]:
+    """Binding primvars the prim has now: in the edit target's spec or any composed one."""
+    specs = list(stack) if fresh else [prim_spec, *stack]
+    return {name for spec in specs for name in spec.properties.keys() if is_binding_property(name)}
 
 
-def _has_weaker_value(stage: Usd.Stage, path: str, name: str, layer: Sdf.Layer) -> bool:
+def _has_weaker_value(stack, name: str, layer: Sdf.Layer) -> bool:
     """Whether a layer other than ``layer`` holds a value for the attribute (to block it)."""
-    prim = stage.GetPrimAtPath(path)
-    attr = prim.GetAttribute(name) if prim else None
-    if not attr:
-        return False
-    for spec in attr.GetPropertyStack(Usd.TimeCode.Default()):
-        if spec.layer != layer and (spec.HasDefaultValue()
-                                    or spec.layer.GetNumTimeSamplesForPath(spec.path)):
+    for spec in stack:
+        prop = spec.properties.get(name) if spec.layer != layer else None
+        if prop is not None and (prop.HasDefaultValue() or spec.layer.GetNumTimeSamplesForPath(prop.path)):
             return True
     return False
 
@@ -159,7 +151,11 @@ def write_binding(stage: Usd.Stage, binding: BindingValues) -> str:
     spec_path = target.MapToSpecPath(Sdf.Path(binding.path))
     prim_spec = layer.GetPrimAtPath(spec_path)
     fresh = prim_spec is None  # a new spec has no properties to replace (the usual case)
-    before = _stale_names(stage, binding.path, prim_spec, fresh)  # read before any write
+    # The composed opinions as Sdf specs: inside a caller's ChangeBlock the stage's own view
+    # (UsdPrim properties) is stale and may not be read once other prims were written.
+    prim = stage.GetPrimAtPath(binding.path)
+    stack = prim.GetPrimStack() if prim else []
+    before = _stale_names(stack, prim_spec, fresh)
     if fresh:
         prim_spec = Sdf.CreatePrimInLayer(layer, spec_path)
         prim_spec.SetInfo("apiSchemas", Sdf.TokenListOp.Create(prependedItems=[BINDING_API]))
@@ -205,7 +201,7 @@ def write_binding(stage: Usd.Stage, binding: BindingValues) -> str:
         existing = layer.GetAttributeAtPath(spec_path.AppendProperty(name))
         if existing is not None:
             prim_spec.RemoveProperty(existing)
-        if _has_weaker_value(stage, binding.path, name, layer):
+        if _has_weaker_value(stack, name, layer):
             type_name = Sdf.ValueTypeNames.Asset if name.startswith(WEIGHTS_TEXTURE) \
                 else Sdf.ValueTypeNames.FloatArray
             spec = _attribute_spec(prim_spec, name, type_name, fresh=True)
