@@ -158,5 +158,6 @@ def test_incremental_carries_every_texture_file_of_a_prim(tmp_path, capsys):
         suffix = f".{index}" if index else ""
         assert asset.path == f"./second.textures/World_Floor{suffix}.exr"
         assert asset.resolvedPath == str(second.parent / "second.textures" / f"World_Floor{suffix}.exr")
-    spec, channels = read_exr(prim.GetAttribute("primvars:reflectionProbe:weightsTexture1").Get().resolvedPath)
+    second_file = prim.GetAttribute("primvars:reflectionProbe:weightsTexture1").Get().resolvedPath
+    spec, channels = read_exr(second_file)
     assert sorted(channels) == ["sky", "w4"]

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from pxr import Sdf, Usd
 
-from ..errors import UsageError
+from ..errors import UnreadablePrimError, UsageError
 from .report import BakeReport, Note
 from .run import BakeOptions, ItemResult, Progress, _Bake
 
@@ -79,7 +79,7 @@ def compute_shard(source: StageSource, options: BakeOptions,
     local = dataclasses.replace(options, jobs=1, executor="process")
     try:
         bake = _Bake(stage, local, known=entries)
-    except ValueError as exc:
+    except UnreadablePrimError as exc:
         return [Note(path, f"the worker could not read it: {exc}") for path, _ in entries], []
     results = [_compact(bake.compute(item)) for item in bake.items]
     problems = list(dict.fromkeys(p for f in bake.frames for p in f.prototypes.problems))
@@ -108,7 +108,7 @@ Executor = Callable[[StageSource, BakeOptions, list[list[tuple[str, str]]]],
                     Iterator[tuple[list[ItemResult | Note], list[tuple[str, str]]]]]
 
 
-def _process_pool(source: StageSource, options: BakeOptions, work: list[list[str]]):
+def _process_pool(source: StageSource, options: BakeOptions, work: list[list[tuple[str, str]]]):
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
@@ -122,7 +122,7 @@ def _process_pool(source: StageSource, options: BakeOptions, work: list[list[str
             yield future.result()
 
 
-def _dask(source: StageSource, options: BakeOptions, work: list[list[str]]):
+def _dask(source: StageSource, options: BakeOptions, work: list[list[tuple[str, str]]]):
     try:
         from distributed import Client
     except ImportError:

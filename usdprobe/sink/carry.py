@@ -44,19 +44,26 @@ def copy_binding(source: Sdf.Layer, source_path: Sdf.Path, target: Sdf.Layer, ta
     for name in _binding_names(spec):
         Sdf.CopySpec(source, source_path.AppendProperty(name), target,
                      target_path.AppendProperty(name))
-    for name in _binding_names(prim_spec) if texture_layers is not None else ():
+    if texture_layers is not None:
+        _carry_textures(prim_spec, target_path, *texture_layers)
+    return True
+
+
+def _carry_textures(prim_spec: Sdf.PrimSpec, target_path: Sdf.Path, source_layer: str,
+                    target_layer: str) -> None:
+    """Copy every texture file the copied binding names (file 0 and ``weightsTexture{i}``) to
+    the target layer's texture folder and re-point the assets at the copies."""
+    for name in _binding_names(prim_spec):
         texture = prim_spec.attributes.get(name)
         if not name.startswith(WEIGHTS_TEXTURE) or not isinstance(texture.default, Sdf.AssetPath):
             continue  # not a texture file, or a value block
         index = int(name.removeprefix(WEIGHTS_TEXTURE) or 0)
-        old_file = Path(texture_layers[0]).parent / texture.default.path
-        new_file = texture_path(texture_layers[1], str(target_path), index)
+        old_file = Path(source_layer).parent / texture.default.path
+        new_file = texture_path(target_layer, str(target_path), index)
         if old_file.resolve() != new_file.resolve() and old_file.is_file():
             new_file.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(old_file, new_file)
-        texture.default = Sdf.AssetPath(texture_asset_path(texture_layers[1], str(target_path),
-                                                           index))
-    return True
+        texture.default = Sdf.AssetPath(texture_asset_path(target_layer, str(target_path), index))
 
 
 def clear_binding(layer: Sdf.Layer, path: Sdf.Path) -> bool:
