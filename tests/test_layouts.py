@@ -162,7 +162,7 @@ def test_a_hand_written_slots_binding_reads_and_validates(tmp_path):
      "weight0", "skyWeight's interpolation"),
     (lambda api: api.GetPrimvar("reflectionProbe:weight0").Set([1.0] * 3), "weight0", "expected 4"),
     (lambda api: api.GetPrimvar("reflectionProbe:weight0").Set([1.5] * 4), "weight0", "outside [0, 1]"),
-    (lambda api: api.GetPrimvar("reflectionProbe:skyWeight").Set([0.5] * 4), "weights", "sum to 1.5"),
+    (lambda api: api.GetPrimvar("reflectionProbe:skyWeight").Set([0.5] * 4), "weight0", "sum to 1.5"),
 ])
 def test_rp012_reports_a_malformed_slots_binding(tmp_path, edit, where, words):
     path = _slot_stage(tmp_path, edit)

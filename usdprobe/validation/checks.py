@@ -625,9 +625,10 @@ def binding_well_formed(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
                                     len(sky_rows) == len(rows) else 0.0)
         if np.any(total > 1 + SUM_TOLERANCE):
             i = int(np.argmax(total))
-            yield weights_path, (f"at point {i} the weights {_fmt(rows[i])} plus the sky sum to "
-                                 f"{total[i]:.6g} > 1 (+{SUM_TOLERANCE:g}); weights and sky together "
-                                 "must not exceed 1")
+            where = weights_path if weights is not None else f"{path}.{weight_slot(0)}"
+            yield where, (f"at point {i} the weights {_fmt(rows[i])} plus the sky sum to "
+                          f"{total[i]:.6g} > 1 (+{SUM_TOLERANCE:g}); weights and sky together "
+                          "must not exceed 1")
 
 
 def _has_slots(prim: Usd.Prim, time: Usd.TimeCode) -> bool:
