@@ -18,7 +18,7 @@ import numpy as np
 from pxr import Sdf, Usd
 
 from ..core.area import area_weighted_mean
-from ..core.rules import Rule, get_rule
+from ..core.rules import ENGINE_RULES, Rule, get_rule
 from ..core.selection import ProbeSet
 from ..core.surface import Surface
 from ..core.volumes import ROTATION_MODES
@@ -164,16 +164,21 @@ class _Bake:
         self.rule = get_rule(options.rule)
         self.started = _time.perf_counter()
         codes = options.time_codes()
-        report = BakeReport(options.rule, options.rotation,
+        # SPEC §9 rules honour rotation whatever --rotation says (the CLI refuses it with them).
+        rotation = "honor" if options.rule in ENGINE_RULES else options.rotation
+        report = BakeReport(options.rule, rotation,
                             "earliest" if options.time is None else options.time)
         if options.frames is not None:
             report.time = "frames"
             report.frames = list(options.frames)
         self.frames = read_frames(stage, codes, options.rotation)
         self.prints: dict[str, ItemPrint] = {}
-        for issue in (i for f in self.frames for i in f.issues):
+        # SPEC §9: what the rule leaves out or reads otherwise than authored, per frame too
+        rule_issues = [i for f in self.frames for i in (self.rule.probe_issues(f.probes)
+                                                         if self.rule.probe_issues else ())]
+        for issue in [*(i for f in self.frames for i in f.issues), *rule_issues]:
             notes = report.probes_excluded if issue.excluded else report.probe_warnings
-            if all(n.path != issue.path for n in notes):
+            if all((n.path, n.reason) != (issue.path, issue.reason) for n in notes):
                 notes.append(Note(issue.path, issue.reason))
         report.probes = list(dict.fromkeys(v.path for f in self.frames for v in f.probes.volumes))
 
