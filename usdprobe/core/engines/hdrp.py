@@ -64,7 +64,7 @@ def map_probe(volume: ProbeVolume, f: ProbeFields) -> tuple[EngineProbe | None, 
     }
     # Order: importance ↓ (as −importance ascending), volume ↑, Sphere (0) before Box (1).
     keys = (-importance, size, 0.0 if f.sphere else 1.0)
-    half = np.full(3, radius) if f.sphere else params["half"]
+    half = np.full(3, radius) if f.sphere else np.asarray(params["half"])  # typed for numpy 1.26 too
     return EngineProbe(volume.path, centre, frame.axes, reach, keys, params, half, f.sphere), []
 
 
