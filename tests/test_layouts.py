@@ -106,7 +106,7 @@ def test_a_rebake_with_another_layout_blocks_the_other_layouts_primvars(tmp_path
     assert _codes(tmp_path / "b" / "over.usda", check_bake=True) == set()
 
 
-def test_a_rebake_in_the_same_layer_leaves_no_primvar_of_the_old_layout(tmp_path):
+def test_a_rebake_in_the_same_layer_blocks_every_primvar_of_the_old_layout(tmp_path):
     stage = new_stage(tmp_path / "s.usda")
     add_grid(stage, "/World/Floor")
     add_probe(stage, "/World/A", (0, -1, 0), (6, 1, 10), blend=2)
@@ -116,8 +116,12 @@ def test_a_rebake_in_the_same_layer_leaves_no_primvar_of_the_old_layout(tmp_path
     assert layer.GetAttributeAtPath(f"/World/Floor.{slot(1)}") is not None
     stage.GetPrimAtPath("/World/B").SetActive(False)  # one probe fewer, and packed only
     bake_stage(stage, BakeOptions(primvars="packed"))
-    names = layer.GetPrimAtPath("/World/Floor").properties.keys()
-    assert WEIGHTS in names and not [n for n in names if n.startswith(slot(0)[:-1]) and n != WEIGHTS]
+    spec = layer.GetPrimAtPath("/World/Floor")
+    assert spec.properties[WEIGHTS].default != Sdf.ValueBlock()
+    # the old layout's slots are blocked (SPEC §2: a complete opinion on the prim), not left
+    for name in (slot(0), slot(1)):
+        assert spec.properties[name].default == Sdf.ValueBlock()
+        assert stage.GetPrimAtPath("/World/Floor").GetAttribute(name).Get() is None
     assert _codes_on(stage) == set()
 
 

@@ -102,7 +102,7 @@ def _vt(values) -> Vt.DoubleArray:
 def options_digest(options) -> str:
     """Digest of every bake option that shapes a binding, and of usdprobe's version (a new
     version may weigh differently, so its bakes never reuse an older one's)."""
-    keys = ("rule", "rotation", "time", "max_probes", "instancing", "frames", "mode",
+    keys = ("rule", "rotation", "scale", "time", "max_probes", "instancing", "frames", "mode",
             "texture_size", "uv", "padding", "primvars")
     text = repr((__version__, *(getattr(options, k) for k in keys)))
     return hashlib.blake2b(text.encode(), digest_size=16).hexdigest()
@@ -186,7 +186,7 @@ def fingerprint_items(stage: Usd.Stage, options, items: Iterable[BakeItem] | Non
     """Fingerprints of ``items`` (default: every bake item) and of every probe of ``stage``
     (a bake gathers the same in its own pass: `bake_stage` with ``options.fingerprints``)."""
     codes = options.time_codes()
-    frames = read_frames(stage, codes, options.rotation) if frames is None else frames
+    frames = read_frames(stage, codes, options.rotation, options.scale) if frames is None else frames
     if items is None:
         items, _ = renderable_prims(stage, codes[0], codes[1:])
     uv = options.uv if options.mode == "texture" else None

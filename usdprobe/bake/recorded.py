@@ -17,7 +17,7 @@ from .run import BakeOptions
 OPTIONS_KEY = "usdprobe:options"
 
 # BakeOptions field -> recorded key: every option that shapes a binding (not how it runs).
-_RECORDED = {"rule": "rule", "rotation": "rotation", "time": "time", "frames": "frames",
+_RECORDED = {"rule": "rule", "rotation": "rotation", "scale": "scale", "time": "time", "frames": "frames",
              "instancing": "instancing", "max_probes": "maxProbes", "mode": "mode",
              "texture_size": "textureSize", "uv": "uv", "padding": "padding",
              "primvars": "primvars"}

@@ -41,6 +41,7 @@ class BakeReport:
     notes: list[str] = field(default_factory=list)  # how the bake treated the stage as a whole
     fingerprints: Any = None  # bake.fingerprints.Fingerprints when asked for (not in the JSON)
     incremental: dict | None = None  # --incremental: items re-baked (by reason) and reused
+    scale: str = "honor"  # --scale
 
     @property
     def probes_used(self) -> list[str]:
@@ -55,6 +56,7 @@ class BakeReport:
             "output": self.output,
             "rule": self.rule,
             "rotation": self.rotation,
+            "scale": self.scale,
             "time": self.time,
             "frames": self.frames,
             "counts": {

@@ -21,13 +21,13 @@ from ..core.area import area_weighted_mean
 from ..core.rules import ENGINE_RULES, Rule, get_rule
 from ..core.selection import ProbeSet
 from ..core.surface import Surface
-from ..core.volumes import ROTATION_MODES
+from ..core.volumes import ROTATION_MODES, SCALE_MODES
 from ..errors import UnreadablePrimError, UsageError
-from ..sink.binding import BindingValues, write_binding
-from ..source.instances import PrototypeCache
+from ..sink.binding import BindingValues, collapse, write_binding
+from ..source.instances import PrototypeCache, shadowed_instances
 from ..source.items import Frame, ItemGeometry, read_frames, read_item
 from ..source.kinds import BakeItem, ItemKind
-from ..source.scene import bake_time, composition_problems, items_at, renderable_prims
+from ..source.scene import EmptyPoints, bake_time, composition_problems, items_at, renderable_prims
 from ..tokens import PRIMVAR_LAYOUTS
 from .fingerprints import Fingerprints, ItemPrint, item_print, options_digest, probe_prints
 from .report import BakedPrim, BakeReport, Note
@@ -54,6 +54,7 @@ class BakeOptions:
 
     rule: str = "urp"
     rotation: str = "ignore"
+    scale: str = "honor"  # "ignore": box size and offset in world units, as Unity (SPEC §3)
     time: float | None = None
     max_probes: int | None = None
     instancing: str = "per-instance"
@@ -92,6 +93,8 @@ class BakeOptions:
         if self.rotation not in ROTATION_MODES:
             raise UsageError(f"unknown rotation mode {self.rotation!r}; "
                              f"available: {', '.join(ROTATION_MODES)}")
+        if self.scale not in SCALE_MODES:
+            raise UsageError(f"unknown scale mode {self.scale!r}; available: {', '.join(SCALE_MODES)}")
         if self.max_probes is not None and self.max_probes < 1:
             raise UsageError(f"max probes {self.max_probes} must be at least 1")
         if self.jobs < 1:
@@ -167,11 +170,11 @@ class _Bake:
         # SPEC §9 rules honour rotation whatever --rotation says (the CLI refuses it with them).
         rotation = "honor" if options.rule in ENGINE_RULES else options.rotation
         report = BakeReport(options.rule, rotation,
-                            "earliest" if options.time is None else options.time)
+                            "earliest" if options.time is None else options.time, scale=options.scale)
         if options.frames is not None:
             report.time = "frames"
             report.frames = list(options.frames)
-        self.frames = read_frames(stage, codes, options.rotation)
+        self.frames = read_frames(stage, codes, options.rotation, options.scale)
         self.prints: dict[str, ItemPrint] = {}
         # SPEC §9: what the rule leaves out or reads otherwise than authored, per frame too
         rule_issues = [i for f in self.frames for i in (self.rule.probe_issues(f.probes)
@@ -191,6 +194,8 @@ class _Bake:
             if options.instancing == "uninstance":
                 items, skipped = uninstance(stage, codes[0], items, skipped,
                                             self.frames[0].prototypes, codes[1:])
+            items, skipped, shadowed = uninstance_shadowed(stage, codes[0], items, skipped, codes[1:])
+            report.notes.extend(shadowed)
             if paths is not None:
                 wanted = {str(p) for p in paths}
                 items = [i for i in items if str(i.prim.GetPath()) in wanted]
@@ -213,16 +218,18 @@ class _Bake:
         """One item's result, or the reason it is skipped (only an `UnreadablePrimError`
         skips; any other exception is a bug and propagates, noted with the prim's path)."""
         uv = self.options.uv if self.textures else None
+        timed = self.options.frames is not None
         try:
-            geometries = [read_item(item, frame, uv) for frame in self.frames]
-            per_frame = [_bind(g, self.rule, frame, self.options.max_probes, self.textures)
+            geometries = [_read_or_empty(item, frame, uv, timed) for frame in self.frames]
+            per_frame = [None if isinstance(g, str) else
+                         _bind(g, self.rule, frame, self.options.max_probes, self.textures)
                          for g, frame in zip(geometries, self.frames, strict=True)]
+            per_frame = _sky_only_where_empty(per_frame)
         except UnreadablePrimError as exc:
             return Note(item.path, str(exc))
         except Exception as exc:
             exc.add_note(f"while baking {item.path} ({item.kind})")
             raise
-        timed = self.options.frames is not None
         times = [self.layer_time(f.code.GetValue()) for f in self.frames] if timed else [None]
         texture = per_frame[0][3]
         binding = merge_frames(item.path, self.rule.name, times, [w[:3] for w in per_frame])
@@ -247,7 +254,8 @@ class _Bake:
                     self.report.notes.append(f"{binding.path}: texture mode: "
                                              f"{result.texture['perPoint']}; per-point weights instead")
                 self.report.baked.append(BakedPrim(binding.path, result.kind,
-                                                   len(binding.values[0][2]), binding.probes,
+                                                   max(len(v[2]) for v in binding.values),
+                                                   binding.probes,
                                                    interpolation, result.texture))
         self.report.timings["write"] += _time.perf_counter() - t0
 
@@ -339,6 +347,49 @@ def uninstance(stage: Usd.Stage, code: Usd.TimeCode, items=None, skipped=(),
             prim.SetInstanceable(False)
         items, skipped = renderable_prims(stage, code, later)
     return items, skipped
+
+
+def uninstance_shadowed(stage: Usd.Stage, code: Usd.TimeCode, items, skipped,
+                        later: Sequence[Usd.TimeCode] = ()):
+    """Turn instancing off on native instances whose prototype would show another binding
+    than the instance root's (`shadowed_instances`: an internal reference to a baked source,
+    or a prototype that holds a binding), so that their meshes bake per point with complete
+    opinions of their own; returns (items, skipped, report notes)."""
+    notes = []
+    while shadowed := shadowed_instances(items):
+        for prim, reason in shadowed:
+            prim.SetInstanceable(False)
+            notes.append(f"{prim.GetPath()}: uninstanced and baked per point, because its "
+                         f"prototype {reason}, which would override the instance's constant "
+                         "weights")
+        items, skipped = renderable_prims(stage, code, later)
+    return items, skipped, notes
+
+
+def _read_or_empty(item: BakeItem, frame: Frame, uv: str | None, timed: bool) -> ItemGeometry | str:
+    """`read_item`, or the reason for a mesh with no points at this frame of a ``--frames``
+    bake (what a fingerprint records for that frame)."""
+    try:
+        return read_item(item, frame, uv)
+    except EmptyPoints as exc:
+        if not timed:
+            raise
+        return str(exc)
+
+
+def _sky_only_where_empty(per_frame: list) -> list:
+    """Frames where a mesh has no points (None) are sky only (SPEC §5 v2 frames: sky 1,
+    weights 0): one constant tuple when every other frame's binding is constant, else no
+    tuples (a vertex primvar of a mesh without points is empty)."""
+    if None not in per_frame:
+        return per_frame
+    found = [f for f in per_frame if f is not None]
+    if not found:
+        raise EmptyPoints("points is empty at every bake time")
+    constant = all(collapse(np.column_stack([w, sky]))[1] == "constant" for _, w, sky, _ in found)
+    rows = 1 if constant else 0
+    return [f if f is not None else ((), np.zeros((rows, 0)), np.ones(rows), None)
+            for f in per_frame]
 
 
 def _bind(geometry: ItemGeometry, rule: Rule, frame: Frame, max_probes: int | None,

@@ -311,7 +311,7 @@ def preview_stage(stage: Usd.Stage, options: PreviewOptions | None = None) -> Pr
             stage.SetEditTarget(target)
         report.baked_on_the_fly = True
     code = bake_time(options.bake.time)
-    frame = read_frame(stage, code, options.bake.rotation)
+    frame = read_frame(stage, code, options.bake.rotation, options.bake.scale)
     probes, xforms = frame.probes, frame.xforms
     items, _ = renderable_prims(stage, code)
     colourer = _Colourer(stage, probes, options, report)

@@ -48,9 +48,9 @@ class BindingValues:
 def collapse(values: np.ndarray) -> tuple[np.ndarray, str]:
     """(float32 values, interpolation): one row and ``constant`` when every row agrees."""
     v = np.asarray(values, dtype=np.float32)
+    if not len(v):  # a frame where the mesh has no points
+        return v.reshape(0, v.shape[1] if v.ndim > 1 else 1), "vertex"
     rows = v.reshape(len(v), -1)
-    if not len(rows):
-        return rows, "vertex"
     # Most per-point rows differ early: on long arrays compare a few rows first.
     if len(rows) > 64 and (rows[1:8] != rows[0]).any():
         return rows, "vertex"
@@ -82,13 +82,11 @@ def _apply_binding_api(prim_spec: Sdf.PrimSpec) -> None:
 
 
 def _write_primvar(prim_spec: Sdf.PrimSpec, name: str, samples, element_size: int,
-                   fresh: bool = False, constant: bool | None = None,
-                   explicit_size: bool = False) -> str:
+                   fresh: bool = False, constant: bool | None = None) -> str:
     """Write (time, values) samples of one primvar; ``constant`` only if every sample is
     (or as ``constant`` says, for primvars that must share one interpolation).
 
     Samples that all hold the same values are written once, as the default.
-    ``explicit_size`` writes ``elementSize`` even when it is 1.
     """
     samples = [(t, np.asarray(v, dtype=np.float32)) for t, v in samples]
     if len(samples) > 1 and all(np.array_equal(v, samples[0][1]) for _, v in samples[1:]):
@@ -106,8 +104,8 @@ def _write_primvar(prim_spec: Sdf.PrimSpec, name: str, samples, element_size: in
         else:
             layer.SetTimeSample(spec.path, time, array)
     spec.SetInfo("interpolation", interpolation)
-    if element_size > 1 or explicit_size:
-        spec.SetInfo("elementSize", element_size)
+    # Even 1: a prim that references a baked prim (same layer stack) would inherit its size.
+    spec.SetInfo("elementSize", element_size)
     return interpolation
 
 
@@ -122,26 +120,19 @@ def _stale_names(stack, prim_spec: Sdf.PrimSpec, fresh: bool) -> set[str]:
     return {name for spec in specs for name in spec.properties.keys() if is_binding_property(name)}
 
 
-def _has_weaker_value(stack, name: str, layer: Sdf.Layer) -> bool:
-    """Whether a layer other than ``layer`` holds a value for the attribute (to block it)."""
-    for spec in stack:
-        prop = spec.properties.get(name) if spec.layer != layer else None
-        if prop is not None and (prop.HasDefaultValue() or spec.layer.GetNumTimeSamplesForPath(prop.path)):
-            return True
-    return False
-
-
 def write_binding(stage: Usd.Stage, binding: BindingValues) -> str:
     """Author ReflectionProbeBindingAPI on the prim at ``binding.path`` in the edit target.
 
     Writes the layout ``binding.layout`` (SPEC §2): ``packed`` (``weights`` with
     ``elementSize`` = targets), ``slots`` (``weight0 … weight{k-1}``, each with the
     interpolation of ``skyWeight``) or ``both``. A prim no probe affects gets an empty
-    relationship, no weights and a constant sky weight of 1. Every binding primvar the prim
-    had that this write does not author (another layout's, more slots or texture files than
-    now) is removed from the edit target and blocked where a weaker layer holds a value.
-    Returns the interpolation written for weights (``none`` when there are no probes). Uses
-    only the Sdf API, so it is safe inside a ChangeBlock.
+    relationship, blocked weights and a constant sky weight of 1. Every property the binding
+    does not use is blocked, not left unauthored (SPEC §2): ``weights`` and ``weightsTexture``
+    always, and any other binding primvar the prim composes now (another layout's, more slots
+    or texture files than this bake writes): the opinions also reach every prim that
+    references this one in the same layer stack, and a weaker layer's or a referenced prim's
+    values must not show through. Returns the interpolation written for weights (``none``
+    when there are no probes). Uses only the Sdf API, so it is safe inside a ChangeBlock.
     """
     if binding.layout not in PRIMVAR_LAYOUTS:
         raise ValueError(f"unknown primvar layout {binding.layout!r}; available: "
@@ -183,27 +174,22 @@ def write_binding(stage: Usd.Stage, binding: BindingValues) -> str:
             name = weight_slot(slot)
             interpolation = _write_primvar(prim_spec, name,
                                            [(t, np.asarray(w)[:, slot]) for t, w, _ in binding.values],
-                                           1, fresh, constant=shared, explicit_size=True)
+                                           1, fresh, constant=shared)
             written.add(name)
     if k and binding.layout in ("packed", "both"):
         interpolation = _write_primvar(prim_spec, WEIGHTS, [(t, w) for t, w, _ in binding.values],
                                        k, fresh)
         written.add(WEIGHTS)
-    _write_primvar(prim_spec, SKY_WEIGHT, sky_samples, 1, fresh, constant=shared,
-                   explicit_size=shared is not None)
+    _write_primvar(prim_spec, SKY_WEIGHT, sky_samples, 1, fresh, constant=shared)
     for index, asset in enumerate(binding.textures):
         name = weights_texture(index)
         spec = _attribute_spec(prim_spec, name, Sdf.ValueTypeNames.Asset, fresh=fresh)
         spec.default = Sdf.AssetPath(asset)
         spec.SetInfo("interpolation", "constant")
         written.add(name)
-    for name in sorted(before - written):
-        existing = layer.GetAttributeAtPath(spec_path.AppendProperty(name))
-        if existing is not None:
-            prim_spec.RemoveProperty(existing)
-        if _has_weaker_value(stack, name, layer):
-            type_name = Sdf.ValueTypeNames.Asset if name.startswith(WEIGHTS_TEXTURE) \
-                else Sdf.ValueTypeNames.FloatArray
-            spec = _attribute_spec(prim_spec, name, type_name, fresh=True)
-            spec.default = Sdf.ValueBlock()
+    for name in sorted((before | {WEIGHTS, WEIGHTS_TEXTURE}) - written):
+        type_name = Sdf.ValueTypeNames.Asset if name.startswith(WEIGHTS_TEXTURE) \
+            else Sdf.ValueTypeNames.FloatArray
+        spec = _attribute_spec(prim_spec, name, type_name, fresh=fresh)
+        spec.default = Sdf.ValueBlock()
     return interpolation

@@ -35,15 +35,17 @@ class Frame:
     issues: tuple[VolumeIssue, ...] = ()
 
 
-def read_frame(stage: Usd.Stage, code: Usd.TimeCode, rotation: str) -> Frame:
+def read_frame(stage: Usd.Stage, code: Usd.TimeCode, rotation: str,
+               scale: str = "honor") -> Frame:
     """The probes and caches of ``stage`` at ``code`` (probe issues kept for the report)."""
     xforms = UsdGeom.XformCache(code)
-    probes, issues = read_probes(stage, code, rotation, xforms)
+    probes, issues = read_probes(stage, code, rotation, xforms, scale)
     return Frame(code, xforms, probes, PrototypeCache(code), tuple(issues))
 
 
-def read_frames(stage: Usd.Stage, codes: Sequence[Usd.TimeCode], rotation: str) -> list[Frame]:
-    return [read_frame(stage, code, rotation) for code in codes]
+def read_frames(stage: Usd.Stage, codes: Sequence[Usd.TimeCode], rotation: str,
+                scale: str = "honor") -> list[Frame]:
+    return [read_frame(stage, code, rotation, scale) for code in codes]
 
 
 @dataclass(frozen=True, slots=True)
