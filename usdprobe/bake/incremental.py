@@ -40,6 +40,7 @@ from ..sink.carry import (
     copy_binding,
 )
 from ..sink.layers import open_layer
+from ..source.binding_reader import read_binding
 from ..source.kinds import BakeItem, ItemKind
 from ..source.scene import renderable_prims
 from .fingerprints import (
@@ -245,11 +246,10 @@ def _previous_layer(previous: str | Sdf.Layer) -> tuple[Sdf.Layer, str | None]:
 def _reused_prim(item: BakeItem, options: BakeOptions) -> BakedPrim:
     """The report entry of a binding copied from the previous output (as the bake reports it)."""
     prim = item.prim
-    rel = prim.GetRelationship("reflectionProbe:probes")
-    probes = tuple(str(t) for t in rel.GetTargets()) if rel else ()
-    weights = UsdGeom.PrimvarsAPI(prim).GetPrimvar("reflectionProbe:weights")
-    interpolation = str(weights.GetInterpolation()) if probes and weights else "none"
     code = options.time_codes()[0]
+    stored = read_binding(prim, code)  # any primvar layout
+    probes = stored.targets if stored else ()
+    interpolation = stored.interpolation if stored and probes else "none"
     match item.kind:
         case ItemKind.INSTANCE:
             points = 1

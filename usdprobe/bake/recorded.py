@@ -19,7 +19,8 @@ OPTIONS_KEY = "usdprobe:options"
 # BakeOptions field -> recorded key: every option that shapes a binding (not how it runs).
 _RECORDED = {"rule": "rule", "rotation": "rotation", "scale": "scale", "time": "time", "frames": "frames",
              "instancing": "instancing", "max_probes": "maxProbes", "mode": "mode",
-             "texture_size": "textureSize", "uv": "uv", "padding": "padding"}
+             "texture_size": "textureSize", "uv": "uv", "padding": "padding",
+             "primvars": "primvars"}
 
 
 def options_record(options: BakeOptions) -> dict:

@@ -11,9 +11,22 @@ from dataclasses import dataclass
 import numpy as np
 from pxr import Sdf, Usd, Vt
 
-from ..tokens import BINDING_API, PROBES_REL, RULE, SKY_WEIGHT, WEIGHTS, WEIGHTS_TEXTURE
+from ..tokens import (
+    BINDING_API,
+    PRIMVAR_LAYOUTS,
+    PROBES_REL,
+    RULE,
+    SKY_WEIGHT,
+    WEIGHTS,
+    WEIGHTS_TEXTURE,
+    is_binding_property,
+    weight_slot,
+    weights_texture,
+)
 
-BINDING_PROPERTIES = (PROBES_REL, RULE, WEIGHTS, SKY_WEIGHT, WEIGHTS_TEXTURE)  # what a bake owns
+# What a bake owns with fixed names; the slots layout and texture files add indexed names
+# (`usdprobe.tokens.is_binding_property` knows them all).
+BINDING_PROPERTIES = (PROBES_REL, RULE, WEIGHTS, SKY_WEIGHT, WEIGHTS_TEXTURE)
 
 
 @dataclass(frozen=True, slots=True)
@@ -28,7 +41,8 @@ class BindingValues:
     probes: tuple[str, ...]
     rule: str
     values: tuple[tuple[float | None, np.ndarray, np.ndarray], ...]
-    texture: str | None = None  # texture mode: asset path of the weights EXR, layer-relative
+    textures: tuple[str, ...] = ()  # texture mode: asset paths of the weights EXRs, layer-relative
+    layout: str = "packed"  # PRIMVAR_LAYOUTS: packed `weights`, one primvar per slot, or both
 
 
 def collapse(values: np.ndarray) -> tuple[np.ndarray, str]:
@@ -68,8 +82,9 @@ def _apply_binding_api(prim_spec: Sdf.PrimSpec) -> None:
 
 
 def _write_primvar(prim_spec: Sdf.PrimSpec, name: str, samples, element_size: int,
-                   fresh: bool = False) -> str:
-    """Write (time, values) samples of one primvar; ``constant`` only if every sample is.
+                   fresh: bool = False, constant: bool | None = None) -> str:
+    """Write (time, values) samples of one primvar; ``constant`` only if every sample is
+    (or as ``constant`` says, for primvars that must share one interpolation).
 
     Samples that all hold the same values are written once, as the default.
     """
@@ -77,7 +92,8 @@ def _write_primvar(prim_spec: Sdf.PrimSpec, name: str, samples, element_size: in
     if len(samples) > 1 and all(np.array_equal(v, samples[0][1]) for _, v in samples[1:]):
         samples = [(None, samples[0][1])]
     collapsed = [collapse(values) for _, values in samples]
-    constant = all(interp == "constant" for _, interp in collapsed)
+    if constant is None:
+        constant = all(interp == "constant" for _, interp in collapsed)
     interpolation = "constant" if constant else "vertex"
     spec = _attribute_spec(prim_spec, name, Sdf.ValueTypeNames.FloatArray, fresh=fresh)
     layer = prim_spec.layer
@@ -93,21 +109,44 @@ def _write_primvar(prim_spec: Sdf.PrimSpec, name: str, samples, element_size: in
     return interpolation
 
 
+def _all_constant(samples) -> bool:
+    """Whether every sample's rows agree (what `collapse` would write as ``constant``)."""
+    return all(collapse(np.asarray(v, dtype=np.float32))[1] == "constant" for _, v in samples)
+
+
+def _stale_names(stack, prim_spec: Sdf.PrimSpec, fresh: bool) -> set[str]:
+    """Binding primvars the prim has now: in the edit target's spec or any composed one."""
+    specs = list(stack) if fresh else [prim_spec, *stack]
+    return {name for spec in specs for name in spec.properties.keys() if is_binding_property(name)}
+
+
 def write_binding(stage: Usd.Stage, binding: BindingValues) -> str:
     """Author ReflectionProbeBindingAPI on the prim at ``binding.path`` in the edit target.
 
-    A prim no probe affects gets an empty relationship, blocked weights and a constant sky
-    weight of 1. Every property the binding does not use is blocked, not left unauthored
-    (SPEC §2): the opinions also reach every prim that references this one in the same
-    layer stack, and a weaker layer's or a referenced prim's values must not show through.
-    Returns the interpolation written for weights (``none`` when there are no probes). Uses
-    only the Sdf API, so it is safe inside a ChangeBlock.
+    Writes the layout ``binding.layout`` (SPEC §2): ``packed`` (``weights`` with
+    ``elementSize`` = targets), ``slots`` (``weight0 … weight{k-1}``, each with the
+    interpolation of ``skyWeight``) or ``both``. A prim no probe affects gets an empty
+    relationship, blocked weights and a constant sky weight of 1. Every property the binding
+    does not use is blocked, not left unauthored (SPEC §2): ``weights`` and ``weightsTexture``
+    always, and any other binding primvar the prim composes now (another layout's, more slots
+    or texture files than this bake writes): the opinions also reach every prim that
+    references this one in the same layer stack, and a weaker layer's or a referenced prim's
+    values must not show through. Returns the interpolation written for weights (``none``
+    when there are no probes). Uses only the Sdf API, so it is safe inside a ChangeBlock.
     """
+    if binding.layout not in PRIMVAR_LAYOUTS:
+        raise ValueError(f"unknown primvar layout {binding.layout!r}; available: "
+                         f"{', '.join(PRIMVAR_LAYOUTS)}")
     target = stage.GetEditTarget()
     layer = target.GetLayer()
     spec_path = target.MapToSpecPath(Sdf.Path(binding.path))
     prim_spec = layer.GetPrimAtPath(spec_path)
     fresh = prim_spec is None  # a new spec has no properties to replace (the usual case)
+    # The composed opinions as Sdf specs: inside a caller's ChangeBlock the stage's own view
+    # (UsdPrim properties) is stale and may not be read once other prims were written.
+    prim = stage.GetPrimAtPath(binding.path)
+    stack = prim.GetPrimStack() if prim else []
+    before = _stale_names(stack, prim_spec, fresh)
     if fresh:
         prim_spec = Sdf.CreatePrimInLayer(layer, spec_path)
         prim_spec.SetInfo("apiSchemas", Sdf.TokenListOp.Create(prependedItems=[BINDING_API]))
@@ -125,18 +164,32 @@ def write_binding(stage: Usd.Stage, binding: BindingValues) -> str:
     rule.default = binding.rule
 
     k = len(binding.probes)
-    if k:
+    written = {PROBES_REL, RULE, SKY_WEIGHT}
+    sky_samples = [(t, sky) for t, _, sky in binding.values]
+    shared = None  # slots: one interpolation for every slot and the sky
+    interpolation = "none"
+    if k and binding.layout in ("slots", "both"):
+        shared = _all_constant(sky_samples) and _all_constant([(t, w) for t, w, _ in binding.values])
+        for slot in range(k):
+            name = weight_slot(slot)
+            interpolation = _write_primvar(prim_spec, name,
+                                           [(t, np.asarray(w)[:, slot]) for t, w, _ in binding.values],
+                                           1, fresh, constant=shared)
+            written.add(name)
+    if k and binding.layout in ("packed", "both"):
         interpolation = _write_primvar(prim_spec, WEIGHTS, [(t, w) for t, w, _ in binding.values],
                                        k, fresh)
-    else:
-        interpolation = "none"
-        spec = _attribute_spec(prim_spec, WEIGHTS, Sdf.ValueTypeNames.FloatArray, fresh=fresh)
-        spec.default = Sdf.ValueBlock()
-    _write_primvar(prim_spec, SKY_WEIGHT, [(t, sky) for t, _, sky in binding.values], 1, fresh)
-    spec = _attribute_spec(prim_spec, WEIGHTS_TEXTURE, Sdf.ValueTypeNames.Asset, fresh=fresh)
-    if binding.texture:
-        spec.default = Sdf.AssetPath(binding.texture)
+        written.add(WEIGHTS)
+    _write_primvar(prim_spec, SKY_WEIGHT, sky_samples, 1, fresh, constant=shared)
+    for index, asset in enumerate(binding.textures):
+        name = weights_texture(index)
+        spec = _attribute_spec(prim_spec, name, Sdf.ValueTypeNames.Asset, fresh=fresh)
+        spec.default = Sdf.AssetPath(asset)
         spec.SetInfo("interpolation", "constant")
-    else:  # a vertex bake: no texture, from a previous bake or a referenced prim
+        written.add(name)
+    for name in sorted((before | {WEIGHTS, WEIGHTS_TEXTURE}) - written):
+        type_name = Sdf.ValueTypeNames.Asset if name.startswith(WEIGHTS_TEXTURE) \
+            else Sdf.ValueTypeNames.FloatArray
+        spec = _attribute_spec(prim_spec, name, type_name, fresh=fresh)
         spec.default = Sdf.ValueBlock()
     return interpolation
