@@ -224,6 +224,7 @@ def fair_floor(scene: str, shapes: str, out: str) -> None:
                 attr = Sdf.AttributeSpec(spec, SKY_WEIGHT, float_array, declaresCustom=False)
                 attr.default = Vt.FloatArray.FromNumpy(sky)
                 attr.SetInfo("interpolation", "constant" if s_constant else "vertex")
+                attr.SetInfo("elementSize", 1)  # as the bake writes it (elementSize always)
         batch.clear()
 
     meshes = (prim for prim in stage.Traverse() if prim.IsA(UsdGeom.Mesh))
