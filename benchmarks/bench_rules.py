@@ -28,7 +28,9 @@ from harness import WORK, generate
 
 from usdprobe.bake.run import BakeOptions, bake_stage
 from usdprobe.core.rules import RULES
-from usdprobe.source.scene import read_probes, read_surface, renderable_prims
+from usdprobe.source.meshes import read_surface
+from usdprobe.source.probes import read_probes
+from usdprobe.source.walk import renderable_prims
 
 
 def main() -> None:

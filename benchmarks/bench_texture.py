@@ -67,7 +67,9 @@ def vertex_bake(scene: Path, rule: str) -> tuple[float, int]:
 def _floor(stage, rule_name: str):
     """(prim, time code, surface, rule, selected volumes) of the benchmark's floor mesh."""
     from usdprobe.core.rules import get_rule
-    from usdprobe.source.scene import bake_time, read_probes, read_surface
+    from usdprobe.source.meshes import read_surface
+    from usdprobe.source.probes import read_probes
+    from usdprobe.source.walk import bake_time
 
     code = bake_time(None)
     xforms = UsdGeom.XformCache(code)

@@ -99,7 +99,8 @@ def test_blend_shapes_without_skinning_are_baked(stage):
 
 
 def test_points_match_usdskel_bake_skinning(stage):
-    from usdprobe.source.scene import read_surface, renderable_prims
+    from usdprobe.source.meshes import read_surface
+    from usdprobe.source.walk import renderable_prims
 
     code = Usd.TimeCode(2)
     (item,), _ = renderable_prims(stage, code)

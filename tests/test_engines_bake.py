@@ -18,7 +18,8 @@ from usdprobe.bake.run import BakeOptions, bake_stage
 from usdprobe.cli.app import main
 from usdprobe.core.area import area_weighted_mean
 from usdprobe.core.rules import ENGINE_RULES, get_rule
-from usdprobe.source.scene import read_local_mesh, read_probes
+from usdprobe.source.meshes import read_local_mesh
+from usdprobe.source.probes import read_probes
 from usdprobe.validation.files import validate_files
 
 RULES = sorted(ENGINE_RULES)

@@ -17,7 +17,8 @@ from usdprobe.bake.incremental import compute_dirty, incremental_bake
 from usdprobe.bake.run import BakeOptions, bake_stage
 from usdprobe.cli.app import main
 from usdprobe.live.engine import LiveBake
-from usdprobe.source.scene import bake_time, read_probes, renderable_prims
+from usdprobe.source.probes import read_probes
+from usdprobe.source.walk import bake_time, renderable_prims
 
 WEIGHTS = "primvars:reflectionProbe:weights"
 SKY = "primvars:reflectionProbe:skyWeight"

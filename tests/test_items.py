@@ -18,7 +18,7 @@ from usdprobe.preview.explain import explain_prim
 from usdprobe.preview.layer import preview_stage
 from usdprobe.source.items import read_frame, read_item
 from usdprobe.source.kinds import ItemKind
-from usdprobe.source.scene import renderable_prims
+from usdprobe.source.walk import renderable_prims
 
 LBS = SHARED / "assets/openusd/testUsdSkelBakeSkinning/lbs.usda"
 

@@ -36,7 +36,9 @@ from usdprobe.sink.texture_file import (
     write_weights_exr,
     write_weights_textures,
 )
-from usdprobe.source.scene import bake_time, read_probes, read_surface
+from usdprobe.source.meshes import read_surface
+from usdprobe.source.probes import read_probes
+from usdprobe.source.walk import bake_time
 
 W, D = 10.0, 10.0  # the plane spans x ∈ [0, 10], z ∈ [0, 10]
 # An irregular 3 × 3 grid (x and z at 0, 3, 10): triangles of different sizes, one linear map.

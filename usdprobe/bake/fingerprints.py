@@ -27,7 +27,7 @@ from ..core.volumes import ProbeVolume
 from ..errors import UnreadablePrimError
 from ..source.items import Frame, ItemGeometry, read_frames, read_item
 from ..source.kinds import BakeItem
-from ..source.scene import renderable_prims
+from ..source.walk import renderable_prims
 
 CUSTOM_DATA_KEY = "usdprobe:fingerprints"
 FORMAT_VERSION = 2  # 2: digests of the item reader's inputs (source.items)

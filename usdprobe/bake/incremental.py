@@ -42,7 +42,7 @@ from ..sink.carry import (
 from ..sink.layers import open_layer
 from ..source.binding_reader import read_binding
 from ..source.kinds import BakeItem, ItemKind
-from ..source.scene import renderable_prims
+from ..source.walk import renderable_prims
 from .fingerprints import (
     Fingerprints,
     fingerprint_items,

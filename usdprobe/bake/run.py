@@ -27,7 +27,8 @@ from ..sink.binding import BindingValues, collapse, write_binding
 from ..source.instances import PrototypeCache, shadowed_instances
 from ..source.items import Frame, ItemGeometry, read_frames, read_item
 from ..source.kinds import BakeItem, ItemKind
-from ..source.scene import EmptyPoints, bake_time, composition_problems, items_at, renderable_prims
+from ..source.meshes import EmptyPoints
+from ..source.walk import bake_time, composition_problems, items_at, renderable_prims
 from ..tokens import PRIMVAR_LAYOUTS
 from .fingerprints import Fingerprints, ItemPrint, item_print, options_digest, probe_prints
 from .report import BakedPrim, BakeReport, Note

@@ -102,7 +102,7 @@ def read_uv_primvar(prim: Usd.Prim, time: Usd.TimeCode, name: str = DEFAULT_UV) 
 def read_corners(prim: Usd.Prim, time: Usd.TimeCode, point_count: int) -> np.ndarray:
     """Fan-triangle corners (m, 3) of a mesh as indices into faceVertexIndices.
 
-    The same triangulation as :func:`usdprobe.source.scene.read_local_mesh` (both call
+    The same triangulation as :func:`usdprobe.source.meshes.read_local_mesh` (both call
     :func:`usdprobe.core.topology.fan_triangulate` on the same arrays), for callers that have
     only the point triangles.
     """
@@ -225,7 +225,7 @@ def bake_texture(prim: Usd.Prim, time: Usd.TimeCode, world_points: np.ndarray,
     """The weights texture of one mesh: its UV set ``uv_name`` read, rasterised and weighed.
 
     ``world_points`` (n, 3) and ``triangles`` (m, 3) are the mesh's world points and fan
-    triangles (as :func:`usdprobe.source.scene.read_surface` gives them); ``corners`` the same
+    triangles (as :func:`usdprobe.source.meshes.read_surface` gives them); ``corners`` the same
     triangles as face-vertex indices, or a function that makes them (``None``: read with
     `read_corners`), used only when the UVs are faceVarying, the only case that needs them; ``volumes``
     the probes ``rule.select`` chose for the prim, in slot order. Raises ValueError with the

@@ -32,7 +32,7 @@ from ..sink.layers import (
 )
 from ..sink.stitch import stitch
 from ..source.items import read_frames
-from ..source.scene import renderable_prims
+from ..source.walk import renderable_prims
 from .recorded import OPTIONS_KEY, options_record
 from .report import BakedPrim, BakeReport, Note
 from .run import BakeOptions, bake_stage, uninstance_shadowed
@@ -57,7 +57,7 @@ def plan_tiles(stage: Usd.Stage, options: BakeOptions, size: float,
                folder: Path) -> tuple[list[TileJob], list[Note]]:
     """The items of ``stage`` grouped by tile (bounds from USD's BBoxCache: authored extents
     where present, so the parent does not read every point), and the prims the walk skips."""
-    from ..source.scene import composition_problems, renderable_prims
+    from ..source.walk import composition_problems, renderable_prims
 
     codes = options.time_codes()
     items, skipped = renderable_prims(stage, codes[0], codes[1:])

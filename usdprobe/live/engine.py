@@ -37,7 +37,8 @@ from ..sink.carry import clear_binding
 from ..source.instances import shadowed_instances
 from ..source.items import read_frames
 from ..source.kinds import BakeItem
-from ..source.scene import has_probe_api, renderable_prims
+from ..source.probes import has_probe_api
+from ..source.walk import renderable_prims
 from ..tokens import is_binding_property
 
 HISTORY = 64  # refreshes kept in LiveBake.history

@@ -19,7 +19,8 @@ from ..core.rules import get_rule
 from ..errors import UsageError
 from ..preview.explain import explain_prim
 from ..preview.layer import GUIDE_NAME, PreviewOptions, preview_stage
-from ..source.scene import bake_time, has_probe_api, probe_prims, renderable_prims
+from ..source.probes import has_probe_api, probe_prims
+from ..source.walk import bake_time, renderable_prims
 from ..validation.checks import CheckOptions
 from ..validation.files import ValidationResult, text_report, validate_stage
 from .engine import LiveBake, Refresh

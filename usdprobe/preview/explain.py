@@ -22,7 +22,7 @@ from ..core.surface import Surface
 from ..errors import UnreadablePrimError, UsageError
 from ..source.items import Frame, read_frame, read_item
 from ..source.kinds import ItemKind
-from ..source.scene import bake_time, renderable_prims
+from ..source.walk import bake_time, renderable_prims
 
 _INSTANCE_INDEX = re.compile(r"^(?P<path>.+)\[(?P<index>\d+)\]$")
 

@@ -39,7 +39,7 @@ from ..source.binding_reader import binding_targets, read_binding
 from ..source.cubemap import CubemapError, cubemap_asset, read_cubemap
 from ..source.items import Frame, ItemGeometry, read_frame, read_item
 from ..source.kinds import ItemKind
-from ..source.scene import bake_time, renderable_prims
+from ..source.walk import bake_time, renderable_prims
 from ..tokens import BINDING_API
 from .colourspaces import DEFAULT_RENDERING_SPACE, convert_rgb, is_known_space
 from .palette import probe_palette, sky_grey

@@ -17,7 +17,8 @@ from ..core.surface import Surface
 from ..errors import UnreadablePrimError
 from ..tokens import BINDING_API
 from .kinds import ItemKind
-from .scene import is_rendered, read_local_mesh
+from .meshes import read_local_mesh
+from .walk import is_rendered
 
 
 @dataclass(frozen=True, slots=True)

@@ -20,7 +20,8 @@ from ..core.volumes import VolumeIssue
 from ..errors import UnreadablePrimError
 from .instances import PrototypeCache, PrototypePart, instancer_placements, place
 from .kinds import BakeItem, ItemKind
-from .scene import MeshArrays, read_mesh_surface, read_probes
+from .meshes import MeshArrays, read_mesh_surface
+from .probes import read_probes
 
 
 @dataclass

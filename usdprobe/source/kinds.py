@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 from pxr import Usd
 
 if TYPE_CHECKING:
-    from .scene import SkinTarget
+    from .skinning import SkinTarget
 
 
 class ItemKind(enum.StrEnum):

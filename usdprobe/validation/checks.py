@@ -22,8 +22,8 @@ from pxr import Sdf, Usd, UsdGeom
 from ..core.volumes import ROTATION_MODES, SCALE_MODES
 from ..sink.binding import PROBES_REL, RULE, SKY_WEIGHT, WEIGHTS, WEIGHTS_TEXTURE
 from ..source.binding_reader import binding_targets, layouts_present, primvar_values, read_binding
-from ..source.scene import BINDING_API, PROBE_API, PROBE_FALLBACKS, has_probe_api
-from ..tokens import slot_index, weight_slot
+from ..source.probes import PROBE_FALLBACKS, has_probe_api
+from ..tokens import BINDING_API, PROBE_API, slot_index, weight_slot
 from .findings import ERROR, INFO, INTERNAL_ERROR, WARNING, Finding
 
 ENGINE_RULE_NAMES = ("hdrp", "godot", "eevee", "bevy")  # SPEC §9 rules (core.rules.ENGINE_RULES)
@@ -118,7 +118,7 @@ class StageFacts:
     def probes(self):
         """The probes that take part (a `ProbeSet`), with the options' rotation mode."""
         if self._probes is None:
-            from ..source.scene import read_probes
+            from ..source.probes import read_probes
 
             self._probes = read_probes(self.stage, self.time, self.options.rotation, self.xforms,
                                        self.options.scale)[0]
@@ -128,7 +128,7 @@ class StageFacts:
     def meshes(self) -> dict:
         """Renderable meshes (SPEC §5; skinned ones too): prim path -> the bake's BakeItem."""
         if self._meshes is None:
-            from ..source.scene import renderable_prims
+            from ..source.walk import renderable_prims
 
             items = renderable_prims(self.stage, self.time)[0]
             self._meshes = {i.path: i for i in items if i.kind.per_point}
