@@ -26,7 +26,7 @@ from pxr import Sdf, Usd
 from scenes import weights_of
 
 from usdprobe.bake.run import BakeOptions, bake_stage
-from usdprobe.validation.checks import CheckOptions
+from usdprobe.validation.facts import CheckOptions
 from usdprobe.validation.files import validate_stage
 
 SCENE = """#usda 1.0

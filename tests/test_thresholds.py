@@ -14,7 +14,7 @@ from pxr import Sdf, UsdGeom, Vt
 from tests.scenes import add_mesh, add_probe, new_stage
 from usdprobe.core.rules import get_rule
 from usdprobe.core.volumes import probe_volume
-from usdprobe.validation.checks import CheckOptions
+from usdprobe.validation.facts import CheckOptions
 from usdprobe.validation.files import validate_stage
 
 

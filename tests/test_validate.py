@@ -7,9 +7,10 @@ import pytest
 from conftest import SAMPLES
 
 from usdprobe.validation import checks
-from usdprobe.validation.checks import CHECKS, Check, CheckOptions
+from usdprobe.validation.facts import CheckOptions
 from usdprobe.validation.files import text_report, validate_files
 from usdprobe.validation.findings import INTERNAL_ERROR, Finding, summarise
+from usdprobe.validation.registry import CHECKS, Check
 
 BAD = SAMPLES / "bad"
 CLEAN = SAMPLES / "clean"

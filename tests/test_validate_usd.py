@@ -13,9 +13,9 @@ from conftest import ROOT, SAMPLES
 from pxr import Usd, UsdValidation
 
 from usdprobe.validation import usd_registry as validators
-from usdprobe.validation.checks import CHECKS, Check
 from usdprobe.validation.files import validate_files
 from usdprobe.validation.findings import INTERNAL_ERROR
+from usdprobe.validation.registry import CHECKS, Check
 
 SAMPLE_FILES = sorted((SAMPLES / "bad").glob("RP*.usda")) + sorted((SAMPLES / "clean").glob("*.usda")) \
     + [SAMPLES / "room.usda"]

@@ -21,7 +21,7 @@ from ..preview.explain import explain_prim
 from ..preview.layer import GUIDE_NAME, PreviewOptions, preview_stage
 from ..source.probes import has_probe_api, probe_prims
 from ..source.walk import bake_time, renderable_prims
-from ..validation.checks import CheckOptions
+from ..validation.facts import CheckOptions
 from ..validation.files import ValidationResult, text_report, validate_stage
 from .engine import LiveBake, Refresh
 

@@ -28,7 +28,7 @@ from ..tokens import (
 from .findings import ERROR, INFO, WARNING
 
 if TYPE_CHECKING:
-    from .checks import StageFacts
+    from .facts import StageFacts
 
 Issue = tuple[str, str]
 _SCALE_TOLERANCE = 1e-6
@@ -48,7 +48,7 @@ def _authored(prim: Usd.Prim, name: str, time: Usd.TimeCode):
     attr = prim.GetAttribute(name)
     if not attr or not attr.HasAuthoredValue():
         return None
-    from .checks import _authored_type_problem, _schema_property_specs
+    from .values import _authored_type_problem, _schema_property_specs
 
     expected = _schema_property_specs(PROBE_API).get(name)
     if expected is not None and _authored_type_problem(attr, expected):

@@ -16,8 +16,10 @@ from dataclasses import dataclass, field
 from pxr import Sdf, Usd, UsdValidation
 
 from ..errors import UsdProbeError
-from .checks import CheckOptions, StageFacts, active_checks, internal_error, run_check, scope_prims
+from . import checks  # noqa: F401  (fills the registry)
+from .facts import CheckOptions, StageFacts
 from .findings import ERROR, WARNING, Finding, summarise
+from .registry import active_checks, internal_error, run_check, scope_prims
 from .usd_registry import finding_from_error
 
 # Stock validators of usd-core that bear on a probe setup: composition and missing assets (what

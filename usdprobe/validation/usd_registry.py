@@ -84,7 +84,9 @@ def _error(chk, finding: Finding, stage: Usd.Stage) -> UsdValidation.ValidationE
 def _prim_task(code: str):
     """The task of a prim validator: check ``code`` on one prim."""
     def task(prim: Usd.Prim, time_range=None):
-        from .checks import CHECKS, CheckOptions, StageFacts, internal_error, run_check
+        from .checks import CHECKS
+        from .facts import CheckOptions, StageFacts
+        from .registry import internal_error, run_check
 
         chk = CHECKS[code]
         stage = prim.GetStage()
@@ -99,7 +101,9 @@ def _prim_task(code: str):
 def _stage_task(code: str):
     """The task of a stage validator: check ``code`` on every prim of its scope, stage-wide."""
     def task(stage: Usd.Stage, time_range=None):
-        from .checks import CHECKS, CheckOptions, StageFacts, internal_error, run_check, scope_prims
+        from .checks import CHECKS
+        from .facts import CheckOptions, StageFacts
+        from .registry import internal_error, run_check, scope_prims
 
         chk = CHECKS[code]
         found = []

@@ -1,0 +1,49 @@
+"""Coverage: RP014, renderable meshes that no probe reaches.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import numpy as np
+from pxr import Usd
+
+from .facts import Issue, StageFacts
+from .findings import INFO
+from .registry import check
+
+
+@check("RP014", "MeshOutsideProbes", INFO, "mesh", stage_wide=True)
+def mesh_covered_by_a_probe(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
+    """Renderable mesh outside every probe (sky only).
+
+    No probe box reaches the mesh (or every point of it gets probe weight 0), so it reflects
+    only the environment. Reported only on stages that have probes.
+    Fix: enlarge or add a probe box around the mesh, e.g. raise ``reflectionProbe:boxSize``.
+    """
+    from ..core.weights import probe_weight
+    from ..errors import UnreadablePrimError
+    from ..source.instances import PrototypeCache
+    from ..source.items import Frame, read_item
+
+    probes = facts.probes
+    item = facts.meshes.get(str(prim.GetPath()))
+    if not len(probes) or item is None:
+        return
+    try:  # the surface the bake weighs, from the same reader
+        frame = Frame(facts.time, facts.xforms, probes, PrototypeCache(facts.time))
+        surface = read_item(item, frame).surfaces[0]
+    except UnreadablePrimError:
+        return  # the bake skips it with the reason
+    assert surface is not None
+    for i in probes.overlapping(surface.lo, surface.hi):
+        if probe_weight(surface.points, probes.volumes[i]).max(initial=0.0) > 0:
+            return
+    gaps = [float(np.linalg.norm(np.maximum(0.0, np.maximum(v.world_lo - surface.hi,
+                                                            surface.lo - v.world_hi))))
+            for v in probes.volumes]
+    nearest = int(np.argmin(gaps))
+    yield str(prim.GetPath()), (f"the mesh is outside every probe (nearest: "
+                                f"{probes.volumes[nearest].path}, {gaps[nearest]:.3g} away): it "
+                                "reflects only the sky; enlarge or add a probe box to cover it if "
+                                "it should reflect the room")

@@ -1,0 +1,195 @@
+"""What the checks know about a stage, read once: options, probes, meshes, cubemaps, and a fresh
+in-memory bake for RP013 (with the options the output recorded).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pxr import Sdf, Usd, UsdGeom
+
+from ..core.volumes import ROTATION_MODES, SCALE_MODES
+from ..sink.binding import RULE
+from ..source.binding_reader import read_binding
+from ..tokens import BINDING_API, PROBE_API
+from .values import _element_count
+
+ENGINE_RULE_NAMES = ("hdrp", "godot", "eevee", "bevy")  # SPEC §9 rules (core.rules.ENGINE_RULES)
+
+
+Issue = tuple[str, str]  # (prim or property path, message)
+
+
+@dataclass(frozen=True, slots=True)
+class CheckOptions:
+    """How to validate: the rotation and scale modes the bake would use and whether to
+    re-bake (RP013)."""
+
+    rotation: str = "ignore"
+    check_bake: bool = False
+    rule: str | None = None  # None: the rule a bake recorded on the stage, else urp (SPEC §9)
+    scale: str = "honor"
+
+    def __post_init__(self) -> None:
+        from ..errors import UsageError
+
+        if self.rotation not in ROTATION_MODES:
+            raise UsageError(f"unknown rotation mode {self.rotation!r}; "
+                             f"available: {', '.join(ROTATION_MODES)}")
+        if self.scale not in SCALE_MODES:
+            raise UsageError(f"unknown scale mode {self.scale!r}; "
+                             f"available: {', '.join(SCALE_MODES)}")
+
+
+def _recorded_rule(bindings: list[Usd.Prim]) -> str | None:
+    for prim in bindings:
+        attr = prim.GetAttribute(RULE)
+        value = attr.Get() if attr else None
+        if value:
+            return str(value)
+    return None
+
+
+def has_binding_api(prim: Usd.Prim) -> bool:
+    return BINDING_API in prim.GetPrimTypeInfo().GetAppliedAPISchemas()
+
+
+@dataclass(slots=True)
+class StageFacts:
+    """What the checks need from one stage, read lazily and once."""
+
+    stage: Usd.Stage
+    options: CheckOptions = CheckOptions()
+    time: Usd.TimeCode = field(default_factory=Usd.TimeCode.EarliestTime)
+    cubemaps: dict = field(default_factory=dict)  # prim path -> CubemapInfo | CubemapError | None
+    _xforms: UsdGeom.XformCache | None = None
+    _probes: object = None
+    _meshes: dict | None = None
+    _fresh: dict | None = None
+    _scoped: dict | None = None
+    _rule: str | None = None
+
+    @property
+    def rule(self) -> str:
+        """The rule validated for: the options', else the first one a bake recorded, else urp."""
+        if self._rule is None:
+            self._rule = self.options.rule or _recorded_rule(self.scoped()["binding"]) or "urp"
+        return self._rule
+
+    def scoped(self) -> dict[str, list[Usd.Prim]]:
+        """Probe, binding and schema (either API) prims, found in one traversal."""
+        if self._scoped is None:
+            found: dict[str, list[Usd.Prim]] = {"probe": [], "binding": [], "schema": []}
+            predicate = Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)
+            for prim in Usd.PrimRange.Stage(self.stage, predicate):
+                applied = prim.GetPrimTypeInfo().GetAppliedAPISchemas()
+                probe, binding = PROBE_API in applied, BINDING_API in applied
+                if probe:
+                    found["probe"].append(prim)
+                if binding:
+                    found["binding"].append(prim)
+                if probe or binding:
+                    found["schema"].append(prim)
+            self._scoped = found
+        return self._scoped
+
+    @property
+    def xforms(self) -> UsdGeom.XformCache:
+        if self._xforms is None:
+            self._xforms = UsdGeom.XformCache(self.time)
+        return self._xforms
+
+    @property
+    def probes(self):
+        """The probes that take part (a `ProbeSet`), with the options' rotation mode."""
+        if self._probes is None:
+            from ..source.probes import read_probes
+
+            self._probes = read_probes(self.stage, self.time, self.options.rotation, self.xforms,
+                                       self.options.scale)[0]
+        return self._probes
+
+    @property
+    def meshes(self) -> dict:
+        """Renderable meshes (SPEC §5; skinned ones too): prim path -> the bake's BakeItem."""
+        if self._meshes is None:
+            from ..source.walk import renderable_prims
+
+            items = renderable_prims(self.stage, self.time)[0]
+            self._meshes = {i.path: i for i in items if i.kind.per_point}
+        return self._meshes
+
+    def matrix(self, prim: Usd.Prim) -> np.ndarray:
+        return np.array(self.xforms.GetLocalToWorldTransform(prim))
+
+    def cubemap(self, prim: Usd.Prim):
+        """(CubemapAsset | None, CubemapInfo | CubemapError | None) of a probe, read once."""
+        from ..source.cubemap import CubemapError, cubemap_asset, read_cubemap
+
+        key = str(prim.GetPath())
+        if key not in self.cubemaps:
+            asset = cubemap_asset(prim)
+            info: object = None  # CubemapInfo | CubemapError | None
+            if asset is not None and asset.resolved:
+                try:
+                    info = read_cubemap(asset)
+                except CubemapError as exc:
+                    info = exc
+            self.cubemaps[key] = (asset, info)
+        return self.cubemaps[key]
+
+    def fresh_binding(self, path: str, rule: str) -> list:
+        """[(time, (targets, weights (n, k), sky (n,)))] a fresh in-memory bake with ``rule``
+        writes at ``path`` — with the options the output recorded (time or frames,
+        instancing, max probes, …), else the defaults and the validation's rotation mode —
+        at each baked time; empty when the bake leaves that prim alone."""
+        if self._fresh is None:
+            self._fresh = {}
+        if rule not in self._fresh:
+            self._fresh[rule] = _fresh_bake(self.stage, self.bake_options(rule))
+        return self._fresh[rule].get(path, [])
+
+    def bake_options(self, rule: str):
+        """The options a check-bake re-bakes with: recorded ones, for ``rule``, per point."""
+        import dataclasses
+
+        from ..bake.recorded import stage_recorded_options
+        from ..bake.run import BakeOptions
+
+        recorded = stage_recorded_options(self.stage)
+        base = recorded or BakeOptions(rotation=self.options.rotation, scale=self.options.scale)
+        # Texture mode's per-point binding is vertex mode's; the textures are not re-made.
+        return dataclasses.replace(base, rule=rule, mode="vertex", jobs=1, executor="process",
+                                   scheduler=None, texture_layer=None)
+
+
+def _binding_arrays(prim: Usd.Prim, time: Usd.TimeCode):
+    """(targets, weights (n, k), sky (n,)) as stored on ``prim`` in any layout, or None when
+    malformed."""
+    stored = read_binding(prim, time, _element_count(prim, time))
+    if stored is None:
+        return None
+    return list(stored.targets), stored.weights, stored.sky
+
+
+def _fresh_bake(stage: Usd.Stage, options) -> dict:
+    """Bake ``stage`` in memory with ``options`` (a sibling stage on the same layers,
+    opinions in its session layer) and read back every binding the bake wrote, at each of
+    its times: {path: [(time, arrays)]}."""
+    from ..bake.run import bake_stage
+
+    session = Sdf.Layer.CreateAnonymous("usdprobe-check-bake")
+    sibling = Usd.Stage.Open(stage.GetRootLayer(), session, stage.GetPathResolverContext(),
+                             Usd.Stage.LoadAll)
+    sibling.SetEditTarget(Usd.EditTarget(session))
+    report = bake_stage(sibling, options)
+    times = options.time_codes() if options.frames is not None else [Usd.TimeCode.EarliestTime()]
+    fresh: dict = {}
+    for baked in report.baked:
+        prim = sibling.GetPrimAtPath(baked.path)
+        for time in times:
+            arrays = _binding_arrays(prim, time)
+            if arrays is not None:
+                fresh.setdefault(baked.path, []).append((time, arrays))
+    return fresh

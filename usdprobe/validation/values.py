@@ -1,0 +1,101 @@
+"""Reading schema values as validation sees them: typed (a wrong type is a finding, not a
+coercion), with the schema's fallbacks, and small formatting helpers for messages.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import TYPE_CHECKING
+
+import numpy as np
+from pxr import Sdf, Usd, UsdGeom
+
+from ..source.probes import PROBE_FALLBACKS
+from ..tokens import PROBE_API
+
+if TYPE_CHECKING:  # facts reads values through these helpers too
+    from .facts import Issue, StageFacts
+
+_AXIS_TOLERANCE = 1e-6  # |cos| between axes (or off-diagonal terms) above this: rotated/sheared
+
+
+def _schema_property_specs(api: str) -> dict:
+    definition = Usd.SchemaRegistry().FindAppliedAPIPrimDefinition(api)
+    if definition is None:
+        return {}
+    return {n: definition.GetSchemaPropertySpec(n) for n in definition.GetPropertyNames()}
+
+
+def _authored_type_problem(prop: Usd.Property, expected) -> str | None:
+    """Why the authored opinions of ``prop`` disagree with its schema spec, or None."""
+    expect_rel = isinstance(expected, Sdf.RelationshipSpec)
+    for spec in prop.GetPropertyStack(Usd.TimeCode.Default()):
+        where = spec.layer.identifier
+        if isinstance(spec, Sdf.RelationshipSpec) != expect_rel:
+            kind = "a relationship" if isinstance(spec, Sdf.RelationshipSpec) else \
+                f"a {spec.typeName} attribute"
+            want = "a relationship" if expect_rel else f"a {expected.typeName} attribute"
+            return f"is authored as {kind} in {where}; the schema declares {want}"
+        if not expect_rel and spec.typeName.type != expected.typeName.type:
+            return (f"is authored as {spec.typeName} in {where}; the schema declares "
+                    f"{expected.typeName}: author `{expected.typeName} {prop.GetName()}`")
+    return None
+
+
+def _typed_value(prim: Usd.Prim, name: str, time: Usd.TimeCode):
+    """The value of a probe attribute (authored or fallback); None if authored with a wrong type
+    (RP009 reports that)."""
+    attr = prim.GetAttribute(name)
+    expected = _schema_property_specs(PROBE_API).get(name)
+    if attr and expected is not None and _authored_type_problem(attr, expected):
+        return None
+    value = attr.Get(time) if attr else None
+    return PROBE_FALLBACKS.get(name) if value is None else value
+
+
+def _vector(value) -> np.ndarray | None:
+    try:
+        array = np.asarray(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        return None
+    return array if array.shape == (3,) else None
+
+
+def _fmt(values) -> str:
+    return "(" + ", ".join(f"{float(v):g}" for v in values) + ")"
+
+
+def _world_scale(facts: StageFacts, prim: Usd.Prim) -> np.ndarray:
+    if not prim.IsA(UsdGeom.Xformable):
+        return np.ones(3)
+    return np.linalg.norm(facts.matrix(prim)[:3, :3], axis=1)
+
+
+def _self_and_ancestors(prim: Usd.Prim) -> list[Usd.Prim]:
+    chain = []
+    while prim and not prim.IsPseudoRoot():
+        if prim.IsA(UsdGeom.Xformable):
+            chain.append(prim)
+        prim = prim.GetParent()
+    return chain
+
+
+def _element_count(prim: Usd.Prim, time: Usd.TimeCode) -> int | None:
+    """Points of a point-based prim, instances of a PointInstancer, else None."""
+    if prim.IsA(UsdGeom.PointInstancer):
+        ids = UsdGeom.PointInstancer(prim).GetProtoIndicesAttr().Get(time)
+        return len(ids) if ids is not None else 0
+    if prim.IsA(UsdGeom.PointBased):
+        points = UsdGeom.PointBased(prim).GetPointsAttr().Get(time)
+        return len(points) if points is not None else 0
+    return None
+
+
+def _property_types(prim: Usd.Prim, api: str) -> Iterator[Issue]:
+    for name, expected in _schema_property_specs(api).items():
+        prop = prim.GetProperty(name)
+        if not prop:
+            continue
+        problem = _authored_type_problem(prop, expected)
+        if problem:
+            yield f"{prim.GetPath()}.{name}", f"{name} {problem}"
