@@ -33,7 +33,7 @@ import warnings
 from pathlib import Path
 
 from .errors import RegistrationError
-from .tokens import BINDING_API, PROBE_API
+from .tokens import BINDING_API, IMPORTANCE, PROBE_API, PROBES_REL
 
 PLUGIN_NAME = "usdprobe"
 
@@ -103,8 +103,8 @@ def _shadow_message(path: str, other: str) -> str:
 # One property per schema that its definition must hold: a definition without it comes
 # from a copy of the plugin whose generatedSchema.usda is missing or stale.
 _KEY_PROPERTIES = {
-    PROBE_API: "reflectionProbe:importance",
-    BINDING_API: "reflectionProbe:probes",
+    PROBE_API: IMPORTANCE,
+    BINDING_API: PROBES_REL,
 }
 
 

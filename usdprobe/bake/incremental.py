@@ -43,6 +43,7 @@ from ..sink.layers import open_layer
 from ..source.binding_reader import read_binding
 from ..source.kinds import BakeItem, ItemKind
 from ..source.walk import renderable_prims
+from ..tokens import WEIGHTS_TEXTURE
 from .fingerprints import (
     Fingerprints,
     fingerprint_items,
@@ -260,7 +261,7 @@ def _reused_prim(item: BakeItem, options: BakeOptions) -> BakedPrim:
         case _:
             assert_never(item.kind)
     texture = None
-    asset = prim.GetAttribute("primvars:reflectionProbe:weightsTexture")
+    asset = prim.GetAttribute(WEIGHTS_TEXTURE)
     if asset and asset.HasAuthoredValue():
         texture = {"asset": asset.Get().path, "reused": True}
     return BakedPrim(str(prim.GetPath()), item.kind, points, probes, interpolation, texture)

@@ -39,7 +39,7 @@ from ..source.items import read_frames
 from ..source.kinds import BakeItem
 from ..source.probes import has_probe_api
 from ..source.walk import renderable_prims
-from ..tokens import is_binding_property
+from ..tokens import BOX_PROJECTION, CUBEMAP, INTENSITY, is_binding_property
 
 HISTORY = 64  # refreshes kept in LiveBake.history
 
@@ -49,7 +49,7 @@ _IGNORED_PROPERTIES = frozenset({
     "extent", "normals", "doubleSided", "orientation", "subdivisionScheme", "interpolateBoundary",
     "faceVaryingLinearInterpolation", "triangleSubdivisionRule", "cornerIndices",
     "cornerSharpnesses", "creaseIndices", "creaseLengths", "creaseSharpnesses",
-    "reflectionProbe:cubemap", "reflectionProbe:intensity", "reflectionProbe:boxProjection",
+    CUBEMAP, INTENSITY, BOX_PROJECTION,
     "proxyPrim", *BINDING_PROPERTIES,
 })
 _IGNORED_PREFIXES = ("material:binding", "primvars:displayColor", "primvars:displayOpacity",
@@ -316,7 +316,7 @@ def _edit_target(stage: Usd.Stage, layer: Sdf.Layer) -> Usd.EditTarget:
 
 def _matters(name: str, options: BakeOptions) -> bool:
     """Whether an edit of the property ``name`` can change a binding."""
-    if name == "reflectionProbe:intensity" and options.rule == "godot":
+    if name == INTENSITY and options.rule == "godot":
         return True  # SPEC §9: godot skips a probe whose intensity is ≤ 0
     if name in _IGNORED_PROPERTIES or name.startswith(_IGNORED_PREFIXES) or is_binding_property(name):
         return False

@@ -21,6 +21,7 @@ from ..preview.explain import explain_prim
 from ..preview.layer import GUIDE_NAME, PreviewOptions, preview_stage
 from ..source.probes import has_probe_api, probe_prims
 from ..source.walk import bake_time, renderable_prims
+from ..tokens import PROBES_REL
 from ..validation.facts import CheckOptions
 from ..validation.files import ValidationResult, text_report, validate_stage
 from .engine import LiveBake, Refresh
@@ -129,7 +130,7 @@ def explain_selection(stage: Usd.Stage, paths: Iterable[str], options: BakeOptio
 def _probe_text(path: str, items) -> str:
     binders = []
     for item in items:
-        rel = item.prim.GetRelationship("reflectionProbe:probes")
+        rel = item.prim.GetRelationship(PROBES_REL)
         if rel and path in (str(t) for t in rel.GetTargets()):
             binders.append(str(item.prim.GetPath()))
     lines = [f"probe {path}: bound by {len(binders)} prim(s)"]

@@ -40,7 +40,7 @@ from ..source.cubemap import CubemapError, cubemap_asset, read_cubemap
 from ..source.items import Frame, ItemGeometry, read_frame, read_item
 from ..source.kinds import ItemKind
 from ..source.walk import bake_time, renderable_prims
-from ..tokens import BINDING_API
+from ..tokens import BINDING_API, INTENSITY
 from .colourspaces import DEFAULT_RENDERING_SPACE, convert_rgb, is_known_space
 from .palette import probe_palette, sky_grey
 from .picture import PictureBox, PictureMesh, render_picture
@@ -178,7 +178,7 @@ class _Colourer:
 
     def _load_probe(self, path: str, space: str):
         prim = self.stage.GetPrimAtPath(path)
-        intensity_attr = prim.GetAttribute("reflectionProbe:intensity") if prim else None
+        intensity_attr = prim.GetAttribute(INTENSITY) if prim else None
         intensity = float(intensity_attr.Get() if intensity_attr and intensity_attr.HasValue() else 1.0)
         asset = cubemap_asset(prim) if prim else None
         if asset is None or not asset.resolved:

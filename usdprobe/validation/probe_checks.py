@@ -10,7 +10,7 @@ import numpy as np
 from pxr import Usd, UsdGeom
 
 from ..source.probes import has_probe_api
-from ..tokens import BINDING_API, PROBE_API
+from ..tokens import BINDING_API, BLEND_DISTANCE, BOX_SIZE, CUBEMAP, PROBE_API
 from .engine_checks import engine_order_ties, hdrp_scale_ignored
 from .facts import ENGINE_RULE_NAMES, Issue, StageFacts, has_binding_api
 from .findings import ERROR, WARNING
@@ -36,7 +36,7 @@ def box_size_positive(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
     must be > 0; a probe with a flat or inverted box takes no part in a bake.
     Fix: ``float3 reflectionProbe:boxSize = (4, 3, 4)``.
     """
-    size = _vector(_typed_value(prim, "reflectionProbe:boxSize", facts.time))
+    size = _vector(_typed_value(prim, BOX_SIZE, facts.time))
     if size is None:
         return
     where = f"{prim.GetPath()}.reflectionProbe:boxSize"
@@ -62,7 +62,7 @@ def blend_distance_not_negative(prim: Usd.Prim, facts: StageFacts) -> Iterator[I
     0 is a hard edge and anything negative excludes the probe from a bake.
     Fix: ``float reflectionProbe:blendDistance = 0.5`` (or 0 for a hard edge).
     """
-    blend = _typed_value(prim, "reflectionProbe:blendDistance", facts.time)
+    blend = _typed_value(prim, BLEND_DISTANCE, facts.time)
     if blend is None:
         return
     blend = float(blend)
@@ -86,8 +86,8 @@ def blend_distance_reaches_full_weight(prim: Usd.Prim, facts: StageFacts) -> Ite
     the weight below 1 everywhere.
     Fix: ``float reflectionProbe:blendDistance`` ≤ half the smallest world box side.
     """
-    size = _vector(_typed_value(prim, "reflectionProbe:boxSize", facts.time))
-    blend = _typed_value(prim, "reflectionProbe:blendDistance", facts.time)
+    size = _vector(_typed_value(prim, BOX_SIZE, facts.time))
+    blend = _typed_value(prim, BLEND_DISTANCE, facts.time)
     if size is None or blend is None or not 0 <= float(blend) < np.inf or not np.all(size > 0):
         return  # RP001 / RP002 / RP009 report these
     # --scale ignore: boxSize is in world units already (as Unity takes it).
@@ -113,8 +113,8 @@ def cubemap_authored(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
     any renderer has nothing to show for it.
     Fix: ``asset reflectionProbe:cubemap = @./cubemaps/room.exr@``.
     """
-    attr = prim.GetAttribute("reflectionProbe:cubemap")
-    expected = _schema_property_specs(PROBE_API).get("reflectionProbe:cubemap")
+    attr = prim.GetAttribute(CUBEMAP)
+    expected = _schema_property_specs(PROBE_API).get(CUBEMAP)
     if attr and expected is not None and _authored_type_problem(attr, expected):
         return
     asset, _ = facts.cubemap(prim)
@@ -289,7 +289,7 @@ def _scale_message(prim: Usd.Prim, facts: StageFacts, scale: np.ndarray) -> str:
     scaled_by = [str(p.GetPath()) for p in _self_and_ancestors(prim)
                  if np.abs(np.linalg.norm(np.array(UsdGeom.Xformable(p).GetLocalTransformation(
                      facts.time))[:3, :3], axis=1) - 1).max() > _AXIS_TOLERANCE]
-    size = np.array(prim.GetAttribute("reflectionProbe:boxSize").Get(facts.time) or (10, 10, 10),
+    size = np.array(prim.GetAttribute(BOX_SIZE).Get(facts.time) or (10, 10, 10),
                     dtype=np.float64)
 
     def vec(v: np.ndarray) -> str:
