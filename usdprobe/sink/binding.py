@@ -147,8 +147,18 @@ def write_binding(stage: Usd.Stage, binding: BindingValues) -> str:
     prim = stage.GetPrimAtPath(binding.path)
     stack = prim.GetPrimStack() if prim else []
     before = _stale_names(stack, prim_spec, fresh)
+    if fresh and _TEMPLATES.fits(binding):
+        return _TEMPLATES.write(layer, spec_path, binding, before)
     if fresh:
         prim_spec = Sdf.CreatePrimInLayer(layer, spec_path)
+    return _author(prim_spec, binding, before, fresh)
+
+
+def _author(prim_spec: Sdf.PrimSpec, binding: BindingValues, before: set[str], fresh: bool) -> str:
+    """Write the binding's opinions on ``prim_spec`` (see `write_binding`); ``before``: the
+    binding properties the prim composes now."""
+    layer, spec_path = prim_spec.layer, prim_spec.path
+    if fresh:
         prim_spec.SetInfo("apiSchemas", Sdf.TokenListOp.Create(prependedItems=[BINDING_API]))
     else:
         _apply_binding_api(prim_spec)
@@ -193,3 +203,74 @@ def write_binding(stage: Usd.Stage, binding: BindingValues) -> str:
         spec = _attribute_spec(prim_spec, name, type_name, fresh=fresh)
         spec.default = Sdf.ValueBlock()
     return interpolation
+
+
+class _Templates:
+    """Prim specs of bindings, one per shape (targets, rule, layout, interpolations, blocked
+    names), copied with `Sdf.CopySpec` and given their values: one C++ copy instead of a
+    dozen Sdf calls from Python per prim, with the same specs in the same order (a test keeps
+    the output equal to `_author`'s)."""
+
+    LIMIT = 4096  # shapes kept; past that, new shapes are authored directly
+
+    def __init__(self) -> None:
+        self.layer: Sdf.Layer | None = None
+        self.paths: dict[tuple, Sdf.Path] = {}
+
+    @staticmethod
+    def fits(binding: BindingValues) -> bool:
+        """The usual case: defaults only (one untimed sample), no texture files."""
+        return len(binding.values) == 1 and binding.values[0][0] is None and not binding.textures
+
+    def write(self, layer: Sdf.Layer, spec_path: Sdf.Path, binding: BindingValues,
+              before: set[str]) -> str:
+        _, weights, sky = binding.values[0]
+        k = len(binding.probes)
+        slots = k > 0 and binding.layout in ("slots", "both")
+        packed = k > 0 and binding.layout in ("packed", "both")
+        values: list[tuple[str, np.ndarray]] = []  # (primvar, the array written)
+        interps: list[str] = []
+        if slots:
+            weights = np.asarray(weights, dtype=np.float32)
+            sky = np.asarray(sky, dtype=np.float32)
+            shared = collapse(sky)[1] == "constant" and collapse(weights)[1] == "constant"
+            for slot in range(k):
+                rows = np.asarray(weights[:, slot], dtype=np.float32)
+                values.append((weight_slot(slot), collapse(rows)[0] if shared else rows))
+                interps.append("constant" if shared else "vertex")
+        if packed:
+            rows, interpolation = collapse(weights)
+            values.append((WEIGHTS, rows if interpolation == "constant"
+                           else np.asarray(weights, dtype=np.float32)))
+            interps.append(interpolation)
+        if slots:
+            rows = collapse(sky)[0] if shared else np.asarray(sky, dtype=np.float32)
+            sky_interp = "constant" if shared else "vertex"
+        else:
+            rows, sky_interp = collapse(sky)
+            if sky_interp != "constant":
+                rows = np.asarray(sky, dtype=np.float32)
+        values.append((SKY_WEIGHT, rows))
+        written = {PROBES_REL, RULE, SKY_WEIGHT, *(name for name, _ in values)}
+        blocked = tuple(sorted((before | {WEIGHTS, WEIGHTS_TEXTURE}) - written))
+        key = (binding.probes, binding.rule, binding.layout, tuple(interps), sky_interp, blocked)
+        template = self.paths.get(key)
+        if template is None:
+            if len(self.paths) >= self.LIMIT:
+                return _author(Sdf.CreatePrimInLayer(layer, spec_path), binding, before, True)
+            if self.layer is None:
+                self.layer = Sdf.Layer.CreateAnonymous("usdprobe_binding_templates")
+            template = Sdf.Path(f"/t{len(self.paths)}")
+            _author(Sdf.CreatePrimInLayer(self.layer, template), binding, before, True)
+            self.paths[key] = template
+        parent = spec_path.GetParentPath()
+        if parent != Sdf.Path.absoluteRootPath:  # CopySpec needs the parent
+            Sdf.CreatePrimInLayer(layer, parent)
+        Sdf.CopySpec(self.layer, template, layer, spec_path)
+        for name, array in values:
+            spec = layer.GetAttributeAtPath(spec_path.AppendProperty(name))
+            spec.default = Vt.FloatArray.FromNumpy(array.reshape(-1))
+        return interps[-1] if interps else "none"
+
+
+_TEMPLATES = _Templates()

@@ -17,10 +17,23 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-import OpenImageIO as oiio
 
 from ..errors import InputError
 from ..tokens import TEXTURE_CHANNELS_ATTRIBUTE
+
+
+class _OpenImageIO:
+    """OpenImageIO, imported on first use: a vertex bake imports this module (for texture
+    paths) but never writes an image, and the import costs ~40 ms."""
+
+    def __getattr__(self, name: str):
+        import OpenImageIO
+
+        globals()["oiio"] = OpenImageIO
+        return getattr(OpenImageIO, name)
+
+
+oiio = _OpenImageIO()
 
 # OpenImageIO 3.x's colour-interop name for non-colour data ("Raw", "raw", "data" are all
 # accepted and written as colorInteropID "data"); a reader honouring it does no transform.

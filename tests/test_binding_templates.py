@@ -1,0 +1,89 @@
+"""The sink's binding templates (`Sdf.CopySpec` of one prim spec per shape) author exactly
+what `_author` writes spec by spec: the same layer text, for every layout and interpolation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pxr import Sdf, Usd
+
+import usdprobe  # noqa: F401  registers the schemas
+from usdprobe.sink import binding as sink
+from usdprobe.sink.binding import BindingValues, write_binding
+
+PROBES = ("/World/ProbeA", "/World/ProbeB")
+
+
+def _bindings():
+    rng = np.random.default_rng(3)
+    n = 5
+    varying = rng.random((n, 2))
+    constant = np.tile([[0.25, 0.75]], (n, 1))
+    cases = []
+    for layout in ("packed", "slots", "both"):
+        cases += [
+            ("/World/Geo/a", PROBES, varying, rng.random(n), layout),
+            ("/World/Geo/a2", PROBES, rng.random((n, 2)), rng.random(n), layout),  # a's shape
+            ("/World/Geo/b", PROBES, constant, np.full(n, 0.5), layout),
+            ("/World/Geo/c", PROBES, constant, rng.random(n), layout),  # weights constant, sky not
+            ("/World/Geo/c2", PROBES, constant * 0.5, rng.random(n), layout),
+            ("/World/Geo/b2", PROBES, constant[:, ::-1], np.full(n, 0.125), layout),
+            ("/World/Geo/d", PROBES[:1], varying[:, :1], np.zeros(n), layout),
+            ("/World/Geo/e", (), np.zeros((n, 0)), np.ones(n), layout),
+            ("/Top", PROBES, varying, rng.random(n), layout),  # a root prim
+            ("/World/Geo/f", PROBES, varying[:0], np.zeros(0), layout),  # no points
+        ]
+    return cases
+
+
+def _bake(use_templates: bool, monkeypatch, stale: bool = False) -> str:
+    stage = Usd.Stage.CreateInMemory()
+    paths = sorted({c[0] for c in _bindings()})
+    for path in paths:
+        stage.DefinePrim(path, "Mesh")
+    if stale:  # binding primvars composed from a weaker layer: blocked by the bake
+        weaker = stage.GetRootLayer()
+        for path in paths:
+            spec = weaker.GetPrimAtPath(path)
+            for name in ("primvars:reflectionProbe:weight3", "primvars:reflectionProbe:weights"):
+                Sdf.AttributeSpec(spec, name, Sdf.ValueTypeNames.FloatArray)
+    monkeypatch.setattr(sink, "_TEMPLATES", sink._Templates())
+    if not use_templates:
+        monkeypatch.setattr(sink._Templates, "fits", staticmethod(lambda binding: False))
+    texts = []
+    for layout in ("packed", "slots", "both"):
+        out = Sdf.Layer.CreateAnonymous(".usda")
+        stage.GetSessionLayer().subLayerPaths.append(out.identifier)
+        stage.SetEditTarget(out)
+        with Sdf.ChangeBlock():
+            for path, probes, weights, sky, case_layout in _bindings():
+                if case_layout == layout:
+                    write_binding(stage, BindingValues(path, probes, "urp", ((None, weights, sky),),
+                                                       layout=layout))
+        texts.append(out.ExportToString())
+        stage.GetSessionLayer().subLayerPaths.remove(out.identifier)
+    return "\n".join(texts)
+
+
+@pytest.mark.parametrize("stale", [False, True])
+def test_templates_write_the_same_layer_as_direct_authoring(monkeypatch, stale):
+    with monkeypatch.context() as m:
+        direct = _bake(False, m, stale)
+    with monkeypatch.context() as m:
+        copied = _bake(True, m, stale)
+    assert "weightsTexture" in direct and "weight1" in direct
+    assert copied == direct
+
+
+def test_templates_return_the_interpolation_written(monkeypatch):
+    stage = Usd.Stage.CreateInMemory()
+    stage.DefinePrim("/A", "Mesh")
+    stage.DefinePrim("/B", "Mesh")
+    monkeypatch.setattr(sink, "_TEMPLATES", sink._Templates())
+    w = np.array([[0.5, 0.5], [0.25, 0.75]])
+    assert write_binding(stage, BindingValues("/A", PROBES, "urp", ((None, w, np.zeros(2)),))) \
+        == "vertex"
+    assert write_binding(stage, BindingValues("/B", (), "urp", ((None, np.zeros((2, 0)),
+                                                                 np.ones(2)),))) == "none"
+    assert stage.GetPrimAtPath("/A").GetAttribute(
+        "primvars:reflectionProbe:weights").Get() == pytest.approx(w.reshape(-1))
