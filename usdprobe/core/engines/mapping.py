@@ -41,8 +41,28 @@ class Frame:
     sheared: bool
 
 
+# Every engine maps every probe (fingerprints take each probe's reach under all of them), so
+# the same matrix is split four times: computed once, its arrays read-only (they are shared).
+_FRAMES: dict[tuple, Frame] = {}
+_FRAMES_LIMIT = 1 << 16
+
+
 def probe_frame(matrix: np.ndarray) -> Frame:
     """t, R, s of a 4×4 row-vector matrix; a zero scale or a shear makes it ``sheared``."""
+    matrix = np.asarray(matrix)
+    key = (matrix.tobytes(), matrix.dtype.str, matrix.shape)
+    frame = _FRAMES.get(key)
+    if frame is None:
+        frame = _split(matrix.copy())
+        for array in (frame.translation, frame.rows, frame.axes, frame.scale):
+            array.flags.writeable = False
+        if len(_FRAMES) >= _FRAMES_LIMIT:
+            _FRAMES.clear()
+        _FRAMES[key] = frame
+    return frame
+
+
+def _split(matrix: np.ndarray) -> Frame:
     rows = matrix[:3, :3]
     scale = np.linalg.norm(rows, axis=1)
     if not np.all(scale > 0) or not np.all(np.isfinite(rows)):
