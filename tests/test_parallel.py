@@ -102,8 +102,11 @@ def test_jobs_in_texture_mode_write_the_same_textures(tmp_path):
     one = bake_text(SAMPLES / "room.usda", tmp_path / "one.usda", *args)
     two = bake_text(SAMPLES / "room.usda", tmp_path / "two.usda", *args, "--jobs", "2")
     assert one.replace("one.textures", "X") == two.replace("two.textures", "X")
-    names = sorted(p.name for p in (tmp_path / "one.textures").iterdir())
-    assert names and names == sorted(p.name for p in (tmp_path / "two.textures").iterdir())
+    def files(folder):
+        return sorted(str(p.relative_to(folder)) for p in folder.rglob("*.exr"))
+
+    names = files(tmp_path / "one.textures")
+    assert names and names == files(tmp_path / "two.textures")  # same digest, same folder name
     for name in names:
         a = oiio.ImageBuf(str(tmp_path / "one.textures" / name)).get_pixels(oiio.FLOAT)
         b = oiio.ImageBuf(str(tmp_path / "two.textures" / name)).get_pixels(oiio.FLOAT)

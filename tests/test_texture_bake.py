@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import re
 
 import numpy as np
 import OpenImageIO as oiio
@@ -46,13 +48,15 @@ def test_every_texel_holds_the_weight_at_its_surface_point(plane, tmp_path, caps
     report = json.loads(capsys.readouterr().out)
     (baked,) = report["prims"]
     assert baked["texture"]["texels"] == n * n
-    assert baked["texture"]["asset"] == "./plane.probes.textures/World_Plane.exr"
+    # The bake's own folder, named by the digest of its files (SPEC §5, atomic writes).
+    assert re.fullmatch(r"\./plane\.probes\.textures/[0-9a-f]{12}/World_Plane\.exr",
+                        baked["texture"]["asset"])
     assert report["skipped"] == [{"path": "/World/NoUV",
                                   "reason": "no primvar 'st' (texCoord2f) for the texture bake"}]
     stage = Usd.Stage.Open(str(out))
     prim = stage.GetPrimAtPath("/World/Plane")
     asset = prim.GetAttribute("primvars:reflectionProbe:weightsTexture").Get()
-    assert asset.resolvedPath == str(out.parent / "plane.probes.textures" / "World_Plane.exr")
+    assert asset.resolvedPath == os.path.normpath(out.parent / baked["texture"]["asset"])
     spec, channels = read_exr(asset.resolvedPath)
     assert (spec.width, spec.height) == (n, n) and spec.format == oiio.HALF
     assert sorted(spec.channelnames) == ["sky", "w0"]
@@ -78,10 +82,11 @@ def test_texture_mode_usage_errors(plane, tmp_path, capsys):
 def test_a_vertex_rebake_removes_the_texture(plane, capsys):
     assert main(["bake", str(plane), "--in-place", "--mode", "texture", "--texture-size", "4",
                  "--quiet"]) == 0
-    assert (plane.parent / "plane.textures" / "World_Plane.exr").is_file()
+    assert len(list((plane.parent / "plane.textures").glob("*/World_Plane.exr"))) == 1
     layer = Sdf.Layer.FindOrOpen(str(plane))
     layer.Reload()
     assert layer.GetAttributeAtPath("/World/Plane.primvars:reflectionProbe:weightsTexture")
     assert main(["bake", str(plane), "--in-place", "--quiet"]) == 0
     layer.Reload()
     assert not layer.GetAttributeAtPath("/World/Plane.primvars:reflectionProbe:weightsTexture")
+    assert not (plane.parent / "plane.textures").exists()  # nothing points at it any more

@@ -33,8 +33,12 @@ happen before USD builds its schema registry. Hosts that load USD content first 
 ``PXR_PLUGINPATH_NAME`` to :func:`plugin_path` before they start.
 """
 
-from . import plugin
-from .plugin import plugin_path
+from . import _early
+
+_early.hold()  # a Ctrl-C while USD loads is held, not swallowed by its module loader
+
+from . import plugin  # noqa: E402
+from .plugin import plugin_path  # noqa: E402
 
 __version__ = "0.1.0"
 
@@ -56,6 +60,7 @@ def _register_validators() -> None:
 
 
 _register_validators()
+_early.release()
 
 _LAZY = {"BakeOptions": "bake.run", "bake_stage": "bake.run", "BakeReport": "bake.report"}
 

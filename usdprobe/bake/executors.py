@@ -14,8 +14,11 @@ files at the same paths, and have usdprobe installed).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
+import signal
+import sys
 import time
 from collections.abc import Callable, Collection, Iterator, Sequence
 from dataclasses import dataclass
@@ -110,18 +113,77 @@ Executor = Callable[[StageSource, BakeOptions, list[list[tuple[str, str]]]],
                     Iterator[tuple[list[ItemResult | Note], list[tuple[str, str]]]]]
 
 
+def die_with_parent(signum: int = signal.SIGKILL) -> None:
+    """Ask Linux to send ``signum`` to this process when its parent ends, however it ends
+    (``prctl(PR_SET_PDEATHSIG)``); elsewhere a no-op."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.prctl(1, signum, 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+    if os.getppid() == 1:  # the parent ended before the request took effect
+        os.kill(os.getpid(), signum)
+
+
+def _in_forkserver() -> bool:
+    return any("multiprocessing.forkserver import main" in a for a in getattr(sys, "orig_argv", ()))
+
+
+def _worker_started() -> None:
+    """In each process the server forks: die with the server, and leave Ctrl-C (sent to the
+    whole terminal group) to the bake, which stops its workers itself."""
+    die_with_parent()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+if _in_forkserver():  # the server preloads this module: it ends with the bake that started it
+    die_with_parent(signal.SIGKILL)
+    os.register_at_fork(after_in_child=_worker_started)
+
+_POOLS: list = []  # the process pools running now (`stop_workers`)
+
+
+def stop_workers() -> None:
+    """Kill the workers of every running pool (a signal handler ends the bake)."""
+    if not _POOLS:
+        return
+    from multiprocessing import forkserver
+
+    server = getattr(forkserver._forkserver, "_forkserver_pid", None)
+    if server:  # first, so that no worker is half started (its children die with it)
+        with contextlib.suppress(OSError):
+            os.kill(server, signal.SIGKILL)
+    for pool in list(_POOLS):
+        for process in list(getattr(pool, "_processes", {}).values()):
+            if process.is_alive():
+                process.kill()
+        for process in list(getattr(pool, "_processes", {}).values()):
+            process.join(1)
+    # The pools' semaphores are named and unlinked by finalizers: run them, or the
+    # resource tracker reports them as leaked.
+    import multiprocessing.util
+
+    multiprocessing.util._run_finalizers(0)
+
+
 def _process_pool(source: StageSource, options: BakeOptions, work: list[list[str]]):
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
     # Workers fork from a fresh server that imported usdprobe once: fast to start, and no
-    # process holding USD's threads or stages is ever forked.
+    # process holding USD's threads or stages is ever forked. Server and workers ask to
+    # die with their parent, so a killed bake leaves no process behind.
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload(["usdprobe.bake.executors"])
     with ProcessPoolExecutor(max_workers=options.jobs, mp_context=context) as pool:
-        futures = [pool.submit(compute_shard, source, options, shard) for shard in work]
-        for future in futures:  # in submission order: the output is written in stage order
-            yield future.result()
+        _POOLS.append(pool)
+        try:
+            futures = [pool.submit(compute_shard, source, options, shard) for shard in work]
+            for future in futures:  # in submission order: the output is written in stage order
+                yield future.result()
+        finally:
+            _POOLS.remove(pool)
 
 
 def _dask(source: StageSource, options: BakeOptions, work: list[list[str]]):

@@ -238,7 +238,8 @@ def incremental_bake(stage: Usd.Stage, previous: str | Sdf.Layer, options: BakeO
     layer = target.GetLayer()
     texture_layers = None
     if options.mode == "texture" and previous_file:
-        texture_layers = (previous_file, options.texture_layer or layer.realPath)
+        texture_layers = (previous_file, options.texture_layer or layer.realPath,
+                          options.texture_folder)
     reused, missing = [], []
     if previous_layer is not layer:
         with Sdf.ChangeBlock():

@@ -67,6 +67,7 @@ class BakeOptions:
     uv: str = DEFAULT_UV
     padding: int = DEFAULT_PADDING
     texture_layer: str | None = None  # the layer textures are relative to (default: edit target's)
+    texture_folder: str | None = None  # where they are written (default: beside texture_layer)
     jobs: int = 1  # processes that weigh items (usdprobe.bake.executors)
     executor: str = "process"  # how jobs run: "process" (local) or "dask" (a dask scheduler)
     scheduler: str | None = None  # the dask scheduler address
@@ -113,8 +114,9 @@ def frame_range(text: str) -> tuple[float, ...]:
         numbers = [float(p) for p in parts]
     except ValueError:
         numbers = []
-    if len(numbers) not in (2, 3):
-        raise UsageError(f"frames {text!r} is not A:B or A:B:STEP (e.g. 1:48 or 1:48:2)")
+    if len(numbers) not in (2, 3) or not np.isfinite(numbers).all():
+        raise UsageError(f"frames {text!r} is not A:B or A:B:STEP of finite numbers "
+                         "(e.g. 1:48 or 1:48:2)")
     start, end = numbers[0], numbers[1]
     step = numbers[2] if len(numbers) == 3 else 1.0
     if not step > 0 or end < start:
@@ -370,8 +372,9 @@ class _Textures:
         result = bake_texture(prim, frame.code, surface.points, arrays.corners(),
                               surface.triangles, volumes, rule, o.texture_size, o.padding, o.uv)
         path = str(prim.GetPath())
-        write_weights_exr(texture_path(self.layer, path), result.channels, result.names)
-        return {"asset": texture_asset_path(self.layer, path), **result.report}
+        folder = o.texture_folder
+        write_weights_exr(texture_path(self.layer, path, folder), result.channels, result.names)
+        return {"asset": texture_asset_path(self.layer, path, folder), **result.report}
 
 
 def _weigh(surface: Surface, rule: Rule, probes: ProbeSet, max_probes: int | None):

@@ -2,14 +2,17 @@
 
 Exit codes: 0 done; 2 a usage error or a file that cannot be opened or written (one
 message on stderr, no traceback); 1 an internal error (a bug: set USDPROBE_DEBUG=1 for the
-traceback).
+traceback); 128 + N ended by signal N (SIGINT 130, SIGTERM 143, SIGHUP 129: "usdprobe:
+interrupted", the temporaries removed, the old output as it was).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -26,19 +29,31 @@ def _rules_help() -> str:
 
 
 def _run_bake(args: argparse.Namespace) -> int:
+    import dataclasses
+
     from ..bake.run import BakeOptions, frame_range
-    from ..sink.layers import check_output_path, open_layer, output_layer, save_in_place, save_output
+    from ..sink.layers import (
+        check_output_path,
+        in_place_path,
+        new_staging_folder,
+        open_layer,
+        output_layer,
+        save_in_place,
+        save_output,
+    )
 
     if args.incremental and args.no_fingerprints:
         raise UsageError("--incremental stores new fingerprints; drop --no-fingerprints")
+    if args.scheduler and args.executor != "dask":
+        raise UsageError(f"--scheduler {args.scheduler} is for --executor dask; the "
+                         f"{args.executor} executor takes no scheduler")
     frames = frame_range(args.frames) if args.frames not in (None, "stage") else None
     if args.frames is not None and args.time is not None:
         raise UsageError("give either --time or --frames, not both")
-    texture_layer = str(Path(args.output or args.input).resolve())
     options = BakeOptions(rule=args.rule, rotation=args.rotation, time=args.time,
                           max_probes=args.max_probes, instancing=args.instancing, frames=frames,
                           mode=args.mode, texture_size=args.texture_size, uv=args.uv,
-                          padding=args.padding, texture_layer=texture_layer, jobs=args.jobs,
+                          padding=args.padding, jobs=args.jobs,
                           executor=args.executor, scheduler=args.scheduler)
     options.validate()
     if args.in_place == bool(args.output):
@@ -47,13 +62,23 @@ def _run_bake(args: argparse.Namespace) -> int:
         check_output_path(args.output, args.input)
     layer = open_layer(args.input)
     target = layer if args.in_place else output_layer(layer, args.output)
+    staging = None
+    if options.mode == "texture":  # this bake's own folder, committed with the layer
+        layer_file = in_place_path(layer) if args.in_place else Path(args.output).resolve()
+        staging = new_staging_folder(layer_file)
+        options = dataclasses.replace(options, texture_layer=str(layer_file),
+                                      texture_folder=str(staging))
     report = _bake_layer(target, options, quiet=args.quiet,
                          frames_of=args.input if args.frames == "stage" else None,
                          previous=args.incremental, fingerprints=not args.no_fingerprints)
     if args.in_place:
-        save_in_place(layer)
+        folder = save_in_place(layer, staging)
     else:
-        save_output(target, layer, args.output)
+        folder = save_output(target, layer, args.output, staging)
+    for baked in report.baked if folder else ():  # the report names the committed folder
+        if baked.texture and "asset" in baked.texture:
+            baked.texture["asset"] = baked.texture["asset"].replace(f"/{staging.name}/",
+                                                                    f"/{folder.name}/")
     report.input = args.input
     report.output = args.input if args.in_place else args.output
     if args.json:
@@ -138,7 +163,7 @@ def _run_preview(args: argparse.Namespace) -> int:
     options = PreviewOptions(BakeOptions(rule=args.rule, rotation=args.rotation, time=args.time),
                              radiance=args.radiance, png=args.png)
     options.bake.validate()
-    check_output_path(args.output, args.input)
+    check_output_path(args.output, args.input, in_place=False)
     layer = open_layer(args.input)
     target = output_layer(layer, args.output)
     stage = open_preview_stage(target)
@@ -156,9 +181,12 @@ def _run_preview(args: argparse.Namespace) -> int:
 
 def _frame_time(text: str) -> float:
     try:
-        return float(text)
+        value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"time {text!r} is not a number (e.g. 1 or 24.5)") from None
+        value = math.nan
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"time {text!r} is not a finite number (e.g. 1 or 24.5)")
+    return value
 
 
 def _count(text: str) -> int:
@@ -181,13 +209,21 @@ def _positive_int(text: str) -> int:
     return value
 
 
+class _Parser(argparse.ArgumentParser):
+    """Usage errors as one line, like every other usage error (``--help`` shows the usage)."""
+
+    def error(self, message: str):
+        self.exit(EXIT_USAGE, f"usdprobe: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="usdprobe",
         description="Reflection probes for USD: bake per-point probe weights the way "
                     "Unity URP selects and blends probes.")
     parser.add_argument("--version", action="version", version=f"usdprobe {__version__}")
-    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True,
+                                     parser_class=_Parser)
 
     bake = commands.add_parser(
         "bake", help="bake probe weights into a new layer over INPUT (or in place)",
@@ -317,16 +353,69 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def _interrupted(signum: int, _frame=None) -> None:
+    """End the process for a signal: workers stopped, temporaries removed, one line, 128 + N.
+
+    It ends the process itself rather than raise, because USD's module loader swallows an
+    exception raised inside it (a Ctrl-C there would be lost). Once the output is in place
+    (`committed`) the bake is done, and the signal is ignored.
+    """
+    # Only modules already imported can hold workers or temporaries (and one may be half
+    # imported when the signal comes).
+    layers = sys.modules.get("usdprobe.sink.layers")
+    if getattr(layers, "committed", lambda: False)():
+        return
+    for sig in _SIGNALS:  # a second signal must not interrupt the clean-up
+        signal.signal(sig, signal.SIG_IGN)
+    stop_workers = getattr(sys.modules.get("usdprobe.bake.executors"), "stop_workers", None)
+    if stop_workers:
+        stop_workers()
+    if hasattr(layers, "discard_pending"):
+        layers.discard_pending()
+    try:
+        os.write(2, b"\nusdprobe: interrupted\n" if getattr(sys.stderr, "isatty", lambda: False)()
+                 else b"usdprobe: interrupted\n")
+    finally:
+        os._exit(128 + signum)
+
+
+def _catch_signals() -> dict:
+    """Handle SIGINT, SIGTERM and SIGHUP from now on; a signal that arrived while usdprobe
+    was being imported (held by `usdprobe._early`) ends the process now."""
+    from .. import _early
+
+    previous = {}
+    for sig in _SIGNALS:  # ignored ones (nohup, a background job) stay ignored
+        handler = signal.getsignal(sig)
+        if sig == signal.SIGTERM or handler is not signal.SIG_IGN:
+            previous[sig] = signal.signal(sig, _interrupted)
+    for signum in _early.take():
+        _interrupted(signum)
+    return previous
+
+
 def main(argv: list[str] | None = None) -> int:
+    import threading
+
+    on_main = threading.current_thread() is threading.main_thread()
+    previous = _catch_signals() if on_main else {}
+    try:
+        return _main(argv)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
+
+
+def _main(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.run(args)
     except UsdProbeError as exc:
         print(f"usdprobe: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("usdprobe: interrupted", file=sys.stderr)
-        return 130
     except Exception as exc:  # a bug: say so in one line unless debugging
         if os.environ.get("USDPROBE_DEBUG"):
             raise

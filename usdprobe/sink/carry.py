@@ -17,11 +17,12 @@ from .texture_file import texture_asset_path, texture_path
 
 
 def copy_binding(source: Sdf.Layer, source_path: Sdf.Path, target: Sdf.Layer, target_path: Sdf.Path,
-                 texture_layers: tuple[str, str] | None = None) -> bool:
+                 texture_layers: tuple[str, str, str | None] | None = None) -> bool:
     """Copy the binding opinions of ``source_path`` in ``source`` to ``target_path`` in
     ``target`` (the apiSchemas entry and the binding properties, time samples included).
 
-    ``texture_layers`` (source layer file, target layer file) also copies a texture-mode
+    ``texture_layers`` (source layer file, target layer file, target texture folder or None)
+    also copies a texture-mode
     weights file to the target's texture folder and re-points the asset at it. Returns
     False when ``source`` holds no binding there (nothing is written).
     """
@@ -44,11 +45,12 @@ def copy_binding(source: Sdf.Layer, source_path: Sdf.Path, target: Sdf.Layer, ta
     texture = prim_spec.attributes.get(WEIGHTS_TEXTURE)
     if texture is not None and texture_layers is not None:
         old_file = Path(texture_layers[0]).parent / texture.default.path
-        new_file = texture_path(texture_layers[1], str(target_path))
+        new_file = texture_path(texture_layers[1], str(target_path), texture_layers[2])
         if old_file.resolve() != new_file.resolve() and old_file.is_file():
             new_file.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(old_file, new_file)
-        texture.default = Sdf.AssetPath(texture_asset_path(texture_layers[1], str(target_path)))
+        texture.default = Sdf.AssetPath(texture_asset_path(texture_layers[1], str(target_path),
+                                                           texture_layers[2]))
     return True
 
 

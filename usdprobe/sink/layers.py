@@ -3,13 +3,20 @@
 The output layer sublayers the input by a path relative to itself and copies the input
 root layer's stage metadata, so the baked stage reads as the input plus the bake. Saving
 writes a temporary file beside the target and renames it over, so a failed bake leaves
-no partial file and the input is never touched unless baking in place.
+no partial file and the input is never touched unless baking in place. A texture bake
+commits its texture folder and its layer together (`commit`): the layer is the one switch.
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import os
 import re
+import secrets
+import shutil
+import signal
+from collections.abc import Iterator
 from pathlib import Path
 
 from pxr import Sdf, Tf, Usd
@@ -63,13 +70,16 @@ def open_stage(layer: Sdf.Layer) -> Usd.Stage:
         raise InputError(f"{layer.identifier}: cannot open the stage: {_first_line(exc)}") from None
 
 
-def check_output_path(output: str, input_path: str) -> None:
-    """Reject outputs the bake cannot write, before any work is done."""
+def check_output_path(output: str, input_path: str, in_place: bool = True) -> None:
+    """Reject outputs the bake cannot write, before any work is done (``in_place``: the
+    command has --in-place to suggest when the output is the input)."""
     out = Path(output)
     if out.suffix not in _WRITABLE:
         raise UsageError(f"output {output}: extension must be one of {', '.join(_WRITABLE)}")
     if out.resolve() == Path(input_path).resolve():
-        raise UsageError(f"output {output} is the input; use --in-place to bake into the input")
+        hint = ("use --in-place to bake into the input" if in_place
+                else "write it to a new file; the input is never modified")
+        raise UsageError(f"output {output} is the input; {hint}")
     if not out.resolve().parent.is_dir():
         raise InputError(f"output {output}: folder {out.resolve().parent} does not exist")
 
@@ -85,39 +95,189 @@ def output_layer(input_layer: Sdf.Layer, output: str) -> Sdf.Layer:
     return layer
 
 
-def save_output(layer: Sdf.Layer, input_layer: Sdf.Layer, output: str) -> None:
-    """Point the sublayer at the input relative to ``output`` and write it atomically."""
+def save_output(layer: Sdf.Layer, input_layer: Sdf.Layer, output: str,
+                staging: Path | None = None) -> Path | None:
+    """Point the sublayer at the input relative to ``output`` and write it atomically
+    (with the texture folder ``staging``, see `commit`, which names what it returns)."""
     out = Path(output).resolve()
     source = input_layer.realPath or input_layer.identifier
     relative = os.path.relpath(source, out.parent)
     if not relative.startswith(".."):
         relative = "./" + relative
     layer.subLayerPaths[0] = relative.replace(os.sep, "/")
-    _export_atomically(layer, out)
+    return commit(layer, out, staging=staging)
 
 
-def save_in_place(layer: Sdf.Layer) -> None:
-    """Write the (edited) input layer back over its file atomically."""
-    path = Path(layer.realPath)
+def in_place_path(layer: Sdf.Layer) -> Path:
+    """The file an in-place bake rewrites: the input's own file, through any symbolic link
+    (the link stays a link)."""
+    path = Path(layer.realPath).resolve()
     if path.suffix not in _WRITABLE:
-        raise UsageError(f"{path}: {path.suffix} files cannot be baked in place; "
+        raise UsageError(f"{layer.realPath}: {path.suffix} files cannot be baked in place; "
                          "bake to a new layer with -o")
+    return path
+
+
+def save_in_place(layer: Sdf.Layer, staging: Path | None = None) -> Path | None:
+    """Write the (edited) input layer back over its file atomically."""
+    path = in_place_path(layer)
     args = {}
     if path.suffix == ".usd":  # keep what the .usd file holds: text stays text, crate stays crate
         args["format"] = "usda" if Sdf.FileFormat.FindById("usda").CanRead(str(path)) else "usdc"
-    _export_atomically(layer, path, args)
+    return commit(layer, path, args, staging)
 
 
-def _export_atomically(layer: Sdf.Layer, path: Path, args: dict | None = None) -> None:
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{path.suffix}")
+# Files and folders of the bake in progress that must not outlive it: `discard_pending`
+# removes them (a signal handler may call it, then end the process).
+_PENDING: list[Path] = []
+_COMMITTED = False
+_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def discard_pending() -> None:
+    """Remove the temporary files and the uncommitted texture folder of this process."""
+    while _PENDING:
+        path = _PENDING.pop()
+        with contextlib.suppress(OSError):
+            if path.suffix == ".textures":  # created for this bake: removed once empty
+                path.rmdir()
+            elif path.is_dir() and not path.is_symlink():
+                shutil.rmtree(path, ignore_errors=True)
+            else:
+                path.unlink()
+
+
+def committed() -> bool:
+    """Whether this process has put its output in place (a signal then no longer undoes it)."""
+    return _COMMITTED
+
+
+def new_staging_folder(layer_file: str | os.PathLike) -> Path:
+    """A fresh folder for the textures of one bake of ``layer_file``; removed unless committed."""
+    from . import texture_file
+
+    parent = texture_file.texture_folder(layer_file)
+    staging = parent / texture_file.staging_name()
+    if not parent.is_dir():
+        _PENDING.append(parent)
+    _PENDING.append(staging)
     try:
-        if not layer.Export(str(tmp), comment="", args=args or {}):
-            raise InputError(f"{path}: could not be written")
-        os.replace(tmp, path)
-    except Tf.ErrorException as exc:
-        raise InputError(f"{path}: could not be written: {_first_line(exc)}") from None
+        staging.mkdir(parents=True)
+    except OSError as exc:
+        discard_pending()
+        raise InputError(f"{parent}: cannot create the texture folder: {exc.strerror}") from None
+    return staging
+
+
+def commit(layer: Sdf.Layer, path: Path, args: dict | None = None,
+           staging: Path | None = None) -> Path | None:
+    """Write ``layer`` over ``path`` atomically, with its textures when ``staging`` holds them;
+    returns the texture folder ``staging`` became.
+
+    The texture folder gets its final name (a digest of its files, so a re-bake that writes
+    the same textures gives the same layer) and the layer's asset paths follow it; the layer
+    is written beside ``path`` and renamed over it, the one moment the new output appears.
+    Then whatever in the texture folder nothing points at (an earlier bake's textures) is
+    removed. Signals are held during the switch, and bakes of the same folder take turns.
+    """
+    from . import texture_file  # OpenImageIO loads only where textures are
+
+    global _COMMITTED
+    _COMMITTED = False
+    final, renamed = None, False
+    if staging is not None:
+        final = staging.with_name(texture_file.folder_digest(staging))
+        _repoint_textures(layer, staging.name, final.name)
+    tmp = path.with_name(f".usdprobe-{os.getpid()}-{secrets.token_hex(3)}.tmp{path.suffix}")
+    _PENDING.append(tmp)
+    try:
+        try:
+            if not layer.Export(str(tmp), comment="", args=args or {}):
+                raise InputError(f"{path}: could not be written")
+        except Tf.ErrorException as exc:
+            raise InputError(f"{path}: could not be written: {_write_error(exc, tmp)}") from None
+        with _turn(path.parent), _signals_held():
+            if final is not None and not final.is_dir():  # else: the same textures are there
+                os.rename(staging, final)
+                renamed = True
+            try:
+                os.replace(tmp, path)
+            except OSError:
+                if renamed:
+                    _PENDING.append(final)
+                raise
+            _COMMITTED = True
+            _PENDING.clear()
+            folder = texture_file.texture_folder(path)
+            if folder.is_dir():
+                texture_file.remove_unreferenced(folder, _texture_assets(layer, path))
     except OSError as exc:
         raise InputError(f"{path}: could not be written: {exc.strerror}") from None
     finally:
-        if tmp.exists():
-            tmp.unlink()
+        if not _COMMITTED:
+            discard_pending()
+    return final
+
+
+def _texture_prims(layer: Sdf.Layer) -> Iterator[Sdf.AttributeSpec]:
+    """The weights-texture attribute specs of ``layer`` (file 0 and any further files)."""
+    from ..tokens import WEIGHTS_TEXTURE
+
+    stack = list(layer.rootPrims)
+    while stack:
+        spec = stack.pop()
+        stack.extend(spec.nameChildren)
+        for attr in spec.attributes:
+            if attr.name.startswith(WEIGHTS_TEXTURE):
+                yield attr
+
+
+def _repoint_textures(layer: Sdf.Layer, old: str, new: str) -> None:
+    """Asset paths into the texture folder named ``old`` now name ``new``."""
+    for attr in _texture_prims(layer):
+        value = attr.default
+        if isinstance(value, Sdf.AssetPath) and f"/{old}/" in value.path:
+            attr.default = Sdf.AssetPath(value.path.replace(f"/{old}/", f"/{new}/", 1))
+
+
+def _texture_assets(layer: Sdf.Layer, path: Path) -> set[Path]:
+    """The files the layer written at ``path`` points at through its weights textures."""
+    found = set()
+    for attr in _texture_prims(layer):
+        value = attr.default
+        if isinstance(value, Sdf.AssetPath) and value.path:
+            found.add(Path(os.path.normpath(path.parent / value.path)))
+    return found
+
+
+def _write_error(exc: Exception, tmp: Path) -> str:
+    """USD's message for a failed write without its C++ function names, naming no temporary."""
+    message = _first_line(exc)
+    message = re.sub(r"\b[\w:]*::[\w:~]+(\(\))?:?\s*", "", message)  # e.g. SdfLayer::Export
+    return message.replace(str(tmp), "the file").strip() or "the write failed"
+
+
+@contextlib.contextmanager
+def _turn(folder: Path) -> Iterator[None]:
+    """One committing bake at a time in ``folder`` (an advisory lock on the folder itself)."""
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """Delay SIGINT, SIGTERM and SIGHUP (main thread only) while the output switches."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)

@@ -1,16 +1,21 @@
 """The texture sink: writes a prim's weights texture as OpenEXR and names the file (SPEC §5).
 
 Files go under ``OUTPUT-stem.textures/`` beside the output layer, one per prim, named
-after the prim path; the layer references them with a path relative to itself. Each file
+after the prim path; the layer references them with a path relative to itself. A CLI bake
+writes into a fresh hidden folder there (`staging_name`) that becomes ``<digest>/`` when
+its layer is saved (`usdprobe.sink.layers.commit`); what no layer points at is removed. Each file
 is half float, with one channel per probe slot (``w0 … w{k-1}``) and one ``sky``, tagged
 as non-colour data so that no reader applies a colour transform, and written atomically.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import re
+import secrets
+import shutil
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -57,14 +62,67 @@ def texture_file_name(prim_path: str) -> str:
     return f"{stem}.exr"
 
 
-def texture_path(output_layer: str | os.PathLike, prim_path: str) -> Path:
-    """Where the weights texture of ``prim_path`` goes for the output layer ``output_layer``."""
-    return texture_folder(output_layer) / texture_file_name(prim_path)
+def texture_path(output_layer: str | os.PathLike, prim_path: str,
+                 folder: str | os.PathLike | None = None) -> Path:
+    """Where the weights texture of ``prim_path`` goes for the output layer ``output_layer``
+    (in ``folder``, default `texture_folder`)."""
+    return Path(folder or texture_folder(output_layer)) / texture_file_name(prim_path)
 
 
-def texture_asset_path(output_layer: str | os.PathLike, prim_path: str) -> str:
-    """The asset path the output layer writes for it: ``./room.probes.textures/World_Room_Floor.exr``."""
-    return f"./{texture_folder(output_layer).name}/{texture_file_name(prim_path)}"
+def texture_asset_path(output_layer: str | os.PathLike, prim_path: str,
+                       folder: str | os.PathLike | None = None) -> str:
+    """The asset path the output layer writes for it: ``./room.probes.textures/World_Room_Floor.exr``
+    (``./room.probes.textures/<folder>/World_Room_Floor.exr`` with a bake's own ``folder``)."""
+    where = texture_folder(output_layer).name
+    if folder is not None:
+        where = Path(os.path.relpath(folder, Path(output_layer).parent)).as_posix()
+    return f"./{where}/{texture_file_name(prim_path)}"
+
+
+_STAGING = re.compile(r"^\.(\d+)-[0-9a-f]+\.tmp$")
+
+
+def staging_name() -> str:
+    """A hidden folder name unique to this bake, which tells the process that writes it."""
+    return f".{os.getpid()}-{secrets.token_hex(4)}.tmp"
+
+
+def folder_digest(folder: Path) -> str:
+    """12 hex digits of the SHA-1 of the folder's file names and bytes: the committed name."""
+    digest = hashlib.sha1()
+    for file in sorted(folder.iterdir()):
+        digest.update(file.name.encode() + b"\0" + file.read_bytes())
+    return digest.hexdigest()[:12]
+
+
+def remove_unreferenced(folder: Path, referenced: set[Path]) -> None:
+    """Remove from a texture folder what no file of ``referenced`` lies in or is, except the
+    folders of bakes still running; the folder itself goes once empty."""
+    keep = {p for r in referenced for p in (r, *r.parents)}
+    for entry in folder.iterdir():
+        staging = _STAGING.match(entry.name)
+        if staging and _alive(int(staging.group(1))):
+            continue
+        if Path(os.path.normpath(entry)) in keep:
+            continue
+        if entry.is_dir() and not entry.is_symlink():
+            shutil.rmtree(entry, ignore_errors=True)
+        else:
+            entry.unlink(missing_ok=True)
+    with contextlib.suppress(OSError):
+        folder.rmdir()
+
+
+def _alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def to_half(channels: np.ndarray) -> np.ndarray:
@@ -115,7 +173,8 @@ def write_weights_exr(path: str | os.PathLike, channels: np.ndarray,
     spec.channelnames = tuple(names)
     spec.attribute("oiio:ColorSpace", RAW_COLOR_SPACE)
     spec.attribute("compression", "zip")
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.exr")
+    spec.attribute("DateTime", "")  # no time stamp: equal weights, equal bytes (folder_digest)
+    tmp = path.with_name(f".{os.getpid()}-{secrets.token_hex(3)}.tmp.exr")
     try:
         out = oiio.ImageOutput.create(str(tmp))
         if out is None:
