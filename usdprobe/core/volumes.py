@@ -105,7 +105,9 @@ def probe_volume(
             path, f"box size in world space is ({sizes}): every axis must be > 0", True
         )
     if not np.isfinite(blend_distance) or blend_distance < 0:
-        return None, VolumeIssue(path, f"blendDistance {blend_distance:g} must be ≥ 0", True)
+        what = "is negative" if blend_distance < 0 else "is not a finite number"
+        return None, VolumeIssue(path, f"blendDistance {blend_distance:g} {what}; it must be "
+                                       "a distance ≥ 0", True)
 
     issue = None
     if rotation == "honor":

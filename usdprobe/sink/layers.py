@@ -64,10 +64,18 @@ def _first_line(exc: Exception) -> str:
 
 def open_stage(layer: Sdf.Layer) -> Usd.Stage:
     """A stage on ``layer`` with every payload loaded."""
+    from pxr import UsdUtils
+
+    # USD's own multi-line warnings while composing (a reference that does not resolve)
+    # are held: the bake reports each composition error as a skipped prim, in one line.
+    held = UsdUtils.CoalescingDiagnosticDelegate()
     try:
         return Usd.Stage.Open(layer, Usd.Stage.LoadAll)
     except Tf.ErrorException as exc:
         raise InputError(f"{layer.identifier}: cannot open the stage: {_first_line(exc)}") from None
+    finally:
+        held.TakeUncoalescedDiagnostics()
+        del held
 
 
 def check_output_path(output: str, input_path: str, in_place: bool = True) -> None:
@@ -208,9 +216,10 @@ def commit(layer: Sdf.Layer, path: Path, args: dict | None = None,
                 raise
             _COMMITTED = True
             _PENDING.clear()
-            folder = texture_file.texture_folder(path)
-            if folder.is_dir():
-                texture_file.remove_unreferenced(folder, _texture_assets(layer, path))
+            with contextlib.suppress(OSError):  # tidying: the output is in place already
+                folder = texture_file.texture_folder(path)
+                if folder.is_dir():
+                    texture_file.remove_unreferenced(folder, _texture_assets(layer, path))
     except OSError as exc:
         raise InputError(f"{path}: could not be written: {exc.strerror}") from None
     finally:

@@ -119,8 +119,17 @@ def instancer_placements(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.Xfo
     """(world matrices, prototype index per instance, shown mask, parts per prototype) of a
     PointInstancer at ``time``; ValueError when protoIndices names a missing prototype."""
     instancer = UsdGeom.PointInstancer(prim)
+    missing = [a.GetBaseName() for a in (instancer.GetPositionsAttr(), instancer.GetProtoIndicesAttr())
+               if a.Get(time) is None]
+    if not instancer.GetPrototypesRel().GetForwardedTargets():
+        missing.append("prototypes")
+    if missing:  # as Hydra does, such an instancer draws nothing
+        raise ValueError(f"{' and '.join(missing)} not authored: a PointInstancer needs "
+                         "positions, protoIndices and prototypes")
     world = np.array(xforms.GetLocalToWorldTransform(prim))
     matrices, proto_indices, shown = instance_matrices(instancer, time, world)
+    if len(proto_indices) != len(matrices):
+        raise ValueError(f"{len(proto_indices)} protoIndices for {len(matrices)} instances")
     stage = prim.GetStage()
     targets = instancer.GetPrototypesRel().GetForwardedTargets()
     parts = [prototypes.parts(stage.GetPrimAtPath(t)) for t in targets]

@@ -323,7 +323,7 @@ def read_mesh_arrays(prim: Usd.Prim, time: Usd.TimeCode) -> MeshArrays:
     local = np.asarray(points).reshape(-1, 3)  # a read-only view of the float32 values
     if len(local) == 0:
         raise ValueError("points is empty")
-    if not np.isfinite(local.sum()):  # one pass; find the culprit only when there is one
+    if not np.isfinite(local.sum(dtype=np.float64)):  # one pass (float64: 3e38 + 3e38 is finite)
         bad = int(np.flatnonzero(~np.isfinite(local).all(axis=1))[0])
         raise ValueError(f"points[{bad}] is not finite ({local[bad].tolist()})")
 

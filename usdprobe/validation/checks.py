@@ -297,9 +297,10 @@ def blend_distance_not_negative(prim: Usd.Prim, facts: StageFacts) -> Iterator[I
     if blend is None:
         return
     blend = float(blend)
-    if not blend >= 0:
+    if not blend >= 0 or not np.isfinite(blend):
+        what = "is negative" if blend < 0 else "is not a finite number"
         yield (f"{prim.GetPath()}.reflectionProbe:blendDistance",
-               f"blendDistance {blend:g} is negative: the probe takes no part in a bake; use 0 "
+               f"blendDistance {blend:g} {what}: the probe takes no part in a bake; use 0 "
                "for a hard edge or a positive distance of at most half the smallest box side")
 
 
@@ -314,7 +315,8 @@ def blend_distance_reaches_full_weight(prim: Usd.Prim, facts: StageFacts) -> Ite
     """
     size = _vector(_typed_value(prim, "reflectionProbe:boxSize", facts.time))
     blend = _typed_value(prim, "reflectionProbe:blendDistance", facts.time)
-    if size is None or blend is None or not float(blend) >= 0 or not np.all(size > 0):
+    if (size is None or blend is None or not 0 <= float(blend) < np.inf
+            or not np.all(size > 0)):
         return  # RP001 / RP002 / RP009 report these
     world = _world_scale(facts, prim) * size
     if not np.all(world > 0):
