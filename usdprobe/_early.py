@@ -34,7 +34,7 @@ def hold() -> None:
             signal.signal(sig, _record)
 
 
-def _is_command() -> bool:
+def is_command() -> bool:
     """Whether this process is the ``usdprobe`` command (script or ``python -m usdprobe``)."""
     argv = getattr(sys, "orig_argv", [])
     return Path(sys.argv[0]).stem == "usdprobe" or argv[1:3] == ["-m", "usdprobe"]
@@ -42,7 +42,7 @@ def _is_command() -> bool:
 
 def release() -> None:
     """The package is imported: hand the signals back (library) or keep them (command)."""
-    if not _previous or _is_command():
+    if not _previous or is_command():
         return
     for sig, handler in _previous.items():
         if signal.getsignal(sig) is _record:

@@ -405,8 +405,13 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return _main(argv)
     finally:
+        from .. import _early
+
+        # The command is done: a signal from now on (Python resets its handlers while it
+        # shuts down) must not turn a finished bake into a killed one.
+        done = signal.SIG_IGN if _early.is_command() else None
         for sig, handler in previous.items():
-            signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
+            signal.signal(sig, done or (handler if handler is not None else signal.SIG_DFL))
 
 
 def _main(argv: list[str] | None) -> int:
