@@ -13,10 +13,11 @@ import signal
 import sys
 import threading
 from pathlib import Path
+from typing import Any
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 _held: list[int] = []
-_previous: dict[int, object] = {}
+_previous: dict[int, Any] = {}
 
 
 def _record(signum: int, _frame) -> None:

@@ -26,8 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from pxr import Sdf, Usd
 
-from ..errors import UsageError
-from ..sink.binding import BindingValues
+from ..errors import UnreadablePrimError, UsageError
 from .report import BakeReport, Note
 from .run import BakeOptions, ItemResult, Progress, _Bake
 
@@ -83,7 +82,7 @@ def compute_shard(source: StageSource, options: BakeOptions,
     local = dataclasses.replace(options, jobs=1, executor="process")
     try:
         bake = _Bake(stage, local, known=entries)
-    except ValueError as exc:
+    except UnreadablePrimError as exc:
         return [Note(path, f"the worker could not read it: {exc}") for path, _ in entries], []
     results = [_compact(bake.compute(item)) for item in bake.items]
     problems = list(dict.fromkeys(p for f in bake.frames for p in f.prototypes.problems))
@@ -96,8 +95,7 @@ def _compact(result: ItemResult | Note) -> ItemResult | Note:
         return result
     b = result.binding
     values = tuple((t, np.asarray(w, np.float32), np.asarray(s, np.float32)) for t, w, s in b.values)
-    return dataclasses.replace(result, binding=BindingValues(b.path, b.probes, b.rule, values,
-                                                             b.texture))
+    return dataclasses.replace(result, binding=dataclasses.replace(b, values=values))
 
 
 def shards(entries: Sequence, count: int) -> list[list]:
@@ -164,10 +162,10 @@ def stop_workers() -> None:
     # resource tracker reports them as leaked.
     import multiprocessing.util
 
-    multiprocessing.util._run_finalizers(0)
+    multiprocessing.util._run_finalizers(0)  # type: ignore[attr-defined]
 
 
-def _process_pool(source: StageSource, options: BakeOptions, work: list[list[str]]):
+def _process_pool(source: StageSource, options: BakeOptions, work: list[list[tuple[str, str]]]):
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
@@ -186,7 +184,7 @@ def _process_pool(source: StageSource, options: BakeOptions, work: list[list[str
             _POOLS.remove(pool)
 
 
-def _dask(source: StageSource, options: BakeOptions, work: list[list[str]]):
+def _dask(source: StageSource, options: BakeOptions, work: list[list[tuple[str, str]]]):
     try:
         from distributed import Client
     except ImportError:

@@ -205,13 +205,14 @@ def commit(layer: Sdf.Layer, path: Path, args: dict | None = None,
         except Tf.ErrorException as exc:
             raise InputError(f"{path}: could not be written: {_write_error(exc, tmp)}") from None
         with _turn(path.parent), _signals_held():
-            if final is not None and not final.is_dir():  # else: the same textures are there
+            if staging is not None and final is not None and not final.is_dir():
+                # (else: the same textures are in place already)
                 os.rename(staging, final)
                 renamed = True
             try:
                 os.replace(tmp, path)
             except OSError:
-                if renamed:
+                if renamed and final is not None:
                     _PENDING.append(final)
                 raise
             _COMMITTED = True

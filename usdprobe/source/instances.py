@@ -13,6 +13,7 @@ import numpy as np
 from pxr import Usd, UsdGeom
 
 from ..core.surface import Surface
+from ..errors import UnreadablePrimError
 from .scene import is_rendered, read_local_mesh
 
 
@@ -63,7 +64,7 @@ class PrototypeCache:
                 continue
             try:
                 points, triangles = read_local_mesh(prim, self.time)
-            except ValueError as exc:
+            except UnreadablePrimError as exc:
                 self.problems.append((str(prim.GetPath()), str(exc)))
                 continue
             yield PrototypePart(points, triangles, self._relative(prim, root))
@@ -110,30 +111,30 @@ def instance_matrices(instancer: UsdGeom.PointInstancer, time: Usd.TimeCode,
         mask = np.ones(len(matrices), dtype=bool)
     if not np.isfinite(matrices).all():
         bad = int(np.flatnonzero(~np.isfinite(matrices).all(axis=(1, 2)))[0])
-        raise ValueError(f"the transform of instance {bad} is not finite at the bake time")
+        raise UnreadablePrimError(f"the transform of instance {bad} is not finite at the bake time")
     return matrices, proto_indices[:len(matrices)], mask
 
 
 def instancer_placements(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.XformCache,
                          prototypes: PrototypeCache):
     """(world matrices, prototype index per instance, shown mask, parts per prototype) of a
-    PointInstancer at ``time``; ValueError when protoIndices names a missing prototype."""
+    PointInstancer at ``time``; UnreadablePrimError when protoIndices names a missing prototype."""
     instancer = UsdGeom.PointInstancer(prim)
     missing = [a.GetBaseName() for a in (instancer.GetPositionsAttr(), instancer.GetProtoIndicesAttr())
                if a.Get(time) is None]
     if not instancer.GetPrototypesRel().GetForwardedTargets():
         missing.append("prototypes")
     if missing:  # as Hydra does, such an instancer draws nothing
-        raise ValueError(f"{' and '.join(missing)} not authored: a PointInstancer needs "
+        raise UnreadablePrimError(f"{' and '.join(missing)} not authored: a PointInstancer needs "
                          "positions, protoIndices and prototypes")
     world = np.array(xforms.GetLocalToWorldTransform(prim))
     matrices, proto_indices, shown = instance_matrices(instancer, time, world)
     if len(proto_indices) != len(matrices):
-        raise ValueError(f"{len(proto_indices)} protoIndices for {len(matrices)} instances")
+        raise UnreadablePrimError(f"{len(proto_indices)} protoIndices for {len(matrices)} instances")
     stage = prim.GetStage()
     targets = instancer.GetPrototypesRel().GetForwardedTargets()
     parts = [prototypes.parts(stage.GetPrimAtPath(t)) for t in targets]
     if len(proto_indices) and (proto_indices.min() < 0 or proto_indices.max() >= len(parts)):
-        raise ValueError(f"protoIndices holds {int(proto_indices.max())}, but the "
+        raise UnreadablePrimError(f"protoIndices holds {int(proto_indices.max())}, but the "
                          f"instancer has {len(parts)} prototype(s)")
     return matrices, proto_indices, shown, parts
