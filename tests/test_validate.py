@@ -30,6 +30,7 @@ EXPECTED = {
     "RP012": {"/World/Floor.primvars:reflectionProbe:weights"},
     "RP013": {"/World/Floor"},
     "RP014": {"/World/Far"},
+    "RP015": {"/World/Broken"},
 }
 SEVERITY = {"RP003": "warning", "RP004": "warning", "RP010": "warning", "RP011": "warning",
             "RP014": "info"}
@@ -52,7 +53,7 @@ CODES = [pytest.param(c, marks=MISSING_ASSET) if c == "RP005" else c for c in so
 
 
 def test_every_code_has_one_bad_sample_and_one_check():
-    assert sorted(CHECKS) == sorted(EXPECTED) == [f"RP{i:03d}" for i in range(1, 15)]
+    assert sorted(CHECKS) == sorted(EXPECTED) == [f"RP{i:03d}" for i in range(1, 16)]
     for code in EXPECTED:
         bad_sample(code)
         assert CHECKS[code].severity == SEVERITY.get(code, "error")

@@ -230,9 +230,9 @@ def build_parser() -> argparse.ArgumentParser:
     bake.set_defaults(run=_run_bake)
 
     validate = commands.add_parser(
-        "validate", help="check probes, cubemaps and baked bindings (codes RP001–RP014, see the README)",
+        "validate", help="check probes, cubemaps and baked bindings (codes RP001–RP015, see the README)",
         description="Report every problem of the probe setup and baked bindings of each INPUT "
-                    "(codes RP001–RP014), plus the stock USD validators that apply. Exit 0: no "
+                    "(codes RP001–RP015), plus the stock USD validators that apply. Exit 0: no "
                     "errors; 1: errors (or warnings with --strict); 2: a usage error or a file "
                     "that cannot be opened.",
         epilog="example: usdprobe validate samples/room.usda --json")

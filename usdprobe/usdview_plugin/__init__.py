@@ -40,7 +40,7 @@ COMMANDS = (
     ("usdprobe.explain", "Explain Selection", "explain_selection",
      "Print why the selected prims bind the probes they bind (usdprobe inspect)"),
     ("usdprobe.validation.files", "Validate Stage", "validate_stage",
-     "Run the usdprobe checks (RP001-RP014) and select the prims with findings"),
+     "Run the usdprobe checks (RP001-RP015) and select the prims with findings"),
 )
 
 

@@ -1,4 +1,4 @@
-"""The SPEC §7 checks RP001–RP014: small functions in one registry, each docstring its user-facing
+"""The SPEC §7 checks RP001–RP015: small functions in one registry, each docstring its user-facing
 description (shown by UsdValidation as the validator's doc and in the README).
 
 A check looks at one prim (a probe, a binding or a renderable mesh) and yields
@@ -774,3 +774,27 @@ def mesh_covered_by_a_probe(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue
                                 f"{probes.volumes[nearest].path}, {gaps[nearest]:.3g} away): it "
                                 "reflects only the sky; enlarge or add a probe box to cover it if "
                                 "it should reflect the room")
+
+
+@check("RP015", "UnreadableMesh", ERROR, "mesh", stage_wide=True)
+def mesh_readable_by_the_bake(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
+    """Renderable mesh the bake cannot read and would skip.
+
+    The bake reads each mesh's points and faces at the bake time and skips the mesh when
+    points are missing, empty or not finite, a face index is out of range, or the face counts
+    do not add up to the indices; it would never get a binding. The message is the bake
+    report's reason.
+    Fix: author finite ``points`` and a ``faceVertexCounts`` / ``faceVertexIndices`` pair that
+    match them.
+    """
+    from ..errors import UnreadablePrimError
+    from ..source.instances import PrototypeCache
+    from ..source.items import Frame, read_item
+
+    item = facts.meshes.get(str(prim.GetPath()))
+    if item is None:
+        return
+    try:  # the bake's own reader, so the reason is the bake report's
+        read_item(item, Frame(facts.time, facts.xforms, facts.probes, PrototypeCache(facts.time)))
+    except UnreadablePrimError as exc:
+        yield str(prim.GetPath()), str(exc)

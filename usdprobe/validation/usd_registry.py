@@ -1,4 +1,4 @@
-"""The checks as USD validators: RP001–RP014 registered with ``UsdValidation`` under the keyword
+"""The checks as USD validators: RP001–RP015 registered with ``UsdValidation`` under the keyword
 ``usdprobe``, so ``UsdValidation.ValidationContext(keywords=["usdprobe"])`` in any tool reports
 what ``usdprobe validate`` reports.
 
