@@ -163,3 +163,14 @@ def test_write_errors_name_no_cpp(tmp_path, capsys, huge_points):
     assert main(["bake", str(huge_points), "-o", str(folder / "x.usda")]) == 2
     err = capsys.readouterr().err
     assert "::" not in err and err.count("\n") == 1, err
+
+
+def test_a_probe_with_an_infinite_translate_is_blamed_on_its_transform(tmp_path, capsys):
+    path = tmp_path / "far.usda"
+    stage = new_stage(path)
+    add_probe(stage, "/World/P", (-1, -1, -1), (1, 1, 1), translate=(math.inf, 0, 0))
+    add_grid(stage, "/World/G", nx=3, nz=3)
+    stage.Save()
+    assert main(["bake", str(path), "-o", str(tmp_path / "o.usda")]) == 0
+    err = capsys.readouterr().err
+    assert "probe /World/P: its transform is not finite" in err, err

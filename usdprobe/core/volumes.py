@@ -86,7 +86,8 @@ def probe_volume(
     """The world volume of a probe (SPEC §3) and, when there is one, what is wrong with it.
 
     ``matrix`` is the 4×4 local-to-world transform with row vectors, as Gf gives it.
-    Policies: a box with a world size ≤ 0 (or NaN) on any axis is excluded and reported;
+    Policies: a non-finite transform or box offset, or a box with a world size ≤ 0 (or NaN)
+    on any axis, is excluded and reported;
     a negative blend distance is excluded and reported; with ``rotation="honor"`` a
     sheared transform is reported and its volume taken as with ``ignore``.
     """
@@ -99,6 +100,12 @@ def probe_volume(
     box_size = np.asarray(box_size, dtype=np.float64)
     box_offset = np.asarray(box_offset, dtype=np.float64)
     world_size = scale * box_size
+    if not np.isfinite(m).all():  # (before the size: a NaN scale would be blamed on the box)
+        return None, VolumeIssue(path, "its transform is not finite (a translate, rotate or "
+                                       "scale holds inf or NaN)", True)
+    if not np.isfinite(box_offset).all():
+        offset = ", ".join(f"{v:g}" for v in box_offset)
+        return None, VolumeIssue(path, f"boxOffset ({offset}) is not finite", True)
     if not np.all(np.isfinite(world_size)) or np.any(world_size <= 0):
         sizes = ", ".join(f"{v:g}" for v in world_size)
         return None, VolumeIssue(
