@@ -9,11 +9,10 @@ then a library import gets its handlers back (and the held signal delivered), wh
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
-import threading
-from pathlib import Path
-from typing import Any
+from typing import Any  # (only light modules: this runs before anything else is imported)
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 _held: list[int] = []
@@ -26,19 +25,21 @@ def _record(signum: int, _frame) -> None:
 
 def hold() -> None:
     """Record, rather than act on, the signals whose handlers are still the defaults."""
-    if threading.current_thread() is not threading.main_thread():
-        return
     for sig in _SIGNALS:
         current = signal.getsignal(sig)
         if current in (signal.default_int_handler, signal.SIG_DFL):
+            try:
+                signal.signal(sig, _record)
+            except ValueError:  # not the main thread: signals are not ours to handle
+                return
             _previous[sig] = current
-            signal.signal(sig, _record)
 
 
 def is_command() -> bool:
     """Whether this process is the ``usdprobe`` command (script or ``python -m usdprobe``)."""
     argv = getattr(sys, "orig_argv", [])
-    return Path(sys.argv[0]).stem == "usdprobe" or argv[1:3] == ["-m", "usdprobe"]
+    name = os.path.splitext(os.path.basename(sys.argv[0]))[0] if sys.argv else ""
+    return name == "usdprobe" or argv[1:3] == ["-m", "usdprobe"]
 
 
 def release() -> None:

@@ -107,6 +107,8 @@ def test_a_full_disk_leaves_the_old_output(scene, tmp_path):
                            capture_output=True, text=True)  # the layer alone needs > 1 MB
         assert r.returncode == 2, r.stderr
         assert r.stderr.count("\n") == 1 and "::" not in r.stderr, r.stderr
+        assert "No space left on device" in r.stderr and ".cpp" not in r.stderr, r.stderr
+        assert len(r.stderr) < len(str(out)) + 150, r.stderr
         assert out.read_text() == "#usda 1.0\n"
         assert sorted(p.name for p in disk.iterdir()) == ["o.usda"]
     finally:
@@ -130,6 +132,7 @@ def test_a_read_only_output_folder(scene, tmp_path):
                             str(folder / "o.usda")], capture_output=True, text=True)
         assert r.returncode == 2, r.stderr
         assert r.stderr.count("\n") == 1 and "::" not in r.stderr, r.stderr
+        assert len(r.stderr) < 2 * len(str(folder)) + 150 and ".cpp" not in r.stderr, r.stderr
         assert sorted(p.name for p in folder.iterdir()) == ["o.usda"]
     finally:
         if os.geteuid() == 0:
@@ -154,3 +157,23 @@ def test_two_concurrent_bakes_to_one_output(scene, tmp_path):
     assert Path(asset.resolvedPath).is_file()
     assert len(list((tmp_path / "o.textures").iterdir())) == 1  # one folder: the layer's
     assert not [p for p in tmp_path.rglob(".*")]
+
+
+def test_an_early_ctrl_c_is_not_lost(scene, tmp_path):
+    """While Python and USD load (where USD's module loader used to swallow it)."""
+    out = tmp_path / "o.usda"
+    for delay in (0.12, 0.18, 0.24, 0.3, 0.4, 0.6):
+        bake = _bake(scene, out)
+        time.sleep(delay)
+        bake.send_signal(signal.SIGINT)
+        _, err = bake.communicate(timeout=30)
+        assert (bake.returncode, err) == (130, "usdprobe: interrupted\n"), delay
+        assert not out.exists() and not list(tmp_path.iterdir())
+
+
+def test_a_library_import_keeps_the_default_handlers():
+    code = ("import signal, usdprobe; "
+            "print(signal.getsignal(signal.SIGINT) is signal.default_int_handler, "
+            "signal.getsignal(signal.SIGTERM) is signal.SIG_DFL)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.stdout.split() == ["True", "True"], r.stderr

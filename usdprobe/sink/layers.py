@@ -261,8 +261,12 @@ def _texture_assets(layer: Sdf.Layer, path: Path) -> set[Path]:
 
 
 def _write_error(exc: Exception, tmp: Path) -> str:
-    """USD's message for a failed write without its C++ function names, naming no temporary."""
-    message = _first_line(exc)
+    """USD's first message for a failed write (a full disk repeats one per buffer), without
+    its C++ function and source-file names, naming the output rather than the temporary."""
+    text = str(exc)
+    messages = re.findall(r"Error in '[^']*' at line \d+ in file \S+ : '(.*?)'(?=\s*(?:Error in '|\Z))",
+                          text, re.DOTALL)
+    message = (messages[0] if messages else _first_line(exc)).strip()
     message = re.sub(r"\b[\w:]*::[\w:~]+(\(\))?:?\s*", "", message)  # e.g. SdfLayer::Export
     return message.replace(str(tmp), "the file").strip() or "the write failed"
 
