@@ -36,6 +36,17 @@ def _live_children(pgid: int) -> list[str]:
     return [line for line in ps.splitlines() if line.split()[1][0] != "Z"]
 
 
+def _gone(pgid: int, timeout: float = 5.0) -> bool:
+    """Whether the bake's processes are all gone within ``timeout`` (a loaded machine may
+    take a moment to deliver the parent-death signals)."""
+    deadline = time.time() + timeout
+    while _live_children(pgid):
+        if time.time() > deadline:
+            return False
+        time.sleep(0.05)
+    return True
+
+
 def _bake(scene: Path, out: Path, *extra: str) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "usdprobe", "bake", str(scene), "-o", str(out),
                              "--quiet", *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -69,8 +80,7 @@ def test_signals_at_random_moments(scene, tmp_path, name, extra):
         time.sleep(delay)
         bake.send_signal(sig)
         _, err = bake.communicate(timeout=30)
-        time.sleep(0.2)
-        assert not _live_children(bake.pid), f"{sig!r} at {delay:.2f}s left processes behind"
+        assert _gone(bake.pid), f"{sig!r} at {delay:.2f}s left {_live_children(bake.pid)}"
         after = _snapshot(folder)
         if bake.returncode == 0:  # the signal came once the output was in place
             assert "grids.probes.usda" in after
@@ -87,10 +97,7 @@ def test_a_killed_parent_takes_its_workers_along(scene, tmp_path):
     time.sleep(1.2)
     bake.send_signal(signal.SIGKILL)
     bake.communicate(timeout=10)  # the pipes close: nobody holds them open any more
-    deadline = time.time() + 5
-    while _live_children(bake.pid) and time.time() < deadline:
-        time.sleep(0.1)
-    assert not _live_children(bake.pid)
+    assert _gone(bake.pid), _live_children(bake.pid)
 
 
 @pytest.mark.skipif(os.geteuid() != 0, reason="mounting a tmpfs needs root")
