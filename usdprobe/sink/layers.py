@@ -218,6 +218,8 @@ def commit(layer: Sdf.Layer, path: Path, args: dict | None = None,
             _COMMITTED = True
             _PENDING.clear()
             with contextlib.suppress(OSError):  # tidying: the output is in place already
+                if staging is not None and not renamed:  # its twin was there already
+                    shutil.rmtree(staging, ignore_errors=True)
                 folder = texture_file.texture_folder(path)
                 if folder.is_dir():
                     texture_file.remove_unreferenced(folder, _texture_assets(layer, path))
