@@ -17,6 +17,8 @@ import numpy as np
 
 from ..errors import UsageError
 from .choice import Choice, Placement
+from .engines import bevy, eevee, godot, hdrp
+from .engines.mapping import guide_segments as engine_guide_segments
 from .selection import ProbeSet
 from .surface import Surface
 from .urp import (  # noqa: F401  (re-exported: the URP kernels' public names)
@@ -30,12 +32,13 @@ from .urp import (  # noqa: F401  (re-exported: the URP kernels' public names)
     urp_select,
     urp_weights,
 )
-from .volumes import ProbeVolume
+from .volumes import ProbeVolume, VolumeIssue
 
 Selector = Callable[[Surface, ProbeSet, "int | None"], tuple[int, ...]]
 Weigher = Callable[[np.ndarray, Sequence[ProbeVolume]], tuple[np.ndarray, np.ndarray]]
 # (surface, probes, max probes, area inside per candidate) -> the rule's explanation
 Explainer = Callable[[Surface, ProbeSet, "int | None", dict[int, float]], Choice]
+ProbeIssues = Callable[[ProbeSet], list[VolumeIssue]]
 
 
 @dataclass(frozen=True, slots=True)
@@ -47,6 +50,8 @@ class Rule:
     select: Selector
     weigh: Weigher
     explain: Explainer | None = None  # default: explain_by_selection
+    # The rule's own reports on the stage's probes (left out, or read otherwise than authored).
+    probe_issues: ProbeIssues | None = None
 
 
 
@@ -73,6 +78,13 @@ def explain_choice(rule: Rule, surface: Surface, probes: ProbeSet, max_probes: i
     return rule.explain(surface, probes, max_probes, areas)
 
 
+def sphere_as_box_issues(probes: ProbeSet) -> list[VolumeIssue]:
+    """SPEC §9 RP016 for the urp rules: a sphere probe bakes as its bounding box."""
+    return [VolumeIssue(v.path, f"sphere probe under a urp rule (box only): baked as its "
+                                f"bounding box ({2 * v.fields.radius:g} on each side)", False)
+            for v in probes.volumes if v.fields is not None and v.fields.sphere]
+
+
 RULES: dict[str, Rule] = {
     "urp": Rule(
         "urp",
@@ -81,6 +93,7 @@ RULES: dict[str, Rule] = {
         urp_select,
         urp_weights,
         urp_explain,
+        sphere_as_box_issues,
     ),
     "urp-forward-plus": Rule(
         "urp-forward-plus",
@@ -89,8 +102,44 @@ RULES: dict[str, Rule] = {
         forward_plus_select,
         forward_plus_weights,
         forward_plus_explain,
+        sphere_as_box_issues,
     ),
 }
+
+# SPEC §9: engine rules that honour rotation (no --rotation/--scale) and read the §9 properties.
+ENGINE_RULES = {
+    hdrp.NAME: ("Unity HDRP: oriented box or sphere probes (scale ignored), smoothstep blend "
+                "with per-face distances and weight, importance then volume order, front to "
+                "back until the weights reach 1."),
+    godot.NAME: ("Godot 4.5+ Forward+: oriented scaled boxes, squared per-axis blend, smallest "
+                 "first, each probe adds what exceeds the running maximum."),
+    eevee.NAME: ("Blender EEVEE Next 4.2+: cuboid or ellipsoid on the object matrix, linear "
+                 "falloff, smallest first, the expectation of EEVEE's stochastic single pick."),
+    bevy.NAME: ("Bevy 0.19+: oriented scaled boxes with per-axis falloff, summed; the "
+                "environment takes the rest, or the sum is normalised once it reaches 1."),
+}
+ENGINE_RULE_OBJECTS = {m.RULE.name: m.RULE for m in (hdrp, godot, eevee, bevy)}
+for _engine in ENGINE_RULE_OBJECTS.values():
+    RULES[_engine.name] = Rule(_engine.name, ENGINE_RULES[_engine.name], _engine.select,
+                               _engine.weigh, _engine.explain, _engine.probe_issues)
+
+
+def guide_segments(volume: ProbeVolume, rule: str) -> np.ndarray | None:
+    """World segments (m, 2, 3) drawing the volume an engine rule weighs (None: a urp rule,
+    whose volume is the ProbeVolume's box, or a probe the rule leaves out)."""
+    engine = ENGINE_RULE_OBJECTS.get(rule)
+    record = engine.records([volume])[0] if engine is not None and volume.fields else None
+    return None if record is None else engine_guide_segments(record)
+
+
+def reach_bounds(volume: ProbeVolume) -> tuple[np.ndarray, np.ndarray]:
+    """World AABB of everything a probe can weigh under any rule (for dirty sets)."""
+    lo, hi = volume.world_lo, volume.world_hi
+    for module in (hdrp, godot, eevee, bevy):
+        record = module.RULE.records([volume])[0] if volume.fields is not None else None
+        if record is not None:
+            lo, hi = np.minimum(lo, record.world_lo), np.maximum(hi, record.world_hi)
+    return lo, hi
 
 
 def get_rule(name: str) -> Rule:

@@ -1,0 +1,345 @@
+"""What the SPEC §9 rules share: a probe's frame, local coordinates, order and binding.
+
+Each engine module maps a `ProbeVolume` (its ``fields``, the probe as authored) onto an
+`EngineProbe`: a centre, unit axes (the rows of M normalised), world half-extents for the
+broadphase, an order key and the engine's own parameters. `EngineSet` maps a whole
+`ProbeSet` once (cached on it), orders it and finds a prim's candidates; `engine_rule`
+turns an engine module's mapper and kernel into the registry's ``select`` and ``weigh``.
+Local coordinates of points about every candidate are one matrix product, (n, 3) @ (3, 3k).
+"""
+
+from __future__ import annotations
+
+import functools
+import threading
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..broadphase import ProbeGrid
+from ..choice import Choice, Placement
+from ..probe_fields import ProbeFields
+from ..selection import ProbeSet, same_size
+from ..surface import Surface
+from ..volumes import ProbeVolume, VolumeIssue
+
+# Rows of M whose pairwise |cos| exceeds this are sheared (as core.volumes decides it).
+SHEAR_TOLERANCE = 1e-6
+# The broadphase boxes are padded by this (relative) so that a point on a face stays a candidate.
+_PAD = 1e-9
+
+
+@dataclass(frozen=True, slots=True)
+class Frame:
+    """A probe's transform split as SPEC §9 names it: translation t, axes Rᵢ, scales sᵢ."""
+
+    translation: np.ndarray  # (3,)
+    rows: np.ndarray  # (3, 3) rows of M's 3×3 part (scaled axes)
+    axes: np.ndarray  # (3, 3) Rᵢ, unit rows
+    scale: np.ndarray  # (3,) sᵢ
+    sheared: bool
+
+
+def probe_frame(matrix: np.ndarray) -> Frame:
+    """t, R, s of a 4×4 row-vector matrix; a zero scale or a shear makes it ``sheared``."""
+    rows = matrix[:3, :3]
+    scale = np.linalg.norm(rows, axis=1)
+    if not np.all(scale > 0) or not np.all(np.isfinite(rows)):
+        return Frame(matrix[3, :3], rows, np.eye(3), scale, True)
+    axes = rows / scale[:, None]
+    sheared = float(np.abs(axes @ axes.T - np.eye(3)).max()) > SHEAR_TOLERANCE
+    return Frame(matrix[3, :3].copy(), rows, axes, scale, sheared)
+
+
+@dataclass(frozen=True, slots=True)
+class EngineProbe:
+    """One probe as an engine sees it. ``params`` holds the kernel's own values."""
+
+    path: str
+    centre: np.ndarray  # (3,) world
+    axes: np.ndarray  # (3, 3) unit rows
+    reach: np.ndarray  # (3,) world half-size of its axis-aligned bounds (broadphase)
+    keys: tuple[float, ...]  # order key, ascending; equal within relative 1e-6; path last
+    params: dict = field(default_factory=dict)
+    half: np.ndarray | None = None  # (3,) world half-extents (box) or semi-axes, for guides
+    round: bool = False  # a sphere or ellipsoid (``half`` its semi-axes)
+
+    @property
+    def world_lo(self) -> np.ndarray:
+        return self.centre - self.reach
+
+    @property
+    def world_hi(self) -> np.ndarray:
+        return self.centre + self.reach
+
+
+def box_reach(axes: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """World half-size of the AABB of a box with half-extents ``half`` along ``axes``."""
+    return (np.abs(axes).T @ half) * (1 + _PAD) + _PAD
+
+
+def ellipsoid_reach(axes: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """World half-size of the AABB of an ellipsoid with semi-axes ``half`` along ``axes``."""
+    return np.sqrt(((axes * half[:, None]) ** 2).sum(axis=0)) * (1 + _PAD) + _PAD
+
+
+def local_coordinates(points: np.ndarray, probes: Sequence[EngineProbe]) -> np.ndarray:
+    """qᵢ = (p − c)·Rᵢ for every probe, axis and point: (k, 3, n), one matrix product.
+
+    Points run along the last axis so that the kernels combine the three axes as whole
+    contiguous rows (a reduction over a trailing axis of 3 is several times slower).
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    k = len(probes)
+    axes = np.stack([p.axes for p in probes]).reshape(3 * k, 3)  # row 3j+i is R_i of probe j
+    centres = np.stack([p.centre for p in probes])  # (k, 3)
+    offset = (axes.reshape(k, 3, 3) @ centres[:, :, None]).reshape(3 * k, 1)
+    q = axes @ points.T
+    q -= offset
+    return q.reshape(k, 3, len(points))
+
+
+def min3(x: np.ndarray) -> np.ndarray:
+    """Minimum over axis 1 of a (k, 3, n) array, as two elementwise minima."""
+    return np.minimum(np.minimum(x[:, 0], x[:, 1]), x[:, 2])
+
+
+def max3(x: np.ndarray) -> np.ndarray:
+    """Maximum over axis 1 of a (k, 3, n) array."""
+    return np.maximum(np.maximum(x[:, 0], x[:, 1]), x[:, 2])
+
+
+def norm3(x: np.ndarray) -> np.ndarray:
+    """Length over axis 1 of a (k, 3, n) array."""
+    return np.sqrt(x[:, 0] * x[:, 0] + x[:, 1] * x[:, 1] + x[:, 2] * x[:, 2])
+
+
+def per_axis(probes: Sequence[EngineProbe], name: str) -> np.ndarray:
+    """A (3,) parameter of every probe, shaped (k, 3, 1) to meet (k, 3, n) coordinates."""
+    return stacked(probes, name)[:, :, None]
+
+
+def per_probe(probes: Sequence[EngineProbe], name: str) -> np.ndarray:
+    """A scalar parameter of every probe, shaped (k, 1) to meet (k, n) values."""
+    return stacked(probes, name)[:, None]
+
+
+def stacked(probes: Sequence[EngineProbe], name: str) -> np.ndarray:
+    """One parameter of every probe stacked: (k, …)."""
+    return np.array([p.params[name] for p in probes], dtype=np.float64)
+
+
+def sat(x: np.ndarray) -> np.ndarray:
+    """clamp(x, 0, 1), NaN to 0 (the GPU's saturate)."""
+    return np.fmin(np.fmax(x, 0.0), 1.0)
+
+
+def compare_keys(a: EngineProbe, b: EngineProbe) -> int:
+    """SPEC §9 order: each key ascending (relative 1e-6 counts as equal), then path."""
+    for x, y in zip(a.keys, b.keys, strict=True):
+        if not same_size(x, y):
+            return -1 if x < y else 1
+    return -1 if a.path < b.path else (1 if a.path > b.path else 0)
+
+
+def ties_but_path(a: EngineProbe, b: EngineProbe) -> bool:
+    """Whether two probes are equal on every key but the path (RP010)."""
+    return all(same_size(x, y) for x, y in zip(a.keys, b.keys, strict=True))
+
+
+Mapper = Callable[[ProbeVolume, ProbeFields], "tuple[EngineProbe | None, list[VolumeIssue]]"]
+Kernel = Callable[[np.ndarray, Sequence[EngineProbe]], "tuple[np.ndarray, np.ndarray]"]
+
+
+def mapped(volume: ProbeVolume, name: str, mapper: Mapper):
+    """(EngineProbe | None, its issues) of one probe under one engine, computed once."""
+    if volume.fields is None:
+        raise ValueError(f"{volume.path}: engine rule {name} needs the probe's fields")
+    cache = volume.fields.derived
+    if name not in cache:
+        cache[name] = mapper(volume, volume.fields)
+    return cache[name]
+
+
+class EngineSet:
+    """A stage's probes under one engine: mapped, ordered, with a broadphase grid."""
+
+    def __init__(self, probes: ProbeSet, name: str, mapper: Mapper):
+        self.probes = probes
+        self.mapped = [mapped(v, name, mapper) for v in probes.volumes]
+        self.records: list[EngineProbe | None] = [m[0] for m in self.mapped]
+        self.issues = [issue for m in self.mapped for issue in m[1]]
+        usable = [i for i, r in enumerate(self.records) if r is not None]
+        self.usable = np.array(usable, dtype=np.int64)
+
+        def compare(i: int, j: int) -> int:
+            return compare_keys(self.get(i), self.get(j))
+
+        order = sorted(usable, key=functools.cmp_to_key(compare))
+        self.rank = np.full(len(self.records), len(self.records), dtype=np.int64)
+        self.rank[order] = np.arange(len(order))
+        self.order = tuple(order)
+        lo = np.array([self.get(i).world_lo for i in usable]).reshape(-1, 3)
+        hi = np.array([self.get(i).world_hi for i in usable]).reshape(-1, 3)
+        self._lo, self._hi = lo, hi
+        self._grid = ProbeGrid(lo, hi)
+
+    def get(self, i: int) -> EngineProbe:
+        """The mapped probe ``i`` (one the engine takes part: see ``usable``)."""
+        record = self.records[i]
+        if record is None:
+            raise ValueError(f"{self.probes.volumes[i].path} takes no part in this rule")
+        return record
+
+    def overlapping(self, lo: np.ndarray, hi: np.ndarray) -> list[int]:
+        """Probe indices (into the ProbeSet) whose bounds meet [lo, hi], in the engine's order."""
+        near = self._grid.candidates(lo, hi)
+        plo, phi = (self._lo, self._hi) if near is None else (self._lo[near], self._hi[near])
+        meets = np.all(plo <= hi, axis=1) & np.all(phi >= lo, axis=1)
+        hits = np.flatnonzero(meets) if near is None else near[meets]
+        found = self.usable[hits]
+        return sorted(found.tolist(), key=self.rank.__getitem__)
+
+
+def engine_set(probes: ProbeSet, name: str, mapper: Mapper) -> EngineSet:
+    """The `EngineSet` of ``probes`` under engine ``name``, built once per ProbeSet."""
+    cache = probes.engine_cache
+    if name not in cache:
+        cache[name] = EngineSet(probes, name, mapper)
+    return cache[name]
+
+
+# select() weighs every candidate; weigh() on the same points and the probes it kept would
+# compute the same columns again (a probe weighing 0 everywhere changes no other weight), so
+# select leaves its result here for that one call. Per thread: dask workers may share a process.
+_LAST = threading.local()
+
+
+@dataclass(frozen=True, slots=True)
+class EngineRule:
+    """An engine module's mapper and kernel as the registry's select/weigh/probe_issues."""
+
+    name: str
+    mapper: Mapper
+    kernel: Kernel
+
+    def records(self, volumes: Sequence[ProbeVolume]) -> list[EngineProbe | None]:
+        return [mapped(v, self.name, self.mapper)[0] for v in volumes]
+
+    def weigh(self, points: np.ndarray, volumes: Sequence[ProbeVolume]) -> tuple[np.ndarray, np.ndarray]:
+        """Effective weights (n, k) and sky (n,) of ``volumes`` in slot order; a probe the
+        engine leaves out (sheared, ...) weighs 0."""
+        last = getattr(_LAST, "value", None)
+        if last is not None:
+            _LAST.value = None
+            if last[0] is points and last[1] == self.name and len(last[2]) == len(volumes) \
+                    and all(a is b for a, b in zip(last[2], volumes, strict=True)):
+                return last[3], last[4]
+        records = self.records(volumes)
+        kept = [r for r in records if r is not None]
+        n = len(points)
+        if not kept:
+            return np.zeros((n, len(records))), np.ones(n)
+        if len(kept) == len(records):
+            return self.kernel(np.asarray(points), kept)
+        w, sky = self.kernel(np.asarray(points), kept)
+        full = np.zeros((n, len(records)))
+        full[:, [i for i, r in enumerate(records) if r is not None]] = w
+        return full, sky
+
+    def select(self, surface: Surface, probes: ProbeSet, max_probes: int | None) -> tuple[int, ...]:
+        """SPEC §9 binding: in the rule's order, every probe with a non-zero weight at one of
+        the prim's points; ``max_probes`` keeps the first N (the bake then weighs only them)."""
+        es = engine_set(probes, self.name, self.mapper)
+        candidates = es.overlapping(surface.lo, surface.hi)
+        if not candidates:
+            return ()
+        w, sky = self.kernel(np.asarray(surface.points), [es.get(i) for i in candidates])
+        used = w.max(axis=0) > 0 if len(w) else np.zeros(len(candidates), bool)
+        chosen = [i for i, keep in zip(candidates, used, strict=True) if keep]
+        if max_probes is None or len(chosen) <= max_probes:
+            _LAST.value = (surface.points, self.name, tuple(probes.volumes[i] for i in chosen),
+                           np.ascontiguousarray(w[:, used]), sky)
+        return tuple(chosen[:max_probes])
+
+    def explain(self, surface: Surface, probes: ProbeSet, max_probes: int | None,
+                areas: dict[int, float]) -> Choice:
+        """Every candidate in the rule's order, the key that put it ahead of the next, and
+        why one is not bound (``areas`` is not used: no §9 rule ranks by area)."""
+        es = engine_set(probes, self.name, self.mapper)
+        order = es.overlapping(surface.lo, surface.hi)
+        n = len(surface.points)
+        raw = self.kernel(np.asarray(surface.points), [es.get(i) for i in order])[0] \
+            if order else np.zeros((n, 0))
+        chosen = self.select(surface, probes, max_probes)
+        w, sky = self.weigh(surface.points, [probes.volumes[i] for i in chosen])
+        max_w = {i: float(w[:, s].max(initial=0.0)) for s, i in enumerate(chosen)}
+        placements = []
+        for pos, i in enumerate(order):
+            if pos + 1 < len(order):
+                j = order[pos + 1]
+                key, words = order_reason(self.name, es.get(i), es.get(j))
+                words = f"{words} (ahead of {probes.volumes[j].path})"
+            else:
+                key, words = "-", "last candidate"
+            if i not in chosen:
+                words += ("; no weight at any point" if not raw[:, pos].max(initial=0.0) > 0
+                          else "; beyond --max-probes")
+            placements.append(Placement(i, key, words, max_w.get(i, 0.0)))
+        return Choice(tuple(placements), tuple(chosen), sky, (FILL[self.name],))
+
+    def probe_issues(self, probes: ProbeSet) -> list[VolumeIssue]:
+        """Probes the engine leaves out or reads differently than authored, with why."""
+        return list(engine_set(probes, self.name, self.mapper).issues)
+
+
+# The names of each rule's order keys, in EngineProbe.keys order (the path comes last).
+KEY_NAMES = {"hdrp": ("importance", "volume", "shape"), "godot": ("half-diagonal",),
+             "eevee": ("volume", "centre x", "centre y", "centre z"), "bevy": ()}
+FILL = {
+    "hdrp": "hdrp fills front to back: each probe takes min(w, 1 − H) of what is left "
+            "(w = smoothstep(α)·weight); the sky takes 1 − H",
+    "godot": "godot adds what exceeds the running maximum: w = max(0, b − A); the sky takes 1 − A",
+    "eevee": "eevee picks one probe per sample; the bake writes the expectation, "
+             "max(0, s − the best earlier score), and the world probe (sky) takes 1 − max s",
+    "bevy": "bevy sums its probes (the order only names slots): the environment takes 1 − T "
+            "while T < 0.9999, else every weight is divided by T",
+}
+
+
+def order_reason(rule: str, a: EngineProbe, b: EngineProbe) -> tuple[str, str]:
+    """(key, words) for why ``a`` comes before ``b`` in the rule's order."""
+    names = KEY_NAMES[rule]
+    for i, (name, x, y) in enumerate(zip(names, a.keys, b.keys, strict=True)):
+        if same_size(x, y):
+            continue
+        if name == "importance":
+            words = f"importance {-x:g} > {-y:g}"
+        elif name == "shape":
+            words = "sphere before box"
+        else:
+            words = f"{name} {x:.4g} < {y:.4g}"
+        return name, ("tie on " + ", ".join(names[:i]) + "; " if i else "") + words
+    return "path", ("tie on every key; path" if names else "by path (order-free sum)")
+
+
+GUIDE_RING_SEGMENTS = 48
+
+
+def guide_segments(probe: EngineProbe) -> np.ndarray:
+    """World line segments (m, 2, 3) that draw the volume: a box's 12 edges, or an
+    ellipsoid's three principal rings."""
+    half = probe.half if probe.half is not None else probe.reach
+    if not probe.round:
+        bits = np.array([[(i >> a) & 1 for a in range(3)] for i in range(8)], dtype=np.float64)
+        corners = probe.centre + ((2 * bits - 1) * half) @ probe.axes
+        a, b = np.array([(i, i | bit) for i in range(8) for bit in (1, 2, 4) if not i & bit]).T
+        return np.stack([corners[a], corners[b]], axis=1)
+    theta = np.linspace(0, 2 * np.pi, GUIDE_RING_SEGMENTS + 1)
+    rings = []
+    for u, v in ((0, 1), (1, 2), (0, 2)):
+        ring = (probe.centre + np.outer(np.cos(theta) * half[u], probe.axes[u])
+                + np.outer(np.sin(theta) * half[v], probe.axes[v]))
+        rings.append(np.stack([ring[:-1], ring[1:]], axis=1))
+    return np.concatenate(rings)
