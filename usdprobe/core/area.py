@@ -16,7 +16,8 @@ _MAX_CORNERS = 9
 
 
 def triangle_areas(triangles: np.ndarray) -> np.ndarray:
-    """Areas (m,) of triangles (m, 3, 3)."""
+    """Areas (m,) of triangles (m, 3, 3), in float64 (float32 squares overflow past ~1e19)."""
+    triangles = np.asarray(triangles, dtype=np.float64)
     e1 = triangles[:, 1] - triangles[:, 0]
     e2 = triangles[:, 2] - triangles[:, 0]
     return 0.5 * np.linalg.norm(np.cross(e1, e2), axis=1)
