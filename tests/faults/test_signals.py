@@ -166,16 +166,18 @@ def test_two_concurrent_bakes_to_one_output(scene, tmp_path):
     assert not [p for p in tmp_path.rglob(".*")]
 
 
-def test_an_early_ctrl_c_is_not_lost(scene, tmp_path):
+def test_an_early_ctrl_c_is_not_lost(tmp_path):
     """While Python and USD load (where USD's module loader used to swallow it)."""
-    out = tmp_path / "o.usda"
+    big = grids_scene(tmp_path / "big.usda", meshes=60, side=60)  # bakes for well over 0.6 s
+    out = tmp_path / "out" / "o.usda"
+    out.parent.mkdir()
     for delay in (0.12, 0.18, 0.24, 0.3, 0.4, 0.6):
-        bake = _bake(scene, out)
+        bake = _bake(big, out)
         time.sleep(delay)
         bake.send_signal(signal.SIGINT)
         _, err = bake.communicate(timeout=30)
         assert (bake.returncode, err) == (130, "usdprobe: interrupted\n"), delay
-        assert not out.exists() and not list(tmp_path.iterdir())
+        assert not list(out.parent.iterdir())
 
 
 def test_a_library_import_keeps_the_default_handlers():
