@@ -47,7 +47,8 @@ def test_rp011_never_for_rotation_but_for_scale_under_hdrp(tmp_path):
     path = tmp_path / "turned.usda"
     rp011 = {rule: {p for c, p in findings(path, rule) if c == "RP011"}
              for rule in ("urp", "hdrp", "godot", "eevee", "bevy")}
-    assert rp011["urp"] == {"/World/Turned"}
+    # urp (--scale honor): the rotation, and the scale Unity would ignore (SPEC §7 v2).
+    assert rp011["urp"] == {"/World/Turned", "/World/Scaled"}
     assert rp011["hdrp"] == {"/World/Scaled"}
     assert rp011["godot"] == rp011["eevee"] == rp011["bevy"] == set()
 

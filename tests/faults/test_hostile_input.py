@@ -93,15 +93,13 @@ def test_a_non_finite_blend_distance_is_an_error_and_excluded(tmp_path, capsys, 
     findings = _report(capsys, "validate", str(path))["findings"]
     codes = {f["code"]: f["message"] for f in findings}
     assert "RP003" not in codes
-    assert f"blendDistance {value:g} is {'negative' if value < 0 else 'not a finite number'}" \
-        in codes["RP002"]
+    assert f"blendDistance {value:g} is not a finite number" in codes["RP002"]
     report = _report(capsys, "bake", str(path), "-o", str(tmp_path / "o.usda"))
     assert report["counts"]["probesExcluded"] == 1
     err = capsys.readouterr().err
     assert main(["bake", str(path), "-o", str(tmp_path / "o.usda")]) == 0
     err = capsys.readouterr().err
-    what = "is negative" if value < 0 else "is not a finite number"
-    assert f"probe /World/P: blendDistance {value:g} {what}" in err, err
+    assert f"probe /World/P: blendDistance {value:g} is not a finite number" in err, err
 
 
 def test_time_and_frames_must_be_finite(tmp_path, capsys, huge_points):

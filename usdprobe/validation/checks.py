@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom
 
-from ..core.volumes import ROTATION_MODES
+from ..core.volumes import ROTATION_MODES, SCALE_MODES
 from ..sink.binding import PROBES_REL, RULE, SKY_WEIGHT, WEIGHTS, WEIGHTS_TEXTURE
 from ..source.scene import BINDING_API, PROBE_API, PROBE_FALLBACKS, has_probe_api
 from .findings import ERROR, INFO, INTERNAL_ERROR, WARNING, Finding
@@ -35,18 +35,23 @@ Issue = tuple[str, str]  # (prim or property path, message)
 
 @dataclass(frozen=True, slots=True)
 class CheckOptions:
-    """How to validate: the rotation mode the bake would use and whether to re-bake (RP013)."""
+    """How to validate: the rotation and scale modes the bake would use and whether to
+    re-bake (RP013)."""
 
     rotation: str = "ignore"
     check_bake: bool = False
     rule: str | None = None  # None: the rule a bake recorded on the stage, else urp (SPEC §9)
+    scale: str = "honor"
 
     def __post_init__(self) -> None:
-        if self.rotation not in ROTATION_MODES:
-            from ..errors import UsageError
+        from ..errors import UsageError
 
+        if self.rotation not in ROTATION_MODES:
             raise UsageError(f"unknown rotation mode {self.rotation!r}; "
                              f"available: {', '.join(ROTATION_MODES)}")
+        if self.scale not in SCALE_MODES:
+            raise UsageError(f"unknown scale mode {self.scale!r}; "
+                             f"available: {', '.join(SCALE_MODES)}")
 
 
 def _recorded_rule(bindings: list[Usd.Prim]) -> str | None:
@@ -113,7 +118,8 @@ class StageFacts:
         if self._probes is None:
             from ..source.scene import read_probes
 
-            self._probes = read_probes(self.stage, self.time, self.options.rotation, self.xforms)[0]
+            self._probes = read_probes(self.stage, self.time, self.options.rotation, self.xforms,
+                                       self.options.scale)[0]
         return self._probes
 
     @property
@@ -164,7 +170,7 @@ class StageFacts:
         from ..bake.run import BakeOptions
 
         recorded = stage_recorded_options(self.stage)
-        base = recorded or BakeOptions(rotation=self.options.rotation)
+        base = recorded or BakeOptions(rotation=self.options.rotation, scale=self.options.scale)
         # Texture mode's per-point binding is vertex mode's; the textures are not re-made.
         return dataclasses.replace(base, rule=rule, mode="vertex", jobs=1, executor="process",
                                    scheduler=None, texture_layer=None)
@@ -332,10 +338,14 @@ def blend_distance_not_negative(prim: Usd.Prim, facts: StageFacts) -> Iterator[I
     if blend is None:
         return
     blend = float(blend)
-    if not blend >= 0 or not np.isfinite(blend):
-        what = "is negative" if blend < 0 else "is not a finite number"
+    if not np.isfinite(blend):
         yield (f"{prim.GetPath()}.reflectionProbe:blendDistance",
-               f"blendDistance {blend:g} {what}: the probe takes no part in a bake; use 0 "
+               f"blendDistance {blend:g} is not a finite number: the probe takes no part in a "
+               "bake; use 0 for a hard edge or a positive distance of at most half the smallest "
+               "box side")
+    elif blend < 0:
+        yield (f"{prim.GetPath()}.reflectionProbe:blendDistance",
+               f"blendDistance {blend:g} is negative: the probe takes no part in a bake; use 0 "
                "for a hard edge or a positive distance of at most half the smallest box side")
 
 
@@ -350,10 +360,10 @@ def blend_distance_reaches_full_weight(prim: Usd.Prim, facts: StageFacts) -> Ite
     """
     size = _vector(_typed_value(prim, "reflectionProbe:boxSize", facts.time))
     blend = _typed_value(prim, "reflectionProbe:blendDistance", facts.time)
-    if (size is None or blend is None or not 0 <= float(blend) < np.inf
-            or not np.all(size > 0)):
+    if size is None or blend is None or not 0 <= float(blend) < np.inf or not np.all(size > 0):
         return  # RP001 / RP002 / RP009 report these
-    world = _world_scale(facts, prim) * size
+    # --scale ignore: boxSize is in world units already (as Unity takes it).
+    world = size if facts.options.scale == "ignore" else _world_scale(facts, prim) * size
     if not np.all(world > 0):
         return
     half = float(world.min()) / 2
@@ -370,8 +380,9 @@ def blend_distance_reaches_full_weight(prim: Usd.Prim, facts: StageFacts) -> Ite
 def cubemap_authored(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
     """No cubemap authored.
 
-    ``reflectionProbe:cubemap`` has no fallback: a probe without one still takes weight from
-    the sky in a bake, but a renderer has nothing to show.
+    ``reflectionProbe:cubemap`` has no fallback. usdprobe's bake keeps such a probe (it takes
+    its share of the weights), but Unity 6's Forward+ skips a probe that has no cubemap, and
+    any renderer has nothing to show for it.
     Fix: ``asset reflectionProbe:cubemap = @./cubemaps/room.exr@``.
     """
     attr = prim.GetAttribute("reflectionProbe:cubemap")
@@ -381,7 +392,9 @@ def cubemap_authored(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
     asset, _ = facts.cubemap(prim)
     if asset is None:
         yield (f"{prim.GetPath()}.reflectionProbe:cubemap",
-               "no cubemap is authored: the probe has no environment image; author "
+               "no cubemap is authored: the probe has no environment image; usdprobe still "
+               "bakes it (it takes its share of the weights), but Unity 6's Forward+ skips a "
+               "probe without a cubemap, so the weights would differ there; author "
                "reflectionProbe:cubemap as a lat-long, cross, strip or cube file (SPEC §6)")
 
 
@@ -511,13 +524,17 @@ def probe_order_decided(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
 
 @check("RP011", "RotationIgnored", WARNING, "probe")
 def probe_rotation_honoured(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
-    """Probe rotated or sheared while the rule ignores rotation.
+    """Probe rotated or sheared while the rule ignores rotation, or scaled (Unity ignores that).
 
     With ``--rotation ignore`` (the default, Unity ≤ 6.2) the volume is the world axis-aligned
     box of the scaled size, so a rotation of the probe or a parent is silently dropped; with
-    ``--rotation honor`` a sheared transform still falls back to that.
+    ``--rotation honor`` a sheared transform still falls back to that. With ``--scale honor``
+    (the default, USD's convention) a scale on the probe or a parent scales its box, which
+    Unity never does (its box size and offset are world units): such a scene bakes differently
+    in Unity.
     Fix: remove the rotation (keep translate and scale), or bake and validate with
-    ``--rotation honor``.
+    ``--rotation honor``; remove the scale (put it into boxSize), or bake with ``--scale ignore``
+    to reproduce Unity.
     """
     if not prim.IsA(UsdGeom.Xformable):
         return
@@ -530,6 +547,9 @@ def probe_rotation_honoured(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue
         return
     axes = rows / scale[:, None]
     sheared = np.abs(axes @ axes.T - np.eye(3)).max() > _AXIS_TOLERANCE
+    # A shear lengthens rows too; its own message below says to remove it.
+    if not sheared and facts.options.scale == "honor" and np.abs(scale - 1).max() > _AXIS_TOLERANCE:
+        yield str(prim.GetPath()), _scale_message(prim, facts, scale)
     off_diagonal = np.abs(axes - np.diag(np.diag(axes))).max() > _AXIS_TOLERANCE
     path = str(prim.GetPath())
     if sheared:
@@ -544,6 +564,33 @@ def probe_rotation_honoured(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue
                      "the rotation or validate and bake with --rotation honor")
 
 
+def _scale_message(prim: Usd.Prim, facts: StageFacts, scale: np.ndarray) -> str:
+    """What a scaled probe bakes to here (--scale honor) and in Unity (scale ignored)."""
+    scaled_by = [str(p.GetPath()) for p in _self_and_ancestors(prim)
+                 if np.abs(np.linalg.norm(np.array(UsdGeom.Xformable(p).GetLocalTransformation(
+                     facts.time))[:3, :3], axis=1) - 1).max() > _AXIS_TOLERANCE]
+    size = np.array(prim.GetAttribute("reflectionProbe:boxSize").Get(facts.time) or (10, 10, 10),
+                    dtype=np.float64)
+
+    def vec(v: np.ndarray) -> str:
+        return " × ".join(f"{x:.4g}" for x in v)
+
+    return (f"the probe's world transform is scaled by ({', '.join(f'{s:.4g}' for s in scale)}), "
+            f"from {', '.join(reversed(scaled_by)) or 'its parents'}: this bake (--scale honor) "
+            f"scales its box to {vec(scale * size)} world units, but Unity ignores a probe's scale "
+            f"and would use boxSize {vec(size)} as world units (and boxOffset unscaled); move the "
+            "scale into boxSize, or bake with --scale ignore to reproduce Unity")
+
+
+def _self_and_ancestors(prim: Usd.Prim) -> list[Usd.Prim]:
+    chain = []
+    while prim and not prim.IsPseudoRoot():
+        if prim.IsA(UsdGeom.Xformable):
+            chain.append(prim)
+        prim = prim.GetParent()
+    return chain
+
+
 # --- baked data checks ---------------------------------------------------------------------
 
 
@@ -556,6 +603,29 @@ def _element_count(prim: Usd.Prim, time: Usd.TimeCode) -> int | None:
         points = UsdGeom.PointBased(prim).GetPointsAttr().Get(time)
         return len(points) if points is not None else 0
     return None
+
+
+def _shadowed_instance_root(prim: Usd.Prim) -> str | None:
+    """Why a binding on a prim inside a native instance shadows the instance root's, if it does
+    (the bound root may be an outer one: nested instances are baked through the outermost)."""
+    root = prim.GetParent()
+    while root and not root.IsPseudoRoot() and not (root.IsInstance() and has_binding_api(root)):
+        root = root.GetParent()
+    if not root or root.IsPseudoRoot():
+        return None
+    source = "another prim"
+    for name in (SKY_WEIGHT, WEIGHTS, PROBES_REL):
+        prop = prim.GetProperty(name)
+        stack = prop.GetPropertyStack(Usd.TimeCode.Default()) if prop else []
+        if stack:
+            source = str(stack[0].path.GetPrimPath())
+            break
+    return (f"this prim inside the native instance {root.GetPath()} carries a binding of its own, "
+            f"composed from {source} (an internal reference to a baked prim, or an asset baked on "
+            "its own), which "
+            f"overrides the instance root's constant weights: a renderer shows {source}'s weights "
+            "here, wherever the instance is; re-bake (usdprobe uninstances such instances) or bake "
+            "with --instancing uninstance")
 
 
 def _primvar(prim: Usd.Prim, name: str, time: Usd.TimeCode):
@@ -589,12 +659,18 @@ def binding_well_formed(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
 
     A ``ReflectionProbeBindingAPI`` prim must hold one weight per target per point (``vertex``)
     or one tuple for the whole prim (``constant``), each in [0, 1], never more than 1 with the
-    sky, and target only probes.
+    sky, and target only probes. What composes is checked, prims inside native instances
+    included: a prototype mesh with a binding of its own (composed through an internal
+    reference to a baked prim) overrides its instance root's constant weights.
     Fix: re-bake with ``usdprobe bake``; do not edit baked weights by hand.
     """
     path = str(prim.GetPath())
     if any(True for _ in _property_types(prim, BINDING_API)):
         return  # RP009 reports the wrongly typed property; its values mean nothing
+    if prim.IsInstanceProxy():
+        shadowed = _shadowed_instance_root(prim)
+        if shadowed is not None:
+            yield path, shadowed
     rel = prim.GetRelationship(PROBES_REL)
     targets = list(rel.GetTargets()) if rel else []
     rel_path = f"{path}.{PROBES_REL}"
