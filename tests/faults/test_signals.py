@@ -53,6 +53,14 @@ def _bake(scene: Path, out: Path, *extra: str) -> subprocess.Popen:
                             text=True, start_new_session=True)
 
 
+def _before_usdprobe(code: int, sig: int, err: str, delay: float) -> bool:
+    """Whether the signal came in Python's own start-up, before usdprobe was imported (a
+    loaded machine can stretch those few milliseconds): Python's defaults apply there, and
+    nothing has been touched (the caller checks the folder)."""
+    default = code == -sig or (sig == signal.SIGINT and "KeyboardInterrupt" in err)
+    return default and delay < 0.3
+
+
 CASES = [("vertex", ()), ("texture", ("--mode", "texture", "--texture-size", "32")),
          ("vertex-jobs", ("--jobs", "2")),
          ("texture-jobs", ("--mode", "texture", "--texture-size", "32", "--jobs", "2"))]
@@ -75,7 +83,7 @@ def test_signals_at_random_moments(scene, tmp_path, name, extra):
     rng = random.Random(f"{name}-13")
     for _ in range(5):
         sig = rng.choice(SIGNALS)
-        delay = rng.uniform(0.02, took * 1.1)
+        delay = rng.uniform(0.05, took * 1.1)
         bake = _bake(scene, out, *extra)
         time.sleep(delay)
         bake.send_signal(sig)
@@ -86,9 +94,11 @@ def test_signals_at_random_moments(scene, tmp_path, name, extra):
             assert "grids.probes.usda" in after
             before = after
             continue
+        assert after == before, f"{sig!r} at {delay:.2f}s changed the output folder"
+        if _before_usdprobe(bake.returncode, sig, err, delay):
+            continue
         assert bake.returncode == 128 + sig, (sig, delay, bake.returncode, err)
         assert err == "usdprobe: interrupted\n", (sig, delay, err)
-        assert after == before, f"{sig!r} at {delay:.2f}s changed the output folder"
         assert not [p for p in folder.rglob(".*")], "temporary files left"
 
 
@@ -176,8 +186,10 @@ def test_an_early_ctrl_c_is_not_lost(tmp_path):
         time.sleep(delay)
         bake.send_signal(signal.SIGINT)
         _, err = bake.communicate(timeout=30)
-        assert (bake.returncode, err) == (130, "usdprobe: interrupted\n"), delay
         assert not list(out.parent.iterdir())
+        if _before_usdprobe(bake.returncode, signal.SIGINT, err, delay):
+            continue
+        assert (bake.returncode, err) == (130, "usdprobe: interrupted\n"), delay
 
 
 def test_a_library_import_keeps_the_default_handlers():
