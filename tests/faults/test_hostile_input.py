@@ -68,18 +68,26 @@ def _instancers(path):
             pi.CreateProtoIndicesAttr([0, 0])
         if drop != "prototypes":
             pi.CreatePrototypesRel().SetTargets([proto.GetPath()])
+    for name, positions, indices in [("EmptyPositions", [], [0, 0]),
+                                     ("EmptyProtoIndices", [Gf.Vec3f(0, 0, 0)], [])]:
+        pi = UsdGeom.PointInstancer.Define(stage, f"/World/{name}")
+        pi.CreatePositionsAttr(positions)
+        pi.CreateProtoIndicesAttr(indices)
+        pi.CreatePrototypesRel().SetTargets(["/World/NoPositions/protos/proto1"])
     stage.Save()
     return path
 
 
-@pytest.mark.usd_diagnostics_expected
 def test_point_instancers_missing_their_parts_are_skipped_with_a_reason(tmp_path, capsys):
     path = _instancers(tmp_path / "pi_bad.usda")
     report = _report(capsys, "bake", str(path), "-o", str(tmp_path / "o.usda"))
     skipped = {s["path"]: s["reason"] for s in report["skipped"]}
-    baked = {p["path"] for p in report["prims"]}
-    for name in ("NoPrototypes", "NoProtoIndices", "NoPositions"):
-        assert f"/World/{name}" in skipped.keys() | baked, (name, skipped)
+    for name, missing in [("NoPrototypes", "prototypes"), ("NoProtoIndices", "protoIndices"),
+                          ("NoPositions", "positions")]:
+        assert skipped[f"/World/{name}"] == (f"{missing} not authored: a PointInstancer needs "
+                                             "positions, protoIndices and prototypes")
+    assert skipped["/World/EmptyPositions"].startswith("positions has 0 entries and protoIndices 2")
+    assert skipped["/World/EmptyProtoIndices"].startswith("positions has 1 entries and protoIndices 0")
     assert "internal error" not in capsys.readouterr().err
 
 

@@ -168,10 +168,13 @@ def instancer_placements(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.Xfo
     if missing:  # as Hydra does, such an instancer draws nothing
         raise UnreadablePrimError(f"{' and '.join(missing)} not authored: a PointInstancer needs "
                          "positions, protoIndices and prototypes")
+    positions = len(instancer.GetPositionsAttr().Get(time))
+    indices = len(instancer.GetProtoIndicesAttr().Get(time))
+    if positions != indices:  # (checked here, before USD warns about it)
+        raise UnreadablePrimError(f"positions has {positions} entries and protoIndices {indices}; "
+                                  "a PointInstancer needs one of each per instance")
     world = np.array(xforms.GetLocalToWorldTransform(prim))
     matrices, proto_indices, shown = instance_matrices(instancer, time, world)
-    if len(proto_indices) != len(matrices):
-        raise UnreadablePrimError(f"{len(proto_indices)} protoIndices for {len(matrices)} instances")
     stage = prim.GetStage()
     targets = instancer.GetPrototypesRel().GetForwardedTargets()
     parts = [prototypes.parts(stage.GetPrimAtPath(t)) for t in targets]
