@@ -370,9 +370,10 @@ _SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 def _interrupted(signum: int, _frame=None) -> None:
     """End the process for a signal: workers stopped, temporaries removed, one line, 128 + N.
 
-    It ends the process itself rather than raise, because USD's module loader swallows an
-    exception raised inside it (a Ctrl-C there would be lost). Once the output is in place
-    (`committed`) the bake is done, and the signal is ignored.
+    The command ends the process itself rather than raise, because USD's module loader
+    swallows an exception raised inside it (a Ctrl-C there would be lost); ``main`` called
+    from another program raises KeyboardInterrupt instead, once cleaned up. Once the output
+    is in place (`committed`) the bake is done, and the signal is ignored.
     """
     # Only modules already imported can hold workers or temporaries (and one may be half
     # imported when the signal comes).
@@ -387,11 +388,15 @@ def _interrupted(signum: int, _frame=None) -> None:
     discard_pending = getattr(layers, "discard_pending", None)
     if discard_pending:
         discard_pending()
+    from .. import _early
+
     try:
         os.write(2, b"\nusdprobe: interrupted\n" if getattr(sys.stderr, "isatty", lambda: False)()
                  else b"usdprobe: interrupted\n")
     finally:
-        os._exit(128 + signum)
+        if _early.is_command():
+            os._exit(128 + signum)
+    raise KeyboardInterrupt  # main() called by a host program: the host decides
 
 
 def _catch_signals() -> dict:
