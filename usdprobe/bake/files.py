@@ -76,6 +76,8 @@ def bake_file(input: str, output: str | None = None, *, in_place: bool = False,
         for baked in report.baked:
             if baked.texture and "asset" in baked.texture:
                 baked.texture["asset"] = baked.texture["asset"].replace(old, new)
+            if baked.texture and "assets" in baked.texture:
+                baked.texture["assets"] = [a.replace(old, new) for a in baked.texture["assets"]]
     report.input = input
     report.output = input if in_place else output
     return report

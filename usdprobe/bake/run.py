@@ -28,6 +28,7 @@ from ..source.instances import PrototypeCache, shadowed_instances
 from ..source.items import Frame, ItemGeometry, read_frames, read_item
 from ..source.kinds import BakeItem, ItemKind
 from ..source.scene import EmptyPoints, bake_time, composition_problems, items_at, renderable_prims
+from ..tokens import PRIMVAR_LAYOUTS
 from .fingerprints import Fingerprints, ItemPrint, item_print, options_digest, probe_prints
 from .report import BakedPrim, BakeReport, Note
 from .texture import DEFAULT_PADDING, DEFAULT_UV, check_uv_name
@@ -70,9 +71,13 @@ class BakeOptions:
     # Gather the fingerprints `--incremental` needs in the same pass (report.fingerprints);
     # not part of the result, so not part of `options_digest`.
     fingerprints: bool = False
+    primvars: str = "packed"  # PRIMVAR_LAYOUTS: packed weights, one primvar per slot, or both
 
     def validate(self) -> None:
         get_rule(self.rule)
+        if self.primvars not in PRIMVAR_LAYOUTS:
+            raise UsageError(f"unknown primvar layout {self.primvars!r}; available: "
+                             f"{', '.join(PRIMVAR_LAYOUTS)}")
         if self.mode not in MODES:
             raise UsageError(f"unknown mode {self.mode!r}; available: {', '.join(MODES)}")
         if self.mode == "texture":
@@ -230,8 +235,8 @@ class _Bake:
         times = [self.layer_time(f.code.GetValue()) for f in self.frames] if timed else [None]
         texture = per_frame[0][3]
         binding = merge_frames(item.path, self.rule.name, times, [w[:3] for w in per_frame])
-        if texture:
-            binding = dataclasses.replace(binding, texture=texture["asset"])
+        binding = dataclasses.replace(binding, layout=self.options.primvars,
+                                      textures=tuple(texture.get("assets", ())) if texture else ())
         fingerprint = item_print(item, geometries) if self.options.fingerprints else None
         return ItemResult(item.kind, binding, texture, fingerprint)
 
@@ -247,6 +252,9 @@ class _Bake:
                     self.prints[result.binding.path] = result.fingerprint
                 binding = result.binding
                 interpolation = write_binding(self.stage, binding)
+                if result.texture and "perPoint" in result.texture:
+                    self.report.notes.append(f"{binding.path}: texture mode: "
+                                             f"{result.texture['perPoint']}; per-point weights instead")
                 self.report.baked.append(BakedPrim(binding.path, result.kind,
                                                    max(len(v[2]) for v in binding.values),
                                                    binding.probes,
@@ -425,16 +433,20 @@ class _Textures:
         self.layer = layer
 
     def bake(self, prim, frame: Frame, surface: Surface, arrays, volumes, rule: Rule) -> dict:
-        from ..sink.texture_file import texture_asset_path, texture_path, write_weights_exr
+        from ..sink.texture_file import pack_channels, write_weights_textures
         from .texture import bake_texture  # OpenImageIO loads only for texture bakes
 
         o = self.options
-        result = bake_texture(prim, frame.code, surface.points, arrays.corners(),
-                              surface.triangles, volumes, rule, o.texture_size, o.padding, o.uv)
+        try:
+            result = bake_texture(prim, frame.code, surface.points, arrays.corners(),
+                                  surface.triangles, volumes, rule, o.texture_size, o.padding, o.uv)
+        except UnreadablePrimError as exc:  # SPEC §5 v2: no usable UV set: per-point instead
+            return {"perPoint": str(exc)}
         path = str(prim.GetPath())
-        folder = o.texture_folder
-        write_weights_exr(texture_path(self.layer, path, folder), result.channels, result.names)
-        return {"asset": texture_asset_path(self.layer, path, folder), **result.report}
+        assets = write_weights_textures(self.layer, path, result.channels, result.names,
+                                        o.texture_folder)
+        return {"asset": assets[0], "assets": assets,
+                "channels": [list(held) for _, held in pack_channels(result.names)], **result.report}
 
 
 def _weigh(surface: Surface, rule: Rule, probes: ProbeSet, max_probes: int | None):

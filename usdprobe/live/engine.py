@@ -32,11 +32,13 @@ from ..bake.incremental import DirtySet, compute_dirty
 from ..bake.report import BakeReport
 from ..bake.run import BakeOptions, bake_stage, uninstance_shadowed
 from ..errors import UsageError
-from ..sink.carry import BINDING_PROPERTIES, clear_binding
+from ..sink.binding import BINDING_PROPERTIES
+from ..sink.carry import clear_binding
 from ..source.instances import shadowed_instances
 from ..source.items import read_frames
 from ..source.kinds import BakeItem
 from ..source.scene import has_probe_api, renderable_prims
+from ..tokens import is_binding_property
 
 HISTORY = 64  # refreshes kept in LiveBake.history
 
@@ -315,7 +317,7 @@ def _matters(name: str, options: BakeOptions) -> bool:
     """Whether an edit of the property ``name`` can change a binding."""
     if name == "reflectionProbe:intensity" and options.rule == "godot":
         return True  # SPEC §9: godot skips a probe whose intensity is ≤ 0
-    if name in _IGNORED_PROPERTIES or name.startswith(_IGNORED_PREFIXES):
+    if name in _IGNORED_PROPERTIES or name.startswith(_IGNORED_PREFIXES) or is_binding_property(name):
         return False
     if name.startswith("primvars:") and not name.startswith("primvars:skel:"):
         uv = f"primvars:{options.uv}"

@@ -35,11 +35,12 @@ from ..core.area import area_weighted_mean
 from ..core.rules import guide_segments
 from ..core.volumes import ProbeVolume
 from ..errors import UnreadablePrimError
+from ..source.binding_reader import binding_targets, read_binding
 from ..source.cubemap import CubemapError, cubemap_asset, read_cubemap
 from ..source.items import Frame, ItemGeometry, read_frame, read_item
 from ..source.kinds import ItemKind
 from ..source.scene import bake_time, renderable_prims
-from ..tokens import BINDING_API, PROBES_REL, SKY_WEIGHT, WEIGHTS
+from ..tokens import BINDING_API
 from .colourspaces import DEFAULT_RENDERING_SPACE, convert_rgb, is_known_space
 from .palette import probe_palette, sky_grey
 from .picture import PictureBox, PictureMesh, render_picture
@@ -123,16 +124,12 @@ def vertex_normals(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
 
 
 def _binding(prim: Usd.Prim) -> tuple[list[str], np.ndarray | None, np.ndarray]:
-    """(probe paths, weights (rows, k) or None, sky (rows,)) as authored on ``prim``."""
-    rel = prim.GetRelationship(PROBES_REL)
-    targets = [str(t) for t in rel.GetForwardedTargets()] if rel else []
-    sky_attr = prim.GetAttribute(SKY_WEIGHT)
-    sky = np.asarray(sky_attr.Get() if sky_attr and sky_attr.HasValue() else [1.0], dtype=np.float64)
-    weights_attr = prim.GetAttribute(WEIGHTS)
-    if not targets or not (weights_attr and weights_attr.HasValue()):
-        return targets, None, sky
-    weights = np.asarray(weights_attr.Get(), dtype=np.float64).reshape(-1, len(targets))
-    return targets, weights, sky
+    """(probe paths, weights (rows, k) or None, sky (rows,)) as authored on ``prim``, in any
+    primvar layout (a binding that cannot be read shows as sky)."""
+    stored = read_binding(prim)
+    if stored is None:
+        return list(binding_targets(prim)), None, np.ones(1)
+    return list(stored.targets), stored.weights if stored.targets else None, stored.sky
 
 
 class _Colourer:
@@ -292,9 +289,8 @@ def _author_guide(stage: Usd.Stage, volume: ProbeVolume, colour: np.ndarray, spa
     curves.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(points.astype(np.float32)))
     curves.CreateWidthsAttr(Vt.FloatArray([GUIDE_WIDTH]))
     curves.SetWidthsInterpolation(UsdGeom.Tokens.constant)
-    half = GUIDE_WIDTH / 2
-    curves.CreateExtentAttr(Vt.Vec3fArray.FromNumpy(
-        np.array([points.min(axis=0) - half, points.max(axis=0) + half], dtype=np.float32)))
+    # The extent validators compute (UsdGeom's own plugin, widths included), to the last ulp.
+    curves.CreateExtentAttr(UsdGeom.Boundable.ComputeExtentFromPlugins(curves, Usd.TimeCode.Default()))
     curves.CreatePurposeAttr(UsdGeom.Tokens.guide)
     _author_display_color(curves.GetPrim(), colour[None], UsdGeom.Tokens.constant, space)
     return str(curves.GetPath())
