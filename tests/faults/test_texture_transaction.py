@@ -85,9 +85,8 @@ def test_a_killed_bakes_staging_folder_is_removed_by_the_next(scene, tmp_path):
                              "--mode", "texture", "--texture-size", "64", "--quiet"])
     deadline = time.time() + 20
     while not [p for p in _folders(out) if p.startswith(".")] and time.time() < deadline:
-        time.sleep(0.02)
-    time.sleep(0.3)
-    os.kill(bake.pid, signal.SIGKILL)
+        time.sleep(0.005)
+    os.kill(bake.pid, signal.SIGKILL)  # the staging folder exists before the bake starts
     bake.wait()
     assert [p for p in _folders(out) if p.startswith(".")], "the killed bake left no staging"
     assert main(["bake", str(scene), "-o", str(out), *TEXTURE]) == 0

@@ -143,26 +143,25 @@ _POOLS: list = []  # the process pools running now (`stop_workers`)
 
 
 def stop_workers() -> None:
-    """Kill the workers of every running pool (a signal handler ends the bake)."""
-    if not _POOLS:
-        return
-    from multiprocessing import forkserver
-
-    server = getattr(forkserver._forkserver, "_forkserver_pid", None)
+    """Kill this process's workers and fork server, and unlink the pools' semaphores (a
+    signal handler ends the bake). Safe at any moment, a pool half made or half shut down
+    included."""
+    forkserver = sys.modules.get("multiprocessing.forkserver")
+    server = getattr(getattr(forkserver, "_forkserver", None), "_forkserver_pid", None)
     if server:  # first, so that no worker is half started (its children die with it)
         with contextlib.suppress(OSError):
             os.kill(server, signal.SIGKILL)
     for pool in list(_POOLS):
-        for process in list(getattr(pool, "_processes", {}).values()):
+        for process in list((getattr(pool, "_processes", None) or {}).values()):
             if process.is_alive():
                 process.kill()
-        for process in list(getattr(pool, "_processes", {}).values()):
+        for process in list((getattr(pool, "_processes", None) or {}).values()):
             process.join(1)
     # The pools' semaphores are named and unlinked by finalizers: run them, or the
     # resource tracker reports them as leaked.
-    import multiprocessing.util
-
-    multiprocessing.util._run_finalizers(0)  # type: ignore[attr-defined]
+    util = sys.modules.get("multiprocessing.util")
+    if util is not None:
+        util._run_finalizers(0)
 
 
 def _process_pool(source: StageSource, options: BakeOptions, work: list[list[tuple[str, str]]]):
@@ -174,14 +173,15 @@ def _process_pool(source: StageSource, options: BakeOptions, work: list[list[tup
     # die with their parent, so a killed bake leaves no process behind.
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload(["usdprobe.bake.executors"])
-    with ProcessPoolExecutor(max_workers=options.jobs, mp_context=context) as pool:
-        _POOLS.append(pool)
-        try:
+    pool = ProcessPoolExecutor(max_workers=options.jobs, mp_context=context)
+    _POOLS.append(pool)  # until it has shut down: `stop_workers` may be called at any moment
+    try:
+        with pool:
             futures = [pool.submit(compute_shard, source, options, shard) for shard in work]
             for future in futures:  # in submission order: the output is written in stage order
                 yield future.result()
-        finally:
-            _POOLS.remove(pool)
+    finally:
+        _POOLS.remove(pool)
 
 
 def _dask(source: StageSource, options: BakeOptions, work: list[list[tuple[str, str]]]):

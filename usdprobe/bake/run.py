@@ -438,7 +438,7 @@ class _Textures:
 
         o = self.options
         try:
-            result = bake_texture(prim, frame.code, surface.points, arrays.corners(),
+            result = bake_texture(prim, frame.code, surface.points, arrays.corners,
                                   surface.triangles, volumes, rule, o.texture_size, o.padding, o.uv)
         except UnreadablePrimError as exc:  # SPEC §5 v2: no usable UV set: per-point instead
             return {"perPoint": str(exc)}

@@ -16,45 +16,295 @@ _MAX_CORNERS = 9
 
 
 def triangle_areas(triangles: np.ndarray) -> np.ndarray:
-    """Areas (m,) of triangles (m, 3, 3), in float64 (float32 squares overflow past ~1e19)."""
-    triangles = np.asarray(triangles, dtype=np.float64)
-    e1 = triangles[:, 1] - triangles[:, 0]
-    e2 = triangles[:, 2] - triangles[:, 0]
-    return 0.5 * np.linalg.norm(np.cross(e1, e2), axis=1)
+    """Areas (m,) of triangles (m, 3, 3): ½ |(b − a) × (c − a)|.
+
+    Written out per coordinate (about twice as fast as ``np.cross`` and ``np.linalg.norm``
+    on (m, 3) rows) and summed in their order, ``(x² + y²) + z²``, so the values are those
+    of ``0.5 * np.linalg.norm(np.cross(e1, e2), axis=1)`` bit for bit (a test holds them
+    equal).
+    """
+    t = np.asarray(triangles, dtype=np.float64)  # float32 squares overflow past ~1e19
+    ax, ay, az = t[:, 0, 0], t[:, 0, 1], t[:, 0, 2]
+    ux, uy, uz = t[:, 1, 0] - ax, t[:, 1, 1] - ay, t[:, 1, 2] - az
+    vx, vy, vz = t[:, 2, 0] - ax, t[:, 2, 1] - ay, t[:, 2, 2] - az
+    x = uy * vz - uz * vy
+    y = uz * vx - ux * vz
+    z = ux * vy - uy * vx
+    x *= x
+    y *= y
+    z *= z
+    x += y
+    x += z
+    np.sqrt(x, out=x)
+    x *= 0.5
+    return x
 
 
 def _polygon_areas(corners: np.ndarray, counts: np.ndarray) -> np.ndarray:
     """Areas of planar convex polygons stored as padded rows (k, V, 3) with counts (k,)."""
+    # np.cross and np.linalg.norm written out, in their order of operations (bit for bit).
     v0 = corners[:, :1]
-    fan = np.cross(corners[:, 1:-1] - v0, corners[:, 2:] - v0)  # (k, V-2, 3)
+    u, v = corners[:, 1:-1] - v0, corners[:, 2:] - v0  # (k, V-2, 3)
     used = np.arange(1, corners.shape[1] - 1)[None, :] < (counts[:, None] - 1)
-    return 0.5 * np.linalg.norm((fan * used[..., None]).sum(axis=1), axis=1)
+    x = (u[..., 1] * v[..., 2] - u[..., 2] * v[..., 1]) * used
+    y = (u[..., 2] * v[..., 0] - u[..., 0] * v[..., 2]) * used
+    z = (u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]) * used
+    x, y, z = x.sum(axis=1), y.sum(axis=1), z.sum(axis=1)
+    return 0.5 * np.sqrt((x * x + y * y) + z * z)
 
 
-def _clip_plane(corners: np.ndarray, counts: np.ndarray, axis: int, bound: float,
+def _clip_plane(corners: np.ndarray, counts: np.ndarray, axis: int, bound: np.ndarray,
                 keep_below: bool) -> tuple[np.ndarray, np.ndarray]:
-    """Clip padded polygons to the half space x[axis] ≤ bound (or ≥ bound)."""
+    """Clip padded polygons (k, w, 3) to the half space x[axis] ≤ bound (or ≥ bound), one
+    bound (k,) per polygon (rows may belong to different boxes); (k, w', 3) out.
+
+    The corners kept are the polygon's own inside corners and the edge crossings, in edge
+    order, at most `_MAX_CORNERS`; slots past a row's count hold finite filler.
+    """
     k, width, _ = corners.shape
-    idx = np.arange(width)[None, :]
-    valid = idx < counts[:, None]
-    nxt = np.where(idx + 1 < counts[:, None], idx + 1, 0)
-    cur = corners
-    nex = np.take_along_axis(corners, nxt[..., None], axis=1)
-    s_cur = cur[..., axis] - bound
-    s_nex = nex[..., axis] - bound
+    if (counts == width).all():  # the usual case: every row full, the next corner a roll
+        valid = None
+        nex = np.roll(corners, -1, axis=1)
+    else:
+        idx = np.arange(width)[None, :]
+        valid = idx < counts[:, None]
+        nxt = np.where(idx + 1 < counts[:, None], idx + 1, 0)
+        nex = np.take_along_axis(corners, nxt[..., None], axis=1)
+    s_cur = corners[..., axis] - bound[:, None]
+    s_nex = nex[..., axis] - bound[:, None]
     if not keep_below:
         s_cur, s_nex = -s_cur, -s_nex
     in_cur = s_cur <= 0
-    in_nex = s_nex <= 0
-    crossing = valid & (in_cur != in_nex)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(crossing, s_cur / (s_cur - s_nex), 0.0)
-    hit = cur + t[..., None] * (nex - cur)
-    emit = np.stack([cur, hit], axis=2).reshape(k, 2 * width, 3)
-    mask = np.stack([valid & in_cur, crossing], axis=2).reshape(k, 2 * width)
-    order = np.argsort(~mask, axis=1, kind="stable")[:, :_MAX_CORNERS]
-    out = np.take_along_axis(emit, order[..., None], axis=1)
-    return out, np.minimum(mask.sum(axis=1), _MAX_CORNERS)
+    crossing = in_cur != (s_nex <= 0)
+    kept_cur = in_cur
+    if valid is not None:
+        crossing &= valid
+        kept_cur = in_cur & valid
+    # Corner i emits itself (if inside) then its edge's crossing (if any): slots 2i, 2i + 1.
+    mask = np.empty((k, 2 * width), dtype=bool)
+    mask[:, 0::2] = kept_cur
+    mask[:, 1::2] = crossing
+    place = np.cumsum(mask, axis=1) - 1
+    mask &= place < _MAX_CORNERS
+    new_counts = np.count_nonzero(mask, axis=1)
+    out = np.zeros((k, max(int(new_counts.max(initial=0)), 1), 3))
+    rows, slots = np.nonzero(mask[:, 0::2])
+    out[rows, place[:, 0::2][rows, slots]] = corners[rows, slots]
+    rows, slots = np.nonzero(mask[:, 1::2])
+    if len(rows):
+        sc, sn = s_cur[rows, slots], s_nex[rows, slots]
+        t = sc / (sc - sn)
+        cur = corners[rows, slots]
+        out[rows, place[:, 1::2][rows, slots]] = cur + t[:, None] * (nex[rows, slots] - cur)
+    return out, new_counts
+
+
+# Straddling (box, triangle) pairs clipped per numpy pass: bounds the (k, 18, 3) temporaries.
+_CLIP_CHUNK = 1 << 14
+
+
+def _clipped_areas(polygons: np.ndarray, lo: np.ndarray, hi: np.ndarray, planes: np.ndarray):
+    """(areas (k,), kept (k,)) of triangles (k, 3, 3) clipped to their own boxes [lo, hi]
+    (k, 3) each; ``kept``: the clipped polygon has three corners or more.
+
+    ``planes`` (k, 6) says which of a row's box planes (x ≤ hi, x ≥ lo, y ≤ …, in clipping
+    order) must be clipped against: a plane the prim's bounds lie well inside of leaves
+    every polygon as it is, so its rows skip it.
+    """
+    areas = np.zeros(len(polygons))
+    kept = np.zeros(len(polygons), dtype=bool)
+    for first in range(0, len(polygons), _CLIP_CHUNK):
+        rows = slice(first, first + _CLIP_CHUNK)
+        corners = np.zeros((len(polygons[rows]), _MAX_CORNERS, 3))
+        corners[:, :3] = polygons[rows]
+        counts = np.full(len(corners), 3)
+        bounds = (hi[rows], lo[rows])
+        for plane in range(6):
+            axis, below = plane // 2, plane % 2 == 0
+            sel = np.flatnonzero(planes[rows, plane])
+            if not len(sel):
+                continue
+            width = int(counts[sel].max(initial=1)) or 1
+            clipped, clipped_counts = _clip_plane(corners[sel, :width], counts[sel], axis,
+                                                  bounds[plane % 2][sel, axis], below)
+            corners[sel, :clipped.shape[1]] = clipped
+            counts[sel] = clipped_counts
+        # Slots past the widest polygon add exact zeros to its fan sum: leave them out.
+        width = max(int(counts.max(initial=0)), 3)
+        areas[rows] = _polygon_areas(corners[:, :width], counts)
+        kept[rows] = counts >= 3
+    return areas, kept
+
+
+WHOLE, PART, NONE = "whole", "part", "none"
+
+
+def containment(volume: ProbeVolume, lo: np.ndarray, hi: np.ndarray) -> str:
+    """Whether an axis-aligned probe box holds every point within the bounds [lo, hi]
+    (``WHOLE``: the area inside is the total area), none of them (``NONE``: 0), or must be
+    clipped (``PART``). Oriented boxes are always ``PART``: their exact area is computed in
+    the box frame, whose rounding a shortcut would not reproduce."""
+    if not volume.aligned or not (np.isfinite(lo).all() and np.isfinite(hi).all()):
+        return PART
+    if np.all(lo >= volume.lo) and np.all(hi <= volume.hi):
+        return WHOLE
+    if np.any(hi < volume.lo) or np.any(lo > volume.hi):
+        return NONE
+    return PART
+
+
+# A box plane is skipped in clipping when the bounds lie inside it by more than this
+# (relative to the coordinates' magnitude): far beyond the rounding of a clipped corner
+# (≈ 1e-16), so skipping it cannot change a corner the plane would have kept.
+_PLANE_MARGIN = 1e-9
+
+
+def corner_columns(triangles: np.ndarray) -> np.ndarray:
+    """World triangles (m, 3, 3) as (3, 3, m) float64: [coordinate, corner] rows, each
+    contiguous (the layout `areas_inside_boxes` computes in)."""
+    tris = np.asarray(triangles, dtype=np.float64).reshape(-1, 3, 3)
+    return np.ascontiguousarray(tris.transpose(2, 1, 0))
+
+
+def _column_areas(c: np.ndarray) -> np.ndarray:
+    """`triangle_areas` of triangles given as corner columns (3, 3, m), bit for bit."""
+    ax, ay, az = c[0, 0], c[1, 0], c[2, 0]
+    ux, uy, uz = c[0, 1] - ax, c[1, 1] - ay, c[2, 1] - az
+    vx, vy, vz = c[0, 2] - ax, c[1, 2] - ay, c[2, 2] - az
+    x = uy * vz - uz * vy
+    y = uz * vx - ux * vz
+    z = ux * vy - uy * vx
+    x *= x
+    y *= y
+    z *= z
+    x += y
+    x += z
+    np.sqrt(x, out=x)
+    x *= 0.5
+    return x
+
+
+class BoxAreas:
+    """The area of one triangle soup inside each of several boxes, in two steps.
+
+    Building it classifies the triangles against every box (aligned boxes only on the faces
+    that cut the soup's bounds) and gives each box cheap bounds: ``lower`` is the area of
+    the triangles wholly inside, ``upper`` adds the whole area of the straddling ones.
+    `exact` then clips the straddling triangles of the boxes asked for, all in one batch,
+    and gives `area_inside_box`'s numbers bit for bit. Callers that only need to know the
+    largest areas clip only the boxes whose bounds could put them there.
+    """
+
+    def __init__(self, columns: np.ndarray, volumes):
+        c = np.asarray(columns, dtype=np.float64)
+        self.volumes = list(volumes)
+        n = len(self.volumes)
+        self.lower = [0.0] * n
+        self.upper = [0.0] * n
+        # box → (its straddling triangles (k, 3, 3) in its frame, the planes to clip against)
+        self._pieces: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        if c.size == 0 or not n:
+            return
+        m = c.shape[2]
+        every_plane = np.ones(6, dtype=bool)
+        aligned = [b for b, v in enumerate(self.volumes) if v.aligned]
+        if aligned:  # the world is their frame: per-coordinate bounds of every triangle, once
+            # NaN propagates through minimum/maximum: finite bounds mean finite triangles.
+            tmin = [np.minimum(np.minimum(c[a, 0], c[a, 1]), c[a, 2]) for a in range(3)]
+            tmax = [np.maximum(np.maximum(c[a, 0], c[a, 1]), c[a, 2]) for a in range(3)]
+            soup_lo = np.array([tmin[a].min() for a in range(3)])
+            soup_hi = np.array([tmax[a].max() for a in range(3)])
+            all_finite = bool(np.isfinite(soup_lo).all() and np.isfinite(soup_hi).all())
+            finite: np.ndarray = np.asarray(np.isfinite(c).all(axis=(0, 1))) if not all_finite \
+                else np.ones(m, bool)
+            areas = _column_areas(c)  # per triangle, the same value whatever the batch
+            for box in aligned:
+                lo, hi = self.volumes[box].lo, self.volumes[box].hi
+                cut_lo: list[int]
+                cut_hi: list[int]
+                if not all_finite:  # the general test, coordinate by coordinate
+                    cut_lo = cut_hi = [0, 1, 2]
+                    inside = finite.copy()
+                    outside = ~finite
+                else:  # only the faces that cut the bounds can fail a triangle
+                    cut_lo = [a for a in range(3) if soup_lo[a] < lo[a]]
+                    cut_hi = [a for a in range(3) if soup_hi[a] > hi[a]]
+                    if not (cut_lo or cut_hi):  # every triangle inside, none to clip
+                        self.lower[box] = self.upper[box] = float(areas.sum())
+                        continue
+                    inside = np.ones(m, dtype=bool)
+                    outside = np.zeros(m, dtype=bool)
+                for a in cut_lo:
+                    inside &= tmin[a] >= lo[a]
+                    outside |= tmax[a] < lo[a]
+                for a in cut_hi:
+                    inside &= tmax[a] <= hi[a]
+                    outside |= tmin[a] > hi[a]
+                # The same sequence summed as this box alone would sum: identical rounding.
+                self.lower[box] = self.upper[box] = float(areas[inside].sum())
+                straddle = np.flatnonzero(~outside & ~inside)
+                if not len(straddle):
+                    continue
+                planes = every_plane
+                if all_finite:
+                    scale = 1.0 + np.maximum(np.maximum(np.abs(lo), np.abs(hi)),
+                                             np.maximum(np.abs(soup_lo), np.abs(soup_hi)))
+                    near = _PLANE_MARGIN * scale
+                    planes = np.empty(6, dtype=bool)
+                    planes[0::2] = soup_hi > hi - near
+                    planes[1::2] = soup_lo < lo + near
+                self.upper[box] += float(areas[straddle].sum())
+                self._pieces[box] = (c[:, :, straddle].transpose(2, 1, 0), planes)
+        for box, volume in enumerate(self.volumes):
+            if volume.aligned:
+                continue
+            local = volume.to_frame(c.transpose(2, 1, 0).reshape(-1, 3)).reshape(-1, 3, 3)
+            lo, hi = volume.lo, volume.hi
+            # A rotated frame puts points that lie on a face at ±1e-16 of it: snap them onto
+            # the face, so that the closed box holds them as it does for aligned boxes.
+            eps = 1e-9 * float(np.max(hi - lo))
+            local = np.where(np.abs(local - hi) <= eps, hi, local)
+            local = np.where(np.abs(local - lo) <= eps, lo, local)
+            tmin, tmax = local.min(axis=1), local.max(axis=1)
+            finite = np.isfinite(local).all(axis=(1, 2))
+            outside = ~finite | np.any(tmax < lo, axis=1) | np.any(tmin > hi, axis=1)
+            inside = finite & np.all(tmin >= lo, axis=1) & np.all(tmax <= hi, axis=1)
+            self.lower[box] = self.upper[box] = float(triangle_areas(local[inside]).sum())
+            straddle = ~outside & ~inside
+            if straddle.any():
+                self.upper[box] += float(triangle_areas(local[straddle]).sum())
+                self._pieces[box] = (local[straddle], every_plane)
+
+    def exact(self, boxes) -> list[float]:
+        """The exact areas inside ``boxes`` (indices into the volumes)."""
+        boxes = list(boxes)
+        pending = [b for b in boxes if b in self._pieces]
+        totals = {b: self.lower[b] for b in boxes}
+        if pending:  # every box's straddling triangles clipped in one batch
+            rows = [self._pieces[b][0] for b in pending]
+
+            def stacked(per_box):
+                return np.concatenate([np.broadcast_to(per_box(b), (len(r), *np.shape(per_box(b))))
+                                       for b, r in zip(pending, rows, strict=True)])
+
+            clipped, kept = _clipped_areas(np.concatenate(rows),
+                                           stacked(lambda b: self.volumes[b].lo),
+                                           stacked(lambda b: self.volumes[b].hi),
+                                           stacked(lambda b: self._pieces[b][1]))
+            start = 0
+            for box, r in zip(pending, rows, strict=True):
+                end = start + len(r)
+                # The box's rows alone, in triangle order, as when clipped alone.
+                totals[box] += float(clipped[start:end][kept[start:end]].sum())
+                start = end
+        return [totals[b] for b in boxes]
+
+
+def areas_inside_boxes(columns: np.ndarray, volumes) -> list[float]:
+    """`area_inside_box` for several boxes at once, bit for bit, from the triangles'
+    `corner_columns` (3, 3, m); the straddling triangles of all boxes clipped in one batch."""
+    areas = BoxAreas(columns, volumes)
+    return areas.exact(range(len(areas.volumes)))
 
 
 def area_inside_box(triangles: np.ndarray, volume: ProbeVolume) -> float:
@@ -62,32 +312,7 @@ def area_inside_box(triangles: np.ndarray, volume: ProbeVolume) -> float:
 
     Degenerate policy: zero-area and NaN triangles contribute 0; an empty soup gives 0.
     """
-    tris = np.asarray(triangles, dtype=np.float64)
-    if tris.size == 0:
-        return 0.0
-    local = volume.to_frame(tris.reshape(-1, 3)).reshape(-1, 3, 3)
-    lo, hi = volume.lo, volume.hi
-    if not volume.aligned:
-        # A rotated frame puts points that lie on a face at ±1e-16 of it: snap them onto the
-        # face, so that the closed box holds them as it does for aligned boxes.
-        eps = 1e-9 * float(np.max(hi - lo))
-        local = np.where(np.abs(local - hi) <= eps, hi, local)
-        local = np.where(np.abs(local - lo) <= eps, lo, local)
-    tmin, tmax = local.min(axis=1), local.max(axis=1)
-    finite = np.isfinite(local).all(axis=(1, 2))
-    outside = ~finite | np.any(tmax < lo, axis=1) | np.any(tmin > hi, axis=1)
-    inside = finite & np.all(tmin >= lo, axis=1) & np.all(tmax <= hi, axis=1)
-    total = float(triangle_areas(local[inside]).sum())
-    straddle = local[~outside & ~inside]
-    if len(straddle) == 0:
-        return total
-    corners = np.zeros((len(straddle), _MAX_CORNERS, 3))
-    corners[:, :3] = straddle
-    counts = np.full(len(straddle), 3)
-    for axis in range(3):
-        corners, counts = _clip_plane(corners, counts, axis, hi[axis], keep_below=True)
-        corners, counts = _clip_plane(corners, counts, axis, lo[axis], keep_below=False)
-    return total + float(_polygon_areas(corners, counts)[counts >= 3].sum())
+    return areas_inside_boxes(corner_columns(triangles), [volume])[0]
 
 
 def area_weighted_mean(values: np.ndarray, points: np.ndarray, triangles: np.ndarray) -> np.ndarray:

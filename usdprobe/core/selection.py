@@ -1,6 +1,6 @@
 """Which probes a prim is a candidate for, and their order (SPEC §4 selection keys).
 
-The broadphase (`ProbeSet.overlapping`) asks a uniform grid (`broadphase.ProbeGrid`) for the
+The broadphase (`ProbeSet.overlapping`) asks a sweep over x (`broadphase.ProbeGrid`) for the
 probes near a prim, tests their AABBs against its bounds in one numpy expression and refines
 oriented boxes with the exact separating-axis test. The
 URP ranking is importance, then volume, then area inside (computed only for the pairs the
@@ -9,13 +9,12 @@ first two keys leave tied), then path; Forward+ orders probes once for the whole
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .area import area_inside_box
+from .area import NONE, WHOLE, BoxAreas, containment
 from .broadphase import ProbeGrid
 from .surface import Surface
 from .volumes import ProbeVolume, overlaps_aabb
@@ -64,7 +63,7 @@ class ProbeSet:
         probe_lo, probe_hi = (self._lo, self._hi) if near is None else (self._lo[near], self._hi[near])
         meets = ((probe_lo[:, 0] <= hi[0]) & (probe_lo[:, 1] <= hi[1]) & (probe_lo[:, 2] <= hi[2])
                  & (probe_hi[:, 0] >= lo[0]) & (probe_hi[:, 1] >= lo[1]) & (probe_hi[:, 2] >= lo[2]))
-        hits = np.flatnonzero(meets) if near is None else near[meets]
+        hits = np.flatnonzero(meets) if near is None else np.sort(near[meets])
         if self._aligned[hits].all():
             return hits.tolist()
         return [int(i) for i in hits
@@ -79,46 +78,125 @@ class Ranking:
     areas: dict[int, float]
 
 
-def rank_probes(surface: Surface, probes: ProbeSet, candidates: Sequence[int]) -> Ranking:
+def tie_groups(values: Sequence[float]) -> list[int]:
+    """A group number per value of ``values`` (given in rank order): a group starts at the
+    first value that is not within the relative tie of the group's first member.
+
+    Pairwise "within 1e-6" is not transitive (a ~ b and b ~ c without a ~ c); anchoring each
+    group on its first member makes "same group" an equivalence, so the order built on it
+    is total and transitive, and independent of the order candidates arrive in.
+    """
+    groups: list[int] = []
+    first = None
+    for v in values:
+        if first is None or not same_size(first, v):
+            first = v
+            groups.append(len(groups) and groups[-1] + 1)
+        else:
+            groups.append(groups[-1])
+    return groups
+
+
+def _runs(items: Sequence[int], key) -> list[list[int]]:
+    """``items`` cut into runs of consecutive equal ``key``."""
+    runs: list[list[int]] = []
+    for i in items:
+        if runs and key(runs[-1][0]) == key(i):
+            runs[-1].append(i)
+        else:
+            runs.append([i])
+    return runs
+
+
+def _tied_runs(items: Sequence[int], value) -> list[list[int]]:
+    """``items`` (in rank order of ``value``) cut into their `tie_groups`."""
+    runs: list[list[int]] = []
+    groups = tie_groups([value(i) for i in items])
+    for i, group in zip(items, groups, strict=True):
+        if group == len(runs):
+            runs.append([])
+        runs[-1].append(i)
+    return runs
+
+
+def rank_probes(surface: Surface, probes: ProbeSet, candidates: Sequence[int],
+                slots: int | None = None) -> Ranking:
     """Order candidates by URP's CPU keys: importance ↓, volume ↑, area inside ↓, path ↑.
 
-    The area of the prim inside a box is computed lazily, only for candidates whose
-    importance and volume tie with another's.
+    Volumes and areas tie within a relative 1e-6 of the smallest volume (largest area) of
+    their group (`tie_groups`). The area of the prim inside a box is computed only for
+    candidates whose importance and volume tie with another's; a box that holds the
+    prim's bounds wholly has the prim's total area and one they miss has 0, without
+    clipping; when every tied box holds it wholly, no area is needed at all. ``slots``:
+    only the first ``slots`` places are wanted (``order`` holds just those), so boxes whose
+    area bounds keep them out of those places are never clipped.
     """
+    volumes = probes.volumes
     areas: dict[int, float] = {}
+    order: list[int] = []
+    by_size = sorted(candidates, key=lambda i: (-volumes[i].importance, volumes[i].volume))
+    for same_importance in _runs(by_size, lambda i: volumes[i].importance):
+        for tied in _tied_runs(same_importance, lambda i: volumes[i].volume):
+            if slots is not None and len(order) >= slots:
+                return Ranking(tuple(order[:slots]), areas)
+            if len(tied) > 1:
+                need = None if slots is None else slots - len(order)
+                tied = _by_area(surface, probes, tied, areas, need)
+            order.extend(tied)
+    return Ranking(tuple(order if slots is None else order[:slots]), areas)
 
-    def area(i: int) -> float:
-        if i not in areas:
-            areas[i] = area_inside_box(surface.triangle_corners, probes.volumes[i])
-        return areas[i]
 
-    def compare(i: int, j: int) -> int:
-        a, b = probes.volumes[i], probes.volumes[j]
-        if a.importance != b.importance:
-            return -1 if a.importance > b.importance else 1
-        if not same_size(a.volume, b.volume):
-            return -1 if a.volume < b.volume else 1
-        area_a, area_b = area(i), area(j)
-        if not same_size(area_a, area_b):
-            return -1 if area_a > area_b else 1
-        return -1 if a.path < b.path else (1 if a.path > b.path else 0)
+def _by_path(items: Sequence[int], probes: ProbeSet) -> list[int]:
+    return sorted(items, key=lambda i: probes.volumes[i].path)
 
-    order = sorted(candidates, key=functools.cmp_to_key(compare))
-    return Ranking(tuple(order), areas)
+
+# Area bounds are widened by this (relative) before they rule a box out: far more than the
+# rounding between a bound and the exact clipped sum (≈ 1e-15).
+_BOUND_SLACK = 1e-9
+
+
+def _by_area(surface: Surface, probes: ProbeSet, tied: list[int], areas: dict[int, float],
+             need: int | None = None) -> list[int]:
+    """Candidates tied on importance and volume, ordered by area inside ↓ then path ↑;
+    the areas computed are recorded in ``areas``. With ``need``, only the first ``need``
+    places are wanted: a box whose upper area bound lies below (1 − 1e-6) × the need-th
+    largest lower bound cannot reach them (every member of the groups that fill them is
+    within 1e-6 of an area at least that large), so it is left out unclipped."""
+    kinds = {i: containment(probes.volumes[i], surface.lo, surface.hi) for i in tied}
+    if all(kind == WHOLE for kind in kinds.values()):  # all hold the same total area
+        return _by_path(tied, probes)
+    some = [i for i in tied if kinds[i] != NONE]
+    # Boxes holding the prim wholly cost nothing more there (no face cuts its bounds: the
+    # total area, summed once); boxes missing it hold 0.
+    box_areas = BoxAreas(surface.corner_columns, [probes.volumes[i] for i in some])
+    lower = dict.fromkeys(tied, 0.0)
+    upper = dict.fromkeys(tied, 0.0)
+    for k, i in enumerate(some):
+        lower[i], upper[i] = box_areas.lower[k], box_areas.upper[k]
+    contenders = tied
+    if need is not None and need < len(tied):
+        floor = sorted(lower.values(), reverse=True)[need - 1]
+        cutoff = floor * (1 - RELATIVE_TIE) * (1 - _BOUND_SLACK)
+        contenders = [i for i in tied if upper[i] * (1 + _BOUND_SLACK) >= cutoff]
+    wanted = [k for k, i in enumerate(some) if i in set(contenders)]
+    for k, area in zip(wanted, box_areas.exact(wanted), strict=True):
+        areas[some[k]] = area
+    areas.update((i, 0.0) for i in contenders if kinds[i] == NONE)
+    by_area = sorted(contenders, key=lambda i: -areas[i])
+    return [i for group in _tied_runs(by_area, areas.__getitem__) for i in _by_path(group, probes)]
 
 
 def forward_plus_order(volumes: Sequence[ProbeVolume]) -> tuple[int, ...]:
     """Stage-wide Forward+ order: importance ↓, |diagonal|² ↑ (relative tie), path ↑.
 
     URP ForwardLights.cs sorts visible probes by importance, then bounds extents
-    sqrMagnitude; the path is the SPEC's deterministic stand-in for engine order.
+    sqrMagnitude; the path is the SPEC's deterministic stand-in for engine order. Sizes tie
+    within 1e-6 of the smallest of their group (`tie_groups`).
     """
-    def compare(i: int, j: int) -> int:
-        a, b = volumes[i], volumes[j]
-        if a.importance != b.importance:
-            return -1 if a.importance > b.importance else 1
-        if not same_size(a.diagonal_squared, b.diagonal_squared):
-            return -1 if a.diagonal_squared < b.diagonal_squared else 1
-        return -1 if a.path < b.path else (1 if a.path > b.path else 0)
-
-    return tuple(sorted(range(len(volumes)), key=functools.cmp_to_key(compare)))
+    by_size = sorted(range(len(volumes)),
+                     key=lambda i: (-volumes[i].importance, volumes[i].diagonal_squared))
+    order: list[int] = []
+    for same_importance in _runs(by_size, lambda i: volumes[i].importance):
+        for tied in _tied_runs(same_importance, lambda i: volumes[i].diagonal_squared):
+            order.extend(sorted(tied, key=lambda i: volumes[i].path))
+    return tuple(order)

@@ -45,6 +45,7 @@ class Surface:
     lo: np.ndarray = field(init=False)
     hi: np.ndarray = field(init=False)
     _corners: np.ndarray | None = field(default=None, init=False, repr=False)
+    _columns: np.ndarray | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         if len(self.points):
@@ -70,3 +71,18 @@ class Surface:
             object.__setattr__(self, "_corners", corners)
             return corners
         return self._corners
+
+    @property
+    def corner_columns(self) -> np.ndarray:
+        """World triangles as (3, 3, m) float64 [coordinate, corner] rows (what the area
+        ranking computes in), gathered once by 1-D takes from the point columns."""
+        columns = self._columns
+        if columns is None:
+            # (3 corners, m) as intp: numpy converts int32 (USD's) indices on every take, 5×
+            # slower than the gather itself.
+            order = np.ascontiguousarray(np.asarray(self.triangles).T, dtype=np.intp)
+            columns = np.empty((3, *order.shape))
+            for axis in range(3):
+                columns[axis] = np.ascontiguousarray(self.points[:, axis]).take(order)
+            object.__setattr__(self, "_columns", columns)
+        return columns

@@ -4,6 +4,7 @@ per-point weights with the shader's thresholds, and why each candidate got its p
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Sequence
 
 import numpy as np
@@ -63,12 +64,28 @@ def urp_select(surface: Surface, probes: ProbeSet, max_probes: int | None) -> tu
     candidates = probes.overlapping(surface.lo, surface.hi)
     if len(candidates) <= 1:
         return tuple(candidates[:slots])
-    return rank_probes(surface, probes, candidates).order[:slots]
+    return rank_probes(surface, probes, candidates, slots).order
+
+
+# The last Forward+ selection's weights: (the points, by weak reference; the volumes
+# chosen; their weights; sky). Selecting walks every candidate and so has already computed
+# the chosen probes' weights: the walk over the chosen ones alone gives the same numbers
+# (the others weigh 0 everywhere, so T never differs), and the weigh step reuses them.
+_last_walk: tuple | None = None
 
 
 def forward_plus_weights(points: np.ndarray,
                          volumes: Sequence[ProbeVolume]) -> tuple[np.ndarray, np.ndarray]:
     """URP Forward+ front-to-back fill: w = min(a, 1 − T) while T < 0.99 (SPEC §4)."""
+    last = _last_walk
+    if last is not None and last[0]() is points and len(last[1]) == len(volumes) \
+            and all(a is b for a, b in zip(last[1], volumes, strict=True)):
+        return last[2].copy(), last[3].copy()
+    return _forward_plus_walk(points, volumes)
+
+
+def _forward_plus_walk(points: np.ndarray,
+                       volumes: Sequence[ProbeVolume]) -> tuple[np.ndarray, np.ndarray]:
     n = len(points)
     total = np.zeros(n)
     w = np.zeros((n, len(volumes)))
@@ -92,8 +109,12 @@ def forward_plus_select(surface: Surface, probes: ProbeSet,
     rank = probes.forward_plus_rank
     candidates = sorted(probes.overlapping(surface.lo, surface.hi), key=rank.__getitem__)
     candidates = candidates[:max_probes]
-    w, _ = forward_plus_weights(surface.points, [probes.volumes[i] for i in candidates])
+    volumes = [probes.volumes[i] for i in candidates]
+    w, sky = _forward_plus_walk(surface.points, volumes)
     used = w.max(axis=0, initial=0.0) > 0 if len(w) else np.zeros(len(candidates), bool)
+    global _last_walk
+    _last_walk = (weakref.ref(surface.points), [v for v, keep in zip(volumes, used, strict=True)
+                                                 if keep], w[:, used], sky)
     return tuple(i for i, keep in zip(candidates, used, strict=True) if keep)
 
 
