@@ -47,10 +47,16 @@ def _gone(pgid: int, timeout: float = 5.0) -> bool:
     return True
 
 
+def _default_sigint() -> None:
+    """A child of a shell's background job inherits SIGINT ignored (and usdprobe keeps it so,
+    as it should): give the bakes under test the default a terminal gives them."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _bake(scene: Path, out: Path, *extra: str) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "usdprobe", "bake", str(scene), "-o", str(out),
                              "--quiet", *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, start_new_session=True)
+                            text=True, start_new_session=True, preexec_fn=_default_sigint)
 
 
 def _before_usdprobe(code: int, sig: int, err: str, delay: float) -> bool:
@@ -196,5 +202,6 @@ def test_a_library_import_keeps_the_default_handlers():
     code = ("import signal, usdprobe; "
             "print(signal.getsignal(signal.SIGINT) is signal.default_int_handler, "
             "signal.getsignal(signal.SIGTERM) is signal.SIG_DFL)")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       preexec_fn=_default_sigint)
     assert r.stdout.split() == ["True", "True"], r.stderr
