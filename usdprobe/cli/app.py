@@ -145,7 +145,7 @@ def _run_preview(args: argparse.Namespace) -> int:
     from ..sink.layers import check_output_path, open_layer, output_layer, save_output
 
     options = PreviewOptions(BakeOptions(rule=args.rule, rotation=_rotation(args), scale=_scale(args),
-                                         time=args.time),
+                                         time=args.time, max_probes=args.max_probes),
                              radiance=args.radiance, png=args.png)
     options.bake.validate()
     check_output_path(args.output, args.input, in_place=False)
@@ -215,6 +215,23 @@ _SCALE_HELP = ("honor (default, USD: the probe's and its parents' scale apply to
                "boxOffset) or ignore (Unity: boxSize and boxOffset are world units); urp rules only")
 
 
+def _selection_options() -> argparse.ArgumentParser:
+    """The options that decide a selection, shared by bake, inspect and preview."""
+    shared = _Parser(add_help=False)
+    group = shared.add_argument_group("selection (as the bake does it)")
+    group.add_argument("--rule", default="urp", metavar="RULE",
+                       help=f"engine rule (default urp). {_rules_help()}")
+    group.add_argument("--rotation", default=None, metavar="MODE",
+                       help="ignore (default, Unity ≤ 6.2: world-aligned boxes) or honor "
+                            "(oriented boxes, Unity 6.3's rotation option); urp rules only")
+    group.add_argument("--scale", default=None, metavar="MODE", help=_SCALE_HELP)
+    group.add_argument("--time", type=_frame_time, default=None, metavar="T",
+                       help="time code to evaluate at (default: the earliest time)")
+    group.add_argument("--max-probes", type=_positive_int, default=None, metavar="N",
+                       help="at most N probes per prim (urp binds at most 2 anyway)")
+    return shared
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="usdprobe",
@@ -223,9 +240,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"usdprobe {__version__}")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True,
                                      parser_class=_Parser)
+    selection = _selection_options()
 
     bake = commands.add_parser(
-        "bake", help="bake probe weights into a new layer over INPUT (or in place)",
+        "bake", parents=[selection], help="bake probe weights into a new layer over INPUT (or in place)",
         description="Select probes per mesh and write per-point weights as primvars "
                     "(primvars:reflectionProbe:weights / skyWeight) into OUTPUT, a new layer "
                     "whose first sublayer is INPUT.",
@@ -235,20 +253,10 @@ def build_parser() -> argparse.ArgumentParser:
                       help="the layer to write (.usda, .usdc or .usd); INPUT is not modified")
     bake.add_argument("--in-place", action="store_true",
                       help="author into INPUT's root layer instead of a new layer")
-    bake.add_argument("--rule", default="urp", metavar="RULE",
-                      help=f"engine rule (default urp). {_rules_help()}")
-    bake.add_argument("--rotation", default=None, metavar="MODE",
-                      help="ignore (default, Unity ≤ 6.2: world-aligned boxes) or honor "
-                           "(oriented boxes, Unity 6.3's rotation option); urp rules only")
-    bake.add_argument("--scale", default=None, metavar="MODE", help=_SCALE_HELP)
-    bake.add_argument("--time", type=_frame_time, default=None, metavar="T",
-                      help="time code to evaluate at (default: the earliest time)")
     bake.add_argument("--frames", metavar="A:B[:STEP]",
                       help="bake time samples at time codes A, A+STEP, ... B (the stage's own "
                            "time codes), or 'stage' for its startTimeCode to endTimeCode; results "
                            "that do not change are written once, as defaults")
-    bake.add_argument("--max-probes", type=_positive_int, default=None, metavar="N",
-                      help="at most N probes per prim (urp binds at most 2 anyway)")
     bake.add_argument("--instancing", default="per-instance", metavar="MODE",
                       help="per-instance (default: each native instance root gets constant "
                            "weights, the area-weighted mean over its meshes) or uninstance "
@@ -315,7 +323,7 @@ def build_parser() -> argparse.ArgumentParser:
     validate.set_defaults(run=_run_validate)
 
     inspect = commands.add_parser(
-        "inspect", help="explain which probes a prim binds and why",
+        "inspect", parents=[selection], help="explain which probes a prim binds and why",
         description="List every candidate probe of one prim with its importance, volume, area "
                     "inside the box, rank and whether it was selected, and which key decided "
                     "each place.",
@@ -323,19 +331,13 @@ def build_parser() -> argparse.ArgumentParser:
     inspect.add_argument("input", metavar="INPUT", help="the stage (.usda, .usdc, .usd, .usdz)")
     inspect.add_argument("--prim", required=True, metavar="PATH",
                          help="a mesh, a native instance root, or a PointInstancer instance PATH[i]")
-    inspect.add_argument("--rule", default="urp", metavar="RULE", help="engine rule (default urp)")
-    inspect.add_argument("--rotation", default=None, metavar="MODE", help="ignore (default) or honor")
-    inspect.add_argument("--scale", default=None, metavar="MODE", help=_SCALE_HELP)
-    inspect.add_argument("--time", type=_frame_time, default=None, metavar="T",
-                         help="time code (default: the earliest time)")
-    inspect.add_argument("--max-probes", type=_positive_int, default=None, metavar="N",
-                         help="at most N probes per prim")
     inspect.add_argument("--json", action="store_true",
                          help='print {"prim", "rule", "rotation", "candidates": [...]} on stdout')
     inspect.set_defaults(run=_run_inspect)
 
     preview = commands.add_parser(
-        "preview", help="write a layer that shows the weights as displayColor, probes as guides",
+        "preview", parents=[selection],
+        help="write a layer that shows the weights as displayColor, probes as guides",
         description="Write PREVIEW, a layer over INPUT in which every bound prim shows its probe "
                     "weights as primvars:displayColor (one palette colour per probe, the sky "
                     "grey) and every probe has a guide child drawing its box. INPUT without "
@@ -347,13 +349,6 @@ def build_parser() -> argparse.ArgumentParser:
     preview.add_argument("--png", metavar="FILE", help="also write a picture: top and front views")
     preview.add_argument("--radiance", action="store_true",
                          help="show what each point reflects (cubemap irradiance) instead of probe colours")
-    preview.add_argument("--rule", default="urp", metavar="RULE",
-                         help="rule of the bake on the fly (default urp)")
-    preview.add_argument("--rotation", default=None, metavar="MODE",
-                         help="ignore (default) or honor: the bake's and the guides' volumes")
-    preview.add_argument("--scale", default=None, metavar="MODE", help=_SCALE_HELP)
-    preview.add_argument("--time", type=_frame_time, default=None, metavar="T",
-                         help="time code (default: the earliest time)")
     preview.add_argument("--json", action="store_true", help="print the preview report as JSON")
     preview.set_defaults(run=_run_preview)
 
