@@ -215,7 +215,7 @@ _SCALE_HELP = ("honor (default, USD: the probe's and its parents' scale apply to
                "boxOffset) or ignore (Unity: boxSize and boxOffset are world units); urp rules only")
 
 
-def _selection_options() -> argparse.ArgumentParser:
+def _selection_options() -> _Parser:
     """The options that decide a selection, shared by bake, inspect and preview."""
     shared = _Parser(add_help=False)
     group = shared.add_argument_group("selection (as the bake does it)")
