@@ -27,9 +27,9 @@ def triangle_areas(triangles: np.ndarray) -> np.ndarray:
     ax, ay, az = t[:, 0, 0], t[:, 0, 1], t[:, 0, 2]
     ux, uy, uz = t[:, 1, 0] - ax, t[:, 1, 1] - ay, t[:, 1, 2] - az
     vx, vy, vz = t[:, 2, 0] - ax, t[:, 2, 1] - ay, t[:, 2, 2] - az
-    x = uy * vz - uz * vy
-    y = uz * vx - ux * vz
-    z = ux * vy - uy * vx
+    x: np.ndarray = uy * vz - uz * vy
+    y: np.ndarray = uz * vx - ux * vz
+    z: np.ndarray = ux * vy - uy * vx
     x *= x
     y *= y
     z *= z
@@ -171,9 +171,9 @@ def _column_areas(c: np.ndarray) -> np.ndarray:
     ax, ay, az = c[0, 0], c[1, 0], c[2, 0]
     ux, uy, uz = c[0, 1] - ax, c[1, 1] - ay, c[2, 1] - az
     vx, vy, vz = c[0, 2] - ax, c[1, 2] - ay, c[2, 2] - az
-    x = uy * vz - uz * vy
-    y = uz * vx - ux * vz
-    z = ux * vy - uy * vx
+    x: np.ndarray = uy * vz - uz * vy
+    y: np.ndarray = uz * vx - ux * vz
+    z: np.ndarray = ux * vy - uy * vx
     x *= x
     y *= y
     z *= z
