@@ -479,3 +479,14 @@ def test_incremental_texture_mode_copies_the_reused_textures(tmp_path, capsys):
             assert asset.Get().path.startswith("./b.textures/")
             assert asset.Get().resolvedPath, asset.Get().path
     assert textures > 0 and report["incremental"]["reused"] > 0
+
+
+def test_live_history_is_bounded(live, monkeypatch):
+    """A usdview session refreshes for hours: only the last HISTORY refreshes are kept."""
+    from usdprobe.live import engine as live_engine
+
+    for k in range(live_engine.HISTORY + 5):
+        translate(live.stage, "/World/Probes/C", (72.5 + 0.01 * (k + 1), 0.5, 2.5))
+        live.refresh()
+    assert len(live.history) == live_engine.HISTORY
+    assert live.history[-1] is live.last
