@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import re
 
 import numpy as np
 import OpenImageIO as oiio
@@ -50,14 +52,16 @@ def test_every_texel_holds_the_weight_at_its_surface_point(plane, tmp_path, caps
     baked, no_uv = report["prims"]
     assert no_uv["path"] == "/World/NoUV" and "texture" in no_uv  # per point, with the reason
     assert baked["texture"]["texels"] == n * n
-    assert baked["texture"]["asset"] == "./plane.probes.textures/World_Plane.exr"
+    # The bake's own folder, named by the digest of its files (SPEC §5, atomic writes).
+    assert re.fullmatch(r"\./plane\.probes\.textures/[0-9a-f]{12}/World_Plane\.exr",
+                        baked["texture"]["asset"])
     assert report["skipped"] == []  # SPEC §5 v2: the UV-less mesh gets per-point weights
     assert "/World/NoUV: texture mode: no primvar 'st' (texCoord2f) for the texture bake; " \
            "per-point weights instead" in report["notes"]
     stage = Usd.Stage.Open(str(out))
     prim = stage.GetPrimAtPath("/World/Plane")
     asset = prim.GetAttribute("primvars:reflectionProbe:weightsTexture").Get()
-    assert asset.resolvedPath == str(out.parent / "plane.probes.textures" / "World_Plane.exr")
+    assert asset.resolvedPath == os.path.normpath(out.parent / baked["texture"]["asset"])
     spec, channels = read_exr(asset.resolvedPath)
     assert (spec.width, spec.height) == (n, n) and spec.format == oiio.HALF
     assert list(spec.channelnames) == ["R", "G"] and sorted(channels) == ["sky", "w0"]
@@ -83,7 +87,7 @@ def test_texture_mode_usage_errors(plane, tmp_path, capsys):
 def test_a_vertex_rebake_removes_the_texture(plane, capsys):
     assert main(["bake", str(plane), "--in-place", "--mode", "texture", "--texture-size", "4",
                  "--quiet"]) == 0
-    assert (plane.parent / "plane.textures" / "World_Plane.exr").is_file()
+    assert len(list((plane.parent / "plane.textures").glob("*/World_Plane.exr"))) == 1
     layer = Sdf.Layer.FindOrOpen(str(plane))
     layer.Reload()
     assert layer.GetAttributeAtPath("/World/Plane.primvars:reflectionProbe:weightsTexture")
@@ -92,6 +96,7 @@ def test_a_vertex_rebake_removes_the_texture(plane, capsys):
     # Blocked, not removed (SPEC §2: a value must not show through from anywhere).
     spec = layer.GetAttributeAtPath("/World/Plane.primvars:reflectionProbe:weightsTexture")
     assert spec.default == Sdf.ValueBlock()
+    assert not (plane.parent / "plane.textures").exists()  # nothing points at it any more
 
 
 def test_more_than_ten_forward_plus_slots_each_channel_where_the_map_says(tmp_path, capsys):
@@ -158,8 +163,9 @@ def test_incremental_carries_every_texture_file_of_a_prim(tmp_path, capsys):
     for index, name in enumerate(("weightsTexture", "weightsTexture1")):
         asset = prim.GetAttribute(f"primvars:reflectionProbe:{name}").Get()
         suffix = f".{index}" if index else ""
-        assert asset.path == f"./second.textures/World_Floor{suffix}.exr"
-        assert asset.resolvedPath == str(second.parent / "second.textures" / f"World_Floor{suffix}.exr")
+        assert re.fullmatch(rf"\./second\.textures/[0-9a-f]{{12}}/World_Floor{suffix}\.exr",
+                            asset.path)
+        assert asset.resolvedPath == os.path.normpath(second.parent / asset.path)
     second_file = prim.GetAttribute("primvars:reflectionProbe:weightsTexture1").Get().resolvedPath
     spec, channels = read_exr(second_file)
     assert sorted(channels) == ["sky", "w4"]

@@ -13,6 +13,9 @@ from pxr import Sdf
 from ..errors import UsageError
 from ..sink.layers import (
     check_output_path,
+    discard_pending,
+    in_place_path,
+    new_staging_folder,
     open_layer,
     open_stage,
     output_layer,
@@ -51,12 +54,30 @@ def bake_file(input: str, output: str | None = None, *, in_place: bool = False,
         check_output_path(output, input)
     layer = open_layer(input)
     target = layer if output is None else output_layer(layer, output)
-    report = _bake_layer(target, options, input if frames_from_stage else None, previous,
-                         fingerprints, progress)
-    if output is None:
-        save_in_place(layer)
-    else:
-        save_output(target, layer, output)
+    staging = None
+    if options.mode == "texture" and options.texture_folder is None:
+        # The bake's own folder, which appears with its layer (`usdprobe.sink.layers.commit`).
+        layer_file = in_place_path(layer) if output is None else Path(output).resolve()
+        staging = new_staging_folder(layer_file)
+        options = dataclasses.replace(options, texture_layer=str(layer_file),
+                                      texture_folder=str(staging))
+    try:
+        report = _bake_layer(target, options, input if frames_from_stage else None, previous,
+                             fingerprints, progress)
+        if output is None:
+            folder = save_in_place(layer, staging)
+        else:
+            folder = save_output(target, layer, output, staging)
+    except BaseException:
+        discard_pending()
+        raise
+    if folder is not None and staging is not None:  # the report names the committed folder
+        old, new = f"/{staging.name}/", f"/{folder.name}/"
+        for baked in report.baked:
+            if baked.texture and "asset" in baked.texture:
+                baked.texture["asset"] = baked.texture["asset"].replace(old, new)
+            if baked.texture and "assets" in baked.texture:
+                baked.texture["assets"] = [a.replace(old, new) for a in baked.texture["assets"]]
     report.input = input
     report.output = input if in_place else output
     return report

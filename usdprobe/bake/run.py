@@ -65,6 +65,7 @@ class BakeOptions:
     uv: str = DEFAULT_UV
     padding: int = DEFAULT_PADDING
     texture_layer: str | None = None  # the layer textures are relative to (default: edit target's)
+    texture_folder: str | None = None  # where they are written (default: beside texture_layer)
     jobs: int = 1  # processes that weigh items (usdprobe.bake.executors)
     executor: str = "process"  # how jobs run: "process" (local) or "dask" (a dask scheduler)
     scheduler: str | None = None  # the dask scheduler address
@@ -120,8 +121,9 @@ def frame_range(text: str) -> tuple[float, ...]:
         numbers = [float(p) for p in parts]
     except ValueError:
         numbers = []
-    if len(numbers) not in (2, 3):
-        raise UsageError(f"frames {text!r} is not A:B or A:B:STEP (e.g. 1:48 or 1:48:2)")
+    if len(numbers) not in (2, 3) or not np.isfinite(numbers).all():
+        raise UsageError(f"frames {text!r} is not A:B or A:B:STEP of finite numbers "
+                         "(e.g. 1:48 or 1:48:2)")
     start, end = numbers[0], numbers[1]
     step = numbers[2] if len(numbers) == 3 else 1.0
     if not step > 0 or end < start:
@@ -442,7 +444,8 @@ class _Textures:
         except UnreadablePrimError as exc:  # SPEC §5 v2: no usable UV set: per-point instead
             return {"perPoint": str(exc)}
         path = str(prim.GetPath())
-        assets = write_weights_textures(self.layer, path, result.channels, result.names)
+        assets = write_weights_textures(self.layer, path, result.channels, result.names,
+                                        o.texture_folder)
         return {"asset": assets[0], "assets": assets,
                 "channels": [list(held) for _, held in pack_channels(result.names)], **result.report}
 

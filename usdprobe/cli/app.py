@@ -2,14 +2,17 @@
 
 Exit codes: 0 done; 2 a usage error or a file that cannot be opened or written (one
 message on stderr, no traceback); 1 an internal error (a bug: set USDPROBE_DEBUG=1 for the
-traceback).
+traceback); 128 + N ended by signal N (SIGINT 130, SIGTERM 143, SIGHUP 129: "usdprobe:
+interrupted", the temporaries removed, the old output as it was).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
+import signal
 import sys
 
 from .. import __version__, plugin_path
@@ -53,6 +56,9 @@ def _run_bake(args: argparse.Namespace) -> int:
 
     if args.incremental and args.no_fingerprints:
         raise UsageError("--incremental stores new fingerprints; drop --no-fingerprints")
+    if args.scheduler and args.executor != "dask":
+        raise UsageError(f"--scheduler {args.scheduler} is for --executor dask; the "
+                         f"{args.executor} executor takes no scheduler")
     if args.frames is not None and args.time is not None:
         raise UsageError("give either --time or --frames, not both")
     if args.in_place == bool(args.output):
@@ -139,10 +145,10 @@ def _run_preview(args: argparse.Namespace) -> int:
     from ..sink.layers import check_output_path, open_layer, output_layer, save_output
 
     options = PreviewOptions(BakeOptions(rule=args.rule, rotation=_rotation(args), scale=_scale(args),
-                                         time=args.time),
+                                         time=args.time, max_probes=args.max_probes),
                              radiance=args.radiance, png=args.png)
     options.bake.validate()
-    check_output_path(args.output, args.input)
+    check_output_path(args.output, args.input, in_place=False)
     layer = open_layer(args.input)
     target = output_layer(layer, args.output)
     stage = open_preview_stage(target)
@@ -160,9 +166,12 @@ def _run_preview(args: argparse.Namespace) -> int:
 
 def _frame_time(text: str) -> float:
     try:
-        return float(text)
+        value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"time {text!r} is not a number (e.g. 1 or 24.5)") from None
+        value = math.nan
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"time {text!r} is not a finite number (e.g. 1 or 24.5)")
+    return value
 
 
 def _tile_size(text: str) -> float:
@@ -195,20 +204,46 @@ def _positive_int(text: str) -> int:
     return value
 
 
+class _Parser(argparse.ArgumentParser):
+    """Usage errors as one line, like every other usage error (``--help`` shows the usage)."""
+
+    def error(self, message: str):
+        self.exit(EXIT_USAGE, f"usdprobe: error: {message} (see {self.prog} --help)\n")
+
+
 _SCALE_HELP = ("honor (default, USD: the probe's and its parents' scale apply to boxSize and "
                "boxOffset) or ignore (Unity: boxSize and boxOffset are world units); urp rules only")
 
 
+def _selection_options() -> _Parser:
+    """The options that decide a selection, shared by bake, inspect and preview."""
+    shared = _Parser(add_help=False)
+    group = shared.add_argument_group("selection (as the bake does it)")
+    group.add_argument("--rule", default="urp", metavar="RULE",
+                       help=f"engine rule (default urp). {_rules_help()}")
+    group.add_argument("--rotation", default=None, metavar="MODE",
+                       help="ignore (default, Unity ≤ 6.2: world-aligned boxes) or honor "
+                            "(oriented boxes, Unity 6.3's rotation option); urp rules only")
+    group.add_argument("--scale", default=None, metavar="MODE", help=_SCALE_HELP)
+    group.add_argument("--time", type=_frame_time, default=None, metavar="T",
+                       help="time code to evaluate at (default: the earliest time)")
+    group.add_argument("--max-probes", type=_positive_int, default=None, metavar="N",
+                       help="at most N probes per prim (urp binds at most 2 anyway)")
+    return shared
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="usdprobe",
         description="Reflection probes for USD: bake per-point probe weights the way "
                     "Unity URP selects and blends probes.")
     parser.add_argument("--version", action="version", version=f"usdprobe {__version__}")
-    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True,
+                                     parser_class=_Parser)
+    selection = _selection_options()
 
     bake = commands.add_parser(
-        "bake", help="bake probe weights into a new layer over INPUT (or in place)",
+        "bake", parents=[selection], help="bake probe weights into a new layer over INPUT (or in place)",
         description="Select probes per mesh and write per-point weights as primvars "
                     "(primvars:reflectionProbe:weights / skyWeight) into OUTPUT, a new layer "
                     "whose first sublayer is INPUT.",
@@ -218,20 +253,10 @@ def build_parser() -> argparse.ArgumentParser:
                       help="the layer to write (.usda, .usdc or .usd); INPUT is not modified")
     bake.add_argument("--in-place", action="store_true",
                       help="author into INPUT's root layer instead of a new layer")
-    bake.add_argument("--rule", default="urp", metavar="RULE",
-                      help=f"engine rule (default urp). {_rules_help()}")
-    bake.add_argument("--rotation", default=None, metavar="MODE",
-                      help="ignore (default, Unity ≤ 6.2: world-aligned boxes) or honor "
-                           "(oriented boxes, Unity 6.3's rotation option); urp rules only")
-    bake.add_argument("--scale", default=None, metavar="MODE", help=_SCALE_HELP)
-    bake.add_argument("--time", type=_frame_time, default=None, metavar="T",
-                      help="time code to evaluate at (default: the earliest time)")
     bake.add_argument("--frames", metavar="A:B[:STEP]",
                       help="bake time samples at time codes A, A+STEP, ... B (the stage's own "
                            "time codes), or 'stage' for its startTimeCode to endTimeCode; results "
                            "that do not change are written once, as defaults")
-    bake.add_argument("--max-probes", type=_positive_int, default=None, metavar="N",
-                      help="at most N probes per prim (urp binds at most 2 anyway)")
     bake.add_argument("--instancing", default="per-instance", metavar="MODE",
                       help="per-instance (default: each native instance root gets constant "
                            "weights, the area-weighted mean over its meshes) or uninstance "
@@ -298,7 +323,7 @@ def build_parser() -> argparse.ArgumentParser:
     validate.set_defaults(run=_run_validate)
 
     inspect = commands.add_parser(
-        "inspect", help="explain which probes a prim binds and why",
+        "inspect", parents=[selection], help="explain which probes a prim binds and why",
         description="List every candidate probe of one prim with its importance, volume, area "
                     "inside the box, rank and whether it was selected, and which key decided "
                     "each place.",
@@ -306,19 +331,13 @@ def build_parser() -> argparse.ArgumentParser:
     inspect.add_argument("input", metavar="INPUT", help="the stage (.usda, .usdc, .usd, .usdz)")
     inspect.add_argument("--prim", required=True, metavar="PATH",
                          help="a mesh, a native instance root, or a PointInstancer instance PATH[i]")
-    inspect.add_argument("--rule", default="urp", metavar="RULE", help="engine rule (default urp)")
-    inspect.add_argument("--rotation", default=None, metavar="MODE", help="ignore (default) or honor")
-    inspect.add_argument("--scale", default=None, metavar="MODE", help=_SCALE_HELP)
-    inspect.add_argument("--time", type=_frame_time, default=None, metavar="T",
-                         help="time code (default: the earliest time)")
-    inspect.add_argument("--max-probes", type=_positive_int, default=None, metavar="N",
-                         help="at most N probes per prim")
     inspect.add_argument("--json", action="store_true",
                          help='print {"prim", "rule", "rotation", "candidates": [...]} on stdout')
     inspect.set_defaults(run=_run_inspect)
 
     preview = commands.add_parser(
-        "preview", help="write a layer that shows the weights as displayColor, probes as guides",
+        "preview", parents=[selection],
+        help="write a layer that shows the weights as displayColor, probes as guides",
         description="Write PREVIEW, a layer over INPUT in which every bound prim shows its probe "
                     "weights as primvars:displayColor (one palette colour per probe, the sky "
                     "grey) and every probe has a guide child drawing its box. INPUT without "
@@ -330,13 +349,6 @@ def build_parser() -> argparse.ArgumentParser:
     preview.add_argument("--png", metavar="FILE", help="also write a picture: top and front views")
     preview.add_argument("--radiance", action="store_true",
                          help="show what each point reflects (cubemap irradiance) instead of probe colours")
-    preview.add_argument("--rule", default="urp", metavar="RULE",
-                         help="rule of the bake on the fly (default urp)")
-    preview.add_argument("--rotation", default=None, metavar="MODE",
-                         help="ignore (default) or honor: the bake's and the guides' volumes")
-    preview.add_argument("--scale", default=None, metavar="MODE", help=_SCALE_HELP)
-    preview.add_argument("--time", type=_frame_time, default=None, metavar="T",
-                         help="time code (default: the earliest time)")
     preview.add_argument("--json", action="store_true", help="print the preview report as JSON")
     preview.set_defaults(run=_run_preview)
 
@@ -352,16 +364,80 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def _interrupted(signum: int, _frame=None) -> None:
+    """End the process for a signal: workers stopped, temporaries removed, one line, 128 + N.
+
+    The command ends the process itself rather than raise, because USD's module loader
+    swallows an exception raised inside it (a Ctrl-C there would be lost); ``main`` called
+    from another program raises KeyboardInterrupt instead, once cleaned up. Once the output
+    is in place (`committed`) the bake is done, and the signal is ignored.
+    """
+    # Only modules already imported can hold workers or temporaries (and one may be half
+    # imported when the signal comes).
+    layers = sys.modules.get("usdprobe.sink.layers")
+    if getattr(layers, "committed", lambda: False)():
+        return
+    for sig in _SIGNALS:  # a second signal must not interrupt the clean-up
+        signal.signal(sig, signal.SIG_IGN)
+    stop_workers = getattr(sys.modules.get("usdprobe.bake.executors"), "stop_workers", None)
+    if stop_workers:
+        stop_workers()
+    discard_pending = getattr(layers, "discard_pending", None)
+    if discard_pending:
+        discard_pending()
+    from .. import _early
+
+    try:
+        os.write(2, b"\nusdprobe: interrupted\n" if getattr(sys.stderr, "isatty", lambda: False)()
+                 else b"usdprobe: interrupted\n")
+    finally:
+        if _early.is_command():
+            os._exit(128 + signum)
+    raise KeyboardInterrupt  # main() called by a host program: the host decides
+
+
+def _catch_signals() -> dict:
+    """Handle SIGINT, SIGTERM and SIGHUP from now on; a signal that arrived while usdprobe
+    was being imported (held by `usdprobe._early`) ends the process now."""
+    from .. import _early
+
+    previous = {}
+    for sig in _SIGNALS:  # ignored ones (nohup, a background job) stay ignored
+        handler = signal.getsignal(sig)
+        if sig == signal.SIGTERM or handler is not signal.SIG_IGN:
+            previous[sig] = signal.signal(sig, _interrupted)
+    for signum in _early.take():
+        _interrupted(signum)
+    return previous
+
+
 def main(argv: list[str] | None = None) -> int:
+    import threading
+
+    on_main = threading.current_thread() is threading.main_thread()
+    previous = _catch_signals() if on_main else {}
+    try:
+        return _main(argv)
+    finally:
+        from .. import _early
+
+        # The command is done: a signal from now on (Python resets its handlers while it
+        # shuts down) must not turn a finished bake into a killed one.
+        done = signal.SIG_IGN if _early.is_command() else None
+        for sig, handler in previous.items():
+            signal.signal(sig, done or (handler if handler is not None else signal.SIG_DFL))
+
+
+def _main(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.run(args)
     except UsdProbeError as exc:
         print(f"usdprobe: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("usdprobe: interrupted", file=sys.stderr)
-        return 130
     except Exception as exc:  # a bug: say so in one line unless debugging
         if os.environ.get("USDPROBE_DEBUG"):
             raise

@@ -96,7 +96,8 @@ def probe_volume(
     ``matrix`` is the 4×4 local-to-world transform with row vectors, as Gf gives it.
     ``scale_mode="ignore"`` takes every sᵢ as 1 (box size and offset in world units, as
     Unity does); the axes of an oriented box are still M's normalised rows.
-    Policies: a box with a world size ≤ 0 (or NaN) on any axis is excluded and reported;
+    Policies: a non-finite transform or box offset, or a box with a world size ≤ 0 (or NaN)
+    on any axis, is excluded and reported;
     a negative blend distance is excluded and reported; with ``rotation="honor"`` a
     sheared transform is reported and its volume taken as with ``ignore``. ``fields`` (the
     probe as authored, SPEC §9) defaults to these arguments with the §9 fallbacks.
@@ -113,13 +114,21 @@ def probe_volume(
     box_size = np.asarray(box_size, dtype=np.float64)
     box_offset = np.asarray(box_offset, dtype=np.float64)
     world_size = scale * box_size
+    if not np.isfinite(m).all():  # (before the size: a NaN scale would be blamed on the box)
+        return None, VolumeIssue(path, "its transform is not finite (a translate, rotate or "
+                                       "scale holds inf or NaN)", True)
+    if not np.isfinite(box_offset).all():
+        offset = ", ".join(f"{v:g}" for v in box_offset)
+        return None, VolumeIssue(path, f"boxOffset ({offset}) is not finite", True)
     if not np.all(np.isfinite(world_size)) or np.any(world_size <= 0):
         sizes = ", ".join(f"{v:g}" for v in world_size)
         return None, VolumeIssue(
             path, f"box size in world space is ({sizes}): every axis must be > 0", True
         )
     if not np.isfinite(blend_distance) or blend_distance < 0:
-        return None, VolumeIssue(path, f"blendDistance {blend_distance:g} must be ≥ 0", True)
+        what = "is not a finite number" if not np.isfinite(blend_distance) else "is negative"
+        return None, VolumeIssue(path, f"blendDistance {blend_distance:g} {what}; it must be "
+                                       "a distance ≥ 0", True)
 
     if fields is None:
         fields = ProbeFields(m, box_size, box_offset, float(blend_distance))

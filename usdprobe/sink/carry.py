@@ -21,11 +21,12 @@ def _binding_names(spec: Sdf.PrimSpec) -> list[str]:
 
 
 def copy_binding(source: Sdf.Layer, source_path: Sdf.Path, target: Sdf.Layer, target_path: Sdf.Path,
-                 texture_layers: tuple[str, str] | None = None) -> bool:
+                 texture_layers: tuple[str, str, str | None] | None = None) -> bool:
     """Copy the binding opinions of ``source_path`` in ``source`` to ``target_path`` in
     ``target`` (the apiSchemas entry and the binding properties, time samples included).
 
-    ``texture_layers`` (source layer file, target layer file) also copies a texture-mode
+    ``texture_layers`` (source layer file, target layer file, target texture folder or None)
+    also copies a texture-mode
     weights file to the target's texture folder and re-points the asset at it. Returns
     False when ``source`` holds no binding there (nothing is written).
     """
@@ -50,20 +51,22 @@ def copy_binding(source: Sdf.Layer, source_path: Sdf.Path, target: Sdf.Layer, ta
 
 
 def _carry_textures(prim_spec: Sdf.PrimSpec, target_path: Sdf.Path, source_layer: str,
-                    target_layer: str) -> None:
+                    target_layer: str, folder: str | None = None) -> None:
     """Copy every texture file the copied binding names (file 0 and ``weightsTexture{i}``) to
-    the target layer's texture folder and re-point the assets at the copies."""
+    the target layer's texture folder (or the bake's own ``folder``) and re-point the assets
+    at the copies."""
     for name in _binding_names(prim_spec):
         texture = prim_spec.attributes.get(name)
         if not name.startswith(WEIGHTS_TEXTURE) or not isinstance(texture.default, Sdf.AssetPath):
             continue  # not a texture file, or a value block
         index = int(name.removeprefix(WEIGHTS_TEXTURE) or 0)
         old_file = Path(source_layer).parent / texture.default.path
-        new_file = texture_path(target_layer, str(target_path), index)
+        new_file = texture_path(target_layer, str(target_path), index, folder)
         if old_file.resolve() != new_file.resolve() and old_file.is_file():
             new_file.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(old_file, new_file)
-        texture.default = Sdf.AssetPath(texture_asset_path(target_layer, str(target_path), index))
+        texture.default = Sdf.AssetPath(texture_asset_path(target_layer, str(target_path), index,
+                                                           folder))
 
 
 def clear_binding(layer: Sdf.Layer, path: Sdf.Path) -> bool:

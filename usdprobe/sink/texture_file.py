@@ -1,7 +1,9 @@
 """The texture sink: writes a prim's weights texture as OpenEXR and names the file (SPEC §5).
 
 Files go under ``OUTPUT-stem.textures/`` beside the output layer, named after the prim
-path; the layer references them with a path relative to itself. A prim's channel list
+path; the layer references them with a path relative to itself. A CLI bake writes into a
+fresh hidden folder there (`staging_name`) that becomes ``<digest>/`` when its layer is saved
+(`usdprobe.sink.layers.commit`); what no layer points at is removed. A prim's channel list
 ``[w0 … w{k-1}, sky]`` is packed four to a file, in order, into channels named ``R``, ``G``,
 ``B``, ``A`` (the only names Blender and OpenUSD's Hio read by position); each file's header
 string ``usdprobe:channels`` says what they hold. Files are half float, tagged as non-colour
@@ -10,9 +12,12 @@ data so that no reader applies a colour transform, and written atomically.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import re
+import secrets
+import shutil
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -75,14 +80,67 @@ def texture_file_name(prim_path: str, index: int = 0) -> str:
     return f"{stem}.{index}.exr" if index else f"{stem}.exr"
 
 
-def texture_path(output_layer: str | os.PathLike, prim_path: str, index: int = 0) -> Path:
-    """Where weights texture file ``index`` of ``prim_path`` goes for the output layer ``output_layer``."""
-    return texture_folder(output_layer) / texture_file_name(prim_path, index)
+def texture_path(output_layer: str | os.PathLike, prim_path: str, index: int = 0,
+                 folder: str | os.PathLike | None = None) -> Path:
+    """Where weights texture file ``index`` of ``prim_path`` goes for the output layer
+    ``output_layer`` (in ``folder``, default `texture_folder`)."""
+    return Path(folder or texture_folder(output_layer)) / texture_file_name(prim_path, index)
 
 
-def texture_asset_path(output_layer: str | os.PathLike, prim_path: str, index: int = 0) -> str:
-    """The asset path the output layer writes for it: ``./room.probes.textures/World_Room_Floor.exr``."""
-    return f"./{texture_folder(output_layer).name}/{texture_file_name(prim_path, index)}"
+def texture_asset_path(output_layer: str | os.PathLike, prim_path: str, index: int = 0,
+                       folder: str | os.PathLike | None = None) -> str:
+    """The asset path the output layer writes for it: ``./room.probes.textures/World_Room_Floor.exr``
+    (``./room.probes.textures/<folder>/World_Room_Floor.exr`` with a bake's own ``folder``)."""
+    where = texture_folder(output_layer).name
+    if folder is not None:
+        where = Path(os.path.relpath(folder, Path(output_layer).parent)).as_posix()
+    return f"./{where}/{texture_file_name(prim_path, index)}"
+
+
+_STAGING = re.compile(r"^\.(\d+)-[0-9a-f]+\.tmp$")
+
+
+def staging_name() -> str:
+    """A hidden folder name unique to this bake, which tells the process that writes it."""
+    return f".{os.getpid()}-{secrets.token_hex(4)}.tmp"
+
+
+def folder_digest(folder: Path) -> str:
+    """12 hex digits of the SHA-1 of the folder's file names and bytes: the committed name."""
+    digest = hashlib.sha1()
+    for file in sorted(folder.iterdir()):
+        digest.update(file.name.encode() + b"\0" + file.read_bytes())
+    return digest.hexdigest()[:12]
+
+
+def remove_unreferenced(folder: Path, referenced: set[Path]) -> None:
+    """Remove from a texture folder what no file of ``referenced`` lies in or is, except the
+    folders of bakes still running; the folder itself goes once empty."""
+    keep = {p for r in referenced for p in (r, *r.parents)}
+    for entry in folder.iterdir():
+        staging = _STAGING.match(entry.name)
+        if staging and _alive(int(staging.group(1))):
+            continue
+        if Path(os.path.normpath(entry)) in keep:
+            continue
+        if entry.is_dir() and not entry.is_symlink():
+            shutil.rmtree(entry, ignore_errors=True)
+        else:
+            entry.unlink(missing_ok=True)
+    with contextlib.suppress(OSError):
+        folder.rmdir()
+
+
+def _alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def pack_channels(names: Sequence[str]) -> list[tuple[int, tuple[str, ...]]]:
@@ -93,19 +151,21 @@ def pack_channels(names: Sequence[str]) -> list[tuple[int, tuple[str, ...]]]:
 
 
 def write_weights_textures(output_layer: str | os.PathLike, prim_path: str, channels: np.ndarray,
-                           names: Sequence[str]) -> list[str]:
-    """Write one prim's (N, M, C) weights, named ``names``, as its texture files (`pack_channels`);
-    returns their layer-relative asset paths, file 0 first. Files a previous bake wrote beyond
-    these are removed, so the folder holds exactly what the layer references."""
+                           names: Sequence[str],
+                           folder: str | os.PathLike | None = None) -> list[str]:
+    """Write one prim's (N, M, C) weights, named ``names``, as its texture files (`pack_channels`)
+    in ``folder`` (default `texture_folder`); returns their layer-relative asset paths, file 0
+    first. Files a previous bake wrote beyond these are removed, so the folder holds exactly
+    what the layer references."""
     assets = []
     files = pack_channels(names)
     half = to_half(channels)  # over the whole list: Σ weights + sky ≤ 1 across the files
     for index, (first, held) in enumerate(files):
-        write_weights_exr(texture_path(output_layer, prim_path, index),
+        write_weights_exr(texture_path(output_layer, prim_path, index, folder),
                           half[:, :, first:first + len(held)], held)
-        assets.append(texture_asset_path(output_layer, prim_path, index))
+        assets.append(texture_asset_path(output_layer, prim_path, index, folder))
     index = len(files)
-    while (extra := texture_path(output_layer, prim_path, index)).exists():
+    while (extra := texture_path(output_layer, prim_path, index, folder)).exists():
         extra.unlink()
         index += 1
     return assets
@@ -189,7 +249,8 @@ def write_weights_exr(path: str | os.PathLike, channels: np.ndarray,
     # writes no colour tag for "data" on its own; 3.1+ write this field from the line above.
     spec.attribute("colorInteropID", RAW_COLOR_SPACE)
     spec.attribute("compression", "zip")
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.exr")
+    spec.attribute("DateTime", "")  # no time stamp: equal weights, equal bytes (folder_digest)
+    tmp = path.with_name(f".{os.getpid()}-{secrets.token_hex(3)}.tmp.exr")
     try:
         out = oiio.ImageOutput.create(str(tmp))
         if out is None:

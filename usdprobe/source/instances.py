@@ -162,6 +162,18 @@ def instancer_placements(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.Xfo
     """(world matrices, prototype index per instance, shown mask, parts per prototype) of a
     PointInstancer at ``time``; UnreadablePrimError when protoIndices names a missing prototype."""
     instancer = UsdGeom.PointInstancer(prim)
+    missing = [a.GetBaseName() for a in (instancer.GetPositionsAttr(), instancer.GetProtoIndicesAttr())
+               if a.Get(time) is None]
+    if not instancer.GetPrototypesRel().GetForwardedTargets():
+        missing.append("prototypes")
+    if missing:  # as Hydra does, such an instancer draws nothing
+        raise UnreadablePrimError(f"{' and '.join(missing)} not authored: a PointInstancer needs "
+                         "positions, protoIndices and prototypes")
+    positions = len(instancer.GetPositionsAttr().Get(time))
+    indices = len(instancer.GetProtoIndicesAttr().Get(time))
+    if positions != indices:  # (checked here, before USD warns about it)
+        raise UnreadablePrimError(f"positions has {positions} entries and protoIndices {indices}; "
+                                  "a PointInstancer needs one of each per instance")
     world = np.array(xforms.GetLocalToWorldTransform(prim))
     matrices, proto_indices, shown = instance_matrices(instancer, time, world)
     stage = prim.GetStage()

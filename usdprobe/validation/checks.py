@@ -1,6 +1,6 @@
 """Every check, registered in code order: importing this module fills `registry.CHECKS`.
 
-RP001–RP011 are in `probe_checks`, RP012–RP013 in `binding_checks`, RP014 in
+RP001–RP011 are in `probe_checks`, RP012–RP013 in `binding_checks`, RP014–RP015 in
 `coverage_checks`, and the SPEC §9 checks RP016–RP019 in `engine_checks`.
 """
 

@@ -1,4 +1,5 @@
-"""Coverage: RP014, renderable meshes that no probe reaches.
+"""Coverage: RP014, renderable meshes that no probe reaches; RP015, renderable meshes the
+bake cannot read at all.
 """
 
 from __future__ import annotations
@@ -9,7 +10,7 @@ import numpy as np
 from pxr import Usd
 
 from .facts import Issue, StageFacts
-from .findings import INFO
+from .findings import ERROR, INFO
 from .registry import check
 
 
@@ -47,3 +48,27 @@ def mesh_covered_by_a_probe(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue
                                 f"{probes.volumes[nearest].path}, {gaps[nearest]:.3g} away): it "
                                 "reflects only the sky; enlarge or add a probe box to cover it if "
                                 "it should reflect the room")
+
+
+@check("RP015", "UnreadableMesh", ERROR, "mesh", stage_wide=True)
+def mesh_readable_by_the_bake(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
+    """Renderable mesh the bake cannot read and would skip.
+
+    The bake reads each mesh's points and faces at the bake time and skips the mesh when
+    points are missing, empty or not finite, a face index is out of range, or the face counts
+    do not add up to the indices; it would never get a binding. The message is the bake
+    report's reason.
+    Fix: author finite ``points`` and a ``faceVertexCounts`` / ``faceVertexIndices`` pair that
+    match them.
+    """
+    from ..errors import UnreadablePrimError
+    from ..source.instances import PrototypeCache
+    from ..source.items import Frame, read_item
+
+    item = facts.meshes.get(str(prim.GetPath()))
+    if item is None:
+        return
+    try:  # the bake's own reader, so the reason is the bake report's
+        read_item(item, Frame(facts.time, facts.xforms, facts.probes, PrototypeCache(facts.time)))
+    except UnreadablePrimError as exc:
+        yield str(prim.GetPath()), str(exc)
