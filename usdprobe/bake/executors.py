@@ -27,6 +27,7 @@ import numpy as np
 from pxr import Sdf, Usd
 
 from ..errors import UnreadablePrimError, UsageError
+from ..source.walk import items_at
 from .report import BakeReport, Note
 from .run import BakeOptions, ItemResult, Progress, _Bake
 
@@ -69,6 +70,12 @@ class StageSource:
         return Usd.Stage.Open(root, session, Usd.Stage.LoadAll)
 
 
+# Per worker process: the stage and bake state it opened last. A worker weighs several shards
+# of one bake; opening the stage and reading every probe once per worker, not once per shard,
+# is what lets parallel bakes over thousands of probes pay.
+_OPENED: dict = {}
+
+
 def compute_shard(source: StageSource, options: BakeOptions,
                   entries: Sequence[tuple[str, str]]) -> tuple[list[ItemResult | Note],
                                                              list[tuple[str, str]]]:
@@ -78,13 +85,17 @@ def compute_shard(source: StageSource, options: BakeOptions,
     Returns the results in the order of ``entries`` and the prototype problems met. Items
     the parent de-instanced are read here through instance proxies, which read alike.
     """
-    stage = source.open()
     local = dataclasses.replace(options, jobs=1, executor="process")
+    key = (source, local)
     try:
-        bake = _Bake(stage, local, known=entries)
+        bake = _OPENED.get(key)
+        if bake is None:
+            _OPENED.clear()
+            bake = _OPENED[key] = _Bake(source.open(), local, known=[])
+        items = items_at(bake.stage, entries)
     except UnreadablePrimError as exc:
         return [Note(path, f"the worker could not read it: {exc}") for path, _ in entries], []
-    results = [_compact(bake.compute(item)) for item in bake.items]
+    results = [_compact(bake.compute(item)) for item in items]
     problems = list(dict.fromkeys(p for f in bake.frames for p in f.prototypes.problems))
     return results, problems
 
