@@ -20,8 +20,9 @@ import os
 import signal
 import sys
 import time
+import uuid
 from collections.abc import Callable, Collection, Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from pxr import Sdf, Usd
@@ -44,6 +45,8 @@ class StageSource:
     root: str | None
     root_text: str | None
     session_text: str
+    # One per bake: a long-lived (dask) worker must not reuse a stage opened for another bake.
+    bake_id: str = field(default_factory=lambda: uuid.uuid4().hex)
 
     @classmethod
     def of(cls, stage: Usd.Stage) -> StageSource:
