@@ -47,7 +47,8 @@ def _bake(use_templates: bool, monkeypatch, stale: bool = False) -> str:
             spec = weaker.GetPrimAtPath(path)
             for name in ("primvars:reflectionProbe:weight3", "primvars:reflectionProbe:weights"):
                 Sdf.AttributeSpec(spec, name, Sdf.ValueTypeNames.FloatArray)
-    monkeypatch.setattr(sink, "_TEMPLATES", sink._Templates())
+    fresh = sink._Templates()
+    monkeypatch.setattr(sink, "_templates", lambda: fresh)
     if not use_templates:
         monkeypatch.setattr(sink._Templates, "fits", staticmethod(lambda binding: False))
     texts = []
@@ -79,7 +80,8 @@ def test_templates_return_the_interpolation_written(monkeypatch):
     stage = Usd.Stage.CreateInMemory()
     stage.DefinePrim("/A", "Mesh")
     stage.DefinePrim("/B", "Mesh")
-    monkeypatch.setattr(sink, "_TEMPLATES", sink._Templates())
+    fresh = sink._Templates()
+    monkeypatch.setattr(sink, "_templates", lambda: fresh)
     w = np.array([[0.5, 0.5], [0.25, 0.75]])
     assert write_binding(stage, BindingValues("/A", PROBES, "urp", ((None, w, np.zeros(2)),))) \
         == "vertex"
@@ -87,3 +89,29 @@ def test_templates_return_the_interpolation_written(monkeypatch):
                                                                  np.ones(2)),))) == "none"
     assert stage.GetPrimAtPath("/A").GetAttribute(
         "primvars:reflectionProbe:weights").Get() == pytest.approx(w.reshape(-1))
+
+
+def test_threads_keep_their_own_templates():
+    """Dask workers may author in threads of one process: each thread copies from its own
+    template layer, and the layers equal a serial run's."""
+    import threading
+
+    def author(out: list) -> None:
+        stage = Usd.Stage.CreateInMemory()
+        rng = np.random.default_rng(5)
+        for i in range(200):
+            stage.DefinePrim(f"/M{i}", "Mesh")
+        for i in range(200):
+            write_binding(stage, BindingValues(f"/M{i}", PROBES[: 1 + i % 2], "urp",
+                                               ((None, rng.random((4, 1 + i % 2)), rng.random(4)),)))
+        out.append(stage.GetRootLayer().ExportToString())
+
+    serial: list = []
+    author(serial)
+    results: list = []
+    threads = [threading.Thread(target=author, args=(results,)) for _ in range(3)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert results == serial * 3

@@ -6,6 +6,7 @@ Writes go through the Sdf API on the stage's edit target, so callers can batch t
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -150,8 +151,8 @@ def write_binding(stage: Usd.Stage, binding: BindingValues) -> str:
     prim = stage.GetPrimAtPath(binding.path)
     stack = prim.GetPrimStack() if prim else []
     before = _stale_names(stack, prim_spec, fresh)
-    if fresh and _TEMPLATES.fits(binding):
-        return _TEMPLATES.write(layer, spec_path, binding, before)
+    if fresh and _Templates.fits(binding):
+        return _templates().write(layer, spec_path, binding, before)
     if fresh:
         prim_spec = Sdf.CreatePrimInLayer(layer, spec_path)
     return _author(prim_spec, binding, before, fresh)
@@ -276,4 +277,11 @@ class _Templates:
         return interps[-1] if interps else "none"
 
 
-_TEMPLATES = _Templates()
+_LOCAL = threading.local()  # templates per thread: Sdf layers are not written concurrently
+
+
+def _templates() -> _Templates:
+    templates = getattr(_LOCAL, "templates", None)
+    if templates is None:
+        templates = _LOCAL.templates = _Templates()
+    return templates
