@@ -6,7 +6,7 @@ Writes go through the Sdf API on the stage's edit target, so callers can batch t
 
 from __future__ import annotations
 
-import threading
+from _thread import get_ident
 from dataclasses import dataclass
 
 import numpy as np
@@ -277,11 +277,17 @@ class _Templates:
         return interps[-1] if interps else "none"
 
 
-_LOCAL = threading.local()  # templates per thread: Sdf layers are not written concurrently
+# Templates per thread (Sdf layers are not written concurrently); keyed by the thread's id
+# rather than held in a threading.local, whose import from a USD worker thread (validators
+# import this module there) makes that thread Python's main one.
+_BY_THREAD: dict[int, _Templates] = {}
 
 
 def _templates() -> _Templates:
-    templates = getattr(_LOCAL, "templates", None)
+    key = get_ident()
+    templates = _BY_THREAD.get(key)
     if templates is None:
-        templates = _LOCAL.templates = _Templates()
+        if len(_BY_THREAD) >= 64:  # ids of finished threads are reused or gone
+            _BY_THREAD.clear()
+        templates = _BY_THREAD[key] = _Templates()
     return templates
