@@ -30,8 +30,10 @@ def probe_weight(points: np.ndarray, volume: ProbeVolume) -> np.ndarray:
     if volume.blend_distance == 0:
         return hard_edge_weight(points, volume)
     d = face_distance(points, volume)
-    # fmax/fmin pick the number over a NaN: NaN points come out 0 without another pass.
-    return np.fmin(np.fmax(d / volume.blend_distance, 0.0), 1.0)
+    # fmax/fmin pick the number over a NaN: NaN points come out 0 without another pass. A
+    # tiny blend distance overflows d / b to ±inf, which the clamp maps to 1 or 0 as it should.
+    with np.errstate(over="ignore"):
+        return np.fmin(np.fmax(d / volume.blend_distance, 0.0), 1.0)
 
 
 def hard_edge_weight(points: np.ndarray, volume: ProbeVolume) -> np.ndarray:
