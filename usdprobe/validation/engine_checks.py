@@ -26,6 +26,7 @@ from ..tokens import (
     WEIGHT,
 )
 from .findings import ERROR, INFO, WARNING
+from .values import _fmt, _vector
 
 if TYPE_CHECKING:
     from .facts import StageFacts
@@ -56,16 +57,8 @@ def _authored(prim: Usd.Prim, name: str, time: Usd.TimeCode):
     return attr.Get(time)
 
 
-def _vector(value) -> np.ndarray | None:
-    try:
-        array = np.asarray(value, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError):
-        return None
-    return array if array.shape == (3,) else None
 
 
-def _fmt(values) -> str:
-    return "(" + ", ".join(f"{float(v):g}" for v in values) + ")"
 
 
 def _shape(prim: Usd.Prim, facts: StageFacts) -> str:
