@@ -205,3 +205,27 @@ def test_a_library_import_keeps_the_default_handlers():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        preexec_fn=_default_sigint)
     assert r.stdout.split() == ["True", "True"], r.stderr
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_a_tiled_bake_stopped_midway_leaves_no_tiles_and_no_workers(scene, tmp_path, sig):
+    """--tile runs its jobs through the bake's executors: a signal once the tile folder
+    exists (the pool is starting or weighing) ends it cleanly, like any bake."""
+    out = tmp_path / "tiled.usda"
+    tiles = tmp_path / "tiled.tiles"
+    proc = _bake(scene, out, "--tile", "2", "--jobs", "2")
+    deadline = time.time() + 30
+    while not tiles.exists() and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.01)
+    if proc.poll() is not None:
+        pytest.skip("the tiled bake finished before the signal could be sent")
+    os.kill(proc.pid, sig)
+    _, err = proc.communicate(timeout=60)
+    if proc.returncode == 0:  # the signal came after the output was in place: it is ignored
+        assert out.exists() and not tiles.exists()
+        return
+    assert proc.returncode == 128 + sig, err
+    assert err.strip().splitlines() == ["usdprobe: interrupted"]
+    assert not out.exists() and not tiles.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+    assert _gone(proc.pid), _live_children(proc.pid)

@@ -121,8 +121,8 @@ def shards(entries: Sequence, count: int) -> list[list]:
     return [list(entries[a:b]) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
 
 
-Executor = Callable[[StageSource, BakeOptions, list[list[tuple[str, str]]]],
-                    Iterator[tuple[list[ItemResult | Note], list[tuple[str, str]]]]]
+# (function, argument tuples, options) -> the function's results in the order of the calls
+Executor = Callable[[Callable, Sequence[tuple], BakeOptions], Iterator]
 
 
 def die_with_parent(signum: int = signal.SIGKILL) -> None:
@@ -178,7 +178,7 @@ def stop_workers() -> None:
         util._run_finalizers(0)
 
 
-def _process_pool(source: StageSource, options: BakeOptions, work: list[list[tuple[str, str]]]):
+def _process_pool(function: Callable, calls: Sequence[tuple], options: BakeOptions) -> Iterator:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
@@ -191,14 +191,14 @@ def _process_pool(source: StageSource, options: BakeOptions, work: list[list[tup
     _POOLS.append(pool)  # until it has shut down: `stop_workers` may be called at any moment
     try:
         with pool:
-            futures = [pool.submit(compute_shard, source, options, shard) for shard in work]
+            futures = [pool.submit(function, *call) for call in calls]
             for future in futures:  # in submission order: the output is written in stage order
                 yield future.result()
     finally:
         _POOLS.remove(pool)
 
 
-def _dask(source: StageSource, options: BakeOptions, work: list[list[tuple[str, str]]]):
+def _dask(function: Callable, calls: Sequence[tuple], options: BakeOptions) -> Iterator:
     try:
         from distributed import Client
     except ImportError:
@@ -209,13 +209,20 @@ def _dask(source: StageSource, options: BakeOptions, work: list[list[tuple[str, 
     except OSError as exc:
         raise UsageError(f"cannot reach the dask scheduler at {options.scheduler}: {exc}") from None
     with client:
-        futures = client.map(compute_shard, [source] * len(work), [options] * len(work), work,
-                             pure=False)
+        futures = [client.submit(function, *call, pure=False) for call in calls]
         for future in futures:
             yield future.result()
 
 
 EXECUTORS: dict[str, Executor] = {"process": _process_pool, "dask": _dask}
+
+
+def run_calls(function: Callable, calls: Sequence[tuple], options: BakeOptions) -> Iterator:
+    """``function(*call)`` for each call, by ``options.executor`` with ``options.jobs`` local
+    processes (or the dask scheduler); results come back in the order of ``calls``. Every
+    parallel job of usdprobe (shards of a bake, tiles) runs through here, so all get the
+    workers that die with the bake and `stop_workers` on a signal."""
+    return EXECUTORS[options.executor](function, calls, options)
 
 
 def bake_in_parallel(stage: Usd.Stage, options: BakeOptions, progress: Progress | None = None,
@@ -231,7 +238,8 @@ def bake_in_parallel(stage: Usd.Stage, options: BakeOptions, progress: Progress 
                              f"({options.jobs} job(s), process {os.getpid()} wrote the results)")
     done, problems = 0, []
     started = time.perf_counter()
-    for results, shard_problems in EXECUTORS[options.executor](source, options, work):
+    for results, shard_problems in run_calls(compute_shard, [(source, options, s) for s in work],
+                                             options):
         bake.write(results)
         problems.extend(shard_problems)
         done += len(results)

@@ -15,7 +15,6 @@ from __future__ import annotations
 import dataclasses
 import os
 import shutil
-from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,11 +27,13 @@ from ..sink.layers import (
     open_layer,
     open_stage,
     output_layer,
+    remove_unless_finished,
     save_output,
 )
 from ..sink.stitch import stitch
 from ..source.items import read_frames
 from ..source.walk import renderable_prims
+from .executors import run_calls
 from .recorded import OPTIONS_KEY, options_record
 from .report import BakedPrim, BakeReport, Note
 from .run import BakeOptions, bake_stage, uninstance_shadowed
@@ -87,32 +88,6 @@ def bake_tile(input: str, options: BakeOptions, job: TileJob) -> dict:
     return report.to_json()
 
 
-def _run_local(input: str, options: BakeOptions, jobs: list[TileJob], workers: int) -> Iterator[dict]:
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    context = multiprocessing.get_context("forkserver")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-        for future in [pool.submit(bake_tile, input, options, job) for job in jobs]:
-            yield future.result()
-
-
-def _run_dask(input: str, options: BakeOptions, jobs: list[TileJob], scheduler: str) -> Iterator[dict]:
-    try:
-        from distributed import Client
-    except ImportError:
-        raise UsageError("the dask executor needs dask.distributed: pip install "
-                         "'usdprobe[dask]'") from None
-    try:
-        client = Client(scheduler, timeout="10s")
-    except OSError as exc:
-        raise UsageError(f"cannot reach the dask scheduler at {scheduler}: {exc}") from None
-    with client:
-        futures = client.map(bake_tile, [input] * len(jobs), [options] * len(jobs), jobs, pure=False)
-        for future in futures:
-            yield future.result()
-
-
 def bake_tiled(input: str, output: str, options: BakeOptions, tile_size: float,
                workers: int = 2) -> BakeReport:
     """Bake ``input`` into ``output`` tile by tile (``tile_size`` in stage units) with
@@ -136,11 +111,11 @@ def bake_tiled(input: str, output: str, options: BakeOptions, tile_size: float,
     probes = list(dict.fromkeys(v.path for f in frames for v in f.probes.volumes))
     del stage, frames
     folder.mkdir(exist_ok=True)
+    remove_unless_finished(folder)  # a signal mid-bake leaves no tile layers behind
     try:
-        if options.executor == "dask":
-            reports = list(_run_dask(input, options, jobs, str(options.scheduler)))
-        else:
-            reports = list(_run_local(input, options, jobs, max(1, workers)))
+        # The bake's own executors: tile workers die with the bake and stop on a signal too.
+        runner = dataclasses.replace(options, jobs=max(1, workers))
+        reports = list(run_calls(bake_tile, [(input, options, job) for job in jobs], runner))
         target = output_layer(layer, output)
         report = _merged_report(reports, options)
         report.probes = probes

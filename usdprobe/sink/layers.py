@@ -155,6 +155,12 @@ def discard_pending() -> None:
                 path.unlink()
 
 
+def remove_unless_finished(path: Path) -> None:
+    """Remove ``path`` (a file or folder made for this bake) if the bake ends before its
+    output is in place (`discard_pending`, also on a signal)."""
+    _PENDING.append(path)
+
+
 def committed() -> bool:
     """Whether this process has put its output in place (a signal then no longer undoes it)."""
     return _COMMITTED
