@@ -164,44 +164,25 @@ def _run_preview(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _frame_time(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"time {text!r} is not a finite number (e.g. 1 or 24.5)")
-    return value
+def _number(convert, valid, message: str):
+    """An argparse type: ``convert(text)`` when it parses and passes ``valid``, else one
+    ``message`` (``{text}``: the text given) that says what would be valid."""
+    def parse(text: str):
+        try:
+            value = convert(text)
+        except ValueError:
+            value = None
+        if value is None or not valid(value):
+            raise argparse.ArgumentTypeError(message.format(text=repr(text)))
+        return value
+    return parse
 
 
-def _tile_size(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not (value > 0 and value < float("inf")):
-        raise argparse.ArgumentTypeError(f"tile size {text!r} is not a number > 0 (stage units)")
-    return value
-
-
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number ≥ 0")
-    return value
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number ≥ 1")
-    return value
+_frame_time = _number(float, math.isfinite, "time {text} is not a finite number (e.g. 1 or 24.5)")
+_tile_size = _number(float, lambda v: 0 < v < math.inf,
+                     "tile size {text} is not a number > 0 (stage units)")
+_count = _number(int, lambda v: v >= 0, "{text} is not a whole number ≥ 0")
+_positive_int = _number(int, lambda v: v >= 1, "{text} is not a whole number ≥ 1")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -24,20 +24,7 @@ def triangle_areas(triangles: np.ndarray) -> np.ndarray:
     equal).
     """
     t = np.asarray(triangles, dtype=np.float64)  # float32 squares overflow past ~1e19
-    ax, ay, az = t[:, 0, 0], t[:, 0, 1], t[:, 0, 2]
-    ux, uy, uz = t[:, 1, 0] - ax, t[:, 1, 1] - ay, t[:, 1, 2] - az
-    vx, vy, vz = t[:, 2, 0] - ax, t[:, 2, 1] - ay, t[:, 2, 2] - az
-    x: np.ndarray = uy * vz - uz * vy
-    y: np.ndarray = uz * vx - ux * vz
-    z: np.ndarray = ux * vy - uy * vx
-    x *= x
-    y *= y
-    z *= z
-    x += y
-    x += z
-    np.sqrt(x, out=x)
-    x *= 0.5
-    return x
+    return _column_areas(t.transpose(2, 1, 0))  # (axis, corner, m) views, no copy
 
 
 def _polygon_areas(corners: np.ndarray, counts: np.ndarray) -> np.ndarray:
