@@ -23,19 +23,15 @@ def mesh_covered_by_a_probe(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue
     Fix: enlarge or add a probe box around the mesh, e.g. raise ``reflectionProbe:boxSize``.
     """
     from ..core.weights import probe_weight
-    from ..errors import UnreadablePrimError
-    from ..source.instances import PrototypeCache
-    from ..source.items import Frame, read_item
 
     probes = facts.probes
     item = facts.meshes.get(str(prim.GetPath()))
     if not len(probes) or item is None:
         return
-    try:  # the surface the bake weighs, from the same reader
-        frame = Frame(facts.time, facts.xforms, probes, PrototypeCache(facts.time))
-        surface = read_item(item, frame).surfaces[0]
-    except UnreadablePrimError:
-        return  # the bake skips it with the reason
+    geometry = facts.geometry(item)  # the surface the bake weighs, from the same reader
+    if isinstance(geometry, str):
+        return  # the bake skips it with the reason (RP015)
+    surface = geometry.surfaces[0]
     assert surface is not None
     for i in probes.overlapping(surface.lo, surface.hi):
         if probe_weight(surface.points, probes.volumes[i]).max(initial=0.0) > 0:
@@ -61,14 +57,9 @@ def mesh_readable_by_the_bake(prim: Usd.Prim, facts: StageFacts) -> Iterator[Iss
     Fix: author finite ``points`` and a ``faceVertexCounts`` / ``faceVertexIndices`` pair that
     match them.
     """
-    from ..errors import UnreadablePrimError
-    from ..source.instances import PrototypeCache
-    from ..source.items import Frame, read_item
-
     item = facts.meshes.get(str(prim.GetPath()))
     if item is None:
         return
-    try:  # the bake's own reader, so the reason is the bake report's
-        read_item(item, Frame(facts.time, facts.xforms, facts.probes, PrototypeCache(facts.time)))
-    except UnreadablePrimError as exc:
-        yield str(prim.GetPath()), str(exc)
+    reason = facts.unreadable_reason(item)  # the bake's own reader: the bake report's text
+    if reason is not None:
+        yield str(prim.GetPath()), reason

@@ -69,6 +69,8 @@ class StageFacts:
     _fresh: dict | None = None
     _scoped: dict | None = None
     _rule: str | None = None
+    _frame: object = None
+    _unreadable: dict = field(default_factory=dict)  # item path -> the bake's skip reason | None
 
     @property
     def rule(self) -> str:
@@ -119,6 +121,30 @@ class StageFacts:
             items = renderable_prims(self.stage, self.time)[0]
             self._meshes = {i.path: i for i in items if i.kind.per_point}
         return self._meshes
+
+    def geometry(self, item):
+        """What the bake's reader (`source.items.read_item`) gives for ``item``: its
+        `ItemGeometry`, or the reason text when the bake would skip it. Only the outcome is
+        kept (not the points), so `unreadable_reason` needs no second read."""
+        from ..errors import UnreadablePrimError
+        from ..source.instances import PrototypeCache
+        from ..source.items import Frame, read_item
+
+        if self._frame is None:
+            self._frame = Frame(self.time, self.xforms, self.probes, PrototypeCache(self.time))
+        try:
+            geometry = read_item(item, self._frame)
+        except UnreadablePrimError as exc:
+            self._unreadable[item.path] = str(exc)
+            return str(exc)
+        self._unreadable[item.path] = None
+        return geometry
+
+    def unreadable_reason(self, item) -> str | None:
+        """Why the bake would skip ``item`` (its report's reason), or None."""
+        if item.path not in self._unreadable:
+            self.geometry(item)
+        return self._unreadable[item.path]
 
     def matrix(self, prim: Usd.Prim) -> np.ndarray:
         return np.array(self.xforms.GetLocalToWorldTransform(prim))
