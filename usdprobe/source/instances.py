@@ -96,12 +96,8 @@ class PrototypeCache:
         """The parts of every shown instance of a PointInstancer below ``root``, each placed
         by its instance matrix (prototype xform included) × the instancer's place in root."""
         try:
-            matrices, proto_indices, shown = instance_matrices(
-                UsdGeom.PointInstancer(prim), self.time, self._relative(prim, root))
-            targets = UsdGeom.PointInstancer(prim).GetPrototypesRel().GetForwardedTargets()
-            if len(proto_indices) and (proto_indices.min() < 0 or proto_indices.max() >= len(targets)):
-                raise UnreadablePrimError(f"protoIndices holds {int(proto_indices.max())}, but "
-                                          f"the instancer has {len(targets)} prototype(s)")
+            matrices, proto_indices, shown, targets = checked_placements(
+                prim, self.time, self._relative(prim, root))
         except UnreadablePrimError as exc:
             self.problems.append((str(prim.GetPath()), str(exc)))
             return
@@ -157,32 +153,40 @@ def instance_matrices(instancer: UsdGeom.PointInstancer, time: Usd.TimeCode,
     return matrices, proto_indices[:len(matrices)], mask
 
 
-def instancer_placements(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.XformCache,
-                         prototypes: PrototypeCache):
-    """(world matrices, prototype index per instance, shown mask, parts per prototype) of a
-    PointInstancer at ``time``; UnreadablePrimError when protoIndices names a missing prototype."""
+def checked_placements(prim: Usd.Prim, time: Usd.TimeCode, to_parent: np.ndarray):
+    """(matrices, prototype index per instance, shown mask, prototype paths) of a
+    PointInstancer at ``time``, its instances placed by ``to_parent`` (the instancer's world
+    transform, or its place in an outer prototype); UnreadablePrimError when the instancer
+    cannot be drawn as authored (checked before USD warns about it)."""
     instancer = UsdGeom.PointInstancer(prim)
+    targets = instancer.GetPrototypesRel().GetForwardedTargets()
     missing = [a.GetBaseName() for a in (instancer.GetPositionsAttr(), instancer.GetProtoIndicesAttr())
                if a.Get(time) is None]
-    if not instancer.GetPrototypesRel().GetForwardedTargets():
+    if not targets:
         missing.append("prototypes")
     if missing:  # as Hydra does, such an instancer draws nothing
         raise UnreadablePrimError(f"{' and '.join(missing)} not authored: a PointInstancer needs "
-                         "positions, protoIndices and prototypes")
+                                  "positions, protoIndices and prototypes")
     positions = len(instancer.GetPositionsAttr().Get(time))
     indices = len(instancer.GetProtoIndicesAttr().Get(time))
-    if positions != indices:  # (checked here, before USD warns about it)
+    if positions != indices:
         raise UnreadablePrimError(f"positions has {positions} entries and protoIndices {indices}; "
                                   "a PointInstancer needs one of each per instance")
-    world = np.array(xforms.GetLocalToWorldTransform(prim))
-    matrices, proto_indices, shown = instance_matrices(instancer, time, world)
-    stage = prim.GetStage()
-    targets = instancer.GetPrototypesRel().GetForwardedTargets()
-    parts = [prototypes.parts(stage.GetPrimAtPath(t)) for t in targets]
-    if len(proto_indices) and (proto_indices.min() < 0 or proto_indices.max() >= len(parts)):
+    matrices, proto_indices, shown = instance_matrices(instancer, time, to_parent)
+    if len(proto_indices) and (proto_indices.min() < 0 or proto_indices.max() >= len(targets)):
         raise UnreadablePrimError(f"protoIndices holds {int(proto_indices.max())}, but the "
-                         f"instancer has {len(parts)} prototype(s)")
-    return matrices, proto_indices, shown, parts
+                                  f"instancer has {len(targets)} prototype(s)")
+    return matrices, proto_indices, shown, targets
+
+
+def instancer_placements(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.XformCache,
+                         prototypes: PrototypeCache):
+    """(world matrices, prototype index per instance, shown mask, parts per prototype) of a
+    PointInstancer at ``time`` (`checked_placements` in world space)."""
+    world = np.array(xforms.GetLocalToWorldTransform(prim))
+    matrices, proto_indices, shown, targets = checked_placements(prim, time, world)
+    stage = prim.GetStage()
+    return matrices, proto_indices, shown, [prototypes.parts(stage.GetPrimAtPath(t)) for t in targets]
 
 
 def shadowed_instances(items) -> list[tuple[Usd.Prim, str]]:
