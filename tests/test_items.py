@@ -23,8 +23,9 @@ from usdprobe.source.walk import renderable_prims
 LBS = SHARED / "assets/openusd/testUsdSkelBakeSkinning/lbs.usda"
 
 
-def test_every_kind_is_handled_by_the_reader(tmp_path):
-    """A kind added to ItemKind without a reader branch fails loudly, not as a skip."""
+def test_item_kinds_are_the_reports_names_and_say_how_they_bind(tmp_path):
+    """The kinds' values are the report's ``kind`` strings (SPEC §5 report); a kind added
+    without a branch in every ``match`` fails mypy's exhaustiveness check (tests/test_types)."""
     assert {k.value for k in ItemKind} == {"mesh", "skinnedMesh", "instance", "pointInstancer"}
     assert [k.per_point for k in ItemKind] == [True, True, False, False]
 
