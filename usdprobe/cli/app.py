@@ -348,6 +348,10 @@ def build_parser() -> argparse.ArgumentParser:
 _SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
+def _silent(_args) -> None:
+    pass
+
+
 def _interrupted(signum: int, _frame=None) -> None:
     """End the process for a signal: workers stopped, temporaries removed, one line, 128 + N.
 
@@ -363,6 +367,12 @@ def _interrupted(signum: int, _frame=None) -> None:
         return
     for sig in _SIGNALS:  # a second signal must not interrupt the clean-up
         signal.signal(sig, signal.SIG_IGN)
+    # Killing the workers breaks the pool under its manager thread, which would print
+    # that as a traceback before our one line: what dies with the bake stays silent.
+    import threading
+
+    threading.excepthook = _silent
+    sys.unraisablehook = _silent
     stop_workers = getattr(sys.modules.get("usdprobe.bake.executors"), "stop_workers", None)
     if stop_workers:
         stop_workers()
