@@ -22,7 +22,7 @@ import xxhash
 from pxr import Sdf, Usd, Vt
 
 from .. import __version__
-from ..core.rules import reach_bounds
+from ..core.rules import ENGINE_RULE_OBJECTS, reach_bounds
 from ..core.volumes import ProbeVolume
 from ..errors import UnreadablePrimError
 from ..source.items import Frame, ItemGeometry, read_frames, read_item
@@ -154,31 +154,105 @@ def read_item_print(item: BakeItem, frames: Sequence[Frame], uv: str | None = No
     return item_print(item, geometries)
 
 
-def probe_prints(frames: Sequence[Frame]) -> dict[str, ProbePrint]:
-    """Fingerprints of every probe taking part at any bake time."""
-    per_probe: dict[str, list[ProbeVolume | None]] = {}
+def probe_prints(frames: Sequence[Frame], rule: str | None = None) -> dict[str, ProbePrint]:
+    """Fingerprints of every probe taking part at any bake time; their bounds reach what the
+    probe can weigh under ``rule`` (None: under any rule). A bake's fingerprints are only
+    compared with those of a bake of the same options, so its own rule's reach suffices."""
+    segments = [_probe_segments(frame.probes.volumes) for frame in frames]
+    per_probe: dict[str, list[int | None]] = {}
     for f, frame in enumerate(frames):
-        for volume in frame.probes.volumes:
-            per_probe.setdefault(volume.path, [None] * len(frames))[f] = volume
+        for i, volume in enumerate(frame.probes.volumes):
+            per_probe.setdefault(volume.path, [None] * len(frames))[f] = i
+    reaches = [_reaches(frame.probes.volumes, rule) for frame in frames]
     prints = {}
-    for path, volumes in per_probe.items():
-        h = _Hasher("probe")
-        lo, hi = _EMPTY_LO.copy(), _EMPTY_HI.copy()
+    for path, indices in per_probe.items():
+        h = xxhash.xxh3_128(b"probe")
+        lo, hi = _EMPTY_LO, _EMPTY_HI
         keys: list[tuple[int, float] | None] = []
-        for v in volumes:
-            if v is None:
-                h.text("absent")
+        for f, index in enumerate(indices):
+            if index is None:
+                h.update(b"absent")
                 keys.append(None)
                 continue
-            h.add(np.array([v.importance, v.blend_distance, float(v.aligned)]), v.origin, v.axes,
-                  v.lo, v.hi)
-            if v.fields is not None:  # SPEC §9 properties and the transform the engine rules read
-                h.add(v.fields.digest_values())
-            reach_lo, reach_hi = reach_bounds(v)
-            lo, hi = np.minimum(lo, reach_lo), np.maximum(hi, reach_hi)
+            i = index
+            h.update(segments[f][i])
+            lo, hi = np.minimum(lo, reaches[f][0][i]), np.maximum(hi, reaches[f][1][i])
+            v = frames[f].probes.volumes[i]
             keys.append((v.importance, v.diagonal_squared))
         prints[path] = ProbePrint(h.hexdigest(), lo, hi, tuple(keys))
     return prints
+
+
+def _reaches(volumes: Sequence[ProbeVolume], rule: str | None) -> tuple[np.ndarray, np.ndarray]:
+    """(P, 3) world lows and highs of what each probe can weigh under ``rule``."""
+    if rule is not None and rule not in ENGINE_RULE_OBJECTS:  # the urp rules weigh the box
+        return (np.array([v.world_lo for v in volumes]).reshape(-1, 3),
+                np.array([v.world_hi for v in volumes]).reshape(-1, 3))
+    bounds = [reach_bounds(v, rule) for v in volumes]
+    return (np.array([b[0] for b in bounds]).reshape(-1, 3),
+            np.array([b[1] for b in bounds]).reshape(-1, 3))
+
+
+def _header(shape: tuple[int, ...]) -> bytes:
+    return repr(("<f8", shape)).encode()
+
+
+_A3, _A33, _DIGEST = _header((3,)), _header((3, 3)), _header((34,))
+
+
+def _probe_segments(volumes: Sequence[ProbeVolume]) -> list[bytes]:
+    """What `_Hasher.add` feeds for each volume at one time (its values, their dtype and
+    shape; the §9 fields when it has them), stacked over all volumes in one numpy pass."""
+    stacked = [i for i, v in enumerate(volumes) if v.fields is not None]
+    out: list[bytes] = [b""] * len(volumes)
+    for i, v in enumerate(volumes):
+        if v.fields is None:
+            out[i] = _segment(_volume_values(v))
+    if not stacked:
+        return out
+    vs = [volumes[i] for i in stacked]
+    fs = [v.fields for v in vs if v.fields is not None]
+    p = len(vs)
+
+    def rows(values, width: int) -> np.ndarray:
+        return np.asarray(values, dtype=np.float64).reshape(p, width)
+
+    scalars = rows([(v.importance, v.blend_distance, float(v.aligned)) for v in vs], 3)
+    fields_scalars = rows([(f.blend_distance, float(f.sphere), f.radius, f.weight,
+                            np.nan if f.falloff is None else f.falloff, f.intensity)
+                           for f in fs], 6)
+    digest = np.concatenate([rows([f.matrix for f in fs], 16), rows([f.box_size for f in fs], 3),
+                             rows([f.box_offset for f in fs], 3),
+                             rows([f.blend_positive for f in fs], 3),
+                             rows([f.blend_negative for f in fs], 3), fields_scalars], axis=1)
+    parts = [(_A3, scalars), (_A3, rows([v.origin for v in vs], 3)),
+             (_A33, rows([v.axes for v in vs], 9)), (_A3, rows([v.lo for v in vs], 3)),
+             (_A3, rows([v.hi for v in vs], 3)), (_DIGEST, digest)]
+    table = np.concatenate([column for header, values in parts for column in
+                            (np.broadcast_to(np.frombuffer(header, np.uint8), (p, len(header))),
+                             values.view(np.uint8))], axis=1)
+    for i, row in zip(stacked, table, strict=True):
+        out[i] = row.tobytes()
+    return out
+
+
+def _volume_values(v: ProbeVolume) -> list[np.ndarray]:
+    """The arrays a probe's fingerprint hashes at one time, in order."""
+    values = [np.array([v.importance, v.blend_distance, float(v.aligned)]), v.origin, v.axes,
+              v.lo, v.hi]
+    if v.fields is not None:  # SPEC §9 properties and the transform the engine rules read
+        values.append(v.fields.digest_values())
+    return values
+
+
+def _segment(arrays: Sequence[np.ndarray]) -> bytes:
+    """The bytes `_Hasher.add` feeds for ``arrays``."""
+    out = []
+    for a in arrays:
+        a = np.ascontiguousarray(a)
+        out.append(repr((a.dtype.str, a.shape)).encode())
+        out.append(a.data.cast("B").tobytes() if a.size else b"")
+    return b"".join(out)
 
 
 def fingerprint_items(stage: Usd.Stage, options, items: Iterable[BakeItem] | None = None,
@@ -191,7 +265,7 @@ def fingerprint_items(stage: Usd.Stage, options, items: Iterable[BakeItem] | Non
         items, _ = renderable_prims(stage, codes[0], codes[1:])
     uv = options.uv if options.mode == "texture" else None
     prints = {i.path: read_item_print(i, frames, uv) for i in items}
-    return Fingerprints(options_digest(options), prints, probe_prints(frames))
+    return Fingerprints(options_digest(options), prints, probe_prints(frames, options.rule))
 
 
 def write_fingerprints(layer: Sdf.Layer, prints: Fingerprints, extra: dict | None = None) -> None:

@@ -272,7 +272,7 @@ class _Bake:
                 if item.path not in self.prints and item.path in skipped:
                     self.prints[item.path] = item_print(item, [skipped[item.path]] * len(self.frames))
             self.report.fingerprints = Fingerprints(options_digest(self.options), dict(self.prints),
-                                                    probe_prints(self.frames))
+                                                    probe_prints(self.frames, self.options.rule))
         self.report.timings["total"] = _time.perf_counter() - self.started
         return self.report
 

@@ -132,11 +132,16 @@ def guide_segments(volume: ProbeVolume, rule: str) -> np.ndarray | None:
     return None if record is None else engine_guide_segments(record)
 
 
-def reach_bounds(volume: ProbeVolume) -> tuple[np.ndarray, np.ndarray]:
-    """World AABB of everything a probe can weigh under any rule (for dirty sets)."""
+def reach_bounds(volume: ProbeVolume, rule: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """World AABB of everything a probe can weigh under ``rule`` (None: under any rule), for
+    dirty sets."""
     lo, hi = volume.world_lo, volume.world_hi
-    for module in (hdrp, godot, eevee, bevy):
-        record = module.RULE.records([volume])[0] if volume.fields is not None else None
+    if volume.fields is None:
+        return lo, hi
+    engines = ENGINE_RULE_OBJECTS.values() if rule is None else \
+        [ENGINE_RULE_OBJECTS[rule]] if rule in ENGINE_RULE_OBJECTS else []
+    for engine in engines:
+        record = engine.records([volume])[0]
         if record is not None:
             lo, hi = np.minimum(lo, record.world_lo), np.maximum(hi, record.world_hi)
     return lo, hi

@@ -10,6 +10,7 @@ lo/hi the world AABB), so the weight is computed exactly as the URP shader does,
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -153,6 +154,64 @@ def probe_volume(
     volume = ProbeVolume(path, int(importance), float(blend_distance), np.zeros(3),
                          np.eye(3), centre - half, centre + half, aligned=True, fields=fields)
     return volume, issue
+
+
+_ORIGIN = np.zeros(3)
+_ORIGIN.flags.writeable = False
+_IDENTITY = np.eye(3)
+_IDENTITY.flags.writeable = False
+
+
+def probe_volumes(
+    paths: Sequence[str],
+    matrices: np.ndarray,
+    box_sizes: np.ndarray,
+    box_offsets: np.ndarray,
+    importances: Sequence[int],
+    blend_distances: Sequence[float],
+    rotation: str = "ignore",
+    fields: Sequence[ProbeFields | None] | None = None,
+    scale_mode: str = "honor",
+) -> list[tuple[ProbeVolume | None, VolumeIssue | None]]:
+    """`probe_volume` of many probes at once ((P, 4, 4) matrices, (P, 3) box sizes and
+    offsets, P importances, blend distances and fields): the same results, in order.
+
+    With ``rotation="ignore"`` the arithmetic runs once over all probes, the same operations
+    per element as `probe_volume` (so the same numbers); a probe with an issue, and every
+    probe with ``honor``, goes through `probe_volume` itself.
+    """
+    count = len(paths)
+    fields = [None] * count if fields is None else fields
+    m = np.asarray(matrices, dtype=np.float64).reshape(count, 4, 4)
+    sizes = np.asarray(box_sizes, dtype=np.float64).reshape(count, 3)
+    offsets = np.asarray(box_offsets, dtype=np.float64).reshape(count, 3)
+    if rotation != "ignore" or scale_mode not in SCALE_MODES:
+        return [probe_volume(paths[i], m[i], sizes[i], offsets[i], importances[i],
+                             blend_distances[i], rotation, fields[i], scale_mode)
+                for i in range(count)]
+    blends = np.asarray(blend_distances, dtype=np.float64).reshape(count)
+    scale = np.linalg.norm(m[:, :3, :3], axis=2) if scale_mode == "honor" else np.ones((count, 3))
+    world_size = scale * sizes
+    with np.errstate(invalid="ignore", over="ignore"):  # rows with an issue are redone below
+        centre = m[:, 3, :3] + scale * offsets
+        half = world_size / 2
+        lo, hi = centre - half, centre + half
+        bad = (~np.isfinite(m).all(axis=(1, 2)) | ~np.isfinite(offsets).all(axis=1)
+               | ~np.isfinite(world_size).all(axis=1) | (world_size <= 0).any(axis=1)
+               | ~np.isfinite(blends) | (blends < 0))
+    lo.flags.writeable = hi.flags.writeable = False  # rows are shared by the volumes
+    out: list[tuple[ProbeVolume | None, VolumeIssue | None]] = []
+    for i, path in enumerate(paths):
+        if bad[i]:  # the single-probe function words the issue
+            out.append(probe_volume(path, m[i], sizes[i], offsets[i], importances[i],
+                                    blend_distances[i], rotation, fields[i], scale_mode))
+            continue
+        probe = fields[i]
+        if probe is None:
+            probe = ProbeFields(m[i], sizes[i], offsets[i], float(blends[i]))
+        out.append((ProbeVolume(path, int(importances[i]), float(blends[i]), _ORIGIN, _IDENTITY,
+                                lo[i], hi[i], aligned=True, fields=probe), None))
+    return out
 
 
 def overlaps_aabb(volume: ProbeVolume, lo: np.ndarray, hi: np.ndarray) -> bool:

@@ -256,7 +256,7 @@ class LiveBake:
             p: i for p, i in self._items.items() if p in pending.items or p not in self.prints.items}
         fresh = {p: read_item_print(i, frames, uv) for p, i in todo.items()}
         prints: dict[str, ItemPrint] = {p: fresh.get(p) or self.prints.items[p] for p in self._items}
-        new = Fingerprints(self.prints.options, prints, probe_prints(frames))
+        new = Fingerprints(self.prints.options, prints, probe_prints(frames, options.rule))
         dirty = compute_dirty(None if first else self.prints, new, options.rule)
         report, cleared = self._write(dirty)
         self.prints = new

@@ -1,5 +1,5 @@
-"""Reads a probe's SPEC §9 properties (shape, radius, per-face blends, weight, falloff) into
-`ProbeFields`, with the §9 fallbacks; `scene.read_probes` calls it once per probe and time."""
+"""Reads a probe's SPEC §9 properties (shape, radius, per-face blends, weight, falloff) with
+the §9 fallbacks; `probes.read_probes` calls `read_engine_values` once per probe and time."""
 
 from __future__ import annotations
 
@@ -21,6 +21,10 @@ ENGINE_FALLBACKS = {
     FALLOFF: None,
 }
 
+# (shape, radius, blendDistancePositive, blendDistanceNegative, weight, falloff, intensity) as
+# read: None where a value has no fallback; weight and falloff not yet clamped.
+EngineValues = tuple[str, float, "np.ndarray | None", "np.ndarray | None", float, "float | None", float]
+
 
 def _get(prim: Usd.Prim, name: str, time: Usd.TimeCode):
     attr = prim.GetAttribute(name)
@@ -30,8 +34,8 @@ def _get(prim: Usd.Prim, name: str, time: Usd.TimeCode):
 
 def _float(prim: Usd.Prim, name: str, time: Usd.TimeCode) -> float | None:
     value = _get(prim, name, time)
-    if value is None:
-        return None
+    if value is None or type(value) is float:
+        return value
     try:
         return float(value)
     except (TypeError, ValueError):
@@ -49,47 +53,49 @@ def _float3(prim: Usd.Prim, name: str, time: Usd.TimeCode) -> np.ndarray | None:
     return array
 
 
+def read_engine_values(prim: Usd.Prim, time: Usd.TimeCode) -> EngineValues:
+    """The probe's §9 values and its intensity (the fallbacks applied where the schema has
+    one); ValueError names the first unreadable value."""
+    shape = str(_get(prim, SHAPE, time))
+    intensity = _float(prim, INTENSITY, time)
+    radius = _float(prim, RADIUS, time)
+    return (shape, RADIUS_FALLBACK if radius is None else radius,
+            _float3(prim, BLEND_POSITIVE, time), _float3(prim, BLEND_NEGATIVE, time),
+            _or(_float(prim, WEIGHT, time), WEIGHT_FALLBACK), _float(prim, FALLOFF, time),
+            1.0 if intensity is None else intensity)
+
+
 def _or(value: float | None, default: float) -> float:
     return default if value is None else value
 
 
-def read_probe_fields(prim: Usd.Prim, time: Usd.TimeCode, matrix: np.ndarray,
-                      box_size: np.ndarray, box_offset: np.ndarray,
-                      blend_distance: float) -> ProbeFields:
-    """The probe as the §9 rules read it; ValueError names an unreadable value. An unknown
-    shape reads as ``box``, weight and falloff are clamped into range (RP019 reports them)."""
-    shape = _get(prim, SHAPE, time)
-    intensity = _float(prim, INTENSITY, time)
-    return ProbeFields(
-        matrix, box_size, box_offset, float(blend_distance),
-        shape=str(shape),
-        radius=_or(_float(prim, RADIUS, time), RADIUS_FALLBACK),
-        blend_positive=_float3(prim, BLEND_POSITIVE, time),
-        blend_negative=_float3(prim, BLEND_NEGATIVE, time),
-        weight=_or(_float(prim, WEIGHT, time), WEIGHT_FALLBACK),
-        falloff=_float(prim, FALLOFF, time),
-        intensity=1.0 if intensity is None else intensity,
-    )
+def probe_fields(matrix: np.ndarray, box_size: np.ndarray, box_offset: np.ndarray,
+                 blend_distance: float, values: EngineValues) -> ProbeFields:
+    """The probe as the §9 rules read it: an unknown shape reads as ``box``, weight and
+    falloff are clamped into range (RP019 reports them)."""
+    shape, radius, positive, negative, weight, falloff, intensity = values
+    return ProbeFields(matrix, box_size, box_offset, float(blend_distance), shape=shape,
+                       radius=radius, blend_positive=positive, blend_negative=negative,
+                       weight=weight, falloff=falloff, intensity=intensity)
 
 
-def sphere_problem(fields: ProbeFields) -> str | None:
+def sphere_problem(values: EngineValues) -> str | None:
     """Why a sphere probe takes no part (radius ≤ 0 or not finite), or None."""
-    if fields.sphere and not (math.isfinite(fields.radius) and fields.radius > 0):
-        return f"{RADIUS} is {fields.radius:g}: a sphere probe's radius must be > 0"
+    shape, radius = values[0], values[1]
+    if shape == "sphere" and not (math.isfinite(radius) and radius > 0):
+        return f"{RADIUS} is {radius:g}: a sphere probe's radius must be > 0"
     return None
 
 
-def value_problems(prim: Usd.Prim, time: Usd.TimeCode) -> list[str]:
+def value_problems(values: EngineValues) -> list[str]:
     """What the bake reads otherwise than authored (SPEC §9 RP019, for the bake report): an
     unknown shape (read as box), weight outside [0, 1] and falloff outside (0, 1] (clamped)."""
+    shape, weight, falloff = values[0], values[4], values[5]
     problems = []
-    shape = _get(prim, SHAPE, time)
-    if str(shape) not in SHAPES:
-        problems.append(f"{SHAPE} is {str(shape)!r}, neither box nor sphere: baked as box")
-    weight = _float(prim, WEIGHT, time)
-    if weight is not None and not 0 <= weight <= 1:
+    if shape not in SHAPES:
+        problems.append(f"{SHAPE} is {shape!r}, neither box nor sphere: baked as box")
+    if not 0 <= weight <= 1:
         problems.append(f"{WEIGHT} {weight:g} is outside [0, 1]: baked clamped")
-    falloff = _float(prim, FALLOFF, time)
     if falloff is not None and not 0 < falloff <= 1:
         problems.append(f"{FALLOFF} {falloff:g} is outside (0, 1]: baked clamped")
     return problems

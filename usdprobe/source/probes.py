@@ -7,13 +7,13 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 import numpy as np
-from pxr import Usd, UsdGeom
+from pxr import Gf, Usd, UsdGeom
 
 from ..core.selection import ProbeSet
-from ..core.volumes import VolumeIssue, probe_volume
+from ..core.volumes import VolumeIssue, probe_volumes
 from ..errors import UnreadablePrimError
-from ..tokens import PROBE_API
-from .probe_fields import read_probe_fields, sphere_problem, value_problems
+from ..tokens import BLEND_DISTANCE, BOX_OFFSET, BOX_SIZE, IMPORTANCE, PROBE_API
+from .probe_fields import probe_fields, read_engine_values, sphere_problem, value_problems
 
 # The schema's fallbacks (schema/schema.usda), used when an attribute has no value: the
 # registry supplies them too, but only when usdprobe was registered in time. A test keeps
@@ -41,6 +41,8 @@ def _value(prim: Usd.Prim, name: str, time: Usd.TimeCode):
 
 def _number(prim: Usd.Prim, name: str, time: Usd.TimeCode, shape: tuple[int, ...]):
     value = _value(prim, name, time)
+    if type(value) in _FAST[len(shape)]:  # what the schema's types read as: no check needed
+        return value
     try:
         array = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
@@ -49,6 +51,10 @@ def _number(prim: Usd.Prim, name: str, time: Usd.TimeCode, shape: tuple[int, ...
         kind = "a number" if shape == () else f"{shape[0]} numbers"
         raise UnreadablePrimError(f"{name} is {value!r}; expected {kind}")
     return array
+
+
+# Value types that np.asarray reads as float64 of the wanted shape (scalars, 3-vectors).
+_FAST = ((int, float), (Gf.Vec3f, Gf.Vec3d))
 
 
 def probe_prims(stage: Usd.Stage) -> Iterator[Usd.Prim]:
@@ -66,11 +72,16 @@ def read_probes(stage: Usd.Stage, time: Usd.TimeCode, rotation: str,
 
     Invisible probes take no part (not reported: hiding is a deliberate choice); probes
     that are not Xformable, have unreadable values or degenerate boxes are reported.
+    Values are read probe by probe; the volumes are computed for all at once.
     """
     cache = xform_cache or UsdGeom.XformCache(time)
-    volumes, issues = [], []
+    chunks: list[list[VolumeIssue]] = []  # per probe prim, its issues in order
+    taken: list[int] = []  # the chunk of each probe with a volume to compute
+    paths, matrices, sizes, offsets, importances, blends, fields = [], [], [], [], [], [], []
     for prim in probe_prims(stage):
         path = str(prim.GetPath())
+        issues: list[VolumeIssue] = []
+        chunks.append(issues)
         xformable = UsdGeom.Xformable(prim)
         if not xformable:
             issues.append(VolumeIssue(path, f"ReflectionProbeAPI on a {prim.GetTypeName() or 'typeless'} "
@@ -79,31 +90,43 @@ def read_probes(stage: Usd.Stage, time: Usd.TimeCode, rotation: str,
         if UsdGeom.Imageable(prim).ComputeVisibility(time) == UsdGeom.Tokens.invisible:
             continue
         try:
-            size = _number(prim, "reflectionProbe:boxSize", time, (3,))
-            offset = _number(prim, "reflectionProbe:boxOffset", time, (3,))
-            importance = _number(prim, "reflectionProbe:importance", time, ())
-            blend = _number(prim, "reflectionProbe:blendDistance", time, ())
+            size = _number(prim, BOX_SIZE, time, (3,))
+            offset = _number(prim, BOX_OFFSET, time, (3,))
+            importance = _number(prim, IMPORTANCE, time, ())
+            blend = float(_number(prim, BLEND_DISTANCE, time, ()))
         except UnreadablePrimError as exc:
             issues.append(VolumeIssue(path, str(exc), True))
             continue
-        if importance != np.round(importance):
+        if type(importance) is not int and importance != np.round(importance):
             issues.append(VolumeIssue(path, f"reflectionProbe:importance is {importance:g}; "
                                             "expected an integer", True))
             continue
         matrix = np.array(cache.GetLocalToWorldTransform(prim))
         try:  # SPEC §9: a sphere is its bounding box for the box volume
-            fields = read_probe_fields(prim, time, matrix, size, offset, float(blend))
+            values = read_engine_values(prim, time)
         except ValueError as exc:
             issues.append(VolumeIssue(path, str(exc), True))
             continue
-        if problem := sphere_problem(fields):
+        if problem := sphere_problem(values):
             issues.append(VolumeIssue(path, problem, True))
             continue
-        issues.extend(VolumeIssue(path, why, False) for why in value_problems(prim, time))
-        volume, issue = probe_volume(path, matrix, fields.urp_box_size(), offset,
-                                     int(importance), float(blend), rotation, fields, scale)
+        issues.extend(VolumeIssue(path, why, False) for why in value_problems(values))
+        probe = probe_fields(matrix, size, offset, blend, values)
+        taken.append(len(chunks) - 1)
+        paths.append(path)
+        matrices.append(probe.matrix)
+        sizes.append(probe.urp_box_size())
+        offsets.append(probe.box_offset)
+        importances.append(int(importance))
+        blends.append(blend)
+        fields.append(probe)
+    volumes = []
+    results = probe_volumes(paths, np.array(matrices).reshape(-1, 4, 4),
+                            np.array(sizes).reshape(-1, 3), np.array(offsets).reshape(-1, 3),
+                            importances, blends, rotation, fields, scale)
+    for chunk, (volume, issue) in zip(taken, results, strict=True):
         if issue:
-            issues.append(issue)
+            chunks[chunk].append(issue)
         if volume:
             volumes.append(volume)
-    return ProbeSet(tuple(volumes)), issues
+    return ProbeSet(tuple(volumes)), [issue for chunk in chunks for issue in chunk]
