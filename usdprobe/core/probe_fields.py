@@ -49,7 +49,7 @@ class ProbeFields:
             set_(self, "shape", "box")
         for name in ("blend_positive", "blend_negative"):
             value = getattr(self, name)
-            value = np.full(3, self.blend_distance) if value is None else \
+            value = np.array((self.blend_distance,) * 3) if value is None else \
                 np.asarray(value, dtype=np.float64).reshape(3)
             set_(self, name, value)
         weight = float(self.weight)

@@ -54,7 +54,8 @@ class ProbeVolume:
         size = self.hi - self.lo
         object.__setattr__(self, "world_lo", world_lo)
         object.__setattr__(self, "world_hi", world_hi)
-        object.__setattr__(self, "volume", float(np.prod(size)))
+        # (s0·s1)·s2 as np.prod multiplies, without its dispatch (a volume is made per probe)
+        object.__setattr__(self, "volume", float(size[0] * size[1] * size[2]))
         object.__setattr__(self, "diagonal_squared", float(size @ size))
 
     @property

@@ -4,6 +4,7 @@ the §9 fallbacks; `probes.read_probes` calls `read_engine_values` once per prob
 from __future__ import annotations
 
 import math
+from collections.abc import Container
 
 import numpy as np
 from pxr import Usd
@@ -26,14 +27,17 @@ ENGINE_FALLBACKS = {
 EngineValues = tuple[str, float, "np.ndarray | None", "np.ndarray | None", float, "float | None", float]
 
 
-def _get(prim: Usd.Prim, name: str, time: Usd.TimeCode):
+def _get(prim: Usd.Prim, name: str, time: Usd.TimeCode, authored: Container[str] | None):
+    if authored is not None and name not in authored:  # no opinion: the schema's fallback
+        return ENGINE_FALLBACKS.get(name)
     attr = prim.GetAttribute(name)
     value = attr.Get(time) if attr else None
     return ENGINE_FALLBACKS.get(name) if value is None else value
 
 
-def _float(prim: Usd.Prim, name: str, time: Usd.TimeCode) -> float | None:
-    value = _get(prim, name, time)
+def _float(prim: Usd.Prim, name: str, time: Usd.TimeCode,
+           authored: Container[str] | None) -> float | None:
+    value = _get(prim, name, time, authored)
     if value is None or type(value) is float:
         return value
     try:
@@ -42,8 +46,9 @@ def _float(prim: Usd.Prim, name: str, time: Usd.TimeCode) -> float | None:
         raise ValueError(f"{name} is {value!r}; expected a number") from None
 
 
-def _float3(prim: Usd.Prim, name: str, time: Usd.TimeCode) -> np.ndarray | None:
-    value = _get(prim, name, time)
+def _float3(prim: Usd.Prim, name: str, time: Usd.TimeCode,
+            authored: Container[str] | None) -> np.ndarray | None:
+    value = _get(prim, name, time, authored)
     if value is None:
         return None
     try:
@@ -53,16 +58,19 @@ def _float3(prim: Usd.Prim, name: str, time: Usd.TimeCode) -> np.ndarray | None:
     return array
 
 
-def read_engine_values(prim: Usd.Prim, time: Usd.TimeCode) -> EngineValues:
+def read_engine_values(prim: Usd.Prim, time: Usd.TimeCode,
+                       authored: Container[str] | None = None) -> EngineValues:
     """The probe's §9 values and its intensity (the fallbacks applied where the schema has
-    one); ValueError names the first unreadable value."""
-    shape = str(_get(prim, SHAPE, time))
-    intensity = _float(prim, INTENSITY, time)
-    radius = _float(prim, RADIUS, time)
+    one); ValueError names the first unreadable value. ``authored``: the names with an
+    opinion (`probes.authored_names`; the others are not read), None to read every one."""
+    shape = str(_get(prim, SHAPE, time, authored))
+    intensity = _float(prim, INTENSITY, time, authored)
+    radius = _float(prim, RADIUS, time, authored)
     return (shape, RADIUS_FALLBACK if radius is None else radius,
-            _float3(prim, BLEND_POSITIVE, time), _float3(prim, BLEND_NEGATIVE, time),
-            _or(_float(prim, WEIGHT, time), WEIGHT_FALLBACK), _float(prim, FALLOFF, time),
-            1.0 if intensity is None else intensity)
+            _float3(prim, BLEND_POSITIVE, time, authored),
+            _float3(prim, BLEND_NEGATIVE, time, authored),
+            _or(_float(prim, WEIGHT, time, authored), WEIGHT_FALLBACK),
+            _float(prim, FALLOFF, time, authored), 1.0 if intensity is None else intensity)
 
 
 def _or(value: float | None, default: float) -> float:

@@ -4,7 +4,7 @@ Probes left out or altered are reported with the reason; nothing here authors.""
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Container, Iterator
 
 import numpy as np
 from pxr import Gf, Usd, UsdGeom
@@ -33,14 +33,37 @@ def has_probe_api(prim: Usd.Prim) -> bool:
     return PROBE_API in prim.GetPrimTypeInfo().GetAppliedAPISchemas()
 
 
-def _value(prim: Usd.Prim, name: str, time: Usd.TimeCode):
+def _value(prim: Usd.Prim, name: str, time: Usd.TimeCode, authored: Container[str] | None = None):
+    if authored is not None and name not in authored:  # no opinion: the schema's fallback
+        return PROBE_FALLBACKS[name]
     attr = prim.GetAttribute(name)
     value = attr.Get(time) if attr else None
     return PROBE_FALLBACKS[name] if value is None else value
 
 
-def _number(prim: Usd.Prim, name: str, time: Usd.TimeCode, shape: tuple[int, ...]):
-    value = _value(prim, name, time)
+def authored_names(prim: Usd.Prim, path: str, clips: dict[str, bool]) -> set[str] | None:
+    """The prim's properties with an opinion in the stage (one call), so that the others read
+    as their fallbacks without a read each; None when value clips apply to the prim at
+    ``path`` (they give values to properties no layer of the stage holds). ``clips``: a
+    memo per prim path of whether clips apply."""
+    if prim.HasAuthoredMetadata("clips") or _under_clips(prim.GetStage(), path[:path.rfind("/")], clips):
+        return None
+    return set(prim.GetAuthoredPropertyNames())
+
+
+def _under_clips(stage: Usd.Stage, path: str, memo: dict[str, bool]) -> bool:
+    """Whether the prim at ``path`` or one of its ancestors has value clips."""
+    if not path:  # above the root prims
+        return False
+    if path not in memo:
+        memo[path] = stage.GetPrimAtPath(path).HasAuthoredMetadata("clips") or \
+            _under_clips(stage, path[:path.rfind("/")], memo)
+    return memo[path]
+
+
+def _number(prim: Usd.Prim, name: str, time: Usd.TimeCode, shape: tuple[int, ...],
+            authored: Container[str] | None = None):
+    value = _value(prim, name, time, authored)
     if type(value) in _FAST[len(shape)]:  # what the schema's types read as: no check needed
         return value
     try:
@@ -77,6 +100,7 @@ def read_probes(stage: Usd.Stage, time: Usd.TimeCode, rotation: str,
     cache = xform_cache or UsdGeom.XformCache(time)
     chunks: list[list[VolumeIssue]] = []  # per probe prim, its issues in order
     taken: list[int] = []  # the chunk of each probe with a volume to compute
+    clips: dict[str, bool] = {}
     paths, matrices, sizes, offsets, importances, blends, fields = [], [], [], [], [], [], []
     for prim in probe_prims(stage):
         path = str(prim.GetPath())
@@ -89,11 +113,12 @@ def read_probes(stage: Usd.Stage, time: Usd.TimeCode, rotation: str,
             continue
         if UsdGeom.Imageable(prim).ComputeVisibility(time) == UsdGeom.Tokens.invisible:
             continue
+        authored = authored_names(prim, path, clips)
         try:
-            size = _number(prim, BOX_SIZE, time, (3,))
-            offset = _number(prim, BOX_OFFSET, time, (3,))
-            importance = _number(prim, IMPORTANCE, time, ())
-            blend = float(_number(prim, BLEND_DISTANCE, time, ()))
+            size = _number(prim, BOX_SIZE, time, (3,), authored)
+            offset = _number(prim, BOX_OFFSET, time, (3,), authored)
+            importance = _number(prim, IMPORTANCE, time, (), authored)
+            blend = float(_number(prim, BLEND_DISTANCE, time, (), authored))
         except UnreadablePrimError as exc:
             issues.append(VolumeIssue(path, str(exc), True))
             continue
@@ -103,7 +128,7 @@ def read_probes(stage: Usd.Stage, time: Usd.TimeCode, rotation: str,
             continue
         matrix = np.array(cache.GetLocalToWorldTransform(prim))
         try:  # SPEC §9: a sphere is its bounding box for the box volume
-            values = read_engine_values(prim, time)
+            values = read_engine_values(prim, time, authored)
         except ValueError as exc:
             issues.append(VolumeIssue(path, str(exc), True))
             continue
