@@ -13,7 +13,7 @@ from ..core.selection import ProbeSet
 from ..core.volumes import VolumeIssue, probe_volumes
 from ..errors import UnreadablePrimError
 from ..tokens import BLEND_DISTANCE, BOX_OFFSET, BOX_SIZE, IMPORTANCE, PROBE_API
-from .probe_fields import probe_fields, read_engine_values, sphere_problem, value_problems
+from .probe_fields import EngineValues, probe_fields, read_engine_values, sphere_problem, value_problems
 
 # The schema's fallbacks (schema/schema.usda), used when an attribute has no value: the
 # registry supplies them too, but only when usdprobe was registered in time. A test keeps
@@ -101,7 +101,8 @@ def read_probes(stage: Usd.Stage, time: Usd.TimeCode, rotation: str,
     chunks: list[list[VolumeIssue]] = []  # per probe prim, its issues in order
     taken: list[int] = []  # the chunk of each probe with a volume to compute
     clips: dict[str, bool] = {}
-    paths, matrices, sizes, offsets, importances, blends, fields = [], [], [], [], [], [], []
+    paths, matrices, sizes, offsets, importances, blends = [], [], [], [], [], []
+    engine_values: list[EngineValues] = []
     for prim in probe_prims(stage):
         path = str(prim.GetPath())
         issues: list[VolumeIssue] = []
@@ -126,7 +127,6 @@ def read_probes(stage: Usd.Stage, time: Usd.TimeCode, rotation: str,
             issues.append(VolumeIssue(path, f"reflectionProbe:importance is {importance:g}; "
                                             "expected an integer", True))
             continue
-        matrix = np.array(cache.GetLocalToWorldTransform(prim))
         try:  # SPEC §9: a sphere is its bounding box for the box volume
             values = read_engine_values(prim, time, authored)
         except ValueError as exc:
@@ -136,19 +136,25 @@ def read_probes(stage: Usd.Stage, time: Usd.TimeCode, rotation: str,
             issues.append(VolumeIssue(path, problem, True))
             continue
         issues.extend(VolumeIssue(path, why, False) for why in value_problems(values))
-        probe = probe_fields(matrix, size, offset, blend, values)
         taken.append(len(chunks) - 1)
         paths.append(path)
-        matrices.append(probe.matrix)
-        sizes.append(probe.urp_box_size())
-        offsets.append(probe.box_offset)
+        matrices.append(cache.GetLocalToWorldTransform(prim))
+        sizes.append(size)
+        offsets.append(offset)
         importances.append(int(importance))
         blends.append(blend)
-        fields.append(probe)
-    volumes = []
-    results = probe_volumes(paths, np.array(matrices).reshape(-1, 4, 4),
-                            np.array(sizes).reshape(-1, 3), np.array(offsets).reshape(-1, 3),
+        engine_values.append(values)
+    m = np.array(matrices).reshape(-1, 4, 4)  # stacked: each probe's arrays are rows
+    box_sizes, box_offsets = np.array(sizes).reshape(-1, 3), np.array(offsets).reshape(-1, 3)
+    for shared in (m, box_sizes, box_offsets):
+        shared.flags.writeable = False
+    fields = [probe_fields(m[i], box_sizes[i], box_offsets[i], blends[i], values)
+              for i, values in enumerate(engine_values)]
+    results = probe_volumes(paths, np.array([f.matrix for f in fields]).reshape(-1, 4, 4),
+                            np.array([f.urp_box_size() for f in fields]).reshape(-1, 3),
+                            np.array([f.box_offset for f in fields]).reshape(-1, 3),
                             importances, blends, rotation, fields, scale)
+    volumes = []
     for chunk, (volume, issue) in zip(taken, results, strict=True):
         if issue:
             chunks[chunk].append(issue)
