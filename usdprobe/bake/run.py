@@ -9,7 +9,6 @@ transforms and points; the frames are then merged into one binding (`merge_frame
 
 from __future__ import annotations
 
-import dataclasses
 import time as _time
 from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass
@@ -235,9 +234,9 @@ class _Bake:
             raise
         times = [self.layer_time(f.code.GetValue()) for f in self.frames] if timed else [None]
         texture = per_frame[0][3]
-        binding = merge_frames(item.path, self.rule.name, times, [w[:3] for w in per_frame])
-        binding = dataclasses.replace(binding, layout=self.options.primvars,
-                                      textures=tuple(texture.get("assets", ())) if texture else ())
+        binding = merge_frames(item.path, self.rule.name, times, [w[:3] for w in per_frame],
+                               textures=tuple(texture.get("assets", ())) if texture else (),
+                               layout=self.options.primvars)
         fingerprint = item_print(item, geometries) if self.options.fingerprints else None
         return ItemResult(item.kind, binding, texture, fingerprint)
 
@@ -327,14 +326,19 @@ def _union_slots(entries):
 
 
 def merge_frames(path: str, rule: str, times: Sequence[float | None],
-                 per_frame: Sequence[tuple[tuple[str, ...], np.ndarray, np.ndarray]]) -> BindingValues:
+                 per_frame: Sequence[tuple[tuple[str, ...], np.ndarray, np.ndarray]],
+                 **binding) -> BindingValues:
     """One binding from per-frame (probes, weights, sky): the relationship holds the union
-    of the frames' probes in order of first use, each frame's weights expanded to it."""
-    union, weights = _union_slots([(probes, w) for probes, w, _ in per_frame])
+    of the frames' probes in order of first use, each frame's weights expanded to it.
+    ``binding``: the other `BindingValues` fields (textures, layout)."""
+    if len(per_frame) == 1:  # one frame (the usual bake): its probes are the union
+        union, weights = tuple(per_frame[0][0]), [per_frame[0][1]]
+    else:
+        union, weights = _union_slots([(probes, w) for probes, w, _ in per_frame])
     # float32 now: what the layer stores anyway, and half the memory while a batch waits.
     values = tuple((t, w.astype(np.float32), np.asarray(sky, np.float32))
                    for t, w, (_, _, sky) in zip(times, weights, per_frame, strict=True))
-    return BindingValues(path, union, rule, values)
+    return BindingValues(path, union, rule, values, **binding)
 
 
 def uninstance(stage: Usd.Stage, code: Usd.TimeCode, items=None, skipped=(),

@@ -9,17 +9,17 @@ import numpy as np
 
 _IDENTITY = np.eye(4)
 
-def transform_points(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
-    """Points (n, 3) by a 4×4 row-vector matrix, as (n, 3) with contiguous columns (float64,
-    or the stored float32 values when the matrix is the identity).
+def transform_points(points: np.ndarray, matrix: np.ndarray | None) -> np.ndarray:
+    """Points (n, 3) by a 4×4 row-vector matrix (None: the identity), as (n, 3) with
+    contiguous columns (float64, or the stored float32 values when the matrix is the identity).
 
     The kernels reduce over the three coordinates of millions of points; numpy does that
     several times faster when each coordinate is contiguous (a transposed (3, n) array)
     than on interleaved xyz rows.
     """
-    m = np.asarray(matrix, dtype=np.float64)
     points = np.asarray(points)
-    if np.array_equal(m, _IDENTITY):  # most meshes sit in their parent's frame
+    m = None if matrix is None else np.asarray(matrix, dtype=np.float64)
+    if m is None or not (m != _IDENTITY).any():  # most meshes sit in their parent's frame
         # Kept as stored (float32 converts to float64 exactly, so every kernel that meets
         # float64 probe bounds computes in float64 anyway), in contiguous columns.
         return points.T.copy(order="C").T

@@ -69,6 +69,8 @@ class ItemGeometry:
     @property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """World AABB of every surface together (empty bounds: lo = +inf, hi = -inf)."""
+        if len(self.surfaces) == 1 and self.surfaces[0] is not None:  # a mesh
+            return self.surfaces[0].lo, self.surfaces[0].hi
         lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
         for s in self.surfaces:
             if s is not None and len(s.points):
@@ -86,12 +88,12 @@ def read_item(item: BakeItem, frame: Frame, uv: str | None = None) -> ItemGeomet
     prim, path = item.prim, item.path
     match item.kind:
         case ItemKind.MESH | ItemKind.SKINNED_MESH:
-            surface, arrays = read_mesh_surface(prim, frame.code, frame.xforms, item.skin)
+            surface, arrays, matrix = read_mesh_surface(prim, frame.code, frame.xforms, item.skin,
+                                                        path)
             topology = [arrays.counts, arrays.indices, arrays.holes]
-            if item.skin is None:
+            if matrix is not None:
                 # The stored points and the matrix determine the world points: hashing
                 # those skips the transform's rounding.
-                matrix = np.array(frame.xforms.GetLocalToWorldTransform(prim))
                 inputs = [arrays.points, matrix, *topology]
             else:
                 inputs = [surface.points, *topology]

@@ -5,12 +5,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pxr import Usd, UsdGeom
+from pxr import Gf, Usd, UsdGeom
 
 from ..core.surface import Surface, transform_points
 from ..core.topology import check_topology, fan_triangulate
 from ..errors import UnreadablePrimError
 from .skinning import SkinTarget
+
+_GF_IDENTITY = Gf.Matrix4d(1)
 
 
 class EmptyPoints(UnreadablePrimError):
@@ -36,27 +38,41 @@ class MeshArrays:
         return self.indices[corners] if len(corners) else np.zeros((0, 3), np.int64)
 
 
-def read_mesh_arrays(prim: Usd.Prim, time: Usd.TimeCode) -> MeshArrays:
-    """A mesh's points and faces at ``time``; UnreadablePrimError says what is wrong with them."""
-    mesh = UsdGeom.Mesh(prim)
-    points = mesh.GetPointsAttr().Get(time)
+def read_mesh_arrays(prim: Usd.Prim, time: Usd.TimeCode, finite: bool = True) -> MeshArrays:
+    """A mesh's points and faces at ``time``; UnreadablePrimError says what is wrong with them.
+
+    ``finite=False`` leaves the finiteness of the points to the caller (`read_mesh_surface`
+    takes it from the world bounds it computes anyway); a topology error is still reported
+    after a non-finite point, as with the check."""
+    # The attributes by name: a schema object per call costs as much as the read.
+    points = prim.GetAttribute("points").Get(time)
     if points is None:
         raise UnreadablePrimError("points has no value at the bake time")
     local = np.asarray(points).reshape(-1, 3)  # a read-only view of the float32 values
     if len(local) == 0:
         raise EmptyPoints("points is empty")
+    if finite:
+        check_finite(local)
+
+    def ints(name: str) -> np.ndarray:  # a view of USD's int32 arrays, no copy
+        value = prim.GetAttribute(name).Get(time)
+        return np.asarray(value if value is not None else np.zeros(0, np.int32)).reshape(-1)
+
+    arrays = MeshArrays(local, ints("faceVertexCounts"), ints("faceVertexIndices"),
+                        ints("holeIndices"))
+    try:
+        check_topology(arrays.counts, arrays.indices, len(local))  # TopologyError: unreadable
+    except UnreadablePrimError:
+        check_finite(local)  # the points' problem first, as without ``finite``
+        raise
+    return arrays
+
+
+def check_finite(local: np.ndarray) -> None:
+    """UnreadablePrimError naming the first point with a NaN or infinite coordinate."""
     if not np.isfinite(local.sum(dtype=np.float64)):  # one pass (float64: 3e38 + 3e38 is finite)
         bad = int(np.flatnonzero(~np.isfinite(local).all(axis=1))[0])
         raise UnreadablePrimError(f"points[{bad}] is not finite ({local[bad].tolist()})")
-
-    def ints(value) -> np.ndarray:  # a view of USD's int32 arrays, no copy
-        return np.asarray(value if value is not None else np.zeros(0, np.int32)).reshape(-1)
-
-    arrays = MeshArrays(local, ints(mesh.GetFaceVertexCountsAttr().Get(time)),
-                        ints(mesh.GetFaceVertexIndicesAttr().Get(time)),
-                        ints(mesh.GetHoleIndicesAttr().Get(time)))
-    check_topology(arrays.counts, arrays.indices, len(local))  # TopologyError: unreadable
-    return arrays
 
 
 def read_local_mesh(prim: Usd.Prim, time: Usd.TimeCode) -> tuple[np.ndarray, np.ndarray]:
@@ -67,14 +83,26 @@ def read_local_mesh(prim: Usd.Prim, time: Usd.TimeCode) -> tuple[np.ndarray, np.
 
 
 def read_mesh_surface(prim: Usd.Prim, time: Usd.TimeCode, xform_cache: UsdGeom.XformCache,
-                      skin: SkinTarget | None = None) -> tuple[Surface, MeshArrays]:
-    """A mesh's surface (see `read_surface`) and its own arrays (for UVs and corners)."""
-    arrays = read_mesh_arrays(prim, time)
+                      skin: SkinTarget | None = None,
+                      path: str | None = None) -> tuple[Surface, MeshArrays, np.ndarray | None]:
+    """A mesh's surface (see `read_surface`), its own arrays (for UVs and corners) and its
+    local-to-world matrix (None when skinned: the skeleton places the points)."""
+    arrays = read_mesh_arrays(prim, time, finite=False)
+    path = path or str(prim.GetPath())
     if skin is not None:
+        check_finite(arrays.points)
         world = skin.world_points(np.asarray(arrays.points, dtype=np.float64), time)
-    else:
-        world = transform_points(arrays.points, xform_cache.GetLocalToWorldTransform(prim))
-    return Surface(str(prim.GetPath()), world, make_triangles=arrays.triangles), arrays
+        return Surface(path, world, make_triangles=arrays.triangles), arrays, None
+    gf = xform_cache.GetLocalToWorldTransform(prim)
+    matrix = np.array(gf)
+    # Gf compares in C++, ~20× faster than numpy on a 4×4.
+    world = transform_points(arrays.points, None if gf == _GF_IDENTITY else matrix)
+    surface = Surface(path, world, make_triangles=arrays.triangles)
+    # The bounds are NaN or infinite when a point is (min/max propagate NaN), or when a
+    # finite point overflowed the transform, which the check on the stored points tells.
+    if not (np.isfinite(surface.lo).all() and np.isfinite(surface.hi).all()):
+        check_finite(arrays.points)
+    return surface, arrays, matrix
 
 
 def read_surface(prim: Usd.Prim, time: Usd.TimeCode, xform_cache: UsdGeom.XformCache,
