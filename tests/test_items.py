@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 from pxr import Usd, UsdGeom
@@ -117,5 +115,4 @@ def test_fingerprints_come_from_the_bakes_own_pass(tmp_path):
     assert stored is not None
     assert {p: i.digest for p, i in stored.items.items()} == {p: i.digest for p, i in separate.items.items()}
     assert stored.to_dict()["probes"] == separate.to_dict()["probes"]
-    assert json.dumps(stored.to_dict()["kinds"], sort_keys=True) == json.dumps(
-        separate.to_dict()["kinds"], sort_keys=True)
+    assert {p: i.kind for p, i in stored.items.items()} == {p: i.kind for p, i in separate.items.items()}

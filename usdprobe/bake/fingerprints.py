@@ -30,7 +30,7 @@ from ..source.kinds import BakeItem
 from ..source.walk import renderable_prims
 
 CUSTOM_DATA_KEY = "usdprobe:fingerprints"
-FORMAT_VERSION = 2  # 2: digests of the item reader's inputs (source.items)
+FORMAT_VERSION = 3  # 2: digests of the item reader's inputs (source.items); 3: items as arrays
 _EMPTY_LO, _EMPTY_HI = np.full(3, np.inf), np.full(3, -np.inf)
 
 
@@ -65,13 +65,18 @@ class Fingerprints:
     probes: dict[str, ProbePrint] = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        """The customLayerData form: strings and double arrays only (USD dictionaries)."""
+        """The customLayerData form: strings, arrays and small dictionaries only. Items are
+        parallel arrays (paths, digests, kinds, bounds): a dictionary entry per item costs
+        USD ~10 µs to set and more to save and read, a string array element ~0.1 µs."""
+        paths = list(self.items)
+        bounds = np.array([np.concatenate([i.lo, i.hi]) for i in self.items.values()]).reshape(-1)
         return {
             "version": FORMAT_VERSION,
             "options": self.options,
-            "items": {p: i.digest for p, i in self.items.items()},
-            "kinds": {p: i.kind for p, i in self.items.items()},
-            "bounds": {p: _vt(np.concatenate([i.lo, i.hi])) for p, i in self.items.items()},
+            "items": {"paths": Vt.StringArray(paths),
+                      "digests": Vt.StringArray([i.digest for i in self.items.values()]),
+                      "kinds": Vt.StringArray([i.kind for i in self.items.values()]),
+                      "bounds": _vt(bounds)},
             "probes": {p: {"digest": v.digest, "bounds": _vt(np.concatenate([v.lo, v.hi])),
                            "keys": _vt([x for k in v.keys for x in (k if k else (np.nan, np.nan))])}
                        for p, v in self.probes.items()},
@@ -82,16 +87,19 @@ class Fingerprints:
         """Inverse of `to_dict`; ValueError when ``data`` is not fingerprints of this format."""
         if not isinstance(data, dict) or data.get("version") != FORMAT_VERSION:
             raise ValueError(f"not usdprobe fingerprints of format {FORMAT_VERSION}")
-        items = {}
-        for path, digest in dict(data.get("items", {})).items():
-            bounds = np.asarray(data["bounds"][path], dtype=np.float64)
-            items[path] = ItemPrint(str(data["kinds"][path]), str(digest), bounds[:3], bounds[3:])
+        table = dict(data.get("items", {}))
+        paths, digests, kinds = (list(table.get(k, ())) for k in ("paths", "digests", "kinds"))
+        bounds = np.asarray(table.get("bounds", ()), dtype=np.float64).reshape(-1, 6)
+        if not len(paths) == len(digests) == len(kinds) == len(bounds):
+            raise ValueError("fingerprint item arrays of different lengths")
+        items = {str(path): ItemPrint(str(kind), str(digest), box[:3].copy(), box[3:].copy())
+                 for path, digest, kind, box in zip(paths, digests, kinds, bounds, strict=True)}
         probes = {}
         for path, entry in dict(data.get("probes", {})).items():
-            bounds = np.asarray(entry["bounds"], dtype=np.float64)
+            box = np.asarray(entry["bounds"], dtype=np.float64)
             flat = np.asarray(entry["keys"], dtype=np.float64).reshape(-1, 2)
             keys = tuple(None if np.isnan(k[0]) else (int(k[0]), float(k[1])) for k in flat)
-            probes[path] = ProbePrint(str(entry["digest"]), bounds[:3], bounds[3:], keys)
+            probes[path] = ProbePrint(str(entry["digest"]), box[:3], box[3:], keys)
         return cls(str(data["options"]), items, probes)
 
 
@@ -115,9 +123,10 @@ class _Hasher:
         self._h = xxhash.xxh3_128(kind.encode())
 
     def add(self, *arrays) -> None:
+        arrays = [np.ascontiguousarray(a) for a in arrays]  # views when they are: no copy
+        # One header for all (dtypes and shapes tell where one array ends), then the bytes.
+        self._h.update(repr([(a.dtype.str, a.shape) for a in arrays]).encode())
         for a in arrays:
-            a = np.ascontiguousarray(a)  # a view when it already is: hashed without a copy
-            self._h.update(repr((a.dtype.str, a.shape)).encode())
             if a.size:
                 self._h.update(a.data.cast("B"))
 

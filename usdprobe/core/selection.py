@@ -61,10 +61,9 @@ class ProbeSet:
         """Indices of the probes whose volume meets the world box [lo, hi] (closed)."""
         near = self._grid.candidates(lo, hi)
         probe_lo, probe_hi = (self._lo, self._hi) if near is None else (self._lo[near], self._hi[near])
-        meets = ((probe_lo[:, 0] <= hi[0]) & (probe_lo[:, 1] <= hi[1]) & (probe_lo[:, 2] <= hi[2])
-                 & (probe_hi[:, 0] >= lo[0]) & (probe_hi[:, 1] >= lo[1]) & (probe_hi[:, 2] >= lo[2]))
+        meets = (probe_lo <= hi).all(axis=1) & (probe_hi >= lo).all(axis=1)
         hits = np.flatnonzero(meets) if near is None else np.sort(near[meets])
-        if self._aligned[hits].all():
+        if not len(hits) or self._aligned[hits].all():
             return hits.tolist()
         return [int(i) for i in hits
                 if self.volumes[i].aligned or overlaps_aabb(self.volumes[i], lo, hi)]
