@@ -123,10 +123,10 @@ class _Hasher:
         self._h = xxhash.xxh3_128(kind.encode())
 
     def add(self, *arrays) -> None:
-        arrays = [np.ascontiguousarray(a) for a in arrays]  # views when they are: no copy
+        flat = [np.ascontiguousarray(a) for a in arrays]  # views when they are: no copy
         # One header for all (dtypes and shapes tell where one array ends), then the bytes.
-        self._h.update(repr([(a.dtype.str, a.shape) for a in arrays]).encode())
-        for a in arrays:
+        self._h.update(repr([(a.dtype.str, a.shape) for a in flat]).encode())
+        for a in flat:
             if a.size:
                 self._h.update(a.data.cast("B"))
 
