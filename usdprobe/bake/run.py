@@ -38,8 +38,10 @@ MODES = ("vertex", "texture")
 EXECUTORS = ("process", "dask")  # usdprobe.bake.executors.EXECUTORS holds the implementations
 DEFAULT_TEXTURE_SIZE = 512
 
-# Prims are weighed and written in batches: one ChangeBlock per batch, bounded memory.
+# Prims are weighed and written in batches: one ChangeBlock per batch, and memory bounded
+# by the weights a batch holds (a few big meshes fill one as 64 small ones do).
 _BATCH = 64
+_BATCH_POINTS = 1 << 20
 
 Progress = Callable[[int, int], None]
 
@@ -293,13 +295,21 @@ def bake_stage(stage: Usd.Stage, options: BakeOptions = BakeOptions(),
         return bake_in_parallel(stage, options, progress, paths)
     bake = _Bake(stage, options, paths)
     items = bake.items
-    for first in range(0, len(items), _BATCH):
-        t0 = _time.perf_counter()
-        results = [bake.compute(item) for item in items[first:first + _BATCH]]
-        bake.report.timings["weigh"] += _time.perf_counter() - t0
-        bake.write(results)
-        if progress:
-            progress(min(first + _BATCH, len(items)), len(items))
+    results: list[ItemResult | Note] = []
+    held = 0  # weight rows the batch holds
+    t0 = _time.perf_counter()
+    for done, item in enumerate(items, 1):
+        result = bake.compute(item)
+        results.append(result)
+        if isinstance(result, ItemResult):
+            held += sum(len(w) for _, w, _ in result.binding.values)
+        if len(results) == _BATCH or held >= _BATCH_POINTS or done == len(items):
+            bake.report.timings["weigh"] += _time.perf_counter() - t0
+            bake.write(results)
+            results, held = [], 0
+            if progress:
+                progress(done, len(items))
+            t0 = _time.perf_counter()
     return bake.finish()
 
 

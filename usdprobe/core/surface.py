@@ -24,7 +24,9 @@ def transform_points(points: np.ndarray, matrix: np.ndarray | None) -> np.ndarra
         # float64 probe bounds computes in float64 anyway), in contiguous columns.
         return points.T.copy(order="C").T
     columns = points.T.astype(np.float64, order="C")  # (3, n)
-    return (m[:3, :3].T @ columns + m[3, :3, None]).T
+    world = m[:3, :3].T @ columns
+    world += m[3, :3, None]  # in place: one array of the points' size fewer
+    return world.T
 
 
 @dataclass(frozen=True, slots=True)

@@ -37,9 +37,10 @@ def urp_weights(points: np.ndarray, volumes: Sequence[ProbeVolume]) -> tuple[np.
         return np.zeros((n, 0)), np.ones(n)
     if len(volumes) == 1:
         a0 = probe_weight(points, volumes[0])
-        w = np.where(a0 > SAMPLE_THRESHOLD, a0, 0.0)
-        sky = np.where(a0 < SKY_THRESHOLD, 1.0 - a0, 0.0)
-        return w[:, None], sky
+        sky = np.subtract(1.0, a0)
+        sky[a0 >= SKY_THRESHOLD] = 0.0
+        a0[a0 <= SAMPLE_THRESHOLD] = 0.0  # a0 becomes the weight (a fresh array)
+        return a0[:, None], sky
     if len(volumes) != 2:
         raise ValueError(f"urp blends at most two probes, got {len(volumes)}")
     a0 = probe_weight(points, volumes[0])
@@ -54,7 +55,8 @@ def urp_weights(points: np.ndarray, volumes: Sequence[ProbeVolume]) -> tuple[np.
     if total.max(initial=0.0) > 1.0:  # only a tie can exceed 1 (a dominant probe caps T at 1)
         w /= np.maximum(total, 1.0)[:, None]
     w[w <= SAMPLE_THRESHOLD] = 0.0
-    sky = np.where(total < SKY_THRESHOLD, 1.0 - total, 0.0)
+    sky = 1.0 - total
+    sky[total >= SKY_THRESHOLD] = 0.0
     return w, sky
 
 

@@ -11,11 +11,18 @@ def face_distance(points: np.ndarray, volume: ProbeVolume) -> np.ndarray:
     """Distance (n,) from each point to the nearest face of the box; negative outside."""
     # float32 points meet float64 bounds: numpy computes in float64 without a copy first.
     q = volume.to_frame(np.asarray(points))
-    # One coordinate at a time: contiguous columns reduce far faster than xyz rows.
-    nearest = np.minimum(q[:, 0] - volume.lo[0], volume.hi[0] - q[:, 0])
+    # One coordinate at a time: contiguous columns reduce far faster than xyz rows. Two
+    # buffers for the six differences: on a million points each new array costs its page
+    # faults as much as its arithmetic.
+    nearest = q[:, 0] - volume.lo[0]
+    other = volume.hi[0] - q[:, 0]
+    np.minimum(nearest, other, out=nearest)
     for axis in (1, 2):
         column = q[:, axis]
-        np.minimum(nearest, np.minimum(column - volume.lo[axis], volume.hi[axis] - column), out=nearest)
+        np.subtract(column, volume.lo[axis], out=other)
+        np.minimum(nearest, other, out=nearest)
+        np.subtract(volume.hi[axis], column, out=other)
+        np.minimum(nearest, other, out=nearest)
     return nearest
 
 
@@ -33,7 +40,9 @@ def probe_weight(points: np.ndarray, volume: ProbeVolume) -> np.ndarray:
     # fmax/fmin pick the number over a NaN: NaN points come out 0 without another pass. A
     # tiny blend distance overflows d / b to ±inf, which the clamp maps to 1 or 0 as it should.
     with np.errstate(over="ignore"):
-        return np.fmin(np.fmax(d / volume.blend_distance, 0.0), 1.0)
+        np.divide(d, volume.blend_distance, out=d)
+    np.fmax(d, 0.0, out=d)
+    return np.fmin(d, 1.0, out=d)
 
 
 def hard_edge_weight(points: np.ndarray, volume: ProbeVolume) -> np.ndarray:
