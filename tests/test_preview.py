@@ -186,3 +186,32 @@ def test_palette_is_uniform_and_in_another_space():
     ap1 = probe_palette(5, "lin_ap1_scene")
     assert not np.allclose(ap1, rec709)
     assert constant_environment([1, 1, 1], "lin_rec709_scene").reflected(np.eye(3)) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("rule", ["hdrp", "eevee"])
+def test_picture_outlines_each_rules_own_volume(tmp_path, monkeypatch, rule):
+    """The picture draws what the guides draw: under a rule that weighs spheres, the sphere
+    probe's three rings (SPEC §9), not the box around it that urp would use."""
+    import usdprobe.preview.layer as layer
+
+    drawn = {}
+    real = layer.render_picture
+
+    def capture(meshes, boxes, path, **kwargs):
+        drawn.update((b.label, b.segments) for b in boxes)
+        return real(meshes, boxes, path, **kwargs)
+
+    monkeypatch.setattr(layer, "render_picture", capture)
+    out = tmp_path / "engines.preview.usda"
+    assert main(["preview", str(SAMPLES / "engines.usda"), "-o", str(out), "--rule", rule,
+                 "--png", str(tmp_path / "engines.png")]) == 0
+    stage = Usd.Stage.Open(str(out))
+    for path in ("/World/Probes/Lamp", "/World/Probes/Room"):
+        guide = UsdGeom.BasisCurves(stage.GetPrimAtPath(f"{path}/{GUIDE_NAME}"))
+        matrix = np.array(guide.ComputeLocalToWorldTransform(Usd.TimeCode.Default()))
+        local = np.array(guide.GetPointsAttr().Get(), dtype=np.float64)
+        world = (np.c_[local, np.ones(len(local))] @ matrix)[:, :3]
+        assert drawn[path].reshape(-1, 3) == pytest.approx(world, abs=1e-4)
+    assert len(drawn["/World/Probes/Lamp"]) > 12  # rings, not 12 box edges
+    assert len(drawn["/World/Probes/Room"]) == 12
+    assert (tmp_path / "engines.png").stat().st_size > 0

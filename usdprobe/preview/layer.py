@@ -112,6 +112,17 @@ def box_corners(volume: ProbeVolume) -> np.ndarray:
     return volume.origin + frame @ volume.axes
 
 
+def volume_segments(volume: ProbeVolume, rule: str = "urp") -> np.ndarray:
+    """World line segments (m, 2, 3) outlining the volume ``rule`` weighs: the bake's box
+    (its 12 edges), or an engine rule's own volume, spheres as rings (SPEC §9)."""
+    segments = guide_segments(volume, rule)
+    if segments is None:
+        corners = box_corners(volume)
+        a, b = np.array([(i, i | bit) for i in range(8) for bit in (1, 2, 4) if not i & bit]).T
+        segments = np.stack([corners[a], corners[b]], axis=1)
+    return segments
+
+
 def vertex_normals(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     """Area-weighted vertex normals (n, 3) from counter-clockwise triangles; 0-length → +Y."""
     corners = points[triangles]
@@ -276,11 +287,7 @@ def _author_guide(stage: Usd.Stage, volume: ProbeVolume, colour: np.ndarray, spa
     # The guide sits under the probe's transform: draw the bake's world volume in its local space
     # (for --rotation ignore that is the world-aligned box, whatever the probe's rotation; an
     # engine rule's own volume, spheres as rings, SPEC §9).
-    segments = guide_segments(volume, rule)
-    if segments is None:
-        corners = box_corners(volume)
-        a, b = np.array([(i, i | bit) for i in range(8) for bit in (1, 2, 4) if not i & bit]).T
-        segments = np.stack([corners[a], corners[b]], axis=1)
+    segments = volume_segments(volume, rule)
     world = segments.reshape(-1, 3)
     points = (np.c_[world, np.ones(len(world))] @ np.linalg.inv(matrix))[:, :3]
     curves = UsdGeom.BasisCurves.Define(stage, Sdf.Path(volume.path).AppendChild(GUIDE_NAME))
@@ -351,7 +358,9 @@ def preview_stage(stage: Usd.Stage, options: PreviewOptions | None = None) -> Pr
     report.colour_space = ", ".join(sorted(spaces)) or DEFAULT_RENDERING_SPACE
     if options.png:
         palette = colourer.palette(DEFAULT_RENDERING_SPACE)
-        boxes = [PictureBox(box_corners(v), palette[v.path], v.path) for v in probes.volumes]
+        # The picture outlines what the guides draw: each rule's own volume.
+        boxes = [PictureBox(volume_segments(v, options.bake.rule), palette[v.path], v.path)
+                 for v in probes.volumes]
         up = UsdGeom.GetStageUpAxis(stage)
         report.picture = render_picture(meshes, boxes, options.png, up_axis=str(up),
                                         legend_extra=(("sky", sky_grey()),),

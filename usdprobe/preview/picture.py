@@ -30,8 +30,6 @@ _VIEWS = {
     "Y": (("top", (1, 0, 0), (0, 0, 1), (0, 1, 0)), ("front", (1, 0, 0), (0, -1, 0), (0, 0, 1))),
     "Z": (("top", (1, 0, 0), (0, -1, 0), (0, 0, 1)), ("front", (1, 0, 0), (0, 0, -1), (0, -1, 0))),
 }
-# Box corners are indexed by bits (x, y, z) in the box frame; edges join corners one bit apart.
-BOX_EDGES = tuple((i, i | bit) for i in range(8) for bit in (1, 2, 4) if not i & bit)
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,9 +42,10 @@ class PictureMesh:
 
 @dataclass(frozen=True, slots=True)
 class PictureBox:
-    """A probe box: world corners (8, 3) indexed by (x, y, z) bits, its colour and its name."""
+    """A probe's outline: world line segments (m, 2, 3) — a box's 12 edges, a sphere's rings —
+    its colour and its name."""
 
-    corners: np.ndarray
+    segments: np.ndarray
     colour: np.ndarray  # (3,)
     label: str
 
@@ -155,7 +154,7 @@ def render_picture(meshes: list[PictureMesh], boxes: list[PictureBox], path: str
     views = _VIEWS["Z" if up_axis == "Z" else "Y"]
     triangles = np.concatenate([m.triangles.reshape(-1, 3, 3) for m in meshes] or [np.zeros((0, 3, 3))])
     colours = np.concatenate([m.colours.reshape(-1, 3, 3) for m in meshes] or [np.zeros((0, 3, 3))])
-    everything = np.concatenate([triangles.reshape(-1, 3)] + [b.corners for b in boxes])
+    everything = np.concatenate([triangles.reshape(-1, 3)] + [b.segments.reshape(-1, 3) for b in boxes])
     if len(everything) == 0:
         everything = np.zeros((1, 3))
     bases = [_view_basis(v) for v in views]
@@ -184,9 +183,8 @@ def render_picture(meshes: list[PictureMesh], boxes: list[PictureBox], path: str
         origin = centre - np.array([PANEL_WIDTH, panel_height]) / (2 * scale)
         rasterise(triangles, colours, basis, scale, origin, panel, depth)
         for box in boxes:
-            screen = ((box.corners @ basis.T)[:, :2] - origin) * scale
-            a, b = np.array(BOX_EDGES).T
-            draw_segments(panel, screen[a], screen[b], box.colour)
+            screen = ((box.segments.reshape(-1, 3) @ basis.T)[:, :2] - origin) * scale
+            draw_segments(panel, screen[0::2], screen[1::2], box.colour)
         image[:panel_height, k * PANEL_WIDTH:(k + 1) * PANEL_WIDTH] = panel
     # frame line between the views
     image[:panel_height, PANEL_WIDTH - 1:PANEL_WIDTH + 1] = 0.3
