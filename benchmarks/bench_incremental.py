@@ -27,7 +27,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from harness import WORK, generate
 
 from usdprobe.bake.incremental import bake_with_fingerprints, incremental_bake
-from usdprobe.bake.run import BakeOptions, bake_stage
+from usdprobe.bake.options import BakeOptions
+from usdprobe.bake.run import bake_stage
 from usdprobe.live.engine import LiveBake
 
 

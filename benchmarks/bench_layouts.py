@@ -20,7 +20,8 @@ from scenes import add_grid, add_probe
 
 import usdprobe  # noqa: F401  registers the schemas first
 import usdprobe.sink.binding as binding
-from usdprobe.bake.run import BakeOptions, bake_stage
+from usdprobe.bake.options import BakeOptions
+from usdprobe.bake.run import bake_stage
 
 
 def main() -> None:

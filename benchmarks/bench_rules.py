@@ -26,7 +26,8 @@ import usdprobe  # noqa: F401  registers the schemas first
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from harness import WORK, generate
 
-from usdprobe.bake.run import BakeOptions, bake_stage
+from usdprobe.bake.options import BakeOptions
+from usdprobe.bake.run import bake_stage
 from usdprobe.core.rules import RULES
 from usdprobe.source.meshes import read_surface
 from usdprobe.source.probes import read_probes

@@ -55,7 +55,8 @@ def generate(path: Path, side: int, probes: int, seed: int = 7) -> None:
 
 
 def vertex_bake(scene: Path, rule: str) -> tuple[float, int]:
-    from usdprobe.bake.run import BakeOptions, bake_stage
+    from usdprobe.bake.options import BakeOptions
+    from usdprobe.bake.run import bake_stage
 
     stage = Usd.Stage.Open(str(scene))
     stage.SetEditTarget(stage.GetSessionLayer())

@@ -7,7 +7,8 @@ import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom
 from scenes import add_grid, add_mesh, add_probe, interpolation, new_stage, weights_of
 
-from usdprobe.bake.run import BakeOptions, bake_stage, frame_range
+from usdprobe.bake.options import BakeOptions, frame_range
+from usdprobe.bake.run import bake_stage
 from usdprobe.errors import UsageError
 
 

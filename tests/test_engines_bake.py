@@ -14,7 +14,8 @@ from conftest import SAMPLES
 from pxr import Gf, Sdf, Usd, UsdGeom
 from scenes import EARLIEST, add_grid, add_probe, new_stage, weights_of
 
-from usdprobe.bake.run import BakeOptions, bake_stage
+from usdprobe.bake.options import BakeOptions
+from usdprobe.bake.run import bake_stage
 from usdprobe.cli.app import main
 from usdprobe.core.area import area_weighted_mean
 from usdprobe.core.rules import ENGINE_RULES, get_rule

@@ -11,7 +11,8 @@ import numpy as np
 from pxr import Gf, Vt
 from scenes import add_probe, new_stage
 
-from usdprobe.bake.run import BakeOptions, bake_stage
+from usdprobe.bake.options import BakeOptions
+from usdprobe.bake.run import bake_stage
 from usdprobe.cli.app import main
 
 FRAME_2 = [(2, 0, 2), (3, 0, 2), (2, 0, 3)]

@@ -14,7 +14,8 @@ from scenes import add_grid, add_probe, new_stage
 
 from usdprobe.bake.fingerprints import Fingerprints, fingerprint_items, read_fingerprints
 from usdprobe.bake.incremental import compute_dirty, incremental_bake
-from usdprobe.bake.run import BakeOptions, bake_stage
+from usdprobe.bake.options import BakeOptions
+from usdprobe.bake.run import bake_stage
 from usdprobe.cli.app import main
 from usdprobe.live.engine import LiveBake
 from usdprobe.source.probes import read_probes

@@ -13,7 +13,7 @@ import pytest
 from pxr import Usd
 
 from tests.conftest import SAMPLES
-from usdprobe.bake.run import BakeOptions
+from usdprobe.bake.options import BakeOptions
 from usdprobe.cli.app import main
 from usdprobe.errors import UsageError
 from usdprobe.preview.explain import explain_prim

@@ -16,7 +16,8 @@ import pytest
 from pxr import Gf, Usd, UsdGeom
 from scenes import add_grid, add_probe, new_stage, weights_of
 
-from usdprobe.bake.run import BakeOptions, bake_stage
+from usdprobe.bake.options import BakeOptions
+from usdprobe.bake.run import bake_stage
 from usdprobe.core.area import area_weighted_mean
 from usdprobe.errors import UsageError
 from usdprobe.source.instances import PrototypeCache

@@ -25,7 +25,8 @@ import numpy as np
 from pxr import Sdf, Usd
 from scenes import weights_of
 
-from usdprobe.bake.run import BakeOptions, bake_stage
+from usdprobe.bake.options import BakeOptions
+from usdprobe.bake.run import bake_stage
 from usdprobe.validation.facts import CheckOptions
 from usdprobe.validation.files import validate_stage
 

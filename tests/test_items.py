@@ -105,7 +105,7 @@ def test_every_usdprobe_error_derives_from_the_root():
 def test_fingerprints_come_from_the_bakes_own_pass(tmp_path):
     """The default bake stores fingerprints equal to a separate fingerprinting pass."""
     from usdprobe.bake.fingerprints import fingerprint_items, read_fingerprints
-    from usdprobe.bake.run import BakeOptions
+    from usdprobe.bake.options import BakeOptions
     from usdprobe.sink.layers import open_layer
 
     out = tmp_path / "room.probes.usda"

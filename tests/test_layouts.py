@@ -10,7 +10,8 @@ import pytest
 from pxr import Sdf, Usd, UsdGeom
 from scenes import add_grid, add_probe, new_stage, weights_of
 
-from usdprobe.bake.run import BakeOptions, bake_stage
+from usdprobe.bake.options import BakeOptions
+from usdprobe.bake.run import bake_stage
 from usdprobe.cli.app import main
 from usdprobe.source.binding_reader import read_binding
 from usdprobe.validation.files import validate_files

@@ -10,7 +10,8 @@ from pxr import Sdf
 from scenes import wrap_with_probes
 
 from usdprobe.bake.executors import StageSource, shards
-from usdprobe.bake.run import BakeOptions, bake_stage
+from usdprobe.bake.options import BakeOptions
+from usdprobe.bake.run import bake_stage
 from usdprobe.cli.app import main
 from usdprobe.errors import UsageError
 from usdprobe.sink.layers import open_layer, open_stage

@@ -9,8 +9,8 @@ from pxr import Sdf, Vt
 
 from tests.conftest import SAMPLES
 from tests.scenes import add_grid, add_probe, new_stage
+from usdprobe.bake.options import BakeOptions
 from usdprobe.bake.recorded import OPTIONS_KEY, options_from_record, options_record
-from usdprobe.bake.run import BakeOptions
 from usdprobe.cli.app import main
 
 ROOM = SAMPLES / "room.usda"

@@ -17,7 +17,8 @@ import pytest
 from pxr import Gf, UsdGeom
 from scenes import add_mesh, add_probe, new_stage, weights_of
 
-from usdprobe.bake.run import BakeOptions, bake_stage
+from usdprobe.bake.options import BakeOptions
+from usdprobe.bake.run import bake_stage
 from usdprobe.cli.app import main
 from usdprobe.core.volumes import probe_volume
 from usdprobe.core.weights import probe_weight

@@ -22,7 +22,7 @@ Architecture: folders are the pipeline's stages, and imports run downward only
 * ``sink/``: the only code that writes: ``binding`` (ReflectionProbeBindingAPI opinions),
   ``texture_file`` (OpenEXR), ``layers`` (output layers, atomic saves), ``carry`` (bindings
   copied by an incremental bake).
-* ``bake/``: ``run`` (``BakeOptions``, ``bake_stage``), ``files`` (``bake_file``: what the
+* ``bake/``: ``options`` (``BakeOptions``), ``run`` (``bake_stage``), ``files`` (``bake_file``: what the
   ``bake`` command does), ``executors`` (``--jobs``, dask), ``texture`` (texture mode),
   ``fingerprints``/``incremental`` (``--incremental``), ``recorded`` (options stored in the
   output), ``report``.
@@ -71,7 +71,7 @@ def _register_validators() -> None:
 _register_validators()
 _early.release()
 
-_LAZY = {"BakeOptions": "bake.run", "bake_stage": "bake.run", "BakeReport": "bake.report",
+_LAZY = {"BakeOptions": "bake.options", "bake_stage": "bake.run", "BakeReport": "bake.report",
          "bake_file": "bake.files"}
 
 

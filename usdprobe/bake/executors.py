@@ -29,8 +29,9 @@ from pxr import Sdf, Usd
 
 from ..errors import UnreadablePrimError, UsageError
 from ..source.walk import items_at
+from .options import BakeOptions
 from .report import BakeReport, Note
-from .run import BakeOptions, ItemResult, Progress, _Bake
+from .run import ItemResult, Progress, _Bake
 
 
 @dataclass(frozen=True, slots=True)

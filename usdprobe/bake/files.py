@@ -23,9 +23,10 @@ from ..sink.layers import (
     save_output,
 )
 from .incremental import bake_with_fingerprints
+from .options import BakeOptions, stage_frames
 from .recorded import OPTIONS_KEY, options_record, record_options
 from .report import BakeReport
-from .run import BakeOptions, Progress, bake_stage, stage_frames
+from .run import Progress, bake_stage
 
 
 def bake_file(input: str, output: str | None = None, *, in_place: bool = False,

@@ -50,8 +50,9 @@ from .fingerprints import (
     read_fingerprints,
     write_fingerprints,
 )
+from .options import BakeOptions
 from .report import BakedPrim, BakeReport, Note
-from .run import BakeOptions, Progress, bake_stage, uninstance, uninstance_shadowed
+from .run import Progress, bake_stage, uninstance, uninstance_shadowed
 
 __all__ = ["DirtySet", "bake_with_fingerprints", "compute_dirty",
            "fingerprint_items", "incremental_bake", "write_fingerprints"]

@@ -12,7 +12,7 @@ from collections.abc import Iterable
 
 from pxr import Sdf, Usd, Vt
 
-from .run import BakeOptions
+from .options import BakeOptions
 
 OPTIONS_KEY = "usdprobe:options"
 

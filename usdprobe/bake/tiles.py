@@ -34,9 +34,10 @@ from ..sink.stitch import stitch
 from ..source.items import read_frames
 from ..source.walk import renderable_prims
 from .executors import run_calls
+from .options import BakeOptions
 from .recorded import OPTIONS_KEY, options_record
 from .report import BakedPrim, BakeReport, Note
-from .run import BakeOptions, bake_stage, uninstance_shadowed
+from .run import bake_stage, uninstance_shadowed
 
 
 @dataclass(frozen=True, slots=True)

@@ -51,7 +51,7 @@ def _scale(args: argparse.Namespace) -> str:
 
 def _run_bake(args: argparse.Namespace) -> int:
     from ..bake.files import bake_file
-    from ..bake.run import BakeOptions, frame_range
+    from ..bake.options import BakeOptions, frame_range
     from .progress import ProgressBar
 
     if args.incremental and args.no_fingerprints:
@@ -124,7 +124,7 @@ def _run_validate(args: argparse.Namespace) -> int:
 
 
 def _run_inspect(args: argparse.Namespace) -> int:
-    from ..bake.run import BakeOptions
+    from ..bake.options import BakeOptions
     from ..preview.explain import explain_prim
     from ..sink.layers import open_layer, open_stage
 
@@ -140,7 +140,7 @@ def _run_inspect(args: argparse.Namespace) -> int:
 
 
 def _run_preview(args: argparse.Namespace) -> int:
-    from ..bake.run import BakeOptions
+    from ..bake.options import BakeOptions
     from ..preview.layer import PreviewOptions, open_preview_stage, preview_stage
     from ..sink.layers import check_output_path, open_layer, output_layer, save_output
 

@@ -29,8 +29,9 @@ from pxr import Sdf, Tf, Usd, UsdGeom, UsdLux, UsdShade
 
 from ..bake.fingerprints import Fingerprints, ItemPrint, options_digest, probe_prints, read_item_print
 from ..bake.incremental import DirtySet, compute_dirty
+from ..bake.options import BakeOptions
 from ..bake.report import BakeReport
-from ..bake.run import BakeOptions, bake_stage, uninstance_shadowed
+from ..bake.run import bake_stage, uninstance_shadowed
 from ..errors import UsageError
 from ..sink.binding import BINDING_PROPERTIES
 from ..sink.carry import clear_binding

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field, replace
 
 from pxr import Sdf, Usd
 
-from ..bake.run import BakeOptions
+from ..bake.options import BakeOptions
 from ..core.rules import get_rule
 from ..errors import UsageError
 from ..preview.explain import explain_prim

@@ -14,7 +14,7 @@ from typing import assert_never
 
 from pxr import Sdf, Usd
 
-from ..bake.run import BakeOptions
+from ..bake.options import BakeOptions
 from ..core.area import area_inside_box, triangle_areas
 from ..core.rules import ENGINE_RULES, explain_choice, get_rule
 from ..core.selection import ProbeSet

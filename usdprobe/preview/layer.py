@@ -30,7 +30,8 @@ from typing import assert_never
 import numpy as np
 from pxr import Ar, Sdf, Usd, UsdGeom, UsdLux, Vt
 
-from ..bake.run import BakeOptions, bake_stage
+from ..bake.options import BakeOptions
+from ..bake.run import bake_stage
 from ..core.area import area_weighted_mean
 from ..core.rules import guide_segments
 from ..core.volumes import ProbeVolume

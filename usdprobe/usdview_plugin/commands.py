@@ -9,7 +9,7 @@ from __future__ import annotations
 from pxr import Sdf
 
 import usdprobe  # noqa: F401  registers the schemas first
-from usdprobe.bake.run import BakeOptions
+from usdprobe.bake.options import BakeOptions
 from usdprobe.live.session import ProbeSession
 
 _sessions: dict[int, ProbeSession] = {}

@@ -180,8 +180,8 @@ class StageFacts:
         """The options a check-bake re-bakes with: recorded ones, for ``rule``, per point."""
         import dataclasses
 
+        from ..bake.options import BakeOptions
         from ..bake.recorded import stage_recorded_options
-        from ..bake.run import BakeOptions
 
         recorded = stage_recorded_options(self.stage)
         base = recorded or BakeOptions(rotation=self.options.rotation, scale=self.options.scale)
