@@ -202,21 +202,20 @@ def _reaches(volumes: Sequence[ProbeVolume], rule: str | None) -> tuple[np.ndarr
             np.array([b[1] for b in bounds]).reshape(-1, 3))
 
 
-def _header(shape: tuple[int, ...]) -> bytes:
-    return repr(("<f8", shape)).encode()
+def _header(*shapes: tuple[int, ...]) -> np.ndarray:
+    """`_Hasher.add`'s header of float64 arrays of ``shapes``, as bytes."""
+    return np.frombuffer(repr([("<f8", shape) for shape in shapes]).encode(), np.uint8)
 
 
-_A3, _A33, _DIGEST = _header((3,)), _header((3, 3)), _header((34,))
+_VOLUME_HEADER, _FIELDS_HEADER = _header((3,), (3,), (3, 3), (3,), (3,)), _header((34,))
 
 
 def _probe_segments(volumes: Sequence[ProbeVolume]) -> list[bytes]:
-    """What `_Hasher.add` feeds for each volume at one time (its values, their dtype and
-    shape; the §9 fields when it has them), stacked over all volumes in one numpy pass."""
+    """What `_Hasher.add` feeds for each volume at one time (its values, then the §9 fields
+    when it has them: two calls), stacked over all volumes in one numpy pass."""
+    out = [b"".join(_segment(arrays) for arrays in _volume_values(v)) if v.fields is None else b""
+           for v in volumes]
     stacked = [i for i, v in enumerate(volumes) if v.fields is not None]
-    out: list[bytes] = [b""] * len(volumes)
-    for i, v in enumerate(volumes):
-        if v.fields is None:
-            out[i] = _segment(_volume_values(v))
     if not stacked:
         return out
     vs = [volumes[i] for i in stacked]
@@ -234,34 +233,30 @@ def _probe_segments(volumes: Sequence[ProbeVolume]) -> list[bytes]:
                              rows([f.box_offset for f in fs], 3),
                              rows([f.blend_positive for f in fs], 3),
                              rows([f.blend_negative for f in fs], 3), fields_scalars], axis=1)
-    parts = [(_A3, scalars), (_A3, rows([v.origin for v in vs], 3)),
-             (_A33, rows([v.axes for v in vs], 9)), (_A3, rows([v.lo for v in vs], 3)),
-             (_A3, rows([v.hi for v in vs], 3)), (_DIGEST, digest)]
-    table = np.concatenate([column for header, values in parts for column in
-                            (np.broadcast_to(np.frombuffer(header, np.uint8), (p, len(header))),
-                             values.view(np.uint8))], axis=1)
+    columns = [np.broadcast_to(_VOLUME_HEADER, (p, len(_VOLUME_HEADER))), scalars,
+               rows([v.origin for v in vs], 3), rows([v.axes for v in vs], 9),
+               rows([v.lo for v in vs], 3), rows([v.hi for v in vs], 3),
+               np.broadcast_to(_FIELDS_HEADER, (p, len(_FIELDS_HEADER))), digest]
+    table = np.concatenate([c if c.dtype == np.uint8 else c.view(np.uint8) for c in columns], axis=1)
     for i, row in zip(stacked, table, strict=True):
         out[i] = row.tobytes()
     return out
 
 
-def _volume_values(v: ProbeVolume) -> list[np.ndarray]:
-    """The arrays a probe's fingerprint hashes at one time, in order."""
-    values = [np.array([v.importance, v.blend_distance, float(v.aligned)]), v.origin, v.axes,
-              v.lo, v.hi]
+def _volume_values(v: ProbeVolume) -> list[tuple[np.ndarray, ...]]:
+    """The arrays a probe's fingerprint hashes at one time, per `_Hasher.add` call."""
+    calls: list[tuple[np.ndarray, ...]] = [
+        (np.array([v.importance, v.blend_distance, float(v.aligned)]), v.origin, v.axes, v.lo, v.hi)]
     if v.fields is not None:  # SPEC §9 properties and the transform the engine rules read
-        values.append(v.fields.digest_values())
-    return values
+        calls.append((v.fields.digest_values(),))
+    return calls
 
 
 def _segment(arrays: Sequence[np.ndarray]) -> bytes:
-    """The bytes `_Hasher.add` feeds for ``arrays``."""
-    out = []
-    for a in arrays:
-        a = np.ascontiguousarray(a)
-        out.append(repr((a.dtype.str, a.shape)).encode())
-        out.append(a.data.cast("B").tobytes() if a.size else b"")
-    return b"".join(out)
+    """The bytes one `_Hasher.add` call feeds for ``arrays``."""
+    flat = [np.ascontiguousarray(a) for a in arrays]
+    return repr([(a.dtype.str, a.shape) for a in flat]).encode() + \
+        b"".join(a.data.cast("B").tobytes() for a in flat if a.size)
 
 
 def fingerprint_items(stage: Usd.Stage, options, items: Iterable[BakeItem] | None = None,
