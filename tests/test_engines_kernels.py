@@ -7,6 +7,8 @@ Every expected value is derived by hand from SPEC §9 (the derivation is in the 
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from engine_probes import bake_points, by_path, probe
@@ -295,3 +297,37 @@ def test_weights_and_sky_sum_to_one_everywhere(rule):
     np.testing.assert_allclose(w.sum(axis=1) + sky, 1.0, atol=1e-12)
     # the binding holds exactly the probes with a non-zero weight somewhere
     assert np.all(w.max(axis=0) > 0)
+
+
+def test_tolerant_order_is_transitive_and_ignores_input_order():
+    from usdprobe.core.selection import tolerant_order
+
+    # Relative steps of 0.6e-6: 0 ~ 1, 1 ~ 2, but not 0 ~ 2. Groups anchor on their first
+    # (smallest) member: {c, b} (by path), then {a}; the second key breaks no tie here.
+    keys = {"/a": (1 + 1.2e-6, 0.0), "/b": (1 + 0.6e-6, 5.0), "/c": (1.0, 9.0)}
+    names = sorted(keys)
+    for given in itertools.permutations(range(3)):
+        order = tolerant_order(list(given), lambda i: keys[names[i]], lambda i: names[i])
+        assert [names[i] for i in order] == ["/b", "/c", "/a"]
+    # A later key orders within a group; a clear first key beats it.
+    keys2 = {"/p": (2.0, 1.0), "/q": (2.0 * (1 + 0.5e-6), 0.0), "/r": (1.0, 7.0)}
+    names2 = sorted(keys2)
+    order = tolerant_order([0, 1, 2], lambda i: keys2[names2[i]], lambda i: names2[i])
+    assert [names2[i] for i in order] == ["/r", "/q", "/p"]
+
+
+def test_engine_order_near_ties_do_not_depend_on_stage_order():
+    # Godot orders by |size/2| (SPEC §9): x sizes 10(1 + ε), ε = 0, 1.8e-6, 3.6e-6, give
+    # relative steps of 0.6e-6 on the key: /c ~ /b, /b ~ /a, not /c ~ /a. Groups {/c, /b}
+    # by path, then {/a} — in whatever order the stage lists the probes.
+    from usdprobe.core.engines import godot
+    from usdprobe.core.engines.mapping import engine_set
+    from usdprobe.core.selection import ProbeSet
+
+    vols = (probe("/a", size=(10 * (1 + 3.6e-6), 10, 10)),
+            probe("/b", size=(10 * (1 + 1.8e-6), 10, 10)),
+            probe("/c", size=(10, 10, 10)))
+    for given in itertools.permutations(range(3)):
+        shuffled = ProbeSet(tuple(vols[i] for i in given))
+        ordered = engine_set(shuffled, "godot", godot.map_probe).order
+        assert [shuffled.volumes[i].path for i in ordered] == ["/b", "/c", "/a"]

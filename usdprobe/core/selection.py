@@ -9,7 +9,7 @@ first two keys leave tied), then path; Forward+ orders probes once for the whole
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -116,6 +116,23 @@ def _tied_runs(items: Sequence[int], value) -> list[list[int]]:
             runs.append([])
         runs[-1].append(i)
     return runs
+
+
+def tolerant_order(items: Sequence[int], keys: Callable[[int], Sequence[float]],
+                   path: Callable[[int], str]) -> list[int]:
+    """``items`` by each of their ``keys`` ascending, values in one `tie_groups` group (within
+    a relative 1e-6 of its first member) counting as equal, then by ``path``. Transitive:
+    the order does not depend on the order the items come in."""
+    depth = len(keys(items[0])) if len(items) else 0
+
+    def order(group: list[int], level: int) -> list[int]:
+        if level == depth or len(group) < 2:
+            return sorted(group, key=path)
+        ranked = sorted(group, key=lambda i: keys(i)[level])
+        return [i for run in _tied_runs(ranked, lambda i: keys(i)[level])
+                for i in order(run, level + 1)]
+
+    return order(list(items), 0)
 
 
 def rank_probes(surface: Surface, probes: ProbeSet, candidates: Sequence[int],

@@ -10,7 +10,6 @@ Local coordinates of points about every candidate are one matrix product, (n, 3)
 
 from __future__ import annotations
 
-import functools
 import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -20,7 +19,7 @@ import numpy as np
 from ..broadphase import ProbeGrid
 from ..choice import Choice, Placement
 from ..probe_fields import ProbeFields
-from ..selection import ProbeSet, same_size
+from ..selection import ProbeSet, same_size, tolerant_order
 from ..surface import Surface
 from ..volumes import ProbeVolume, VolumeIssue
 
@@ -155,14 +154,6 @@ def sat(x: np.ndarray) -> np.ndarray:
     return np.fmin(np.fmax(x, 0.0), 1.0)
 
 
-def compare_keys(a: EngineProbe, b: EngineProbe) -> int:
-    """SPEC §9 order: each key ascending (relative 1e-6 counts as equal), then path."""
-    for x, y in zip(a.keys, b.keys, strict=True):
-        if not same_size(x, y):
-            return -1 if x < y else 1
-    return -1 if a.path < b.path else (1 if a.path > b.path else 0)
-
-
 def ties_but_path(a: EngineProbe, b: EngineProbe) -> bool:
     """Whether two probes are equal on every key but the path (RP010)."""
     return all(same_size(x, y) for x, y in zip(a.keys, b.keys, strict=True))
@@ -193,10 +184,8 @@ class EngineSet:
         usable = [i for i, r in enumerate(self.records) if r is not None]
         self.usable = np.array(usable, dtype=np.int64)
 
-        def compare(i: int, j: int) -> int:
-            return compare_keys(self.get(i), self.get(j))
-
-        order = sorted(usable, key=functools.cmp_to_key(compare))
+        # SPEC §9 order: each key ascending (relative 1e-6 counts as equal), then path.
+        order = tolerant_order(usable, lambda i: self.get(i).keys, lambda i: self.get(i).path)
         self.rank = np.full(len(self.records), len(self.records), dtype=np.int64)
         self.rank[order] = np.arange(len(order))
         self.order = tuple(order)
