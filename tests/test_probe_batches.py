@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import SAMPLES
-from pxr import Gf, Usd, UsdGeom
+from pxr import Gf, Sdf, Usd, UsdGeom
 from scenes import add_probe, new_stage
 
 from usdprobe.bake.fingerprints import _Hasher, probe_prints
@@ -112,3 +112,70 @@ def test_the_reach_is_the_box_under_urp_and_takes_in_the_engines_volume_under_it
     for rule in ("eevee", None):  # None: under every rule, eevee's box among them
         lo, hi = reach_bounds(volume, rule)
         assert lo == pytest.approx([-1, -1, -1], abs=1e-6) and hi == pytest.approx([6, 1, 1], abs=1e-6)
+
+
+PROBE_SCENE = """#usda 1.0
+def Xform "W"
+{
+    def Scope "NotXformable" (prepend apiSchemas = ["ReflectionProbeAPI"])
+    {
+    }
+    def "Typeless" (prepend apiSchemas = ["ReflectionProbeAPI"])
+    {
+    }
+    def Xform "Hidden" (prepend apiSchemas = ["ReflectionProbeAPI"])
+    {
+        token visibility = "invisible"
+    }
+    def Xform "Flat" (prepend apiSchemas = ["ReflectionProbeAPI"])
+    {
+        float3 reflectionProbe:boxSize = (4, 0, 4)
+        float reflectionProbe:falloff = 3
+    }
+    def Xform "Good" (prepend apiSchemas = ["ReflectionProbeAPI"])
+    {
+        float3 reflectionProbe:boxSize = (2, 4, 6)
+        int reflectionProbe:importance = 3
+        double3 xformOp:translate = (1, 2, 3)
+        uniform token[] xformOpOrder = ["xformOp:translate"]
+    }
+    def Xform "Point" (prepend apiSchemas = ["ReflectionProbeAPI"])
+    {
+        uniform token reflectionProbe:shape = "sphere"
+        float reflectionProbe:radius = 0
+    }
+    def Xform "Cone" (prepend apiSchemas = ["ReflectionProbeAPI"])
+    {
+        uniform token reflectionProbe:shape = "cone"
+        float reflectionProbe:weight = 2
+        float reflectionProbe:blendDistance = 0.5
+    }
+    def Xform "Sideways" (prepend apiSchemas = ["ReflectionProbeAPI"])
+    {
+        float reflectionProbe:blendDistance = -1
+    }
+}
+"""
+
+
+def test_read_probes_reports_every_probe_left_out_or_altered_in_stage_order():
+    stage = Usd.Stage.Open(Sdf.Layer.CreateAnonymous(".usda"))
+    stage.GetRootLayer().ImportFromString(PROBE_SCENE)
+    probes, issues = read_probes(stage, Usd.TimeCode.EarliestTime(), "ignore")
+    assert [(i.path, i.reason, i.excluded) for i in issues] == [
+        ("/W/NotXformable", "ReflectionProbeAPI on a Scope prim, which is not Xformable", True),
+        ("/W/Typeless", "ReflectionProbeAPI on a typeless prim, which is not Xformable", True),
+        ("/W/Flat", "reflectionProbe:falloff 3 is outside (0, 1]: baked clamped", False),
+        ("/W/Flat", "box size in world space is (4, 0, 4): every axis must be > 0", True),
+        ("/W/Point", "reflectionProbe:radius is 0: a sphere probe's radius must be > 0", True),
+        ("/W/Cone", "reflectionProbe:shape is 'cone', neither box nor sphere: baked as box", False),
+        ("/W/Cone", "reflectionProbe:weight 2 is outside [0, 1]: baked clamped", False),
+        ("/W/Sideways", "blendDistance -1 is negative; it must be a distance ≥ 0", True),
+    ]
+    good, cone = probes.volumes
+    assert (good.path, good.importance, good.blend_distance) == ("/W/Good", 3, 1.0)
+    # box (2, 4, 6) centred on the translate (1, 2, 3); the others keep the schema's fallbacks
+    assert good.lo.tolist() == [0, 0, 0] and good.hi.tolist() == [2, 4, 6]
+    assert (cone.path, cone.blend_distance, cone.fields.shape, cone.fields.weight) == \
+        ("/W/Cone", 0.5, "box", 1.0)
+    assert cone.lo.tolist() == [-5, -5, -5] and cone.hi.tolist() == [5, 5, 5]  # boxSize fallback 10
