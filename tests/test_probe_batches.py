@@ -44,6 +44,18 @@ def _probes():
     ]
 
 
+def _random_probes(count: int = 300):
+    """Rotated, scaled, translated probes with offsets: every bit of their volumes counts."""
+    rng = np.random.default_rng(15)
+    out = []
+    for i in range(count):
+        q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        rows = q * rng.uniform(0.1, 7.0, size=(3, 1))
+        out.append((f"/r{i}", _matrix(rows, rng.uniform(-100, 100, 3)), rng.uniform(0.1, 20, 3),
+                    rng.uniform(-3, 3, 3), int(rng.integers(0, 5)), float(rng.uniform(0, 2))))
+    return out
+
+
 def _same_volume(a: ProbeVolume | None, b: ProbeVolume | None) -> None:
     assert (a is None) == (b is None)
     if a is not None and b is not None:
@@ -55,7 +67,7 @@ def _same_volume(a: ProbeVolume | None, b: ProbeVolume | None) -> None:
 @pytest.mark.parametrize("rotation", ["ignore", "honor"])
 @pytest.mark.parametrize("scale", ["honor", "ignore"])
 def test_probe_volumes_equal_probe_volume_one_by_one(rotation, scale):
-    probes = _probes()
+    probes = _probes() + _random_probes()
     columns = list(zip(*probes, strict=True))
     batch = probe_volumes(list(columns[0]), np.array(columns[1]), np.array(columns[2], float),
                           np.array(columns[3], float), list(columns[4]), list(columns[5]),

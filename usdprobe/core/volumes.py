@@ -24,6 +24,7 @@ SCALE_MODES = ("honor", "ignore")
 
 # Rows of a transform whose pairwise |cos| exceeds this are sheared (not a rotation).
 _SHEAR_TOLERANCE = 1e-6
+_SHEARED = "transform is sheared: its rotation is ignored"
 
 
 @dataclass(frozen=True, slots=True)
@@ -104,10 +105,7 @@ def probe_volume(
     sheared transform is reported and its volume taken as with ``ignore``. ``fields`` (the
     probe as authored, SPEC §9) defaults to these arguments with the §9 fallbacks.
     """
-    if rotation not in ROTATION_MODES:
-        raise ValueError(f"unknown rotation mode {rotation!r}; available: {', '.join(ROTATION_MODES)}")
-    if scale_mode not in SCALE_MODES:
-        raise ValueError(f"unknown scale mode {scale_mode!r}; available: {', '.join(SCALE_MODES)}")
+    _check_modes(rotation, scale_mode)
     m = np.asarray(matrix, dtype=np.float64)
     rows = m[:3, :3]
     translation = m[3, :3]
@@ -148,13 +146,20 @@ def probe_volume(
                             -half, half, aligned=False, fields=fields),
                 None,
             )
-        issue = VolumeIssue(path, "transform is sheared: its rotation is ignored", False)
+        issue = VolumeIssue(path, _SHEARED, False)
 
     centre = translation + scale * box_offset
     half = world_size / 2
     volume = ProbeVolume(path, int(importance), float(blend_distance), np.zeros(3),
                          np.eye(3), centre - half, centre + half, aligned=True, fields=fields)
     return volume, issue
+
+
+def _check_modes(rotation: str, scale_mode: str) -> None:
+    if rotation not in ROTATION_MODES:
+        raise ValueError(f"unknown rotation mode {rotation!r}; available: {', '.join(ROTATION_MODES)}")
+    if scale_mode not in SCALE_MODES:
+        raise ValueError(f"unknown scale mode {scale_mode!r}; available: {', '.join(SCALE_MODES)}")
 
 
 _ORIGIN = np.zeros(3)
@@ -177,30 +182,43 @@ def probe_volumes(
     """`probe_volume` of many probes at once ((P, 4, 4) matrices, (P, 3) box sizes and
     offsets, P importances, blend distances and fields): the same results, in order.
 
-    With ``rotation="ignore"`` the arithmetic runs once over all probes, the same operations
-    per element as `probe_volume` (so the same numbers); a probe with an issue, and every
-    probe with ``honor``, goes through `probe_volume` itself.
+    The arithmetic runs once over all probes, the same operations per element (and the
+    same matrix products per probe) as `probe_volume`, so the same numbers; a probe with
+    an issue that excludes it goes through `probe_volume` itself, which words the issue.
     """
+    if paths:  # (as probe_volume: a wrong mode is an error once there is a probe to take)
+        _check_modes(rotation, scale_mode)
     count = len(paths)
     fields = [None] * count if fields is None else fields
     m = np.asarray(matrices, dtype=np.float64).reshape(count, 4, 4)
     sizes = np.asarray(box_sizes, dtype=np.float64).reshape(count, 3)
     offsets = np.asarray(box_offsets, dtype=np.float64).reshape(count, 3)
-    if rotation != "ignore" or scale_mode not in SCALE_MODES:
-        return [probe_volume(paths[i], m[i], sizes[i], offsets[i], importances[i],
-                             blend_distances[i], rotation, fields[i], scale_mode)
-                for i in range(count)]
     blends = np.asarray(blend_distances, dtype=np.float64).reshape(count)
-    scale = np.linalg.norm(m[:, :3, :3], axis=2) if scale_mode == "honor" else np.ones((count, 3))
+    rows, translation = m[:, :3, :3], m[:, 3, :3]
+    row_lengths = np.linalg.norm(rows, axis=2)
+    scale = row_lengths if scale_mode == "honor" else np.ones((count, 3))
     world_size = scale * sizes
     with np.errstate(invalid="ignore", over="ignore"):  # rows with an issue are redone below
-        centre = m[:, 3, :3] + scale * offsets
+        centre = translation + scale * offsets
         half = world_size / 2
         lo, hi = centre - half, centre + half
         bad = (~np.isfinite(m).all(axis=(1, 2)) | ~np.isfinite(offsets).all(axis=1)
                | ~np.isfinite(world_size).all(axis=1) | (world_size <= 0).any(axis=1)
                | ~np.isfinite(blends) | (blends < 0))
-    lo.flags.writeable = hi.flags.writeable = False  # rows are shared by the volumes
+    oriented = np.zeros(count, dtype=bool)
+    if rotation == "honor":
+        with np.errstate(divide="ignore", invalid="ignore"):  # a zero row reads as sheared
+            axes = rows / row_lengths[:, :, None]
+            cosines = np.abs(axes @ axes.transpose(0, 2, 1) - np.eye(3))
+            oriented = cosines.max(axis=(1, 2)) <= _SHEAR_TOLERANCE
+            # boxOffset · M; with the scale ignored, the offset along the unit axes.
+            origin = (offsets[:, None, :] @ (rows if scale_mode == "honor" else axes))[:, 0] \
+                + translation
+            low = -half
+        for shared in (axes, origin, low, half):
+            shared.flags.writeable = False
+    for shared in (lo, hi):
+        shared.flags.writeable = False  # rows are shared by the volumes
     out: list[tuple[ProbeVolume | None, VolumeIssue | None]] = []
     for i, path in enumerate(paths):
         if bad[i]:  # the single-probe function words the issue
@@ -210,8 +228,13 @@ def probe_volumes(
         probe = fields[i]
         if probe is None:
             probe = ProbeFields(m[i], sizes[i], offsets[i], float(blends[i]))
+        if oriented[i]:
+            out.append((ProbeVolume(path, int(importances[i]), float(blends[i]), origin[i],
+                                    axes[i], low[i], half[i], aligned=False, fields=probe), None))
+            continue
+        issue = VolumeIssue(path, _SHEARED, False) if rotation == "honor" else None
         out.append((ProbeVolume(path, int(importances[i]), float(blends[i]), _ORIGIN, _IDENTITY,
-                                lo[i], hi[i], aligned=True, fields=probe), None))
+                                lo[i], hi[i], aligned=True, fields=probe), issue))
     return out
 
 
