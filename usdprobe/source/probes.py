@@ -150,10 +150,8 @@ def read_probes(stage: Usd.Stage, time: Usd.TimeCode, rotation: str,
         shared.flags.writeable = False
     fields = [probe_fields(m[i], box_sizes[i], box_offsets[i], blends[i], values)
               for i, values in enumerate(engine_values)]
-    results = probe_volumes(paths, np.array([f.matrix for f in fields]).reshape(-1, 4, 4),
-                            np.array([f.urp_box_size() for f in fields]).reshape(-1, 3),
-                            np.array([f.box_offset for f in fields]).reshape(-1, 3),
-                            importances, blends, rotation, fields, scale)
+    results = probe_volumes(paths, m, np.array([f.urp_box_size() for f in fields]).reshape(-1, 3),
+                            box_offsets, importances, blends, rotation, fields, scale)
     volumes = []
     for chunk, (volume, issue) in zip(taken, results, strict=True):
         if issue:
