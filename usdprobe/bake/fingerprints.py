@@ -47,13 +47,14 @@ class ItemPrint:
 @dataclass(frozen=True, slots=True)
 class ProbePrint:
     """One probe's inputs: digest of its volume at every bake time, the union of its world
-    AABBs, and per time its Forward+ ordering keys (importance, |diagonal|²), None where
+    AABBs, and per time its stage-wide ordering keys — Forward+'s (importance, |diagonal|²),
+    or an engine rule's own (SPEC §9) — None where
     it takes no part at that time."""
 
     digest: str
     lo: np.ndarray
     hi: np.ndarray
-    keys: tuple[tuple[int, float] | None, ...]
+    keys: tuple[tuple[float, ...] | None, ...]
 
 
 @dataclass(slots=True)
@@ -78,7 +79,7 @@ class Fingerprints:
                       "kinds": Vt.StringArray([i.kind for i in self.items.values()]),
                       "bounds": _vt(bounds)},
             "probes": {p: {"digest": v.digest, "bounds": _vt(np.concatenate([v.lo, v.hi])),
-                           "keys": _vt([x for k in v.keys for x in (k if k else (np.nan, np.nan))])}
+                           "keys": _vt(_flat_keys(v.keys)), "keyWidth": _key_width(v.keys)}
                        for p, v in self.probes.items()},
         }
 
@@ -97,10 +98,21 @@ class Fingerprints:
         probes = {}
         for path, entry in dict(data.get("probes", {})).items():
             box = np.asarray(entry["bounds"], dtype=np.float64)
-            flat = np.asarray(entry["keys"], dtype=np.float64).reshape(-1, 2)
-            keys = tuple(None if np.isnan(k[0]) else (int(k[0]), float(k[1])) for k in flat)
+            width = int(entry.get("keyWidth", 2))
+            flat = np.asarray(entry["keys"], dtype=np.float64).reshape(-1, width)
+            keys = tuple(None if np.isnan(k[0]) else tuple(float(x) for x in k) for k in flat)
             probes[path] = ProbePrint(str(entry["digest"]), box[:3], box[3:], keys)
         return cls(str(data["options"]), items, probes)
+
+
+def _key_width(keys: Sequence[tuple[float, ...] | None]) -> int:
+    return next((len(k) for k in keys if k is not None), 2)
+
+
+def _flat_keys(keys: Sequence[tuple[float, ...] | None]) -> list[float]:
+    """Every time's keys in a row, NaN where the probe takes no part."""
+    width = _key_width(keys)
+    return [x for k in keys for x in (k if k is not None else (np.nan,) * width)]
 
 
 def _vt(values) -> Vt.DoubleArray:
@@ -177,7 +189,7 @@ def probe_prints(frames: Sequence[Frame], rule: str | None = None) -> dict[str, 
     for path, indices in per_probe.items():
         h = xxhash.xxh3_128(b"probe")
         lo, hi = _EMPTY_LO, _EMPTY_HI
-        keys: list[tuple[int, float] | None] = []
+        keys: list[tuple[float, ...] | None] = []
         for f, index in enumerate(indices):
             if index is None:
                 h.update(b"absent")
@@ -186,10 +198,20 @@ def probe_prints(frames: Sequence[Frame], rule: str | None = None) -> dict[str, 
             i = index
             h.update(segments[f][i])
             lo, hi = np.minimum(lo, reaches[f][0][i]), np.maximum(hi, reaches[f][1][i])
-            v = frames[f].probes.volumes[i]
-            keys.append((v.importance, v.diagonal_squared))
+            keys.append(order_keys(frames[f].probes.volumes[i], rule))
         prints[path] = ProbePrint(h.hexdigest(), lo, hi, tuple(keys))
     return prints
+
+
+def order_keys(volume: ProbeVolume, rule: str | None) -> tuple[float, ...] | None:
+    """What the stage-wide order of ``rule`` sorts ``volume`` by (then by path): an engine
+    rule's own keys (None when it takes no part there), else Forward+'s (importance,
+    |diagonal|²)."""
+    engine = ENGINE_RULE_OBJECTS.get(rule or "")
+    if engine is None:
+        return (float(volume.importance), volume.diagonal_squared)
+    record = engine.records([volume])[0] if volume.fields is not None else None
+    return None if record is None else tuple(float(k) for k in record.keys)
 
 
 def _reaches(volumes: Sequence[ProbeVolume], rule: str | None) -> tuple[np.ndarray, np.ndarray]:

@@ -14,10 +14,10 @@ Which items a change dirties (`compute_dirty`), given fingerprints before and af
 3. a probe that was added, removed or changed (box, transform, importance, blend distance,
    visibility): every item whose world bounds meet its old or its new world box — a probe
    that reaches neither cannot be a candidate of the item, before or after;
-4. ``urp-forward-plus`` only: the stage-wide order is a sort with tolerant ties (relative 1e-6
-   on |diagonal|², SPEC §4), so a changed probe can swap two unchanged ones; for every such
-   pair, the items whose bounds meet both. (``urp`` ranks each item's own candidates only,
-   so rule 3 covers it.)
+4. ``urp-forward-plus`` and the SPEC §9 engine rules: the stage-wide order is a sort with
+   tolerant ties (relative 1e-6 on |diagonal|², SPEC §4, or on an engine's keys, §9), so a
+   changed probe can swap two unchanged ones; for every such pair, the items whose bounds
+   meet both. (``urp`` ranks each item's own candidates only, so rule 3 covers it.)
 
 Policies: a bake item the stage no longer has loses its binding; an item that becomes
 unreadable is skipped and its binding removed, as a full bake would not write one.
@@ -34,7 +34,8 @@ from typing import assert_never
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom
 
-from ..core.selection import forward_plus_order
+from ..core.rules import ENGINE_RULES
+from ..core.selection import forward_plus_order, tolerant_order
 from ..errors import InputError
 from ..sink.carry import (
     copy_binding,
@@ -128,23 +129,34 @@ def compute_dirty(old: Fingerprints | None, new: Fingerprints, rule: str) -> Dir
                     hit |= meets(prints[probe])
             for i in np.flatnonzero(hit):
                 reasons.setdefault(paths[i], f"probe {probe}")
-        if rule == FORWARD_PLUS:
-            for a, b in _reordered_pairs(old, new, set(changed)):
+        if rule == FORWARD_PLUS or rule in ENGINE_RULES:
+            for a, b in _reordered_pairs(old, new, set(changed), rule):
                 for i in np.flatnonzero(meets(new.probes[a]) & meets(new.probes[b])):
                     reasons.setdefault(paths[i], f"order {a} {b}")
     return DirtySet(reasons, frozenset(set(old.items) - set(new.items)), tuple(changed))
 
 
-def _reordered_pairs(old: Fingerprints, new: Fingerprints, changed: set[str]) -> set[tuple[str, str]]:
-    """Pairs of unchanged probes whose Forward+ order flipped at some bake time."""
+def _stage_order(keys: dict[str, tuple[float, ...]], rule: str) -> list[str]:
+    """Probe paths in ``rule``'s stage-wide order, from their stored order keys."""
+    paths = sorted(keys)
+    if rule == FORWARD_PLUS:
+        volumes: list = [_OrderKey(p, int(keys[p][0]), keys[p][1]) for p in paths]
+        return [paths[i] for i in forward_plus_order(volumes)]
+    return [paths[i] for i in tolerant_order(range(len(paths)), lambda i: keys[paths[i]],
+                                             paths.__getitem__)]
+
+
+def _reordered_pairs(old: Fingerprints, new: Fingerprints, changed: set[str],
+                     rule: str = FORWARD_PLUS) -> set[tuple[str, str]]:
+    """Pairs of unchanged probes whose stage-wide order under ``rule`` flipped at some bake
+    time."""
     frames = max((len(p.keys) for p in new.probes.values()), default=0)
     pairs: set[tuple[str, str]] = set()
     for f in range(frames):
         ranks = []
         for prints in (old.probes, new.probes):
-            keys: list = [_OrderKey(p, *key) for p, v in sorted(prints.items())
-                          if f < len(v.keys) and (key := v.keys[f]) is not None]
-            ranks.append({keys[i].path: r for r, i in enumerate(forward_plus_order(keys))})
+            keys = {p: key for p, v in prints.items() if f < len(v.keys) and (key := v.keys[f]) is not None}
+            ranks.append({p: r for r, p in enumerate(_stage_order(keys, rule))})
         common = sorted(p for p in ranks[0] if p in ranks[1] and p not in changed)
         if len(common) < 2:
             continue
