@@ -22,12 +22,19 @@ PROBES = (8, 100, 1_000)
 
 
 def table(rows: list[dict]) -> str:
-    lines = ["| meshes | probes | fair floor s | bake s | bake / floor | bake µs per mesh | floor MiB | "
-             "bake MiB |", "|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    """Medians with [min–max] over the alternating runs; ratios are run-by-run (CPU: user +
+    sys of the child, which the shared machine disturbs less than wall time)."""
+    def rng(r, key, digits=2):
+        lo, hi = r[f"{key}_range"]
+        return f"{r[key]:.{digits}f} [{lo:.{digits}f}–{hi:.{digits}f}]"
+
+    lines = ["| meshes | probes | fair floor CPU s | bake CPU s | bake / floor, CPU | bake / floor, wall "
+             "| bake CPU µs per mesh | floor → bake MiB |",
+             "|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
-        lines.append(f"| {r['meshes']:,} | {r['probes']:,} | {r['floor_s']:.2f} | {r['bake_s']:.2f} "
-                     f"| {r['time_ratio']:.2f} | {r['bake_us_per_mesh']:.0f} | "
-                     f"{r['floor_mib']:.0f} | {r['bake_mib']:.0f} |")
+        lines.append(f"| {r['meshes']:,} | {r['probes']:,} | {rng(r, 'fair_cpu_s')} "
+                     f"| {rng(r, 'bake_cpu_s')} | {rng(r, 'cpu_ratio')} | {rng(r, 'time_ratio')} "
+                     f"| {r['bake_cpu_us_per_mesh']:.0f} | {r['fair_mib']:.0f} → {r['bake_mib']:.0f} |")
     return "\n".join(lines)
 
 
@@ -71,7 +78,7 @@ def main() -> None:
     rows = []
     for meshes in (m for m in MESHES if m <= a.max_meshes):
         for probes in PROBES:
-            row = measure(meshes, a.points, probes, "urp", a.repeat, extra=("--no-fingerprints",))
+            row = measure(meshes, a.points, probes, "urp", a.repeat)  # the default bake
             print(f"{meshes:>7} meshes, {probes:>5} probes: bake {row['bake_s']:.2f} s, "
                   f"floor {row['floor_s']:.2f} s, {row['bake_us_per_mesh']:.0f} µs/mesh", flush=True)
             rows.append(row)
