@@ -174,3 +174,21 @@ def test_face_distance_is_signed():
     v = box(*UNIT10)
     d = face_distance(np.array([[2, 5, 5], [-0.5, 5, 5], [5, 5, 5]]), v)
     np.testing.assert_allclose(d, [2.0, -0.5, 5.0], rtol=0, atol=1e-12)
+
+
+def test_stored_float32_points_are_placed_against_float64_bounds():
+    # Box [-0.1, 0.1]³ (float64 bounds), blend 0. The stored float32 point 0.1 is
+    # 0.100000001490116…, just outside the face x = 0.1; the point float32(0.1) − 2⁻²⁸ is
+    # just inside. Computed in float32 (numpy 1 casts the float64 bound down), the first
+    # lands on the face and weighs 1; in float64, as SPEC §4's formula reads, it weighs 0.
+    v = box((-0.1, -0.1, -0.1), (0.1, 0.1, 0.1), bd=0.0)
+    x = np.float32(0.1)
+    assert float(x) > 0.1
+    inside = np.nextafter(x, np.float32(0))
+    assert float(inside) < 0.1
+    points = np.array([[x, 0, 0], [inside, 0, 0]], dtype=np.float32)
+    assert probe_weight(points, v).tolist() == [0.0, 1.0]
+    d = face_distance(points, v)
+    assert d.dtype == np.float64
+    assert d[0] == pytest.approx(0.1 - float(x), abs=0) and d[0] < 0
+    assert d[1] == 0.1 - float(inside) and d[1] > 0

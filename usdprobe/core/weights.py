@@ -9,21 +9,26 @@ from .volumes import ProbeVolume
 
 def face_distance(points: np.ndarray, volume: ProbeVolume) -> np.ndarray:
     """Distance (n,) from each point to the nearest face of the box; negative outside."""
-    # float32 points meet float64 bounds: numpy computes in float64 without a copy first.
     q = volume.to_frame(np.asarray(points))
     # One coordinate at a time: contiguous columns reduce far faster than xyz rows. Two
     # buffers for the six differences: on a million points each new array costs its page
-    # faults as much as its arithmetic.
-    nearest = q[:, 0] - volume.lo[0]
-    other = volume.hi[0] - q[:, 0]
+    # faults as much as its arithmetic. float64 always (`_minus`).
+    nearest, other = _minus(q[:, 0], volume.lo[0]), _minus(volume.hi[0], q[:, 0])
     np.minimum(nearest, other, out=nearest)
     for axis in (1, 2):
         column = q[:, axis]
-        np.subtract(column, volume.lo[axis], out=other)
+        _minus(column, volume.lo[axis], out=other)
         np.minimum(nearest, other, out=nearest)
-        np.subtract(volume.hi[axis], column, out=other)
+        _minus(volume.hi[axis], column, out=other)
         np.minimum(nearest, other, out=nearest)
     return nearest
+
+
+def _minus(a, b, out: np.ndarray | None = None) -> np.ndarray:
+    """a − b in float64. Stored float32 points minus a float64 bound would otherwise be
+    computed in float32 under numpy 1's value-based casting (the bound rounded to float32
+    first), which puts points beside a face on it."""
+    return np.subtract(a, b, out=out, dtype=np.float64)
 
 
 def probe_weight(points: np.ndarray, volume: ProbeVolume) -> np.ndarray:
@@ -55,11 +60,11 @@ def hard_edge_weight(points: np.ndarray, volume: ProbeVolume) -> np.ndarray:
     """
     q = volume.to_frame(np.asarray(points))
     with np.errstate(divide="ignore", invalid="ignore"):
-        reach = np.minimum(q[:, 0] - volume.lo[0], volume.hi[0] - q[:, 0]) / 0.0
+        reach = np.minimum(_minus(q[:, 0], volume.lo[0]), _minus(volume.hi[0], q[:, 0])) / 0.0
         unplaced = np.isnan(q[:, 0])
         for axis in (1, 2):
             column = q[:, axis]
-            per_axis = np.minimum(column - volume.lo[axis], volume.hi[axis] - column) / 0.0
+            per_axis = np.minimum(_minus(column, volume.lo[axis]), _minus(volume.hi[axis], column)) / 0.0
             np.fmin(reach, per_axis, out=reach)
             np.logical_or(unplaced, np.isnan(column), out=unplaced)
     # reach > 0 is False for NaN (saturate(NaN) = 0) and for −inf.
