@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import shutil
 
+import numpy as np
 import pytest
 from conftest import SAMPLES, SHARED
-from pxr import Sdf
+from pxr import Sdf, Usd
 from scenes import wrap_with_probes
 
 from usdprobe.bake.executors import StageSource, shards
@@ -112,3 +113,36 @@ def test_jobs_in_texture_mode_write_the_same_textures(tmp_path):
         a = oiio.ImageBuf(str(tmp_path / "one.textures" / name)).get_pixels(oiio.FLOAT)
         b = oiio.ImageBuf(str(tmp_path / "two.textures" / name)).get_pixels(oiio.FLOAT)
         assert (a == b).all()
+
+
+def test_packed_results_round_trip_every_field():
+    """A shard's results travel as `PackedResults`: unpacked, they equal what the worker
+    computed (float32 values, every frame, the fingerprint, skipped prims as notes)."""
+    import pickle
+
+    from usdprobe.bake.executors import PackedResults
+    from usdprobe.bake.report import Note
+    from usdprobe.bake.run import _Bake
+
+    stage = Usd.Stage.Open(str(SAMPLES / "room.usda"))
+    bake = _Bake(stage, BakeOptions(frames=(1.0, 2.0), fingerprints=True, primvars="both"))
+    results = [bake.compute(item) for item in bake.items] + [Note("/World/Gone", "a reason")]
+    back = pickle.loads(pickle.dumps(PackedResults.of(results))).unpack()
+    assert len(back) == len(results)
+    for got, want in zip(back, results, strict=True):
+        if isinstance(want, Note):
+            assert got == want
+            continue
+        assert got.kind is want.kind and got.texture == want.texture
+        b, w = got.binding, want.binding
+        assert (b.path, b.probes, b.rule, b.layout, b.textures) == \
+            (w.path, w.probes, w.rule, w.layout, w.textures)
+        assert len(b.values) == len(w.values) == 2
+        for (t, weights, sky), (t0, weights0, sky0) in zip(b.values, w.values, strict=True):
+            assert t == t0 and weights.dtype == np.float32 and weights.shape == np.shape(weights0)
+            np.testing.assert_array_equal(weights, np.asarray(weights0, np.float32))
+            np.testing.assert_array_equal(sky, np.asarray(sky0, np.float32))
+        f, f0 = got.fingerprint, want.fingerprint
+        assert (f.kind, f.digest) == (f0.kind, f0.digest)
+        np.testing.assert_array_equal(f.lo, f0.lo)
+        np.testing.assert_array_equal(f.hi, f0.hi)

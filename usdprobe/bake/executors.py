@@ -3,9 +3,9 @@
 The parent reads the stage once to list the bake items, splits them into shards of
 neighbouring prims (traversal order keeps subtrees together), and hands each shard, with a
 `StageSource` that lets a worker open the same composed stage, to an executor. A worker
-builds its own bake on its own stage and returns `ItemResult`s (plain data, float32
-arrays); the parent writes them into its edit target exactly as a one-process bake
-would, so results are identical to ``jobs=1``.
+builds its own bake on its own stage and returns its `ItemResult`s packed (`PackedResults`:
+two float32 arrays and plain tuples); the parent writes them into its edit target exactly
+as a one-process bake would, so results are identical to ``jobs=1``.
 
 Executors live in `EXECUTORS`: ``process`` (a local pool, spawned so that no USD thread
 state is forked) and ``dask`` (a dask.distributed scheduler: workers must see the same
@@ -28,7 +28,10 @@ import numpy as np
 from pxr import Sdf, Usd
 
 from ..errors import UnreadablePrimError, UsageError
+from ..sink.binding import BindingValues
+from ..source.kinds import ItemKind
 from ..source.walk import items_at
+from .fingerprints import ItemPrint
 from .options import BakeOptions
 from .report import BakeReport, Note
 from .run import ItemResult, Progress, _Bake
@@ -81,7 +84,7 @@ _OPENED: dict = {}
 
 
 def compute_shard(source: StageSource, options: BakeOptions,
-                  entries: Sequence[tuple[str, str]]) -> tuple[list[ItemResult | Note],
+                  entries: Sequence[tuple[str, str]]) -> tuple[PackedResults,
                                                              list[tuple[str, str]]]:
     """Weigh the bake items ``entries`` ((path, kind) pairs the parent found) of the stage
     ``source`` opens (runs in a worker): no walk of the stage, no edits to it.
@@ -98,27 +101,80 @@ def compute_shard(source: StageSource, options: BakeOptions,
             bake = _OPENED[key] = _Bake(source.open(), local, known=[])
         items = items_at(bake.stage, entries)
     except UnreadablePrimError as exc:
-        return [Note(path, f"the worker could not read it: {exc}") for path, _ in entries], []
-    results = [_compact(bake.compute(item)) for item in items]
+        return PackedResults.of([Note(path, f"the worker could not read it: {exc}")
+                                 for path, _ in entries]), []
+    results = PackedResults.of([bake.compute(item) for item in items])
     problems = list(dict.fromkeys(p for f in bake.frames for p in f.prototypes.problems))
     return results, problems
 
 
-def _compact(result: ItemResult | Note) -> ItemResult | Note:
-    """float32 arrays (what is written anyway): half the bytes to send back."""
-    if isinstance(result, Note):
-        return result
-    b = result.binding
-    values = tuple((t, np.asarray(w, np.float32), np.asarray(s, np.float32)) for t, w, s in b.values)
-    return dataclasses.replace(result, binding=dataclasses.replace(b, values=values))
+@dataclass(frozen=True, slots=True)
+class PackedResults:
+    """A shard's results as few objects for the trip back: every weight and sky value in two
+    float32 arrays (what is written anyway), the rest as plain tuples. Pickling thousands of
+    small dataclasses holding numpy arrays cost ~28 µs an item each way, on the parent's
+    side serially."""
+
+    rows: list[tuple]  # per result: ("note", path, reason) or the fields of an ItemResult
+    weights: np.ndarray
+    sky: np.ndarray
+
+    @classmethod
+    def of(cls, results: Sequence[ItemResult | Note]) -> PackedResults:
+        rows: list[tuple] = []
+        weights: list[np.ndarray] = []
+        sky: list[np.ndarray] = []
+        for r in results:
+            if isinstance(r, Note):
+                rows.append(("note", r.path, r.reason))
+                continue
+            b, f = r.binding, r.fingerprint
+            shapes = []
+            for t, w, s in b.values:
+                w, s = np.asarray(w, np.float32), np.asarray(s, np.float32)
+                weights.append(w.reshape(-1))
+                sky.append(s.reshape(-1))
+                shapes.append((t, w.shape, s.shape))
+            fingerprint = None if f is None else (f.kind, f.digest, *map(float, f.lo), *map(float, f.hi))
+            rows.append((str(r.kind), b.path, b.probes, b.rule, b.layout, b.textures, tuple(shapes),
+                         r.texture, fingerprint))
+
+        def joined(parts: list[np.ndarray]) -> np.ndarray:
+            return np.concatenate(parts) if parts else np.zeros(0, np.float32)
+
+        return cls(rows, joined(weights), joined(sky))
+
+    def unpack(self) -> list[ItemResult | Note]:
+        """The results, their arrays views of the two arrays."""
+        out: list[ItemResult | Note] = []
+        w_at = s_at = 0
+        for row in self.rows:
+            if row[0] == "note":
+                out.append(Note(row[1], row[2]))
+                continue
+            kind, path, probes, rule, layout, textures, shapes, texture, fingerprint = row
+            values = []
+            for t, w_shape, s_shape in shapes:
+                w_size, s_size = int(np.prod(w_shape)), int(np.prod(s_shape))
+                values.append((t, self.weights[w_at:w_at + w_size].reshape(w_shape),
+                               self.sky[s_at:s_at + s_size].reshape(s_shape)))
+                w_at, s_at = w_at + w_size, s_at + s_size
+            item_print = None if fingerprint is None else ItemPrint(
+                fingerprint[0], fingerprint[1], np.array(fingerprint[2:5]), np.array(fingerprint[5:8]))
+            out.append(ItemResult(ItemKind(kind), BindingValues(path, probes, rule, tuple(values),
+                                                                textures, layout),
+                                  texture, item_print))
+        return out
 
 
-def shards(entries: Sequence, count: int) -> list[list]:
-    """Contiguous runs of ``entries`` (neighbours in traversal share subtrees), two per job:
-    enough to balance the load and let the parent write while workers still weigh, few
-    enough that each worker's fixed cost (opening the stage, reading probes) stays small."""
-    count = max(1, min(count, len(entries)))
-    bounds = np.linspace(0, len(entries), count * 2 + 1).astype(int)
+def shards(entries: Sequence, count: int, largest: int = 2048) -> list[list]:
+    """Contiguous runs of ``entries`` (neighbours in traversal share subtrees): at least two
+    per job, to balance the load, and at most ``largest`` items each, so that the parent
+    starts writing soon after the workers start weighing (a worker opens the stage and reads
+    the probes once per bake, not per shard, so small shards cost little)."""
+    runs = max(2 * max(1, count), -(-len(entries) // largest))
+    runs = max(1, min(runs, len(entries)))
+    bounds = np.linspace(0, len(entries), runs + 1).astype(int)
     return [list(entries[a:b]) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
 
 
@@ -239,8 +295,9 @@ def bake_in_parallel(stage: Usd.Stage, options: BakeOptions, progress: Progress 
                              f"({options.jobs} job(s), process {os.getpid()} wrote the results)")
     done, problems = 0, []
     started = time.perf_counter()
-    for results, shard_problems in run_calls(compute_shard, [(source, options, s) for s in work],
-                                             options):
+    for packed, shard_problems in run_calls(compute_shard, [(source, options, s) for s in work],
+                                            options):
+        results = packed.unpack()
         bake.write(results)
         problems.extend(shard_problems)
         done += len(results)
