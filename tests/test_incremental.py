@@ -266,9 +266,15 @@ def test_compute_dirty_without_previous_or_with_new_options_is_everything():
     assert compute_dirty(new, fingerprint_items(stage, BakeOptions()), "urp").paths == set()
 
 
-def test_fingerprints_round_trip_through_layer_custom_data(tmp_path):
+@pytest.mark.parametrize("rule", ["urp-forward-plus", "hdrp"])  # order keys 2 and 3 wide
+def test_fingerprints_round_trip_through_layer_custom_data(tmp_path, rule):
     stage = row_scene()
-    prints = fingerprint_items(stage, BakeOptions(frames=(1.0, 2.0)))
+    hidden = stage.GetPrimAtPath("/World/Probes").GetChildren()[0]
+    visibility = UsdGeom.Imageable(hidden).GetVisibilityAttr()
+    visibility.Set(UsdGeom.Tokens.inherited, 1.0)
+    visibility.Set(UsdGeom.Tokens.invisible, 2.0)  # takes part at 1, not at 2
+    prints = fingerprint_items(stage, BakeOptions(frames=(1.0, 2.0), rule=rule))
+    assert prints.probes[str(hidden.GetPath())].keys[1] is None
     layer = Sdf.Layer.CreateNew(str(tmp_path / "f.usda"))
     from usdprobe.bake.fingerprints import write_fingerprints
 
@@ -278,9 +284,12 @@ def test_fingerprints_round_trip_through_layer_custom_data(tmp_path):
     assert isinstance(back, Fingerprints)
     assert back.options == prints.options
     assert {p: i.digest for p, i in back.items.items()} == {p: i.digest for p, i in prints.items.items()}
+    assert back.probes.keys() == prints.probes.keys()
     for path, probe in prints.probes.items():
         assert back.probes[path].keys == probe.keys
+        assert back.probes[path].digest == probe.digest
         assert np.array_equal(back.probes[path].lo, probe.lo)
+        assert np.array_equal(back.probes[path].hi, probe.hi)
 
 
 # --------------------------------------------------------------------------- random edits

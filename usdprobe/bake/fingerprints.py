@@ -78,10 +78,26 @@ class Fingerprints:
                       "digests": Vt.StringArray([i.digest for i in self.items.values()]),
                       "kinds": Vt.StringArray([i.kind for i in self.items.values()]),
                       "bounds": _vt(bounds)},
-            "probes": {p: {"digest": v.digest, "bounds": _vt(np.concatenate([v.lo, v.hi])),
-                           "keys": _vt(_flat_keys(v.keys)), "keyWidth": _key_width(v.keys)}
-                       for p, v in self.probes.items()},
+            "probes": self._probe_table(),
         }
+
+    def _probe_table(self) -> dict:
+        """Probes as parallel arrays too: per probe its digest, bounds and, per bake time,
+        its order keys (NaN where it takes no part), all of one width (one rule's keys)."""
+        prints = list(self.probes.values())
+        width = next((len(k) for v in prints for k in v.keys if k is not None), 2)
+        frames = max((len(v.keys) for v in prints), default=0)
+        absent = (np.nan,) * width
+
+        def at(v: ProbePrint, f: int) -> tuple[float, ...]:
+            key = v.keys[f] if f < len(v.keys) else None
+            return absent if key is None else key
+
+        keys = [x for v in prints for f in range(frames) for x in at(v, f)]
+        return {"paths": Vt.StringArray(list(self.probes)),
+                "digests": Vt.StringArray([v.digest for v in prints]),
+                "bounds": _vt(np.array([np.concatenate([v.lo, v.hi]) for v in prints]).reshape(-1)),
+                "keys": _vt(keys), "keyWidth": width, "frames": frames}
 
     @classmethod
     def from_dict(cls, data: dict) -> Fingerprints:
@@ -95,24 +111,18 @@ class Fingerprints:
             raise ValueError("fingerprint item arrays of different lengths")
         items = {str(path): ItemPrint(str(kind), str(digest), box[:3].copy(), box[3:].copy())
                  for path, digest, kind, box in zip(paths, digests, kinds, bounds, strict=True)}
-        probes = {}
-        for path, entry in dict(data.get("probes", {})).items():
-            box = np.asarray(entry["bounds"], dtype=np.float64)
-            width = int(entry.get("keyWidth", 2))
-            flat = np.asarray(entry["keys"], dtype=np.float64).reshape(-1, width)
-            keys = tuple(None if np.isnan(k[0]) else tuple(float(x) for x in k) for k in flat)
-            probes[path] = ProbePrint(str(entry["digest"]), box[:3], box[3:], keys)
+        table = dict(data.get("probes", {}))
+        paths, digests = (list(table.get(k, ())) for k in ("paths", "digests"))
+        width, frames = int(table.get("keyWidth", 2)), int(table.get("frames", 0))
+        boxes = np.asarray(table.get("bounds", ()), dtype=np.float64).reshape(-1, 6)
+        keys = np.asarray(table.get("keys", ()), dtype=np.float64).reshape(len(paths), frames, width)
+        if not len(paths) == len(digests) == len(boxes):
+            raise ValueError("fingerprint probe arrays of different lengths")
+        probes = {str(path): ProbePrint(str(digest), box[:3].copy(), box[3:].copy(),
+                                        tuple(None if np.isnan(k[0]) else tuple(map(float, k))
+                                              for k in rows))
+                  for path, digest, box, rows in zip(paths, digests, boxes, keys, strict=True)}
         return cls(str(data["options"]), items, probes)
-
-
-def _key_width(keys: Sequence[tuple[float, ...] | None]) -> int:
-    return next((len(k) for k in keys if k is not None), 2)
-
-
-def _flat_keys(keys: Sequence[tuple[float, ...] | None]) -> list[float]:
-    """Every time's keys in a row, NaN where the probe takes no part."""
-    width = _key_width(keys)
-    return [x for k in keys for x in (k if k is not None else (np.nan,) * width)]
 
 
 def _vt(values) -> Vt.DoubleArray:
