@@ -20,8 +20,9 @@ def transform_points(points: np.ndarray, matrix: np.ndarray | None) -> np.ndarra
     points = np.asarray(points)
     m = None if matrix is None else np.asarray(matrix, dtype=np.float64)
     if m is None or not (m != _IDENTITY).any():  # most meshes sit in their parent's frame
-        # Kept as stored (float32 converts to float64 exactly, so every kernel that meets
-        # float64 probe bounds computes in float64 anyway), in contiguous columns.
+        # Kept as stored, in contiguous columns: float32 converts to float64 exactly, and the
+        # kernels compute against float64 probe bounds in float64 (`weights._minus` where a
+        # float64 scalar meets them, which numpy 1 would compute in float32).
         return points.T.copy(order="C").T
     columns = points.T.astype(np.float64, order="C")  # (3, n)
     world = m[:3, :3].T @ columns
