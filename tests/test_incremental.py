@@ -195,66 +195,57 @@ def test_on_dirty_is_called_from_the_notice_and_close_stops_listening():
     assert len(calls) == 1
 
 
+def _near_tie_scene(grow) -> Usd.Stage:
+    """Mesh M under probes A (/World/Pc) and C (/World/Pa), and B (/World/Pb) far from it;
+    ``grow`` lengthens the z sizes of B, A, C so their order keys nearly tie."""
+    stage = Usd.Stage.CreateInMemory("ties.usda")
+    UsdGeom.Xform.Define(stage, "/World")
+    add_grid(stage, "/World/M", x0=0, x1=10, nx=6, z0=0, z1=10, nz=6)
+    add_grid(stage, "/World/Far", x0=100, x1=101, nx=2, z0=0, z1=1, nz=2)
+    add_probe(stage, "/World/Pc", (-4, -5, -5), (6, 5, 5 + grow[1]), blend=3.0)  # A
+    add_probe(stage, "/World/Pb", (200, -5, -5), (210, 5, 5 + grow[0]), blend=3.0)  # B, far
+    add_probe(stage, "/World/Pa", (4, -5, -5), (14, 5, 5 + grow[2]), blend=3.0)  # C
+    return stage
+
+
+def _assert_removing_b_reorders_a_and_c(stage: Usd.Stage, options: BakeOptions) -> None:
+    """Removing B re-bakes M for the order of A and C alone, and equals a full bake."""
+    with LiveBake(stage, options) as engine:
+        before = bindings(stage)["/World/M"][0]
+        stage.RemovePrim("/World/Pb")
+        result = engine.refresh()
+        assert result.paths == {"/World/M"}
+        assert result.dirty.reasons["/World/M"].startswith("order ")
+        after = bindings(stage)["/World/M"][0]
+        assert before == ["/World/Pc", "/World/Pa"] and after == ["/World/Pa", "/World/Pc"]
+        assert_equal_bindings(bindings(stage), full_bake_bindings(stage, options))
+
+
 def test_forward_plus_reorder_of_unchanged_probes_is_dirtied():
     """Forward+ ties on |diagonal|² group around the smallest of a run (SPEC's relative
     1e-6): with B (smallest, far from M) present, {B, A} tie and C, 1.5e-6 above B, does
     not, so A comes before C; removing B makes A the anchor, A and C tie, and the path
     puts C (/World/Pa) first. Unchanged probes reorder, and M must be re-baked."""
-    stage = Usd.Stage.CreateInMemory("fplus.usda")
-    UsdGeom.Xform.Define(stage, "/World")
-    add_grid(stage, "/World/M", x0=0, x1=10, nx=6, z0=0, z1=10, nz=6)
-    add_grid(stage, "/World/Far", x0=100, x1=101, nx=2, z0=0, z1=1, nz=2)
-    base = 10.0
     # Sizes so that diag² of B, A, C are 300·(1, 1 + 0.75e-6, 1 + 1.5e-6).
-    grow = [np.sqrt(base**2 + 300.0 * f) - base for f in (0.0, 0.75e-6, 1.5e-6)]
-    add_probe(stage, "/World/Pc", (-4, -5, -5), (6, 5, 5 + grow[1]), blend=3.0)  # A
-    add_probe(stage, "/World/Pb", (200, -5, -5), (210, 5, 5 + grow[0]), blend=3.0)  # B, far
-    add_probe(stage, "/World/Pa", (4, -5, -5), (14, 5, 5 + grow[2]), blend=3.0)  # C
-    options = BakeOptions(rule="urp-forward-plus")
+    stage = _near_tie_scene([np.sqrt(100 + 300.0 * f) - 10 for f in (0.0, 0.75e-6, 1.5e-6)])
     probes, _ = read_probes(stage, bake_time(None), "ignore")
     names = [probes.volumes[i].path for i in probes.forward_plus_order]
     assert names.index("/World/Pc") < names.index("/World/Pa")  # A before C with B present
-    with LiveBake(stage, options) as engine:
-        before = bindings(stage)["/World/M"][0]
-        stage.RemovePrim("/World/Pb")
-        result = engine.refresh()
-        assert result.paths == {"/World/M"}
-        assert result.dirty.reasons["/World/M"].startswith("order ")
-        after = bindings(stage)["/World/M"][0]
-        assert before == ["/World/Pc", "/World/Pa"] and after == ["/World/Pa", "/World/Pc"]
-        assert_equal_bindings(bindings(stage), full_bake_bindings(stage, options))
+    _assert_removing_b_reorders_a_and_c(stage, BakeOptions(rule="urp-forward-plus"))
 
 
 def test_engine_rule_reorder_of_unchanged_probes_is_dirtied():
     """Godot orders the stage's probes by |size/2| with relative-1e-6 ties (SPEC §9), groups
-    anchored on their smallest member: the Forward+ case above under an engine rule. With B
-    (smallest, far from M) present, {B, A} tie and C, 1.5e-6 above B, does not: A before C;
-    removing B makes A the anchor, A and C tie, and the path puts C (/World/Pa) first."""
+    anchored on their smallest member: the Forward+ case above under an engine rule."""
     from usdprobe.core.engines import godot
     from usdprobe.core.engines.mapping import engine_set
 
-    stage = Usd.Stage.CreateInMemory("godot.usda")
-    UsdGeom.Xform.Define(stage, "/World")
-    add_grid(stage, "/World/M", x0=0, x1=10, nx=6, z0=0, z1=10, nz=6)
-    add_grid(stage, "/World/Far", x0=100, x1=101, nx=2, z0=0, z1=1, nz=2)
     # z sizes 10 + g so that |size/2| of B, A, C is √75 · (1, 1 + 0.75e-6, 1 + 1.5e-6).
-    grow = [2 * (np.sqrt(75 * (1 + f) ** 2 - 50) - 5) for f in (0.0, 0.75e-6, 1.5e-6)]
-    add_probe(stage, "/World/Pc", (-4, -5, -5), (6, 5, 5 + grow[1]), blend=3.0)  # A
-    add_probe(stage, "/World/Pb", (200, -5, -5), (210, 5, 5 + grow[0]), blend=3.0)  # B, far
-    add_probe(stage, "/World/Pa", (4, -5, -5), (14, 5, 5 + grow[2]), blend=3.0)  # C
-    options = BakeOptions(rule="godot")
+    stage = _near_tie_scene([2 * (np.sqrt(75 * (1 + f) ** 2 - 50) - 5) for f in (0.0, 0.75e-6, 1.5e-6)])
     probes, _ = read_probes(stage, bake_time(None), "honor")
     names = [probes.volumes[i].path for i in engine_set(probes, "godot", godot.map_probe).order]
     assert names.index("/World/Pc") < names.index("/World/Pa")  # A before C with B present
-    with LiveBake(stage, options) as engine:
-        before = bindings(stage)["/World/M"][0]
-        stage.RemovePrim("/World/Pb")
-        result = engine.refresh()
-        assert result.paths == {"/World/M"}
-        assert result.dirty.reasons["/World/M"].startswith("order ")
-        after = bindings(stage)["/World/M"][0]
-        assert before == ["/World/Pc", "/World/Pa"] and after == ["/World/Pa", "/World/Pc"]
-        assert_equal_bindings(bindings(stage), full_bake_bindings(stage, options))
+    _assert_removing_b_reorders_a_and_c(stage, BakeOptions(rule="godot"))
 
 
 def test_compute_dirty_without_previous_or_with_new_options_is_everything():
