@@ -22,7 +22,7 @@ import xxhash
 from pxr import Sdf, Usd, Vt
 
 from .. import __version__
-from ..core.rules import ENGINE_RULE_OBJECTS, reach_bounds
+from ..core.rules import ENGINE_RULE_OBJECTS, engine_record, reach_bounds
 from ..core.volumes import ProbeVolume
 from ..errors import UnreadablePrimError
 from ..source.items import Frame, ItemGeometry, read_frames, read_item
@@ -217,10 +217,9 @@ def order_keys(volume: ProbeVolume, rule: str | None) -> tuple[float, ...] | Non
     """What the stage-wide order of ``rule`` sorts ``volume`` by (then by path): an engine
     rule's own keys (None when it takes no part there), else Forward+'s (importance,
     |diagonal|²)."""
-    engine = ENGINE_RULE_OBJECTS.get(rule or "")
-    if engine is None:
+    if (rule or "") not in ENGINE_RULE_OBJECTS:
         return (float(volume.importance), volume.diagonal_squared)
-    record = engine.records([volume])[0] if volume.fields is not None else None
+    record = engine_record(volume, rule)
     return None if record is None else tuple(float(k) for k in record.keys)
 
 

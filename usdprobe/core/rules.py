@@ -124,11 +124,17 @@ for _engine in ENGINE_RULE_OBJECTS.values():
                                _engine.weigh, _engine.explain, _engine.probe_issues)
 
 
+def engine_record(volume: ProbeVolume, rule: str | None):
+    """The probe as engine rule ``rule`` maps it (SPEC §9; cached on the volume), or None: a
+    urp rule, a probe without §9 fields, or one the engine leaves out."""
+    engine = ENGINE_RULE_OBJECTS.get(rule or "")
+    return engine.records([volume])[0] if engine is not None and volume.fields else None
+
+
 def guide_segments(volume: ProbeVolume, rule: str) -> np.ndarray | None:
     """World segments (m, 2, 3) drawing the volume an engine rule weighs (None: a urp rule,
     whose volume is the ProbeVolume's box, or a probe the rule leaves out)."""
-    engine = ENGINE_RULE_OBJECTS.get(rule)
-    record = engine.records([volume])[0] if engine is not None and volume.fields else None
+    record = engine_record(volume, rule)
     return None if record is None else engine_guide_segments(record)
 
 
@@ -138,10 +144,8 @@ def reach_bounds(volume: ProbeVolume, rule: str | None = None) -> tuple[np.ndarr
     lo, hi = volume.world_lo, volume.world_hi
     if volume.fields is None:
         return lo, hi
-    engines = ENGINE_RULE_OBJECTS.values() if rule is None else \
-        [ENGINE_RULE_OBJECTS[rule]] if rule in ENGINE_RULE_OBJECTS else []
-    for engine in engines:
-        record = engine.records([volume])[0]
+    for name in ENGINE_RULE_OBJECTS if rule is None else (rule,):
+        record = engine_record(volume, name)
         if record is not None:
             lo, hi = np.minimum(lo, record.world_lo), np.maximum(hi, record.world_hi)
     return lo, hi

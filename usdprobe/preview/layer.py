@@ -33,6 +33,7 @@ from pxr import Ar, Sdf, Usd, UsdGeom, UsdLux, Vt
 from ..bake.options import BakeOptions
 from ..bake.run import bake_stage
 from ..core.area import area_weighted_mean
+from ..core.engines.mapping import CORNER_BITS, box_edges
 from ..core.rules import guide_segments
 from ..core.volumes import ProbeVolume
 from ..errors import UnreadablePrimError
@@ -108,8 +109,7 @@ def rendering_space(prim: Usd.Prim) -> str:
 
 def box_corners(volume: ProbeVolume) -> np.ndarray:
     """World corners (8, 3) of the volume the bake used, indexed by (x, y, z) bits."""
-    bits = np.array([[(i >> a) & 1 for a in range(3)] for i in range(8)], dtype=np.float64)
-    frame = volume.lo + bits * (volume.hi - volume.lo)
+    frame = volume.lo + CORNER_BITS * (volume.hi - volume.lo)
     return volume.origin + frame @ volume.axes
 
 
@@ -117,11 +117,7 @@ def volume_segments(volume: ProbeVolume, rule: str = "urp") -> np.ndarray:
     """World line segments (m, 2, 3) outlining the volume ``rule`` weighs: the bake's box
     (its 12 edges), or an engine rule's own volume, spheres as rings (SPEC §9)."""
     segments = guide_segments(volume, rule)
-    if segments is None:
-        corners = box_corners(volume)
-        a, b = np.array([(i, i | bit) for i in range(8) for bit in (1, 2, 4) if not i & bit]).T
-        segments = np.stack([corners[a], corners[b]], axis=1)
-    return segments
+    return box_edges(box_corners(volume)) if segments is None else segments
 
 
 def vertex_normals(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:

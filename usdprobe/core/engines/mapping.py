@@ -336,15 +336,22 @@ def order_reason(rule: str, a: EngineProbe, b: EngineProbe) -> tuple[str, str]:
 GUIDE_RING_SEGMENTS = 48
 
 
+# A box's corners indexed by (x, y, z) bits; its 12 edges join corners one bit apart.
+CORNER_BITS = np.array([[(i >> a) & 1 for a in range(3)] for i in range(8)], dtype=np.float64)
+_EDGES = np.array([(i, i | bit) for i in range(8) for bit in (1, 2, 4) if not i & bit]).T
+
+
+def box_edges(corners: np.ndarray) -> np.ndarray:
+    """The 12 edges (12, 2, 3) of a box given its corners (8, 3) in `CORNER_BITS` order."""
+    return np.stack([corners[_EDGES[0]], corners[_EDGES[1]]], axis=1)
+
+
 def guide_segments(probe: EngineProbe) -> np.ndarray:
     """World line segments (m, 2, 3) that draw the volume: a box's 12 edges, or an
     ellipsoid's three principal rings."""
     half = probe.half if probe.half is not None else probe.reach
     if not probe.round:
-        bits = np.array([[(i >> a) & 1 for a in range(3)] for i in range(8)], dtype=np.float64)
-        corners = probe.centre + ((2 * bits - 1) * half) @ probe.axes
-        a, b = np.array([(i, i | bit) for i in range(8) for bit in (1, 2, 4) if not i & bit]).T
-        return np.stack([corners[a], corners[b]], axis=1)
+        return box_edges(probe.centre + ((2 * CORNER_BITS - 1) * half) @ probe.axes)
     theta = np.linspace(0, 2 * np.pi, GUIDE_RING_SEGMENTS + 1)
     rings = []
     for u, v in ((0, 1), (1, 2), (0, 2)):
