@@ -233,10 +233,9 @@ def _union_slots(entries):
 
 def merge_frames(path: str, rule: str, times: Sequence[float | None],
                  per_frame: Sequence[tuple[tuple[str, ...], np.ndarray, np.ndarray]],
-                 **binding) -> BindingValues:
+                 textures: tuple[str, ...] = (), layout: str = "packed") -> BindingValues:
     """One binding from per-frame (probes, weights, sky): the relationship holds the union
-    of the frames' probes in order of first use, each frame's weights expanded to it.
-    ``binding``: the other `BindingValues` fields (textures, layout)."""
+    of the frames' probes in order of first use, each frame's weights expanded to it."""
     if len(per_frame) == 1:  # one frame (the usual bake): its probes are the union
         union, weights = tuple(per_frame[0][0]), [per_frame[0][1]]
     else:
@@ -244,7 +243,7 @@ def merge_frames(path: str, rule: str, times: Sequence[float | None],
     # float32 now: what the layer stores anyway, and half the memory while a batch waits.
     values = tuple((t, w.astype(np.float32), np.asarray(sky, np.float32))
                    for t, w, (_, _, sky) in zip(times, weights, per_frame, strict=True))
-    return BindingValues(path, union, rule, values, **binding)
+    return BindingValues(path, union, rule, values, textures, layout)
 
 
 def uninstance(stage: Usd.Stage, code: Usd.TimeCode, items=None, skipped=(),
