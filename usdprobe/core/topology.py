@@ -12,7 +12,7 @@ class TopologyError(UnreadablePrimError):
 
 
 def fan_triangulate(face_vertex_counts, face_vertex_indices, point_count: int,
-                    hole_indices=()) -> np.ndarray:
+                    hole_indices=(), checked: bool = False) -> np.ndarray:
     """Corners (m, 3) of the fan triangles of every face, as indices into faceVertexIndices.
 
     Face f with c corners starting at corner s gives (s, s+i, s+i+1) for i in 1..c-2, so
@@ -20,11 +20,13 @@ def fan_triangulate(face_vertex_counts, face_vertex_indices, point_count: int,
     Corner indices (not point indices) are returned so that faceVarying data can be looked
     up with the same triangles; point indices are ``face_vertex_indices[corners]``.
     Faces with fewer than 3 corners and faces listed in ``hole_indices`` give no triangles.
-    Raises TopologyError when the arrays are inconsistent.
+    Raises TopologyError when the arrays are inconsistent (``checked``: the caller has
+    checked them with `check_topology` already).
     """
     counts = np.asarray(face_vertex_counts, dtype=np.int64).reshape(-1)
     indices = np.asarray(face_vertex_indices, dtype=np.int64).reshape(-1)
-    check_topology(counts, indices, point_count)
+    if not checked:
+        check_topology(counts, indices, point_count)
     tris_per_face = np.maximum(counts - 2, 0)
     holes = np.asarray(hole_indices, dtype=np.int64).reshape(-1)
     holes = holes[(holes >= 0) & (holes < len(counts))]

@@ -30,7 +30,8 @@ class MeshArrays:
 
     def corners(self) -> np.ndarray:
         """Fan triangles (m, 3) as face-vertex (corner) indices, holes removed."""
-        return fan_triangulate(self.counts, self.indices, len(self.points), self.holes)
+        # The reader checked the topology (`read_mesh_arrays`): not again per triangulation.
+        return fan_triangulate(self.counts, self.indices, len(self.points), self.holes, checked=True)
 
     def triangles(self) -> np.ndarray:
         """Fan triangles (m, 3) as point indices, holes removed."""
