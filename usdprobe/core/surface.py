@@ -24,10 +24,18 @@ def transform_points(points: np.ndarray, matrix: np.ndarray | None) -> np.ndarra
         # kernels compute against float64 probe bounds in float64 (`weights._minus` where a
         # float64 scalar meets them, which numpy 1 would compute in float32).
         return points.T.copy(order="C").T
-    columns = points.T.astype(np.float64, order="C")  # (3, n)
-    world = m[:3, :3].T @ columns
-    world += m[3, :3, None]  # in place: one array of the points' size fewer
+    # Block by block: no float64 copy of all the stored points, and each (3 × 3) · (3 × 32k)
+    # product is too small for BLAS to spin up its threads on.
+    world = np.empty((3, len(points)))
+    rotation, translation = m[:3, :3].T, m[3, :3, None]
+    for start in range(0, len(points), _BLOCK_POINTS):
+        block = world[:, start:start + _BLOCK_POINTS]
+        np.matmul(rotation, points[start:start + _BLOCK_POINTS].T.astype(np.float64), out=block)
+        block += translation  # while the block is in cache
     return world.T
+
+
+_BLOCK_POINTS = 1 << 15
 
 
 @dataclass(frozen=True, slots=True)

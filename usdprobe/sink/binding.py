@@ -52,11 +52,13 @@ def collapse(values: np.ndarray) -> tuple[np.ndarray, str]:
     if not len(v):  # a frame where the mesh has no points
         return v.reshape(0, v.shape[1] if v.ndim > 1 else 1), "vertex"
     rows = v.reshape(len(v), -1)
-    # Most per-point rows differ early: on long arrays compare a few rows first.
-    if len(rows) > 64 and (rows[1:8] != rows[0]).any():
-        return rows, "vertex"
-    if (rows != rows[0]).any():
-        return rows, "vertex"
+    # Most per-point rows differ early (and sky often only late): compare in growing blocks
+    # and stop at the first difference, never holding a mask the size of the values.
+    start, size = 1, 8
+    while start < len(rows):
+        if (rows[start:start + size] != rows[0]).any():
+            return rows, "vertex"
+        start, size = start + size, min(size * 8, 1 << 16)
     return rows[:1].copy(), "constant"
 
 
@@ -243,17 +245,14 @@ class _Templates:
                 values.append((weight_slot(slot), collapse(rows)[0] if shared else rows))
                 interps.append("constant" if shared else "vertex")
         if packed:
-            rows, interpolation = collapse(weights)
-            values.append((WEIGHTS, rows if interpolation == "constant"
-                           else np.asarray(weights, dtype=np.float32)))
+            rows, interpolation = collapse(weights)  # float32 rows either way
+            values.append((WEIGHTS, rows))
             interps.append(interpolation)
         if slots:
             rows = collapse(sky)[0] if shared else np.asarray(sky, dtype=np.float32)
             sky_interp = "constant" if shared else "vertex"
         else:
             rows, sky_interp = collapse(sky)
-            if sky_interp != "constant":
-                rows = np.asarray(sky, dtype=np.float32)
         values.append((SKY_WEIGHT, rows))
         written = {PROBES_REL, RULE, SKY_WEIGHT, *(name for name, _ in values)}
         blocked = tuple(sorted((before | {WEIGHTS, WEIGHTS_TEXTURE}) - written))
