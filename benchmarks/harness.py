@@ -230,7 +230,11 @@ def fair_floor(scene: str, shapes: str, out: str) -> None:
     meshes = (prim for prim in stage.Traverse() if prim.IsA(UsdGeom.Mesh))
     for index, prim in enumerate(meshes):
         points = np.asarray(UsdGeom.Mesh(prim).GetPointsAttr().Get(code))
-        _matrix = np.array(xforms.GetLocalToWorldTransform(prim))  # read, as the bake does
+        matrix = np.array(xforms.GetLocalToWorldTransform(prim))
+        # The plain floor's read, value for value. usdc hands back uncompressed points as a
+        # view of its memory-mapped file: a floor that never touches them reads nothing (no
+        # page is faulted in) and would not be "the same read".
+        _touched = (points[:, 0] * matrix[0, 0]).astype(np.float32)
         k = int(ks[index])
         if k < 0:  # the bake skipped it
             continue

@@ -14,6 +14,7 @@ nothing here authors.
 from __future__ import annotations
 
 import hashlib
+import struct
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
@@ -30,7 +31,8 @@ from ..source.kinds import BakeItem
 from ..source.walk import renderable_prims
 
 CUSTOM_DATA_KEY = "usdprobe:fingerprints"
-FORMAT_VERSION = 3  # 2: digests of the item reader's inputs (source.items); 3: items as arrays
+# 2: digests of the item reader's inputs (source.items); 3: items as arrays; 4: packed headers
+FORMAT_VERSION = 4
 _EMPTY_LO, _EMPTY_HI = np.full(3, np.inf), np.full(3, -np.inf)
 
 
@@ -67,16 +69,19 @@ class Fingerprints:
 
     def to_dict(self) -> dict:
         """The customLayerData form: strings, arrays and small dictionaries only. Items are
-        parallel arrays (paths, digests, kinds, bounds): a dictionary entry per item costs
-        USD ~10 µs to set and more to save and read, a string array element ~0.1 µs."""
+        parallel columns (paths, digests, kinds, bounds): a dictionary entry per item costs
+        USD ~10 µs to set and more to save and read. The text columns are single strings,
+        one line per item: a string array costs usdc a token per element (10k items: 22 ms
+        to set and save against 4 ms)."""
         paths = list(self.items)
-        bounds = np.array([np.concatenate([i.lo, i.hi]) for i in self.items.values()]).reshape(-1)
+        prints = list(self.items.values())
+        bounds = np.concatenate([np.array([i.lo for i in prints]).reshape(-1, 3),
+                                 np.array([i.hi for i in prints]).reshape(-1, 3)], axis=1)
         return {
             "version": FORMAT_VERSION,
             "options": self.options,
-            "items": {"paths": Vt.StringArray(paths),
-                      "digests": Vt.StringArray([i.digest for i in self.items.values()]),
-                      "kinds": Vt.StringArray([i.kind for i in self.items.values()]),
+            "items": {"paths": _lines(paths), "digests": _lines([i.digest for i in prints]),
+                      "kinds": _lines([i.kind for i in prints]),
                       "bounds": _vt(bounds)},
             "probes": self._probe_table(),
         }
@@ -105,7 +110,7 @@ class Fingerprints:
         if not isinstance(data, dict) or data.get("version") != FORMAT_VERSION:
             raise ValueError(f"not usdprobe fingerprints of format {FORMAT_VERSION}")
         table = dict(data.get("items", {}))
-        paths, digests, kinds = (list(table.get(k, ())) for k in ("paths", "digests", "kinds"))
+        paths, digests, kinds = (_split_lines(table.get(k, "")) for k in ("paths", "digests", "kinds"))
         bounds = np.asarray(table.get("bounds", ()), dtype=np.float64).reshape(-1, 6)
         if not len(paths) == len(digests) == len(kinds) == len(bounds):
             raise ValueError("fingerprint item arrays of different lengths")
@@ -123,6 +128,17 @@ class Fingerprints:
                                               for k in rows))
                   for path, digest, box, rows in zip(paths, digests, boxes, keys, strict=True)}
         return cls(str(data["options"]), items, probes)
+
+
+def _lines(values: Sequence[str]) -> str:
+    """One string of one line per value (paths, digests and kinds hold no newline)."""
+    return "\n".join(values)
+
+
+def _split_lines(text) -> list[str]:
+    if not isinstance(text, str):
+        raise ValueError("fingerprint item columns are not strings")
+    return text.split("\n") if text else []
 
 
 def _vt(values) -> Vt.DoubleArray:
@@ -145,12 +161,12 @@ class _Hasher:
         self._h = xxhash.xxh3_128(kind.encode())
 
     def add(self, *arrays) -> None:
-        flat = [np.ascontiguousarray(a) for a in arrays]  # views when they are: no copy
+        flat = [a if a.flags.c_contiguous else np.ascontiguousarray(a) for a in arrays]
         # One header for all (dtypes and shapes tell where one array ends), then the bytes.
-        self._h.update(repr([(a.dtype.str, a.shape) for a in flat]).encode())
+        self._h.update(_array_header(flat))
         for a in flat:
             if a.size:
-                self._h.update(a.data.cast("B"))
+                self._h.update(a)
 
     def text(self, value: str) -> None:
         self._h.update(value.encode())
@@ -162,7 +178,12 @@ class _Hasher:
 def item_print(item: BakeItem, geometries: Sequence[ItemGeometry | str]) -> ItemPrint:
     """The fingerprint of one item from what `read_item` gave at each bake time (a string:
     the reason it could not be read then; it becomes dirty when it becomes readable)."""
-    h = _Hasher(str(item.kind))
+    kind = str(item.kind)
+    h = _Hasher(kind)
+    if len(geometries) == 1 and not isinstance(geometries[0], str):  # one frame: its bounds
+        h.add(*geometries[0].inputs)
+        lo, hi = geometries[0].bounds
+        return ItemPrint(kind, h.hexdigest(), lo, hi)
     lo, hi = _EMPTY_LO.copy(), _EMPTY_HI.copy()
     for geometry in geometries:
         if isinstance(geometry, str):
@@ -171,7 +192,23 @@ def item_print(item: BakeItem, geometries: Sequence[ItemGeometry | str]) -> Item
         h.add(*geometry.inputs)
         g_lo, g_hi = geometry.bounds
         lo, hi = np.minimum(lo, g_lo), np.maximum(hi, g_hi)
-    return ItemPrint(str(item.kind), h.hexdigest(), lo, hi)
+    return ItemPrint(kind, h.hexdigest(), lo, hi)
+
+
+def _array_header(flat: Sequence[np.ndarray]) -> bytes:
+    """The header `_Hasher.add` feeds before the arrays' bytes: their dtypes ("<f4…"), then
+    each one's number of dimensions and shape as int64s (packed: a repr costs twice as much)."""
+    sizes = [x for a in flat for x in (a.ndim, *a.shape)]
+    codes = b"".join([_DTYPE_CODES.get(a.dtype) or _dtype_code(a.dtype) for a in flat])
+    return codes + struct.pack(f"<{len(sizes)}q", *sizes)
+
+
+_DTYPE_CODES: dict[np.dtype, bytes] = {}  # dtype.str builds a new string on every call
+
+
+def _dtype_code(dtype: np.dtype) -> bytes:
+    code = _DTYPE_CODES[dtype] = dtype.str.encode()
+    return code
 
 
 def read_item_print(item: BakeItem, frames: Sequence[Frame], uv: str | None = None) -> ItemPrint:
@@ -235,7 +272,7 @@ def _reaches(volumes: Sequence[ProbeVolume], rule: str | None) -> tuple[np.ndarr
 
 def _header(*shapes: tuple[int, ...]) -> np.ndarray:
     """`_Hasher.add`'s header of float64 arrays of ``shapes``, as bytes."""
-    return np.frombuffer(repr([("<f8", shape) for shape in shapes]).encode(), np.uint8)
+    return np.frombuffer(_array_header([np.zeros(shape) for shape in shapes]), np.uint8)
 
 
 _VOLUME_HEADER, _FIELDS_HEADER = _header((3,), (3,), (3, 3), (3,), (3,)), _header((34,))
@@ -286,8 +323,7 @@ def _volume_values(v: ProbeVolume) -> list[tuple[np.ndarray, ...]]:
 def _segment(arrays: Sequence[np.ndarray]) -> bytes:
     """The bytes one `_Hasher.add` call feeds for ``arrays``."""
     flat = [np.ascontiguousarray(a) for a in arrays]
-    return repr([(a.dtype.str, a.shape) for a in flat]).encode() + \
-        b"".join(a.data.cast("B").tobytes() for a in flat if a.size)
+    return _array_header(flat) + b"".join(a.tobytes() for a in flat if a.size)
 
 
 def fingerprint_items(stage: Usd.Stage, options, items: Iterable[BakeItem] | None = None,
