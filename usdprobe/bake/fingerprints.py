@@ -166,7 +166,7 @@ class _Hasher:
         self._h.update(_array_header(flat))
         for a in flat:
             if a.size:
-                self._h.update(a)
+                self._h.update(a.data)
 
     def text(self, value: str) -> None:
         self._h.update(value.encode())
