@@ -79,3 +79,7 @@ def test_collapse_finds_a_difference_in_any_block():
     nan = rows.copy()
     nan[N - 1, 0] = np.nan
     assert collapse(nan)[1] == "vertex"
+    small = np.ones((100, 2), np.float32)  # compared in one pass
+    assert collapse(small)[1] == "constant"
+    small[99, 0] = 0.5
+    assert collapse(small)[1] == "vertex"

@@ -52,6 +52,8 @@ def collapse(values: np.ndarray) -> tuple[np.ndarray, str]:
     if not len(v):  # a frame where the mesh has no points
         return v.reshape(0, v.shape[1] if v.ndim > 1 else 1), "vertex"
     rows = v.reshape(len(v), -1)
+    if len(rows) <= _WHOLE_COMPARE:
+        return (rows, "vertex") if (rows != rows[0]).any() else (rows[:1].copy(), "constant")
     # Most per-point rows differ early (and sky often only late): compare in growing blocks
     # and stop at the first difference, never holding a mask the size of the values.
     start, size = 1, 8
@@ -60,6 +62,9 @@ def collapse(values: np.ndarray) -> tuple[np.ndarray, str]:
             return rows, "vertex"
         start, size = start + size, min(size * 8, 1 << 16)
     return rows[:1].copy(), "constant"
+
+
+_WHOLE_COMPARE = 4096  # rows compared in one pass: below this, a loop costs more than it saves
 
 
 def _attribute_spec(prim_spec: Sdf.PrimSpec, name: str, type_name,
