@@ -93,3 +93,68 @@ def test_cli_frames_binds_the_late_mesh(tmp_path, capsys):
     stage = Usd.Stage.Open(str(out))
     assert list(_primvar(stage, "skyWeight").Get(1)) == [1]
     assert list(_primvar(stage, "weights").Get(2)) == [1]
+
+
+def _instanced_cache(tmp_path, empty_at_every_frame: bool = False):
+    """/World/Inst: a native instance of the class /Asset, whose one mesh is the cache above
+    (empty at frame 1; or empty at every frame)."""
+    from pxr import Sdf, UsdGeom
+
+    tmp_path.mkdir(exist_ok=True)
+    stage = new_stage(tmp_path / "instanced.usda")
+    asset = stage.CreateClassPrim("/Asset")
+    mesh = UsdGeom.Mesh.Define(stage, "/Asset/Cache")
+    mesh.GetSubdivisionSchemeAttr().Set(UsdGeom.Tokens.none)
+    points, counts, indices = mesh.GetPointsAttr(), mesh.GetFaceVertexCountsAttr(), \
+        mesh.GetFaceVertexIndicesAttr()
+    points.Set(Vt.Vec3fArray(), 1)
+    counts.Set(Vt.IntArray(), 1)
+    indices.Set(Vt.IntArray(), 1)
+    for t, pts in ((2, FRAME_2), (3, FRAME_3)):
+        points.Set(Vt.Vec3fArray([] if empty_at_every_frame else [Gf.Vec3f(*p) for p in pts]), t)
+        counts.Set(Vt.IntArray([] if empty_at_every_frame else [3]), t)
+        indices.Set(Vt.IntArray([] if empty_at_every_frame else [0, 1, 2]), t)
+    inst = UsdGeom.Xform.Define(stage, "/World/Inst").GetPrim()
+    inst.GetReferences().AddInternalReference(asset.GetPath())
+    inst.SetInstanceable(True)
+    add_probe(stage, "/World/Probe", (0, -5, 0), (10, 5, 10), blend=0.0)
+    stage.Save()
+    assert Sdf.Path("/World/Inst") and stage.GetPrimAtPath("/World/Inst").IsInstance()
+    return stage
+
+
+def test_an_instance_whose_prototype_is_empty_at_a_frame_is_sky_only_then(tmp_path):
+    # As the mesh above, through a native instance (constant per-instance weights): its
+    # one triangle is strictly inside the hard-edged box at frames 2 and 3 → area mean w 1,
+    # sky 0; at frame 1 the prototype has no points → sky 1, weights 0.
+    stage = _instanced_cache(tmp_path)
+    report = bake_stage(stage, BakeOptions(frames=(1.0, 2.0, 3.0)))
+    assert [p.path for p in report.baked] == ["/World/Inst"] and report.skipped == []
+    prim = stage.GetPrimAtPath("/World/Inst")
+    weights = prim.GetAttribute("primvars:reflectionProbe:weights")
+    sky = prim.GetAttribute("primvars:reflectionProbe:skyWeight")
+    assert weights.GetMetadata("interpolation") == "constant"
+    assert [list(weights.Get(t)) for t in (1, 2, 3)] == [[0], [1], [1]]
+    assert [list(sky.Get(t)) for t in (1, 2, 3)] == [[1], [0], [0]]
+
+
+def test_an_instance_whose_prototype_is_always_empty_is_skipped(tmp_path):
+    # Empty at every frame: skipped, as a mesh would be, and so is its prototype mesh (as
+    # in a one-time bake); at one time only, the instance is skipped as before.
+    stage = _instanced_cache(tmp_path, empty_at_every_frame=True)
+    report = bake_stage(stage, BakeOptions(frames=(1.0, 2.0, 3.0)))
+    skipped = [(n.path.rsplit("/", 1)[-1], n.reason) for n in report.skipped]
+    assert report.baked == [] and skipped == [("Inst", "points is empty at every bake time"),
+                                              ("Cache", "points is empty")]
+    single = bake_stage(_instanced_cache(tmp_path / "one"), BakeOptions(time=1.0))
+    skipped = [(n.path.rsplit("/", 1)[-1], n.reason) for n in single.skipped]
+    assert skipped == [("Inst", "native instance whose prototype has no renderable mesh"),
+                       ("Cache", "points is empty")]
+
+
+def test_a_prototype_mesh_empty_at_some_frames_is_not_reported_skipped(tmp_path):
+    stage = _instanced_cache(tmp_path)
+    report = bake_stage(stage, BakeOptions(frames=(1.0, 2.0, 3.0)))
+    assert report.skipped == []
+    jobs = bake_stage(_instanced_cache(tmp_path / "jobs"), BakeOptions(frames=(1.0, 2.0, 3.0), jobs=2))
+    assert jobs.skipped == [] and [p.path for p in jobs.baked] == ["/World/Inst"]

@@ -29,6 +29,7 @@ from pxr import Sdf, Usd
 
 from ..errors import UnreadablePrimError, UsageError
 from ..sink.binding import BindingValues
+from ..source.instances import prototype_problems
 from ..source.kinds import ItemKind
 from ..source.walk import items_at
 from .fingerprints import ItemPrint
@@ -104,7 +105,7 @@ def compute_shard(source: StageSource, options: BakeOptions,
         return PackedResults.of([Note(path, f"the worker could not read it: {exc}")
                                  for path, _ in entries]), []
     results = PackedResults.of([bake.compute(item) for item in items])
-    problems = list(dict.fromkeys(p for f in bake.frames for p in f.prototypes.problems))
+    problems = prototype_problems([f.prototypes for f in bake.frames])
     return results, problems
 
 

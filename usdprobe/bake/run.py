@@ -22,7 +22,7 @@ from ..core.selection import ProbeSet
 from ..core.surface import Surface
 from ..errors import UnreadablePrimError, UsageError
 from ..sink.binding import BindingValues, collapse, write_binding
-from ..source.instances import PrototypeCache, shadowed_instances
+from ..source.instances import PrototypeCache, prototype_problems, shadowed_instances
 from ..source.items import Frame, ItemGeometry, read_frames, read_item
 from ..source.kinds import BakeItem, ItemKind
 from ..source.meshes import EmptyPoints
@@ -161,7 +161,7 @@ class _Bake:
 
     def finish(self, extra_problems: Sequence[tuple[str, str]] = ()) -> BakeReport:
         problems = dict.fromkeys([*extra_problems,
-                                  *(p for f in self.frames for p in f.prototypes.problems)])
+                                  *prototype_problems([f.prototypes for f in self.frames])])
         self.report.skipped.extend(Note(path, reason) for path, reason in problems)
         if self.options.fingerprints:
             skipped = {n.path: n.reason for n in self.report.skipped}

@@ -8,6 +8,7 @@ teapot plus a matrix product each.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,7 +18,7 @@ from ..core.surface import Surface
 from ..errors import UnreadablePrimError
 from ..tokens import BINDING_API
 from .kinds import ItemKind
-from .meshes import read_local_mesh
+from .meshes import EmptyPoints, read_local_mesh
 from .walk import is_rendered
 
 
@@ -37,7 +38,17 @@ class PrototypeCache:
         self.time = time
         self._parts: dict[str, tuple[PrototypePart, ...]] = {}
         self._xforms = UsdGeom.XformCache(time)
-        self.problems: list[tuple[str, str]] = []  # (mesh path, reason) for unreadable meshes
+        # (mesh path, reason, whether it only has no points now) for every mesh left out
+        self.unread: list[tuple[str, str, bool]] = []
+        self._hollow: set[str] = set()  # roots that lack a mesh only because it is empty now
+
+    def empty_now(self, root: Usd.Prim) -> bool:
+        """Whether ``root``'s parts lack a mesh that merely has no points at this time (a
+        cache that starts empty): under ``--frames`` the root is sky-only at this time."""
+        if root.IsInstance():
+            root = root.GetPrototype()
+        self.parts(root)
+        return str(root.GetPath()) in self._hollow
 
     def parts(self, root: Usd.Prim) -> tuple[PrototypePart, ...]:
         """The renderable meshes under ``root`` (a prototype, an instance or any prim).
@@ -82,13 +93,18 @@ class PrototypeCache:
                 to_root = self._relative(prim, root)
                 for part in self.parts(prim):
                     yield PrototypePart(part.points, part.triangles, part.to_root @ to_root)
+                if self.empty_now(prim):
+                    self._hollow.add(str(root.GetPath()))
                 continue
             if not prim.IsA(UsdGeom.Mesh) or not is_rendered(prim, self.time):
                 continue
             try:
                 points, triangles = read_local_mesh(prim, self.time)
             except UnreadablePrimError as exc:
-                self.problems.append((str(prim.GetPath()), str(exc)))
+                empty = isinstance(exc, EmptyPoints)
+                self.unread.append((str(prim.GetPath()), str(exc), empty))
+                if empty:
+                    self._hollow.add(str(root.GetPath()))
                 continue
             yield PrototypePart(points, triangles, self._relative(prim, root))
 
@@ -99,10 +115,12 @@ class PrototypeCache:
             matrices, proto_indices, shown, targets = checked_placements(
                 prim, self.time, self._relative(prim, root))
         except UnreadablePrimError as exc:
-            self.problems.append((str(prim.GetPath()), str(exc)))
+            self.unread.append((str(prim.GetPath()), str(exc), False))
             return
         stage = prim.GetStage()
         protos = [self.parts(stage.GetPrimAtPath(t)) for t in targets]
+        if any(self.empty_now(stage.GetPrimAtPath(t)) for t in targets):
+            self._hollow.add(str(root.GetPath()))
         for i in np.flatnonzero(shown[:len(proto_indices)]):
             for part in protos[proto_indices[i]]:
                 yield PrototypePart(part.points, part.triangles, part.to_root @ matrices[i])
@@ -112,6 +130,16 @@ class PrototypeCache:
             return np.eye(4)
         matrix, _ = self._xforms.ComputeRelativeTransform(prim, root)
         return np.array(matrix)
+
+
+def prototype_problems(caches: Sequence[PrototypeCache]) -> list[tuple[str, str]]:
+    """(mesh path, reason) of the prototype meshes a bake at these times reports skipped: those
+    unreadable at any time, and those with no points at every time. One empty at some times
+    only is left out just then, as a mesh is (SPEC §5 v2 frames)."""
+    empty_at = [{path for path, _, empty in c.unread if empty} for c in caches]
+    return list(dict.fromkeys(
+        (path, reason) for c in caches for path, reason, empty in c.unread
+        if not empty or all(path in paths for paths in empty_at)))
 
 
 def place(parts: tuple[PrototypePart, ...], path: str, matrix: np.ndarray) -> Surface:

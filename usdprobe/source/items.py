@@ -20,7 +20,7 @@ from ..core.volumes import VolumeIssue
 from ..errors import UnreadablePrimError
 from .instances import PrototypeCache, PrototypePart, instancer_placements, place
 from .kinds import BakeItem, ItemKind
-from .meshes import MeshArrays, read_mesh_surface
+from .meshes import EmptyPoints, MeshArrays, read_mesh_surface
 from .probes import read_probes
 
 
@@ -103,7 +103,9 @@ def read_item(item: BakeItem, frame: Frame, uv: str | None = None) -> ItemGeomet
         case ItemKind.INSTANCE:
             parts = frame.prototypes.parts(prim)
             if not parts:
-                raise UnreadablePrimError("native instance whose prototype has no renderable mesh")
+                # Empty only now (a cache that starts empty): --frames bakes it sky-only then.
+                error = EmptyPoints if frame.prototypes.empty_now(prim) else UnreadablePrimError
+                raise error("native instance whose prototype has no renderable mesh")
             matrix = np.array(frame.xforms.GetLocalToWorldTransform(prim))
             return ItemGeometry(item, (place(parts, path, matrix),), None,
                                 (matrix, *_part_inputs(parts)))
