@@ -12,7 +12,9 @@ and untimed, records the bake's output sizes. Then, alternately and each in a fr
 
 * the plain I/O floor: open the stage, read every mesh's points and world transform into
   numpy, write one per-point float primvar per mesh into an overlay layer, save it (usdc);
-* the **fair floor**: the same read, then the whole binding the bake writes, through Sdf,
+* the **fair floor**: the same read (the points touched as the plain floor touches them:
+  usdc maps uncompressed arrays, so an untouched one is never read), then the whole binding
+  the bake writes, through Sdf,
   with the bake's sizes and varying values: the API schema, the relationship with the
   bake's targets, the rule, weights (n × k or constant k, as the bake wrote them) and sky
   (n or constant) — random values, so that usdc cannot deduplicate them;
