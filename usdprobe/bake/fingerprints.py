@@ -161,7 +161,8 @@ class _Hasher:
         self._h = xxhash.xxh3_128(kind.encode())
 
     def add(self, *arrays) -> None:
-        flat = [a if a.flags.c_contiguous else np.ascontiguousarray(a) for a in arrays]
+        flat = [a if isinstance(a, np.ndarray) and a.flags.c_contiguous else np.ascontiguousarray(a)
+                for a in arrays]
         # One header for all (dtypes and shapes tell where one array ends), then the bytes.
         self._h.update(_array_header(flat))
         for a in flat:
