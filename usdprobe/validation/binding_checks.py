@@ -15,7 +15,7 @@ from ..tokens import BINDING_API, slot_index, weight_slot
 from .facts import Issue, StageFacts, _binding_arrays, has_binding_api
 from .findings import ERROR
 from .registry import check
-from .values import _element_count, _fmt, _property_types
+from .values import element_count, format_values, property_types
 
 SUM_TOLERANCE = 1e-4  # SPEC §7 RP012: Σ weights + sky may exceed 1 by this much
 
@@ -75,7 +75,7 @@ def binding_well_formed(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
     Fix: re-bake with ``usdprobe bake``; do not edit baked weights by hand.
     """
     path = str(prim.GetPath())
-    if any(True for _ in _property_types(prim, BINDING_API)):
+    if any(True for _ in property_types(prim, BINDING_API)):
         return  # RP009 reports the wrongly typed property; its values mean nothing
     if prim.IsInstanceProxy():
         shadowed = _shadowed_instance_root(prim)
@@ -92,7 +92,7 @@ def binding_well_formed(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
             yield rel_path, (f"target <{target}> is a {probe.GetTypeName() or 'typeless'} prim "
                              "without ReflectionProbeAPI; every target must be a probe")
     k = len(targets)
-    n = _element_count(prim, facts.time)
+    n = element_count(prim, facts.time)
     weights_path, sky_path = f"{path}.{WEIGHTS}", f"{path}.{SKY_WEIGHT}"
     weights = _primvar(prim, WEIGHTS, facts.time)
     texture = prim.GetAttribute(WEIGHTS_TEXTURE)
@@ -149,7 +149,7 @@ def binding_well_formed(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
         if np.any(total > 1 + SUM_TOLERANCE):
             i = int(np.argmax(total))
             where = weights_path if weights is not None else f"{path}.{weight_slot(0)}"
-            yield where, (f"at point {i} the weights {_fmt(rows[i])} plus the sky sum to "
+            yield where, (f"at point {i} the weights {format_values(rows[i])} plus the sky sum to "
                           f"{total[i]:.6g} > 1 (+{SUM_TOLERANCE:g}); weights and sky together "
                           "must not exceed 1")
 

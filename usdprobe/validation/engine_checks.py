@@ -26,7 +26,7 @@ from ..tokens import (
     WEIGHT,
 )
 from .findings import ERROR, INFO, WARNING
-from .values import _fmt, _vector
+from .values import format_values, vector_value
 
 if TYPE_CHECKING:
     from .facts import StageFacts
@@ -49,10 +49,10 @@ def _authored(prim: Usd.Prim, name: str, time: Usd.TimeCode):
     attr = prim.GetAttribute(name)
     if not attr or not attr.HasAuthoredValue():
         return None
-    from .values import _authored_type_problem, _schema_property_specs
+    from .values import authored_type_problem, schema_property_specs
 
-    expected = _schema_property_specs(PROBE_API).get(name)
-    if expected is not None and _authored_type_problem(attr, expected):
+    expected = schema_property_specs(PROBE_API).get(name)
+    if expected is not None and authored_type_problem(attr, expected):
         return None
     return attr.Get(time)
 
@@ -89,10 +89,10 @@ def box_offset_under_centred_rule(prim: Usd.Prim, facts: StageFacts) -> Iterator
     """
     if facts.rule not in NO_OFFSET:
         return
-    offset = _vector(_authored(prim, BOX_OFFSET, facts.time))
+    offset = vector_value(_authored(prim, BOX_OFFSET, facts.time))
     if offset is not None and np.any(offset != 0):
         yield (f"{prim.GetPath()}.{BOX_OFFSET}",
-               f"boxOffset {_fmt(offset)} is ignored by rule {facts.rule}: the volume is centred on "
+               f"boxOffset {format_values(offset)} is ignored by rule {facts.rule}: the volume is centred on "
                "the prim origin; move the prim to the box centre and set boxOffset to (0, 0, 0)")
 
 
@@ -141,9 +141,9 @@ def engine_property_values(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]
     if radius is not None and _bad_number(radius, 0.0, math.inf, True):
         yield f"{path}.{RADIUS}", f"radius {float(radius):g} must be > 0"
     for name in (BLEND_POSITIVE, BLEND_NEGATIVE):
-        blend = _vector(_authored(prim, name, t))
+        blend = vector_value(_authored(prim, name, t))
         if blend is not None and not np.all(blend >= 0):
-            yield f"{path}.{name}", f"{name.split(':')[1]} {_fmt(blend)}: every face must be ≥ 0"
+            yield f"{path}.{name}", f"{name.split(':')[1]} {format_values(blend)}: every face must be ≥ 0"
     weight = _authored(prim, WEIGHT, t)
     if weight is not None and _bad_number(weight, 0.0, 1.0, False):
         yield f"{path}.{WEIGHT}", f"weight {float(weight):g} must be in [0, 1] (baked clamped)"
@@ -193,6 +193,7 @@ def hdrp_scale_ignored(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
         return
     scale = np.linalg.norm(facts.matrix(prim)[:3, :3], axis=1)
     if np.abs(scale - 1).max() > _SCALE_TOLERANCE:
-        yield str(prim.GetPath()), (f"the probe's world transform is scaled by {_fmt(scale)} but hdrp "
-                                    "ignores scale (boxSize and radius are world sizes): the bake "
-                                    "uses the unscaled sizes; put the scale into boxSize/radius")
+        yield str(prim.GetPath()), (f"the probe's world transform is scaled by "
+                                    f"{format_values(scale)} but hdrp ignores scale (boxSize and "
+                                    "radius are world sizes): the bake uses the unscaled sizes; put "
+                                    "the scale into boxSize/radius")

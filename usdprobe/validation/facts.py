@@ -13,7 +13,7 @@ from ..core.volumes import ROTATION_MODES, SCALE_MODES
 from ..sink.binding import RULE
 from ..source.binding_reader import read_binding
 from ..tokens import BINDING_API, PROBE_API
-from .values import _element_count
+from .values import element_count
 
 ENGINE_RULE_NAMES = ("hdrp", "godot", "eevee", "bevy")  # SPEC §9 rules (core.rules.ENGINE_RULES)
 
@@ -193,7 +193,7 @@ class StageFacts:
 def _binding_arrays(prim: Usd.Prim, time: Usd.TimeCode):
     """(targets, weights (n, k), sky (n,)) as stored on ``prim`` in any layout, or None when
     malformed."""
-    stored = read_binding(prim, time, _element_count(prim, time))
+    stored = read_binding(prim, time, element_count(prim, time))
     if stored is None:
         return None
     return list(stored.targets), stored.weights, stored.sky

@@ -17,14 +17,14 @@ from .findings import ERROR, WARNING
 from .registry import check
 from .values import (
     _AXIS_TOLERANCE,
-    _authored_type_problem,
-    _fmt,
-    _property_types,
-    _schema_property_specs,
-    _self_and_ancestors,
-    _typed_value,
-    _vector,
-    _world_scale,
+    authored_type_problem,
+    format_values,
+    property_types,
+    schema_property_specs,
+    self_and_ancestors,
+    typed_value,
+    vector_value,
+    world_scale,
 )
 
 
@@ -36,21 +36,21 @@ def box_size_positive(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
     must be > 0; a probe with a flat or inverted box takes no part in a bake.
     Fix: ``float3 reflectionProbe:boxSize = (4, 3, 4)``.
     """
-    size = _vector(_typed_value(prim, BOX_SIZE, facts.time))
+    size = vector_value(typed_value(prim, BOX_SIZE, facts.time))
     if size is None:
         return
     where = f"{prim.GetPath()}.reflectionProbe:boxSize"
     axes = [a for a, v in zip("xyz", size, strict=True) if not v > 0]
     if axes:
-        yield where, (f"boxSize {_fmt(size)} is not > 0 on {', '.join(axes)}: the probe takes no "
+        yield where, (f"boxSize {format_values(size)} is not > 0 on {', '.join(axes)}: the probe takes no "
                       "part in a bake; every side must be > 0, e.g. "
-                      f"{_fmt(np.where(size > 0, size, np.abs(size) + (size == 0)))}")
+                      f"{format_values(np.where(size > 0, size, np.abs(size) + (size == 0)))}")
         return
-    world = _world_scale(facts, prim) * size
+    world = world_scale(facts, prim) * size
     flat = [a for a, v in zip("xyz", world, strict=True) if not v > 0]
     if flat:
-        yield str(prim.GetPath()), (f"the prim's transform scales boxSize {_fmt(size)} to a world "
-                                    f"size of {_fmt(world)}, which is 0 on {', '.join(flat)}: the "
+        yield str(prim.GetPath()), (f"the prim's transform scales boxSize {format_values(size)} to a world "
+                                    f"size of {format_values(world)}, which is 0 on {', '.join(flat)}: the "
                                     "probe takes no part; use a non-zero scale")
 
 
@@ -62,7 +62,7 @@ def blend_distance_not_negative(prim: Usd.Prim, facts: StageFacts) -> Iterator[I
     0 is a hard edge and anything negative excludes the probe from a bake.
     Fix: ``float reflectionProbe:blendDistance = 0.5`` (or 0 for a hard edge).
     """
-    blend = _typed_value(prim, BLEND_DISTANCE, facts.time)
+    blend = typed_value(prim, BLEND_DISTANCE, facts.time)
     if blend is None:
         return
     blend = float(blend)
@@ -86,12 +86,12 @@ def blend_distance_reaches_full_weight(prim: Usd.Prim, facts: StageFacts) -> Ite
     the weight below 1 everywhere.
     Fix: ``float reflectionProbe:blendDistance`` ≤ half the smallest world box side.
     """
-    size = _vector(_typed_value(prim, BOX_SIZE, facts.time))
-    blend = _typed_value(prim, BLEND_DISTANCE, facts.time)
+    size = vector_value(typed_value(prim, BOX_SIZE, facts.time))
+    blend = typed_value(prim, BLEND_DISTANCE, facts.time)
     if size is None or blend is None or not 0 <= float(blend) < np.inf or not np.all(size > 0):
         return  # RP001 / RP002 / RP009 report these
     # --scale ignore: boxSize is in world units already (as Unity takes it).
-    world = size if facts.options.scale == "ignore" else _world_scale(facts, prim) * size
+    world = size if facts.options.scale == "ignore" else world_scale(facts, prim) * size
     if not np.all(world > 0):
         return
     half = float(world.min()) / 2
@@ -114,8 +114,8 @@ def cubemap_authored(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
     Fix: ``asset reflectionProbe:cubemap = @./cubemaps/room.exr@``.
     """
     attr = prim.GetAttribute(CUBEMAP)
-    expected = _schema_property_specs(PROBE_API).get(CUBEMAP)
-    if attr and expected is not None and _authored_type_problem(attr, expected):
+    expected = schema_property_specs(PROBE_API).get(CUBEMAP)
+    if attr and expected is not None and authored_type_problem(attr, expected):
         return
     asset, _ = facts.cubemap(prim)
     if asset is None:
@@ -201,9 +201,9 @@ def probe_property_types(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
     ``float3 reflectionProbe:boxSize = (4, 3, 4)``.
     """
     if has_probe_api(prim):
-        yield from _property_types(prim, PROBE_API)
+        yield from property_types(prim, PROBE_API)
     if has_binding_api(prim):
-        yield from _property_types(prim, BINDING_API)
+        yield from property_types(prim, BINDING_API)
 
 
 
@@ -286,7 +286,7 @@ def probe_rotation_honoured(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue
 
 def _scale_message(prim: Usd.Prim, facts: StageFacts, scale: np.ndarray) -> str:
     """What a scaled probe bakes to here (--scale honor) and in Unity (scale ignored)."""
-    scaled_by = [str(p.GetPath()) for p in _self_and_ancestors(prim)
+    scaled_by = [str(p.GetPath()) for p in self_and_ancestors(prim)
                  if np.abs(np.linalg.norm(np.array(UsdGeom.Xformable(p).GetLocalTransformation(
                      facts.time))[:3, :3], axis=1) - 1).max() > _AXIS_TOLERANCE]
     size = np.array(prim.GetAttribute(BOX_SIZE).Get(facts.time) or (10, 10, 10),

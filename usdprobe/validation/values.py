@@ -19,14 +19,14 @@ if TYPE_CHECKING:  # facts reads values through these helpers too
 _AXIS_TOLERANCE = 1e-6  # |cos| between axes (or off-diagonal terms) above this: rotated/sheared
 
 
-def _schema_property_specs(api: str) -> dict:
+def schema_property_specs(api: str) -> dict:
     definition = Usd.SchemaRegistry().FindAppliedAPIPrimDefinition(api)
     if definition is None:
         return {}
     return {n: definition.GetSchemaPropertySpec(n) for n in definition.GetPropertyNames()}
 
 
-def _authored_type_problem(prop: Usd.Property, expected) -> str | None:
+def authored_type_problem(prop: Usd.Property, expected) -> str | None:
     """Why the authored opinions of ``prop`` disagree with its schema spec, or None."""
     expect_rel = isinstance(expected, Sdf.RelationshipSpec)
     for spec in prop.GetPropertyStack(Usd.TimeCode.Default()):
@@ -42,18 +42,18 @@ def _authored_type_problem(prop: Usd.Property, expected) -> str | None:
     return None
 
 
-def _typed_value(prim: Usd.Prim, name: str, time: Usd.TimeCode):
+def typed_value(prim: Usd.Prim, name: str, time: Usd.TimeCode):
     """The value of a probe attribute (authored or fallback); None if authored with a wrong type
     (RP009 reports that)."""
     attr = prim.GetAttribute(name)
-    expected = _schema_property_specs(PROBE_API).get(name)
-    if attr and expected is not None and _authored_type_problem(attr, expected):
+    expected = schema_property_specs(PROBE_API).get(name)
+    if attr and expected is not None and authored_type_problem(attr, expected):
         return None
     value = attr.Get(time) if attr else None
     return PROBE_FALLBACKS.get(name) if value is None else value
 
 
-def _vector(value) -> np.ndarray | None:
+def vector_value(value) -> np.ndarray | None:
     try:
         array = np.asarray(value, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError):
@@ -61,17 +61,17 @@ def _vector(value) -> np.ndarray | None:
     return array if array.shape == (3,) else None
 
 
-def _fmt(values) -> str:
+def format_values(values) -> str:
     return "(" + ", ".join(f"{float(v):g}" for v in values) + ")"
 
 
-def _world_scale(facts: StageFacts, prim: Usd.Prim) -> np.ndarray:
+def world_scale(facts: StageFacts, prim: Usd.Prim) -> np.ndarray:
     if not prim.IsA(UsdGeom.Xformable):
         return np.ones(3)
     return np.linalg.norm(facts.matrix(prim)[:3, :3], axis=1)
 
 
-def _self_and_ancestors(prim: Usd.Prim) -> list[Usd.Prim]:
+def self_and_ancestors(prim: Usd.Prim) -> list[Usd.Prim]:
     chain = []
     while prim and not prim.IsPseudoRoot():
         if prim.IsA(UsdGeom.Xformable):
@@ -80,7 +80,7 @@ def _self_and_ancestors(prim: Usd.Prim) -> list[Usd.Prim]:
     return chain
 
 
-def _element_count(prim: Usd.Prim, time: Usd.TimeCode) -> int | None:
+def element_count(prim: Usd.Prim, time: Usd.TimeCode) -> int | None:
     """Points of a point-based prim, instances of a PointInstancer, else None."""
     if prim.IsA(UsdGeom.PointInstancer):
         ids = UsdGeom.PointInstancer(prim).GetProtoIndicesAttr().Get(time)
@@ -91,11 +91,11 @@ def _element_count(prim: Usd.Prim, time: Usd.TimeCode) -> int | None:
     return None
 
 
-def _property_types(prim: Usd.Prim, api: str) -> Iterator[Issue]:
-    for name, expected in _schema_property_specs(api).items():
+def property_types(prim: Usd.Prim, api: str) -> Iterator[Issue]:
+    for name, expected in schema_property_specs(api).items():
         prop = prim.GetProperty(name)
         if not prop:
             continue
-        problem = _authored_type_problem(prop, expected)
+        problem = authored_type_problem(prop, expected)
         if problem:
             yield f"{prim.GetPath()}.{name}", f"{name} {problem}"
