@@ -2,7 +2,7 @@
 
 usage: python benchmarks/harness.py [--meshes N] [--points M] [--probes P] [--rule R]
                                     [--layout random|grid] [--repeat K] [--jobs J]
-                                    [--json FILE] [--no-fingerprints]
+                                    [--json FILE] [--no-fingerprints] [--floor-faces]
 
 A scene of N grid meshes with about M points each and P probes is generated once into
 benchmarks/_work/ (usdc); ``--layout grid`` places the probes on a regular grid of identical
@@ -190,9 +190,11 @@ def record_shapes(scene: str, baked: str, out: str) -> None:
              probe_paths=np.array(sorted(probe_paths, key=probe_paths.get) or [""]))
 
 
-def fair_floor(scene: str, shapes: str, out: str) -> None:
+def fair_floor(scene: str, shapes: str, out: str, faces: bool = False) -> None:
     """Read every mesh's points and world transform; write the binding the bake wrote for it
-    (API schema, relationship, rule, weights and sky at the bake's sizes, random values)."""
+    (API schema, relationship, rule, weights and sky at the bake's sizes, random values).
+    ``faces``: read faceVertexCounts and faceVertexIndices too, which the bake must (SPEC:
+    a mesh whose face indices are out of range or do not match the counts is skipped)."""
     from pxr import Sdf, Usd, UsdGeom, Vt
 
     shape = np.load(shapes)
@@ -237,6 +239,9 @@ def fair_floor(scene: str, shapes: str, out: str) -> None:
         # view of its memory-mapped file: a floor that never touches them reads nothing (no
         # page is faulted in) and would not be "the same read".
         _touched = (points[:, 0] * matrix[0, 0]).astype(np.float32)
+        if faces:  # usdc decompresses integer arrays as it reads them: the read is the work
+            _faces = [np.asarray(prim.GetAttribute(name).Get(code))
+                      for name in ("faceVertexCounts", "faceVertexIndices")]
         k = int(ks[index])
         if k < 0:  # the bake skipped it
             continue
@@ -274,7 +279,8 @@ def _stats(runs: list[tuple[float, float, float]], column: int) -> tuple[float, 
 
 
 def measure(meshes: int, points: int, probes: int, rule: str, repeat: int,
-            jobs: int = 1, extra: tuple[str, ...] = (), layout: str = "random") -> dict:
+            jobs: int = 1, extra: tuple[str, ...] = (), layout: str = "random",
+            floor_faces: bool = False) -> dict:
     """Alternate the plain floor, the fair floor and the bake ``repeat`` times each."""
     WORK.mkdir(exist_ok=True)
     stem = f"scene2_{meshes}x{points}_p{probes}" + ("" if layout == "random" else f"_{layout}")
@@ -291,14 +297,14 @@ def measure(meshes: int, points: int, probes: int, rule: str, repeat: int,
         record_shapes(str(scene), str(WORK / "bake.usdc"), str(shapes))
     commands = {"plain": [__file__, "--floor", str(scene), str(WORK / "floor.usdc")],
                 "fair": [__file__, "--fair-floor", str(scene), str(shapes),
-                         str(WORK / "fair.usdc")],
+                         str(WORK / "fair.usdc"), *(["faces"] if floor_faces else [])],
                 "bake": bake_cmd}
     runs: dict[str, list] = {name: [] for name in commands}
     for _ in range(repeat):  # alternate, so that machine noise hits all alike
         for name, cmd in commands.items():
             runs[name].append(run_child(cmd))
     r = {"meshes": meshes, "points": points, "probes": probes, "rule": rule, "jobs": jobs,
-         "layout": layout, "bake_args": list(extra), "repeat": repeat,
+         "layout": layout, "bake_args": list(extra), "repeat": repeat, "floor_faces": floor_faces,
          "output_mb": {name: os.path.getsize(WORK / f) / 1e6
                        for name, f in (("plain", "floor.usdc"), ("fair", "fair.usdc"),
                                        ("bake", "bake.usdc"))}}
@@ -331,7 +337,8 @@ def describe(r: dict) -> str:
     args = " ".join(r["bake_args"])
     lines = [f"{r['meshes']} meshes × {r['points']} points, {r['probes']} probes "
              f"({r['layout']}), rule {r['rule']}, jobs {r['jobs']} {args}; medians of "
-             f"{r['repeat']}:"]
+             f"{r['repeat']}" + ("; the fair floor reads the faces too" if r.get("floor_faces")
+                                 else "") + ":"]
     for name in ("plain", "fair", "bake"):
         lines.append(f"  {name:>5}: wall {fig(name, 's', 's')}, CPU {fig(name, 'cpu_s', 's')}, "
                      f"peak {fig(name, 'mib', 'MiB', 0)}, output {r['output_mb'][name]:.1f} MB")
@@ -344,8 +351,8 @@ def main() -> None:
     if len(sys.argv) == 4 and sys.argv[1] == "--floor":
         io_floor(sys.argv[2], sys.argv[3])
         return
-    if len(sys.argv) == 5 and sys.argv[1] == "--fair-floor":
-        fair_floor(sys.argv[2], sys.argv[3], sys.argv[4])
+    if len(sys.argv) in (5, 6) and sys.argv[1] == "--fair-floor":
+        fair_floor(sys.argv[2], sys.argv[3], sys.argv[4], faces=sys.argv[5:] == ["faces"])
         return
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--meshes", type=int, default=1000)
@@ -360,9 +367,13 @@ def main() -> None:
     ap.add_argument("--json", help="append the result as one JSON line to this file")
     ap.add_argument("--no-fingerprints", action="store_true",
                     help="bake with --no-fingerprints (no --incremental support, less hashing)")
+    ap.add_argument("--floor-faces", action="store_true",
+                    help="the fair floor also reads each mesh's faceVertexCounts and "
+                         "faceVertexIndices, as the bake must to skip bad topology")
     a = ap.parse_args()
     extra = ("--no-fingerprints",) if a.no_fingerprints else ()
-    r = measure(a.meshes, a.points, a.probes, a.rule, a.repeat, a.jobs, extra, a.layout)
+    r = measure(a.meshes, a.points, a.probes, a.rule, a.repeat, a.jobs, extra, a.layout,
+                a.floor_faces)
     print(describe(r))
     if a.json:
         with open(a.json, "a") as f:
