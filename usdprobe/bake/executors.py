@@ -210,6 +210,9 @@ def _worker_started() -> None:
 if _in_forkserver():  # the server preloads this module: it ends with the bake that started it
     die_with_parent(signal.SIGKILL)
     os.register_at_fork(after_in_child=_worker_started)
+    from . import allocator
+
+    allocator.tune()  # the workers fork from here, and keep its allocator settings
 
 _POOLS: list = []  # the process pools running now (`stop_workers`)
 

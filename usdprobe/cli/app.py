@@ -16,6 +16,7 @@ import signal
 import sys
 
 from .. import __version__, plugin_path
+from ..bake import allocator
 from ..errors import UsageError, UsdProbeError
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE = 0, 1, 2
@@ -408,12 +409,15 @@ def _catch_signals() -> dict:
 def main(argv: list[str] | None = None) -> int:
     import threading
 
+    from .. import _early
+
     on_main = threading.current_thread() is threading.main_thread()
     previous = _catch_signals() if on_main else {}
+    if _early.is_command():  # the process is ours: not a host that called main()
+        allocator.tune()
     try:
         return _main(argv)
     finally:
-        from .. import _early
 
         # The command is done: a signal from now on (Python resets its handlers while it
         # shuts down) must not turn a finished bake into a killed one.
