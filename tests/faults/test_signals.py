@@ -229,3 +229,19 @@ def test_a_tiled_bake_stopped_midway_leaves_no_tiles_and_no_workers(scene, tmp_p
     assert not out.exists() and not tiles.exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == []
     assert _gone(proc.pid), _live_children(proc.pid)
+
+
+def test_the_interrupted_command_stops_its_resource_tracker():
+    # The tracker shares the bake's stderr: once the command ends on a signal it must not
+    # print "leaked semaphore" warnings after usdprobe's one line.
+    code = ("import os\n"
+            "from multiprocessing import resource_tracker\n"
+            "from usdprobe.bake.executors import stop_resource_tracker\n"
+            "resource_tracker.ensure_running()\n"
+            "pid = resource_tracker._resource_tracker._pid\n"
+            "stop_resource_tracker()\n"
+            "_, status = os.waitpid(pid, 0)\n"
+            "print(os.WIFSIGNALED(status) and os.WTERMSIG(status))\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == str(int(signal.SIGKILL))

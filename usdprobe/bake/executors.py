@@ -239,6 +239,19 @@ def stop_workers() -> None:
         util._run_finalizers(0)
 
 
+def stop_resource_tracker() -> None:
+    """Kill multiprocessing's resource tracker (the usdprobe command's, as it ends on a
+    signal; a host's tracker is the host's). It shares our stderr and outlives us by a
+    moment: a semaphore made in the instant the signal came (registered, its finalizer not
+    yet run) would have it print a "leaked semaphore" warning after our one line. Every
+    other one `stop_workers` has unlinked."""
+    tracker = sys.modules.get("multiprocessing.resource_tracker")
+    pid = getattr(getattr(tracker, "_resource_tracker", None), "_pid", None)
+    if pid:
+        with contextlib.suppress(OSError):
+            os.kill(pid, signal.SIGKILL)
+
+
 def _process_pool(function: Callable, calls: Sequence[tuple], options: BakeOptions) -> Iterator:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor

@@ -374,14 +374,18 @@ def _interrupted(signum: int, _frame=None) -> None:
 
     threading.excepthook = _silent
     sys.unraisablehook = _silent
-    stop_workers = getattr(sys.modules.get("usdprobe.bake.executors"), "stop_workers", None)
+    from .. import _early
+
+    executors = sys.modules.get("usdprobe.bake.executors")
+    stop_workers = getattr(executors, "stop_workers", None)
     if stop_workers:
         stop_workers()
+    stop_tracker = getattr(executors, "stop_resource_tracker", None)
+    if stop_tracker and _early.is_command():  # a host's tracker is the host's
+        stop_tracker()
     discard_pending = getattr(layers, "discard_pending", None)
     if discard_pending:
         discard_pending()
-    from .. import _early
-
     try:
         os.write(2, b"\nusdprobe: interrupted\n" if getattr(sys.stderr, "isatty", lambda: False)()
                  else b"usdprobe: interrupted\n")
