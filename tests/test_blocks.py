@@ -83,3 +83,36 @@ def test_collapse_finds_a_difference_in_any_block():
     assert collapse(small)[1] == "constant"
     small[99, 0] = 0.5
     assert collapse(small)[1] == "vertex"
+
+
+def _quad_grid(side: int, rng) -> tuple[np.ndarray, np.ndarray]:
+    """Jittered (side × side) points and the quads between them (as faceVertexIndices)."""
+    u, v = np.meshgrid(np.arange(side), np.arange(side))
+    points = np.stack([u.ravel(), rng.normal(0, 0.1, u.size), v.ravel()], 1).astype(np.float32)
+    i, j = np.meshgrid(np.arange(side - 1), np.arange(side - 1))
+    a = (j * side + i).ravel()
+    return points, np.stack([a, a + 1, a + side + 1, a + side], 1).astype(np.int32).ravel()
+
+
+def test_quad_columns_equal_the_triangle_gather():
+    # The tie-break's corner columns straight from quads must be the fan triangles' own
+    # values in their order, bit for bit, or the areas (and the ranking) could move.
+    from usdprobe.core.surface import Surface
+    from usdprobe.source.meshes import MeshArrays
+
+    rng = np.random.default_rng(5)
+    points, indices = _quad_grid(40, rng)
+    counts = np.full(len(indices) // 4, 4, np.int32)
+    world = surface_module.transform_points(points, np.diag([2.0, 1.0, 0.5, 1.0]))
+    arrays = MeshArrays(points, counts, indices, np.zeros(0, np.int32))
+    quick = Surface("/Q", world, make_triangles=arrays.triangles, make_columns=arrays.quad_columns)
+    gathered = Surface("/Q", world, make_triangles=arrays.triangles)
+    assert quick.corner_columns.shape == (3, 3, 2 * len(counts))
+    assert np.array_equal(quick.corner_columns, gathered.corner_columns)
+    # Not all quads, or a hole: the faces give no shortcut and the gather is used.
+    mixed = MeshArrays(points, np.concatenate([counts[:-2], [3, 5]]).astype(np.int32), indices,
+                       np.zeros(0, np.int32))
+    holed = MeshArrays(points, counts, indices, np.array([7], np.int32))
+    assert mixed.quad_columns(world) is None and holed.quad_columns(world) is None
+    with_hole = Surface("/H", world, make_triangles=holed.triangles, make_columns=holed.quad_columns)
+    assert with_hole.corner_columns.shape == (3, 3, 2 * (len(counts) - 1))

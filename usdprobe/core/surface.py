@@ -53,6 +53,8 @@ class Surface:
     points: np.ndarray
     _triangles: np.ndarray | None = None
     make_triangles: Callable[[], np.ndarray] | None = field(default=None, repr=False)
+    # `corner_columns` made from the faces when they allow a shortcut (None: they do not)
+    make_columns: Callable[[np.ndarray], np.ndarray | None] | None = field(default=None, repr=False)
     lo: np.ndarray = field(init=False)
     hi: np.ndarray = field(init=False)
     _corners: np.ndarray | None = field(default=None, init=False, repr=False)
@@ -88,6 +90,11 @@ class Surface:
         """World triangles as (3, 3, m) float64 [coordinate, corner] rows (what the area
         ranking computes in), gathered once by 1-D takes from the point columns."""
         columns = self._columns
+        if columns is None and self.make_columns is not None:
+            columns = self.make_columns(self.points)
+            if columns is not None:
+                object.__setattr__(self, "_columns", columns)
+                return columns
         if columns is None:
             # (3 corners, m) as intp: numpy converts int32 (USD's) indices on every take, 5×
             # slower than the gather itself.

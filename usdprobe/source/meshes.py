@@ -38,6 +38,29 @@ class MeshArrays:
         corners = self.corners()
         return self.indices[corners] if len(corners) else np.zeros((0, 3), np.int64)
 
+    def quad_columns(self, points: np.ndarray) -> np.ndarray | None:
+        """`Surface.corner_columns` of ``points`` straight from the faces when every face is
+        a quad and none is a hole (the usual cage), else None: each quad's fan triangles
+        (0, 1, 2) and (0, 2, 3), the same values in the same order as gathering them from
+        `triangles`, with four gathers a quad instead of triangulating and gathering six."""
+        counts = self.counts
+        if not len(counts) or len(self.holes) or counts[0] != 4 or not (counts == 4).all():
+            return None
+        quads = self.indices.reshape(-1, 4)
+        corner = [np.ascontiguousarray(quads[:, k], dtype=np.intp) for k in range(4)]
+        columns = np.empty((3, 3, 2 * len(quads)))
+        for axis in range(3):
+            values = np.ascontiguousarray(points[:, axis])
+            first, second, third, fourth = (values.take(c) for c in corner)
+            row = columns[axis]
+            row[0, 0::2] = first
+            row[0, 1::2] = first
+            row[1, 0::2] = second
+            row[1, 1::2] = third
+            row[2, 0::2] = third
+            row[2, 1::2] = fourth
+        return columns
+
 
 def read_mesh_arrays(prim: Usd.Prim, time: Usd.TimeCode, finite: bool = True) -> MeshArrays:
     """A mesh's points and faces at ``time``; UnreadablePrimError says what is wrong with them.
@@ -93,12 +116,13 @@ def read_mesh_surface(prim: Usd.Prim, time: Usd.TimeCode, xform_cache: UsdGeom.X
     if skin is not None:
         check_finite(arrays.points)
         world = skin.world_points(np.asarray(arrays.points, dtype=np.float64), time)
-        return Surface(path, world, make_triangles=arrays.triangles), arrays, None
+        return Surface(path, world, make_triangles=arrays.triangles,
+                       make_columns=arrays.quad_columns), arrays, None
     gf = xform_cache.GetLocalToWorldTransform(prim)
     matrix = np.array(gf)
     # Gf compares in C++, ~20× faster than numpy on a 4×4.
     world = transform_points(arrays.points, None if gf == _GF_IDENTITY else matrix)
-    surface = Surface(path, world, make_triangles=arrays.triangles)
+    surface = Surface(path, world, make_triangles=arrays.triangles, make_columns=arrays.quad_columns)
     # The bounds are NaN or infinite when a point is (min/max propagate NaN), or when a
     # finite point overflowed the transform, which the check on the stored points tells.
     if not (np.isfinite(surface.lo).all() and np.isfinite(surface.hi).all()):
