@@ -13,6 +13,12 @@ class UsageError(UsdProbeError):
     """A bad argument or option value (unknown rule, malformed frame range, ...)."""
 
 
+def check_choice(what: str, value, available) -> None:
+    """UsageError unless ``value`` is one of ``available``: "unknown WHAT 'x'; available: …"."""
+    if value not in available:
+        raise UsageError(f"unknown {what} {value!r}; available: {', '.join(available)}")
+
+
 class InputError(UsdProbeError):
     """A file that cannot be opened, read or written as asked."""
 

@@ -10,7 +10,7 @@ from pxr import Usd
 
 from ..core.rules import get_rule
 from ..core.volumes import ROTATION_MODES, SCALE_MODES
-from ..errors import UsageError
+from ..errors import UsageError, check_choice
 from ..source.walk import bake_time
 from ..tokens import PRIMVAR_LAYOUTS
 from .texture import DEFAULT_PADDING, DEFAULT_UV, check_uv_name
@@ -52,11 +52,8 @@ class BakeOptions:
 
     def validate(self) -> None:
         get_rule(self.rule)
-        if self.primvars not in PRIMVAR_LAYOUTS:
-            raise UsageError(f"unknown primvar layout {self.primvars!r}; available: "
-                             f"{', '.join(PRIMVAR_LAYOUTS)}")
-        if self.mode not in MODES:
-            raise UsageError(f"unknown mode {self.mode!r}; available: {', '.join(MODES)}")
+        check_choice("primvar layout", self.primvars, PRIMVAR_LAYOUTS)
+        check_choice("mode", self.mode, MODES)
         if self.mode == "texture":
             if not 1 <= self.texture_size <= 16384:
                 raise UsageError(f"texture size {self.texture_size} must be from 1 to 16384")
@@ -65,20 +62,14 @@ class BakeOptions:
             if self.frames is not None:
                 raise UsageError("texture mode bakes one time; give --time, not --frames")
             check_uv_name(self.uv)
-        if self.instancing not in INSTANCING_MODES:
-            raise UsageError(f"unknown instancing mode {self.instancing!r}; "
-                             f"available: {', '.join(INSTANCING_MODES)}")
-        if self.rotation not in ROTATION_MODES:
-            raise UsageError(f"unknown rotation mode {self.rotation!r}; "
-                             f"available: {', '.join(ROTATION_MODES)}")
-        if self.scale not in SCALE_MODES:
-            raise UsageError(f"unknown scale mode {self.scale!r}; available: {', '.join(SCALE_MODES)}")
+        check_choice("instancing mode", self.instancing, INSTANCING_MODES)
+        check_choice("rotation mode", self.rotation, ROTATION_MODES)
+        check_choice("scale mode", self.scale, SCALE_MODES)
         if self.max_probes is not None and self.max_probes < 1:
             raise UsageError(f"max probes {self.max_probes} must be at least 1")
         if self.jobs < 1:
             raise UsageError(f"jobs {self.jobs} must be at least 1")
-        if self.executor not in EXECUTORS:
-            raise UsageError(f"unknown executor {self.executor!r}; available: {', '.join(EXECUTORS)}")
+        check_choice("executor", self.executor, EXECUTORS)
         if self.executor == "dask" and not self.scheduler:
             raise UsageError("the dask executor needs --scheduler ADDRESS (e.g. tcp://host:8786)")
         if self.frames is not None and len(self.frames) == 0:

@@ -32,14 +32,10 @@ class CheckOptions:
     scale: str = "honor"
 
     def __post_init__(self) -> None:
-        from ..errors import UsageError
+        from ..errors import check_choice
 
-        if self.rotation not in ROTATION_MODES:
-            raise UsageError(f"unknown rotation mode {self.rotation!r}; "
-                             f"available: {', '.join(ROTATION_MODES)}")
-        if self.scale not in SCALE_MODES:
-            raise UsageError(f"unknown scale mode {self.scale!r}; "
-                             f"available: {', '.join(SCALE_MODES)}")
+        check_choice("rotation mode", self.rotation, ROTATION_MODES)
+        check_choice("scale mode", self.scale, SCALE_MODES)
 
 
 def _recorded_rule(bindings: list[Usd.Prim]) -> str | None:
