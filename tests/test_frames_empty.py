@@ -19,21 +19,23 @@ FRAME_2 = [(2, 0, 2), (3, 0, 2), (2, 0, 3)]
 FRAME_3 = [(6, 0, 2), (7, 0, 2), (6, 0, 3)]
 
 
-def _cache(tmp_path, blend: float):
-    stage = new_stage(tmp_path / "cache.usda")
+def _define_cache(stage, path: str, frames=((2, FRAME_2), (3, FRAME_3))) -> None:
+    """A triangle mesh at ``path``, empty at frame 1 and with the given points later."""
     from pxr import UsdGeom
 
-    mesh = UsdGeom.Mesh.Define(stage, "/World/Cache")
+    mesh = UsdGeom.Mesh.Define(stage, path)
     mesh.GetSubdivisionSchemeAttr().Set(UsdGeom.Tokens.none)
     points, counts, indices = mesh.GetPointsAttr(), mesh.GetFaceVertexCountsAttr(), \
         mesh.GetFaceVertexIndicesAttr()
-    points.Set(Vt.Vec3fArray(), 1)
-    counts.Set(Vt.IntArray(), 1)
-    indices.Set(Vt.IntArray(), 1)
-    for t, pts in ((2, FRAME_2), (3, FRAME_3)):
+    for t, pts in ((1, []), *frames):
         points.Set(Vt.Vec3fArray([Gf.Vec3f(*p) for p in pts]), t)
-        counts.Set(Vt.IntArray([3]), t)
-        indices.Set(Vt.IntArray([0, 1, 2]), t)
+        counts.Set(Vt.IntArray([3] if pts else []), t)
+        indices.Set(Vt.IntArray([0, 1, 2] if pts else []), t)
+
+
+def _cache(tmp_path, blend: float):
+    stage = new_stage(tmp_path / "cache.usda")
+    _define_cache(stage, "/World/Cache")
     # Box [0,10]×[−5,5]×[0,10].
     add_probe(stage, "/World/Probe", (0, -5, 0), (10, 5, 10), blend=blend)
     stage.Save()
@@ -98,28 +100,19 @@ def test_cli_frames_binds_the_late_mesh(tmp_path, capsys):
 def _instanced_cache(tmp_path, empty_at_every_frame: bool = False):
     """/World/Inst: a native instance of the class /Asset, whose one mesh is the cache above
     (empty at frame 1; or empty at every frame)."""
-    from pxr import Sdf, UsdGeom
+    from pxr import UsdGeom
 
     tmp_path.mkdir(exist_ok=True)
     stage = new_stage(tmp_path / "instanced.usda")
     asset = stage.CreateClassPrim("/Asset")
-    mesh = UsdGeom.Mesh.Define(stage, "/Asset/Cache")
-    mesh.GetSubdivisionSchemeAttr().Set(UsdGeom.Tokens.none)
-    points, counts, indices = mesh.GetPointsAttr(), mesh.GetFaceVertexCountsAttr(), \
-        mesh.GetFaceVertexIndicesAttr()
-    points.Set(Vt.Vec3fArray(), 1)
-    counts.Set(Vt.IntArray(), 1)
-    indices.Set(Vt.IntArray(), 1)
-    for t, pts in ((2, FRAME_2), (3, FRAME_3)):
-        points.Set(Vt.Vec3fArray([] if empty_at_every_frame else [Gf.Vec3f(*p) for p in pts]), t)
-        counts.Set(Vt.IntArray([] if empty_at_every_frame else [3]), t)
-        indices.Set(Vt.IntArray([] if empty_at_every_frame else [0, 1, 2]), t)
+    _define_cache(stage, "/Asset/Cache",
+                  ((2, []), (3, [])) if empty_at_every_frame else ((2, FRAME_2), (3, FRAME_3)))
     inst = UsdGeom.Xform.Define(stage, "/World/Inst").GetPrim()
     inst.GetReferences().AddInternalReference(asset.GetPath())
     inst.SetInstanceable(True)
     add_probe(stage, "/World/Probe", (0, -5, 0), (10, 5, 10), blend=0.0)
     stage.Save()
-    assert Sdf.Path("/World/Inst") and stage.GetPrimAtPath("/World/Inst").IsInstance()
+    assert stage.GetPrimAtPath("/World/Inst").IsInstance()
     return stage
 
 
