@@ -94,7 +94,7 @@ def _quad_grid(side: int, rng) -> tuple[np.ndarray, np.ndarray]:
     return points, np.stack([a, a + 1, a + side + 1, a + side], 1).astype(np.int32).ravel()
 
 
-def test_quad_columns_equal_the_triangle_gather():
+def test_fan_columns_equal_the_triangle_gather():
     # The tie-break's corner columns straight from quads must be the fan triangles' own
     # values in their order, bit for bit, or the areas (and the ranking) could move.
     from usdprobe.core.surface import Surface
@@ -105,14 +105,21 @@ def test_quad_columns_equal_the_triangle_gather():
     counts = np.full(len(indices) // 4, 4, np.int32)
     world = surface_module.transform_points(points, np.diag([2.0, 1.0, 0.5, 1.0]))
     arrays = MeshArrays(points, counts, indices, np.zeros(0, np.int32))
-    quick = Surface("/Q", world, make_triangles=arrays.triangles, make_columns=arrays.quad_columns)
+    quick = Surface("/Q", world, make_triangles=arrays.triangles, make_columns=arrays.fan_columns)
     gathered = Surface("/Q", world, make_triangles=arrays.triangles)
     assert quick.corner_columns.shape == (3, 3, 2 * len(counts))
     assert np.array_equal(quick.corner_columns, gathered.corner_columns)
-    # Not all quads, or a hole: the faces give no shortcut and the gather is used.
+    # All triangles and all pentagons (any uniform face size) too.
+    for c in (3, 5):
+        faces = rng.integers(0, len(points), (300, c)).astype(np.int32)
+        uniform = MeshArrays(points, np.full(300, c, np.int32), faces.ravel(), np.zeros(0, np.int32))
+        assert uniform.fan_columns(world).shape == (3, 3, 300 * (c - 2))
+        assert np.array_equal(uniform.fan_columns(world),
+                              Surface("/U", world, make_triangles=uniform.triangles).corner_columns)
+    # Not all the same size, or a hole: the faces give no shortcut and the gather is used.
     mixed = MeshArrays(points, np.concatenate([counts[:-2], [3, 5]]).astype(np.int32), indices,
                        np.zeros(0, np.int32))
     holed = MeshArrays(points, counts, indices, np.array([7], np.int32))
-    assert mixed.quad_columns(world) is None and holed.quad_columns(world) is None
-    with_hole = Surface("/H", world, make_triangles=holed.triangles, make_columns=holed.quad_columns)
+    assert mixed.fan_columns(world) is None and holed.fan_columns(world) is None
+    with_hole = Surface("/H", world, make_triangles=holed.triangles, make_columns=holed.fan_columns)
     assert with_hole.corner_columns.shape == (3, 3, 2 * (len(counts) - 1))

@@ -38,28 +38,32 @@ class MeshArrays:
         corners = self.corners()
         return self.indices[corners] if len(corners) else np.zeros((0, 3), np.int64)
 
-    def quad_columns(self, points: np.ndarray) -> np.ndarray | None:
-        """`Surface.corner_columns` of ``points`` straight from the faces when every face is
-        a quad and none is a hole (the usual cage), else None: each quad's fan triangles
-        (0, 1, 2) and (0, 2, 3), the same values in the same order as gathering them from
-        `triangles`, with four gathers a quad instead of triangulating and gathering six."""
+    def fan_columns(self, points: np.ndarray) -> np.ndarray | None:
+        """`Surface.corner_columns` of ``points`` straight from the faces when every face has
+        the same few corners (all quads, all triangles) and none is a hole, else None: face
+        f's fan triangles (0, i, i + 1) in `triangles`' order, the same values gathered once
+        per face corner instead of triangulating first (4 gathers a quad, not 6)."""
         counts = self.counts
-        if not len(counts) or len(self.holes) or counts[0] != 4 or not (counts == 4).all():
+        c = int(counts[0]) if len(counts) else 0
+        if not 3 <= c <= _FAN_COLUMNS_MAX or len(self.holes) or not (counts == c).all():
             return None
-        quads = self.indices.reshape(-1, 4)
-        corner = [np.ascontiguousarray(quads[:, k], dtype=np.intp) for k in range(4)]
-        columns = np.empty((3, 3, 2 * len(quads)))
+        faces = self.indices.reshape(-1, c)
+        corner = [np.ascontiguousarray(faces[:, k], dtype=np.intp) for k in range(c)]
+        fan = c - 2  # triangles a face; triangle i of face f is column f · fan + i
+        columns = np.empty((3, 3, len(faces) * fan))
         for axis in range(3):
             values = np.ascontiguousarray(points[:, axis])
-            first, second, third, fourth = (values.take(c) for c in corner)
+            at = [values.take(k) for k in corner]
             row = columns[axis]
-            row[0, 0::2] = first
-            row[0, 1::2] = first
-            row[1, 0::2] = second
-            row[1, 1::2] = third
-            row[2, 0::2] = third
-            row[2, 1::2] = fourth
+            for i in range(fan):  # strided 1-D copies: far faster than (faces, fan) blocks
+                row[0, i::fan] = at[0]
+                row[1, i::fan] = at[i + 1]
+                row[2, i::fan] = at[i + 2]
         return columns
+
+
+# Faces of more corners take the general path (a Python step per fan triangle of a face).
+_FAN_COLUMNS_MAX = 8
 
 
 def read_mesh_arrays(prim: Usd.Prim, time: Usd.TimeCode, finite: bool = True) -> MeshArrays:
@@ -117,12 +121,12 @@ def read_mesh_surface(prim: Usd.Prim, time: Usd.TimeCode, xform_cache: UsdGeom.X
         check_finite(arrays.points)
         world = skin.world_points(np.asarray(arrays.points, dtype=np.float64), time)
         return Surface(path, world, make_triangles=arrays.triangles,
-                       make_columns=arrays.quad_columns), arrays, None
+                       make_columns=arrays.fan_columns), arrays, None
     gf = xform_cache.GetLocalToWorldTransform(prim)
     matrix = np.array(gf)
     # Gf compares in C++, ~20× faster than numpy on a 4×4.
     world = transform_points(arrays.points, None if gf == _GF_IDENTITY else matrix)
-    surface = Surface(path, world, make_triangles=arrays.triangles, make_columns=arrays.quad_columns)
+    surface = Surface(path, world, make_triangles=arrays.triangles, make_columns=arrays.fan_columns)
     # The bounds are NaN or infinite when a point is (min/max propagate NaN), or when a
     # finite point overflowed the transform, which the check on the stored points tells.
     if not (np.isfinite(surface.lo).all() and np.isfinite(surface.hi).all()):
