@@ -65,7 +65,7 @@ def test_transform_by_blocks_equals_one_product(monkeypatch):
     blocked = surface_module.transform_points(points, matrix)
     expected = points.astype(np.float64) @ matrix[:3, :3] + matrix[3, :3]
     assert np.allclose(blocked, expected, rtol=0, atol=1e-12)
-    monkeypatch.setattr(surface_module, "_BLOCK_POINTS", N + 1)
+    monkeypatch.setattr(surface_module, "BLOCK_POINTS", N + 1)
     assert np.array_equal(blocked, surface_module.transform_points(points, matrix))
 
 

@@ -8,6 +8,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 _IDENTITY = np.eye(4)
+# Points per numpy pass over a big mesh (here and in the weights, `urp.urp_weights`): a
+# block's temporaries (32k float64s: 256 KiB each) stay in cache, and a (3 × 3) · (3 × 32k)
+# product is too small for BLAS to spin up its threads on. Every step is per point, so
+# blocks give exactly the whole-array numbers.
+BLOCK_POINTS = 1 << 15
 
 def transform_points(points: np.ndarray, matrix: np.ndarray | None) -> np.ndarray:
     """Points (n, 3) by a 4×4 row-vector matrix (None: the identity), as (n, 3) with
@@ -24,18 +29,15 @@ def transform_points(points: np.ndarray, matrix: np.ndarray | None) -> np.ndarra
         # kernels compute against float64 probe bounds in float64 (`weights._minus` where a
         # float64 scalar meets them, which numpy 1 would compute in float32).
         return points.T.copy(order="C").T
-    # Block by block: no float64 copy of all the stored points, and each (3 × 3) · (3 × 32k)
-    # product is too small for BLAS to spin up its threads on.
+    # Block by block: no float64 copy of all the stored points, no BLAS threads.
     world = np.empty((3, len(points)))
     rotation, translation = m[:3, :3].T, m[3, :3, None]
-    for start in range(0, len(points), _BLOCK_POINTS):
-        block = world[:, start:start + _BLOCK_POINTS]
-        np.matmul(rotation, points[start:start + _BLOCK_POINTS].T.astype(np.float64), out=block)
+    for start in range(0, len(points), BLOCK_POINTS):
+        block = world[:, start:start + BLOCK_POINTS]
+        np.matmul(rotation, points[start:start + BLOCK_POINTS].T.astype(np.float64), out=block)
         block += translation  # while the block is in cache
     return world.T
 
-
-_BLOCK_POINTS = 1 << 15
 
 
 @dataclass(frozen=True, slots=True)

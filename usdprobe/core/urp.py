@@ -11,7 +11,7 @@ import numpy as np
 
 from .choice import Choice, Placement
 from .selection import ProbeSet, rank_probes, same_size
-from .surface import Surface
+from .surface import BLOCK_POINTS, Surface
 from .volumes import ProbeVolume
 from .weights import probe_weight
 
@@ -30,12 +30,6 @@ def _dominance(p0: ProbeVolume, p1: ProbeVolume) -> tuple[bool, bool]:
     return dv < -DOMINANCE_EPSILON, dv > DOMINANCE_EPSILON
 
 
-# Points weighed per pass: a block's dozen temporaries stay in cache (32k points: 256 KiB
-# each), which on a million points is ~1.6× faster than whole-array passes and holds no
-# temporary the size of the mesh. Every step is per point, so the blocks are exact.
-BLOCK_POINTS = 1 << 15
-
-
 def urp_weights(points: np.ndarray, volumes: Sequence[ProbeVolume]) -> tuple[np.ndarray, np.ndarray]:
     """Effective URP Forward/Deferred weights for at most two probes (SPEC §4 ``urp``)."""
     n = len(points)
@@ -43,7 +37,7 @@ def urp_weights(points: np.ndarray, volumes: Sequence[ProbeVolume]) -> tuple[np.
         return np.zeros((n, 0)), np.ones(n)
     if len(volumes) > 2:
         raise ValueError(f"urp blends at most two probes, got {len(volumes)}")
-    if n <= BLOCK_POINTS:
+    if n <= BLOCK_POINTS:  # blocks: ~1.6× faster on a million points, no mesh-sized temporary
         return _urp_block(points, volumes)
     w, sky = np.empty((n, len(volumes))), np.empty(n)
     for start in range(0, n, BLOCK_POINTS):
