@@ -273,7 +273,7 @@ def build_parser() -> argparse.ArgumentParser:
     bake.add_argument("--quiet", action="store_true", help="print nothing but errors")
     bake.add_argument("--no-fingerprints", action="store_true",
                       help="do not store the input fingerprints that --incremental needs (saves "
-                           "hashing every mesh: about a third of a plain bake's time)")
+                           "hashing every mesh: about 5 %% of a plain bake's time)")
     bake.add_argument("--incremental", metavar="PREVIOUS",
                       help="re-bake only the prims whose inputs changed since PREVIOUS (an earlier "
                            "output of this input; its fingerprints say what changed) and copy "
