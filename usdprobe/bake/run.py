@@ -9,6 +9,7 @@ transforms and points; the frames are then merged into one binding (`merge_frame
 
 from __future__ import annotations
 
+import dataclasses
 import time as _time
 from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass
@@ -122,6 +123,9 @@ class _Bake:
             # Hashed while the arrays are still in the CPU's cache (the reader just checked
             # them): the hash is memory-bound, ~15 % cheaper here than after weighing.
             fingerprint = item_print(item, geometries) if self.options.fingerprints else None
+            if uv:  # the UVs hashed (a float64 copy) are not needed again: not held while texels bake
+                geometries = [g if isinstance(g, str) else dataclasses.replace(g, inputs=())
+                              for g in geometries]
             per_frame = [None if isinstance(g, str) else
                          _bind(g, self.rule, frame, self.options.max_probes, self.textures)
                          for g, frame in zip(geometries, self.frames, strict=True)]
@@ -224,7 +228,7 @@ def _union_slots(entries):
     union = list(dict.fromkeys(p for probes, _ in entries for p in probes))
     expanded = []
     for probes, weights in entries:
-        full = np.zeros((len(weights), len(union)))
+        full = np.zeros((len(weights), len(union)), dtype=weights.dtype)
         for slot, probe in enumerate(probes):
             full[:, union.index(probe)] = weights[:, slot]
         expanded.append(full)
@@ -241,7 +245,7 @@ def merge_frames(path: str, rule: str, times: Sequence[float | None],
     else:
         union, weights = _union_slots([(probes, w) for probes, w, _ in per_frame])
     # float32 now: what the layer stores anyway, and half the memory while a batch waits.
-    values = tuple((t, w.astype(np.float32), np.asarray(sky, np.float32))
+    values = tuple((t, w.astype(np.float32, copy=False), np.asarray(sky, np.float32))
                    for t, w, (_, _, sky) in zip(times, weights, per_frame, strict=True))
     return BindingValues(path, union, rule, values, textures, layout)
 
@@ -314,6 +318,8 @@ def _bind(geometry: ItemGeometry, rule: Rule, frame: Frame, max_probes: int | No
         surface = geometry.surfaces[0]
         assert surface is not None
         chosen, weights, sky = _weigh(surface, rule, probes, max_probes)
+        # float32 at once (what the layer stores): half the memory while the texels bake.
+        weights, sky = weights.astype(np.float32), sky.astype(np.float32)
         texture = None
         if textures is not None and chosen:
             texture = textures.bake(item.prim, frame, surface, geometry.arrays,
@@ -349,7 +355,8 @@ class _Textures:
         o = self.options
         try:
             result = bake_texture(prim, frame.code, surface.points, arrays.corners,
-                                  surface.triangles, volumes, rule, o.texture_size, o.padding, o.uv)
+                                  surface.triangles, volumes, rule, o.texture_size, o.padding, o.uv,
+                                  len(arrays.indices))
         except UnreadablePrimError as exc:  # SPEC §5 v2: no usable UV set: per-point instead
             return {"perPoint": str(exc)}
         path = str(prim.GetPath())

@@ -1,24 +1,26 @@
 """The texture output: a mesh's probe weights per texel of its UV layout (SPEC §5 texture mode).
 
 Two halves. `read_uv_primvar` (and `read_corners`) are the USD edge: they read the UV set
-of a mesh into numpy. Everything else is numpy only: `triangle_uvs` maps each fan
-triangle's corners to UVs, `weigh_texels` rasterises them (:mod:`usdprobe.core.rasterise`),
-interpolates the world position of every covered texel centre from the triangle's world
-points, weighs those positions with the rule's ``weigh`` and the probes the caller selected
-for the prim (exactly as in vertex mode), and pads (:mod:`usdprobe.core.padding`).
-`bake_texture` chains them for one prim; :mod:`usdprobe.sink.texture_file` writes the result.
+of a mesh into numpy. Everything else is numpy only: `indexed_triangle_uvs` maps each fan
+triangle's corners to UVs, :mod:`usdprobe.core.rasterise` covers the texels with them,
+`weigh_texels` interpolates the world position of every covered texel centre from the
+triangle's world points and weighs those positions with the rule's ``weigh`` and the probes
+the caller selected for the prim (exactly as in vertex mode), and :mod:`usdprobe.core.padding`
+pads. `bake_texture` chains them for one prim; :mod:`usdprobe.sink.texture_file` writes the
+result.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom
 
 from ..core.padding import pad
-from ..core.rasterise import IndexedUVs, rasterise
+from ..core.rasterise import IndexedUVs, Raster, rasterise
 from ..core.rules import Rule, Weigher
 from ..core.topology import fan_triangulate
 from ..core.volumes import ProbeVolume
@@ -27,8 +29,9 @@ from ..errors import UnreadablePrimError, UsageError
 DEFAULT_UV = "st"
 DEFAULT_PADDING = 4  # SPEC §5: --padding default
 
-# Texels weighed per rule call: bounds the temporaries of the rule's numpy expressions.
-_WEIGH_CHUNK = 1 << 20
+# Texels positioned and weighed per rule call: bounds the per-texel temporaries (positions,
+# barycentrics, the rule's expressions) to a few MB.
+_WEIGH_CHUNK = 1 << 16
 
 _UV_TYPES = {Sdf.ValueTypeNames.TexCoord2fArray, Sdf.ValueTypeNames.TexCoord2dArray,
              Sdf.ValueTypeNames.TexCoord2hArray, Sdf.ValueTypeNames.Float2Array,
@@ -60,11 +63,13 @@ class UVPrimvar:
     corner_count: int
 
 
-def read_uv_primvar(prim: Usd.Prim, time: Usd.TimeCode, name: str = DEFAULT_UV) -> UVPrimvar:
+def read_uv_primvar(prim: Usd.Prim, time: Usd.TimeCode, name: str = DEFAULT_UV,
+                    corner_count: int | None = None) -> UVPrimvar:
     """The UV primvar ``name`` of a mesh at ``time``; ValueError (the skip reason) if unusable.
 
     Accepts texCoord2f/2d/2h and float2/double2/half2 arrays with vertex, varying (per
-    point on a mesh) or faceVarying interpolation, indexed or not.
+    point on a mesh) or faceVarying interpolation, indexed or not. ``corner_count``: the
+    mesh's face-vertex count when the caller has read its faces (None: read here).
     """
     name = check_uv_name(name)
     primvar = UsdGeom.PrimvarsAPI(prim).GetPrimvar(name)
@@ -94,9 +99,10 @@ def read_uv_primvar(prim: Usd.Prim, time: Usd.TimeCode, name: str = DEFAULT_UV) 
             raise UnreadablePrimError(f"primvar '{name}' indices hold {int(idx[bad][0])}, outside its "
                              f"{len(values)} values (0..{len(values) - 1})")
         values = values[idx]
-    face_vertices = UsdGeom.Mesh(prim).GetFaceVertexIndicesAttr().Get(time)
-    return UVPrimvar(name, values, str(interpolation),
-                     0 if face_vertices is None else len(face_vertices))
+    if corner_count is None:
+        face_vertices = UsdGeom.Mesh(prim).GetFaceVertexIndicesAttr().Get(time)
+        corner_count = 0 if face_vertices is None else len(face_vertices)
+    return UVPrimvar(name, values, str(interpolation), corner_count)
 
 
 def read_corners(prim: Usd.Prim, time: Usd.TimeCode, point_count: int) -> np.ndarray:
@@ -169,81 +175,105 @@ def texel_points(uv_triangles: np.ndarray | IndexedUVs, world_points: np.ndarray
                  size: int):
     """(raster, world positions (t, 3) of the covered texel centres in row-major order)."""
     raster = rasterise(uv_triangles, size)
-    owner = raster.triangle.reshape(-1)
-    flat = np.flatnonzero(owner >= 0)
-    tri = owner[flat]
-    weights = raster.barycentric.reshape(-1, 3)[flat]
-    triangles = np.asarray(triangles).reshape(-1, 3)
-    world = np.asarray(world_points, dtype=np.float64)
-    # Per coordinate and corner, 1-D gathers from contiguous columns; the points come out
-    # as a (t, 3) view of (3, t) columns, the layout the rules compute in.
-    columns = [np.ascontiguousarray(world[:, j]) for j in range(3)]
-    out = np.empty((3, len(flat)))
-    for k in range(3):
-        # intp: numpy converts int32 (USD's) indices on every take, slower than the gather.
-        corner = triangles[:, k].take(tri).astype(np.intp, copy=False)
-        wk = np.ascontiguousarray(weights[:, k])
-        for j in range(3):
-            term = columns[j].take(corner)
-            if k == 0:
-                np.multiply(wk, term, out=out[j])
-            else:
-                term *= wk
-                out[j] += term
-    return raster, out.T
+    covered = np.flatnonzero(raster.triangle.reshape(-1) >= 0)
+    return raster, _TexelPositions(raster, world_points, triangles)(covered)
 
 
-def weigh_texels(uv_triangles: np.ndarray | IndexedUVs, world_points: np.ndarray, triangles: np.ndarray,
-                 volumes: Sequence[ProbeVolume], weigh: Weigher, size: int,
-                 padding: int = DEFAULT_PADDING, uv_name: str = DEFAULT_UV) -> TextureResult:
-    """Weights per texel of one prim (numpy only).
+class _TexelPositions:
+    """World positions of texel centres, interpolated from their triangle's corners with the
+    raster's barycentrics; called a chunk of texels at a time, so that no (t, 3) array of all
+    of them (nor of their barycentrics) exists beside the raster."""
 
-    ``uv_triangles`` (m, 3, 2) are the UVs of the fan triangles ``triangles`` (m, 3) over
-    ``world_points`` (n, 3); ``volumes`` the probes selected for the prim, in slot order;
-    ``weigh`` the rule's weigher. Texels beyond the padding read weights 0 and sky 1.
+    def __init__(self, raster, world_points: np.ndarray, triangles: np.ndarray):
+        self.owner = raster.triangle.reshape(-1)
+        self.barycentric = raster.barycentric.reshape(-1, 3)
+        self.triangles = np.asarray(triangles).reshape(-1, 3)
+        world = np.asarray(world_points)
+        # 1-D gathers from contiguous columns: views when the points are (3, n) columns, the
+        # layout the rules compute in, kept as stored (float32 points convert per chunk).
+        self.columns = [np.ascontiguousarray(world[:, j]) for j in range(3)]
+
+    def __call__(self, texels: np.ndarray) -> np.ndarray:
+        """(len(texels), 3) positions of the flat texel indices ``texels`` (all covered)."""
+        tri = self.owner[texels]
+        weights = self.barycentric[texels]
+        out = np.empty((3, len(texels)))
+        for k in range(3):
+            # intp: numpy converts int32 (USD's) indices on every take, slower than the gather.
+            corner = self.triangles[:, k].take(tri).astype(np.intp, copy=False)
+            wk = np.ascontiguousarray(weights[:, k])
+            for j in range(3):
+                term = self.columns[j].take(corner).astype(np.float64, copy=False)
+                if k == 0:
+                    np.multiply(wk, term, out=out[j])
+                else:
+                    term *= wk
+                    out[j] += term
+        return out.T
+
+
+def weigh_texels(raster: Raster, world_points: np.ndarray, triangles: np.ndarray,
+                 volumes: Sequence[ProbeVolume], weigh: Weigher) -> np.ndarray:
+    """(N, N, k + 1) float32 weights and sky of the covered texels of ``raster`` (numpy only),
+    zero elsewhere.
+
+    ``raster`` covers the texture with the UVs of the fan triangles ``triangles`` (m, 3)
+    over ``world_points`` (n, 3); ``volumes`` are the k probes selected for the prim, in slot
+    order; ``weigh`` the rule's weigher.
     """
-    raster, points = texel_points(uv_triangles, world_points, triangles, size)
+    texels = np.flatnonzero(raster.triangle.reshape(-1) >= 0)
+    positions = _TexelPositions(raster, world_points, triangles)
     k = len(volumes)
-    covered_values = np.empty((len(points), k + 1), dtype=np.float32)
-    for first in range(0, len(points), _WEIGH_CHUNK):
-        chunk = points[first:first + _WEIGH_CHUNK]
-        w, sky = weigh(chunk, volumes)
-        covered_values[first:first + len(chunk), :k] = w
-        covered_values[first:first + len(chunk), k] = sky
-    values = np.zeros((size, size, k + 1), dtype=np.float32)
-    values[raster.covered] = covered_values
-    channels, reached = pad(values, raster.covered, padding, [0.0] * k + [1.0])
-    return TextureResult(uv_name, size, channels, channel_names(k), raster.texels,
-                         int(np.count_nonzero(reached)) - raster.texels, raster.overlapping,
-                         raster.outside, raster.degenerate)
+    values = np.zeros((raster.size, raster.size, k + 1), dtype=np.float32)
+    flat = values.reshape(-1, k + 1)
+    # Chunk by chunk from positions to weights to the texture: per-texel temporaries stay small.
+    for first in range(0, len(texels), _WEIGH_CHUNK):
+        chunk = texels[first:first + _WEIGH_CHUNK]
+        w, sky = weigh(positions(chunk), volumes)
+        flat[chunk, :k] = w
+        flat[chunk, k] = sky
+    return values
 
 
 def bake_texture(prim: Usd.Prim, time: Usd.TimeCode, world_points: np.ndarray,
                  corners: np.ndarray | Callable[[], np.ndarray] | None, triangles: np.ndarray,
                  volumes: Sequence[ProbeVolume], rule: Rule, size: int,
-                 padding: int = DEFAULT_PADDING, uv_name: str = DEFAULT_UV) -> TextureResult:
+                 padding: int = DEFAULT_PADDING, uv_name: str = DEFAULT_UV,
+                 corner_count: int | None = None) -> TextureResult:
     """The weights texture of one mesh: its UV set ``uv_name`` read, rasterised and weighed.
 
     ``world_points`` (n, 3) and ``triangles`` (m, 3) are the mesh's world points and fan
     triangles (as :func:`usdprobe.source.meshes.read_surface` gives them); ``corners`` the same
     triangles as face-vertex indices, or a function that makes them (``None``: read with
     `read_corners`), used only when the UVs are faceVarying, the only case that needs them; ``volumes``
-    the probes ``rule.select`` chose for the prim, in slot order. Raises ValueError with the
-    skip reason when the prim has no usable UV set or no texel centre falls in its UVs.
+    the probes ``rule.select`` chose for the prim, in slot order; ``corner_count`` its
+    face-vertex count, when known (`read_uv_primvar`). Texels beyond the padding
+    read weights 0 and sky 1. Raises UnreadablePrimError with the skip reason when the prim
+    has no usable UV set or no texel centre falls in its UVs.
     """
-    uv = read_uv_primvar(prim, time, uv_name)
+    uv = read_uv_primvar(prim, time, uv_name, corner_count)
     if uv.interpolation != UsdGeom.Tokens.faceVarying:
         corners = None  # vertex and varying UVs are looked up by point: no corners made
     elif callable(corners):  # made only now that faceVarying UVs need them
         corners = corners()
     elif corners is None:
         corners = read_corners(prim, time, len(world_points))
-    uv_triangles = indexed_triangle_uvs(uv, corners, triangles, len(world_points))
-    result = weigh_texels(uv_triangles, world_points, triangles, volumes, rule.weigh, size,
-                          padding, uv.name)
+    name = uv.name
+    # Each step's inputs are dropped once used (the UVs, then the raster's 32 bytes a texel):
+    # a million-texel mesh holds one of them at a time beside its points.
+    raster = rasterise(indexed_triangle_uvs(uv, corners, triangles, len(world_points)), size)
+    del uv, corners
+    values = weigh_texels(raster, world_points, triangles, volumes, rule.weigh)
+    k = len(volumes)
+    covered = raster.covered
+    result = TextureResult(name, size, values, channel_names(k), raster.texels, 0,
+                           raster.overlapping, raster.outside, raster.degenerate)
+    del raster
     if result.texels == 0:
         raise UnreadablePrimError(
             f"no texel centre of the {size}×{size} texture falls inside a UV triangle of "
-            f"'{uv.name}' ({len(uv_triangles)} triangles: {result.outside} with UVs outside "
+            f"'{name}' ({len(triangles)} triangles: {result.outside} with UVs outside "
             f"[0, 1], {result.degenerate} of zero UV area); a larger --texture-size may help")
-    return result
+    channels, reached = pad(values, covered, padding, [0.0] * k + [1.0])
+    return dataclasses.replace(result, channels=channels,
+                               padded=int(np.count_nonzero(reached)) - result.texels)

@@ -24,21 +24,13 @@ def fan_triangulate(face_vertex_counts, face_vertex_indices, point_count: int,
     checked them with `check_topology` already).
     """
     counts = np.asarray(face_vertex_counts, dtype=np.int64).reshape(-1)
-    indices = np.asarray(face_vertex_indices, dtype=np.int64).reshape(-1)
-    if not checked:
-        check_topology(counts, indices, point_count)
+    if not checked:  # the corners follow from the counts alone: the indices are only checked
+        check_topology(counts, np.asarray(face_vertex_indices).reshape(-1), point_count)
     tris_per_face = np.maximum(counts - 2, 0)
     holes = np.asarray(hole_indices, dtype=np.int64).reshape(-1)
     holes = holes[(holes >= 0) & (holes < len(counts))]
     if len(counts) and not len(holes) and counts[0] >= 3 and (counts == counts[0]).all():
-        # Every face has c corners (all quads, all triangles): the same fans by broadcasting.
-        c = int(counts[0])
-        i = np.arange(1, c - 1)
-        fan = np.stack([np.zeros_like(i), i, i + 1], axis=1).reshape(-1)  # (c − 2) · 3
-        # Flat repeat + tile: long inner loops (a (F, 1, 1) + (c − 2, 3) broadcast is 3× slower).
-        flat = np.repeat(np.arange(0, len(counts) * c, c, dtype=np.int64), len(fan))
-        flat += np.tile(fan, len(counts))
-        return flat.reshape(-1, 3)
+        return _uniform_fans(len(counts), int(counts[0]))
     tris_per_face[holes] = 0
     starts = np.cumsum(counts) - counts
     total = int(tris_per_face.sum())
@@ -47,6 +39,27 @@ def fan_triangulate(face_vertex_counts, face_vertex_indices, point_count: int,
     i = np.arange(total) - first_of_face[face_of_tri] + 1
     s = starts[face_of_tri]
     return np.stack([s, s + i, s + i + 1], axis=1)
+
+
+# Faces per block of `_uniform_fans`: its temporaries stay small (1 M quads made whole held
+# two 48 MB int64 temporaries beside the result).
+_FAN_BLOCK = 1 << 15
+
+
+def _uniform_fans(faces: int, c: int) -> np.ndarray:
+    """`fan_triangulate` of ``faces`` faces of ``c`` corners each, no holes: face f's fans are
+    (f·c, f·c + i, f·c + i + 1), made block by block into the result."""
+    i = np.arange(1, c - 1)
+    fan = np.stack([np.zeros_like(i), i, i + 1], axis=1).reshape(-1)  # (c − 2) · 3
+    out = np.empty(faces * len(fan), dtype=np.int64)
+    # Flat repeat + tile: long inner loops (a (F, 1, 1) + (c − 2, 3) broadcast is 3× slower).
+    tiled = np.tile(fan, min(faces, _FAN_BLOCK))
+    for first in range(0, faces, _FAN_BLOCK):
+        count = min(_FAN_BLOCK, faces - first)
+        starts = np.arange(first * c, (first + count) * c, c, dtype=np.int64)
+        np.add(np.repeat(starts, len(fan)), tiled[:count * len(fan)],
+               out=out[first * len(fan):(first + count) * len(fan)])
+    return out.reshape(-1, 3)
 
 
 def check_topology(face_vertex_counts, face_vertex_indices, point_count: int) -> None:

@@ -226,7 +226,8 @@ def write_weights_exr(path: str | os.PathLike, channels: np.ndarray,
     """Write (N, M, C ≤ 4) weights as a half-float OpenEXR, atomically: channels ``R, G, B, A``
     (as many as needed) holding ``names``, recorded in the header string ``usdprobe:channels``.
 
-    Row 0 of ``channels`` is the top scanline. The file is tagged ``oiio:ColorSpace`` =
+    Row 0 of ``channels`` is the top scanline; float16 channels are written as they are,
+    others are rounded with `to_half`. The file is tagged ``oiio:ColorSpace`` =
     ``data`` (raw, no colour transform) and zip-compressed (lossless). It is written to a
     temporary file in the same folder (created if missing) and renamed over ``path``, so a
     failed write leaves no partial file. Raises InputError naming the file.
@@ -255,7 +256,9 @@ def write_weights_exr(path: str | os.PathLike, channels: np.ndarray,
         out = oiio.ImageOutput.create(str(tmp))
         if out is None:
             raise InputError(f"{path}: OpenImageIO cannot write EXR: {oiio.geterror()}")
-        ok = out.open(str(tmp), spec) and out.write_image(np.ascontiguousarray(to_half(values)))
+        # float16 is written as given: `write_weights_textures` rounded all files at once.
+        half = values if values.dtype == np.float16 else to_half(values)
+        ok = out.open(str(tmp), spec) and out.write_image(np.ascontiguousarray(half))
         error = out.geterror()
         ok = out.close() and ok
         if not ok:

@@ -35,17 +35,34 @@ class MeshArrays:
 
     def triangles(self) -> np.ndarray:
         """Fan triangles (m, 3) as point indices, holes removed."""
+        c = self._uniform_corners()
+        if c:  # face f's fans (0, i, i + 1) copied from its row: no corner array, no gather
+            faces = self.indices.reshape(-1, c)
+            out = np.empty((len(faces), c - 2, 3), dtype=self.indices.dtype)
+            for i in range(c - 2):
+                out[:, i, 0] = faces[:, 0]
+                out[:, i, 1] = faces[:, i + 1]
+                out[:, i, 2] = faces[:, i + 2]
+            return out.reshape(-1, 3)
         corners = self.corners()
         return self.indices[corners] if len(corners) else np.zeros((0, 3), np.int64)
+
+    def _uniform_corners(self) -> int:
+        """c when every face has the same c corners, 3 ≤ c ≤ `_UNIFORM_CORNERS_MAX` (all quads,
+        all triangles), and none is a hole; else 0 (the general path)."""
+        counts = self.counts
+        c = int(counts[0]) if len(counts) else 0
+        if not 3 <= c <= _UNIFORM_CORNERS_MAX or len(self.holes) or not (counts == c).all():
+            return 0
+        return c
 
     def fan_columns(self, points: np.ndarray) -> np.ndarray | None:
         """`Surface.corner_columns` of ``points`` straight from the faces when every face has
         the same few corners (all quads, all triangles) and none is a hole, else None: face
         f's fan triangles (0, i, i + 1) in `triangles`' order, the same values gathered once
         per face corner instead of triangulating first (4 gathers a quad, not 6)."""
-        counts = self.counts
-        c = int(counts[0]) if len(counts) else 0
-        if not 3 <= c <= _FAN_COLUMNS_MAX or len(self.holes) or not (counts == c).all():
+        c = self._uniform_corners()
+        if not c:
             return None
         faces = self.indices.reshape(-1, c)
         corner = [np.ascontiguousarray(faces[:, k], dtype=np.intp) for k in range(c)]
@@ -63,7 +80,7 @@ class MeshArrays:
 
 
 # Faces of more corners take the general path (a Python step per fan triangle of a face).
-_FAN_COLUMNS_MAX = 8
+_UNIFORM_CORNERS_MAX = 8
 
 
 def read_mesh_arrays(prim: Usd.Prim, time: Usd.TimeCode, finite: bool = True) -> MeshArrays:
