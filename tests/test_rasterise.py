@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import usdprobe.core.rasterise as rasterise_module
-from usdprobe.core.padding import nearest_covered, pad
+from usdprobe.core.padding import fill_in_place, nearest_covered, pad
 from usdprobe.core.rasterise import rasterise, texel_centres
 
 UNIT_SQUARE = np.array([[[0, 0], [1, 0], [1, 1]], [[0, 0], [1, 1], [0, 1]]], float)
@@ -225,6 +225,18 @@ def test_rasteriser_matches_a_brute_force_over_every_texel(case, monkeypatch):
     for r in results[1:]:
         np.testing.assert_array_equal(r.barycentric, results[0].barycentric)
         assert (r.outside, r.degenerate) == (results[0].outside, results[0].degenerate)
+    # Without barycentrics the same triangles; `barycentrics` remakes the recorded ones bit
+    # for bit (texture mode keeps only the triangles), from arrays and from indexed UVs.
+    lean = rasterise(tris, n, barycentric=False)
+    assert lean.barycentric is None
+    np.testing.assert_array_equal(lean.triangle, results[0].triangle)
+    texels = np.flatnonzero(lean.triangle.reshape(-1) >= 0)
+    owner = lean.triangle.reshape(-1)[texels]
+    remade = rasterise_module.barycentrics(tris, n, owner, texels)
+    np.testing.assert_array_equal(remade, results[0].barycentric.reshape(-1, 3)[texels])
+    pairs = np.ascontiguousarray(tris.reshape(-1, 2)).view(np.complex128).reshape(-1)
+    indexed = rasterise_module.IndexedUVs(pairs, np.arange(len(pairs)).reshape(-1, 3))
+    np.testing.assert_array_equal(rasterise_module.barycentrics(indexed, n, owner, texels), remade)
 
 
 def test_texel_aligned_grid_puts_every_centre_on_a_shared_diagonal():
@@ -288,3 +300,20 @@ def test_padding_zero_and_nothing_covered():
     assert not reached.any() and (out == 1.0).all()
     with pytest.raises(ValueError, match="padding -1"):
         pad(values, covered, -1, (1.0,))
+
+
+def test_padding_in_place_writes_only_uncovered_texels_and_leaves_the_input_of_pad_alone():
+    # The texture bake pads its weights in place; `pad` copies. Same values either way, and
+    # a covered texel whose value another texel takes is never overwritten first.
+    rng = np.random.default_rng(3)
+    covered = rng.random((12, 10)) < 0.2
+    values = np.where(covered[..., None], rng.random((12, 10, 3)), 0.0)
+    before = values.copy()
+    out, reached = pad(values, covered, 2, (0.0, 0.0, 1.0))
+    np.testing.assert_array_equal(values, before)
+    in_place = values.copy()
+    np.testing.assert_array_equal(fill_in_place(in_place, covered, 2, (0.0, 0.0, 1.0)), reached)
+    np.testing.assert_array_equal(in_place, out)
+    np.testing.assert_array_equal(in_place[covered], before[covered])
+    with pytest.raises(ValueError, match="C-contiguous"):
+        fill_in_place(values.transpose(1, 0, 2), covered.T, 2, (0.0, 0.0, 1.0))

@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom
 
-from ..core.padding import pad
-from ..core.rasterise import IndexedUVs, Raster, rasterise
+from ..core.padding import fill_in_place
+from ..core.rasterise import IndexedUVs, Raster, barycentrics, rasterise
 from ..core.rules import Rule, Weigher
 from ..core.topology import fan_triangulate
 from ..core.volumes import ProbeVolume
@@ -31,7 +31,7 @@ DEFAULT_PADDING = 4  # SPEC §5: --padding default
 
 # Texels positioned and weighed per rule call: bounds the per-texel temporaries (positions,
 # barycentrics, the rule's expressions) to a few MB.
-_WEIGH_CHUNK = 1 << 16
+_WEIGH_CHUNK = 1 << 14
 
 _UV_TYPES = {Sdf.ValueTypeNames.TexCoord2fArray, Sdf.ValueTypeNames.TexCoord2dArray,
              Sdf.ValueTypeNames.TexCoord2hArray, Sdf.ValueTypeNames.Float2Array,
@@ -54,7 +54,8 @@ def check_uv_name(name: str) -> str:
 
 @dataclass(frozen=True, slots=True)
 class UVPrimvar:
-    """A mesh's UV set as numbers: ``values`` (n, 2) float64 with the primvar's indices applied,
+    """A mesh's UV set as numbers: ``values`` (n, 2) with the primvar's indices applied
+    (float64 for double UVs, else float32: exact for half and float ones),
     its ``interpolation`` (vertex, varying or faceVarying) and the mesh's face-vertex count."""
 
     name: str
@@ -90,7 +91,9 @@ def read_uv_primvar(prim: Usd.Prim, time: Usd.TimeCode, name: str = DEFAULT_UV,
     if raw is None:
         raise UnreadablePrimError(f"no primvar '{name}' (texCoord2f) for the texture bake: "
                          "it has no value at the bake time")
-    values = np.asarray(raw, dtype=np.float64).reshape(-1, 2)
+    stored = np.asarray(raw)  # float32 UVs stay float32: every use converts them exactly
+    values = stored.astype(np.float64 if stored.dtype == np.float64 else np.float32,
+                           copy=False).reshape(-1, 2)
     indices = primvar.GetIndices(time) if primvar.IsIndexed() else None
     if indices is not None and len(indices):
         idx = np.asarray(indices, dtype=np.int64)
@@ -143,8 +146,11 @@ def indexed_triangle_uvs(uv: UVPrimvar, corners: np.ndarray | None, triangles: n
         raise UnreadablePrimError(f"primvar '{uv.name}' has {len(uv.values)} values ({uv.interpolation}) "
                          f"but the mesh has {expected} {what}")
     lookup = np.asarray(corners if face_varying else triangles).reshape(-1, 3)
-    # One 16-byte (u, v) pair per element: a single take, far faster than row indexing.
-    pairs = np.ascontiguousarray(uv.values, dtype=np.float64).view(np.complex128).reshape(-1)
+    # One (u, v) pair per element: a single take, far faster than row indexing. float32 UVs
+    # stay float32 (half the memory; they convert exactly when a chunk is gathered).
+    dtype, pair = (np.float32, np.complex64) if uv.values.dtype == np.float32 else \
+        (np.float64, np.complex128)
+    pairs = np.ascontiguousarray(uv.values, dtype=dtype).view(pair).reshape(-1)
     return IndexedUVs(pairs, lookup)
 
 
@@ -174,19 +180,21 @@ class TextureResult:
 def texel_points(uv_triangles: np.ndarray | IndexedUVs, world_points: np.ndarray, triangles: np.ndarray,
                  size: int):
     """(raster, world positions (t, 3) of the covered texel centres in row-major order)."""
-    raster = rasterise(uv_triangles, size)
+    raster = rasterise(uv_triangles, size, barycentric=False)
     covered = np.flatnonzero(raster.triangle.reshape(-1) >= 0)
-    return raster, _TexelPositions(raster, world_points, triangles)(covered)
+    return raster, _TexelPositions(uv_triangles, raster, world_points, triangles)(covered)
 
 
 class _TexelPositions:
-    """World positions of texel centres, interpolated from their triangle's corners with the
-    raster's barycentrics; called a chunk of texels at a time, so that no (t, 3) array of all
-    of them (nor of their barycentrics) exists beside the raster."""
+    """World positions of texel centres, interpolated from their triangle's corners; called a
+    chunk of texels at a time, with the barycentrics remade for the chunk
+    (`rasterise.barycentrics`), so that no per-texel array beside the raster's triangle
+    index (positions, barycentrics: 48 bytes a texel) exists whole."""
 
-    def __init__(self, raster, world_points: np.ndarray, triangles: np.ndarray):
+    def __init__(self, uv_triangles: np.ndarray | IndexedUVs, raster: Raster,
+                 world_points: np.ndarray, triangles: np.ndarray):
+        self.uv, self.size = uv_triangles, raster.size
         self.owner = raster.triangle.reshape(-1)
-        self.barycentric = raster.barycentric.reshape(-1, 3)
         self.triangles = np.asarray(triangles).reshape(-1, 3)
         world = np.asarray(world_points)
         # 1-D gathers from contiguous columns: views when the points are (3, n) columns, the
@@ -196,7 +204,7 @@ class _TexelPositions:
     def __call__(self, texels: np.ndarray) -> np.ndarray:
         """(len(texels), 3) positions of the flat texel indices ``texels`` (all covered)."""
         tri = self.owner[texels]
-        weights = self.barycentric[texels]
+        weights = barycentrics(self.uv, self.size, tri, texels)
         out = np.empty((3, len(texels)))
         for k in range(3):
             # intp: numpy converts int32 (USD's) indices on every take, slower than the gather.
@@ -212,17 +220,18 @@ class _TexelPositions:
         return out.T
 
 
-def weigh_texels(raster: Raster, world_points: np.ndarray, triangles: np.ndarray,
-                 volumes: Sequence[ProbeVolume], weigh: Weigher) -> np.ndarray:
+def weigh_texels(uv_triangles: np.ndarray | IndexedUVs, raster: Raster, world_points: np.ndarray,
+                 triangles: np.ndarray, volumes: Sequence[ProbeVolume],
+                 weigh: Weigher) -> np.ndarray:
     """(N, N, k + 1) float32 weights and sky of the covered texels of ``raster`` (numpy only),
     zero elsewhere.
 
-    ``raster`` covers the texture with the UVs of the fan triangles ``triangles`` (m, 3)
-    over ``world_points`` (n, 3); ``volumes`` are the k probes selected for the prim, in slot
-    order; ``weigh`` the rule's weigher.
+    ``raster`` covers the texture with ``uv_triangles`` (m, 3, 2), the UVs of the fan
+    triangles ``triangles`` (m, 3) over ``world_points`` (n, 3); ``volumes`` are the k probes
+    selected for the prim, in slot order; ``weigh`` the rule's weigher.
     """
     texels = np.flatnonzero(raster.triangle.reshape(-1) >= 0)
-    positions = _TexelPositions(raster, world_points, triangles)
+    positions = _TexelPositions(uv_triangles, raster, world_points, triangles)
     k = len(volumes)
     values = np.zeros((raster.size, raster.size, k + 1), dtype=np.float32)
     flat = values.reshape(-1, k + 1)
@@ -259,21 +268,22 @@ def bake_texture(prim: Usd.Prim, time: Usd.TimeCode, world_points: np.ndarray,
     elif corners is None:
         corners = read_corners(prim, time, len(world_points))
     name = uv.name
-    # Each step's inputs are dropped once used (the UVs, then the raster's 32 bytes a texel):
-    # a million-texel mesh holds one of them at a time beside its points.
-    raster = rasterise(indexed_triangle_uvs(uv, corners, triangles, len(world_points)), size)
-    del uv, corners
-    values = weigh_texels(raster, world_points, triangles, volumes, rule.weigh)
+    uv_triangles = indexed_triangle_uvs(uv, corners, triangles, len(world_points))
+    del uv, corners  # the UVs live on in ``uv_triangles`` alone (as stored: float32 mostly)
+    # The raster keeps only each texel's triangle; the weighing remakes the barycentrics a
+    # chunk at a time, and the raster goes before the padding: a million-texel mesh holds
+    # 8 bytes a texel of it, not 32.
+    raster = rasterise(uv_triangles, size, barycentric=False)
+    values = weigh_texels(uv_triangles, raster, world_points, triangles, volumes, rule.weigh)
     k = len(volumes)
     covered = raster.covered
     result = TextureResult(name, size, values, channel_names(k), raster.texels, 0,
                            raster.overlapping, raster.outside, raster.degenerate)
-    del raster
+    del raster, uv_triangles
     if result.texels == 0:
         raise UnreadablePrimError(
             f"no texel centre of the {size}×{size} texture falls inside a UV triangle of "
             f"'{name}' ({len(triangles)} triangles: {result.outside} with UVs outside "
             f"[0, 1], {result.degenerate} of zero UV area); a larger --texture-size may help")
-    channels, reached = pad(values, covered, padding, [0.0] * k + [1.0])
-    return dataclasses.replace(result, channels=channels,
-                               padded=int(np.count_nonzero(reached)) - result.texels)
+    reached = fill_in_place(values, covered, padding, [0.0] * k + [1.0])  # ``values`` is the result's
+    return dataclasses.replace(result, padded=int(np.count_nonzero(reached)) - result.texels)

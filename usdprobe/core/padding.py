@@ -65,11 +65,20 @@ def pad(values: np.ndarray, covered: np.ndarray, texels: int,
     reads as "environment only", never as more light. Returns (padded values, (N, M) bool
     of the texels that hold a value: covered or padded).
     """
-    values = np.asarray(values)
+    out = np.array(values, order="C")
+    return out, fill_in_place(out, covered, texels, background)
+
+
+def fill_in_place(values: np.ndarray, covered: np.ndarray, texels: int, background) -> np.ndarray:
+    """`pad` into ``values`` itself (C-contiguous (N, M, C)): only the uncovered texels are
+    written, from covered ones, so no second texture exists. Returns the (N, M) bool of the
+    texels that hold a value."""
+    if not values.flags.c_contiguous:
+        raise ValueError("fill_in_place needs a C-contiguous (N, M, C) array")
     h, w, c = values.shape
-    source = nearest_covered(covered, texels)
-    has = source >= 0
-    out = np.empty_like(values)
-    out[...] = np.asarray(background, dtype=values.dtype).reshape(c)
-    out[has] = values.reshape(h * w, c)[source[has]]
-    return out, has
+    source = nearest_covered(covered, texels).reshape(-1)
+    flat = values.reshape(h * w, c)  # a view: C-contiguous
+    padded = np.flatnonzero((source >= 0) & ~np.asarray(covered, dtype=bool).reshape(-1))
+    flat[padded] = flat[source[padded]]  # sources are covered texels: none is overwritten
+    flat[source < 0] = np.asarray(background, dtype=values.dtype).reshape(c)
+    return (source >= 0).reshape(h, w)

@@ -60,14 +60,15 @@ class Raster:
 
     ``triangle`` (N, N) int64 holds the index of the covering triangle in the input, −1 for
     texels no triangle covers; ``barycentric`` (N, N, 3) float64 the weights of the
-    triangle's three corners at the texel centre (zeros where uncovered); ``overlapping``
+    triangle's three corners at the texel centre (zeros where uncovered), or None when not
+    kept (`barycentrics` gives the same values for any texels later); ``overlapping``
     the number of texels covered by more than one triangle; ``outside`` and ``degenerate``
     the numbers of triangles ignored for UVs outside [0, 1] and for zero UV area.
     """
 
     size: int
     triangle: np.ndarray
-    barycentric: np.ndarray
+    barycentric: np.ndarray | None
     overlapping: int
     outside: int
     degenerate: int
@@ -163,30 +164,32 @@ class IndexedUVs:
     chunk at a time: the whole (m, 3, 2) float64 array (48 bytes a triangle, 100 MB for
     2 M triangles) never exists. Indexing gives the same rows the full array would."""
 
-    pairs: np.ndarray  # (v,) complex128: one (u, v) pair per value
+    pairs: np.ndarray  # (v,) complex128 or complex64: one (u, v) pair per value
     lookup: np.ndarray  # (m, 3) indices into pairs
 
     def __len__(self) -> int:
         return len(self.lookup)
 
     def __getitem__(self, key) -> np.ndarray:
-        return self.pairs.take(self.lookup[key]).view(np.float64).reshape(-1, 3, 2)
+        # float32 pairs (UVs as stored) convert exactly, a chunk at a time.
+        rows = self.pairs.take(self.lookup[key])
+        return rows.view(rows.real.dtype).reshape(-1, 3, 2).astype(np.float64, copy=False)
 
 
-def rasterise(uv_triangles: np.ndarray | IndexedUVs, size: int) -> Raster:
+def rasterise(uv_triangles: np.ndarray | IndexedUVs, size: int, barycentric: bool = True) -> Raster:
     """Cover the texel centres of an N × N texture (N = ``size``) with UV triangles (m, 3, 2).
 
     Works on chunks of triangles with numpy (small triangles: one candidate centre per
     pass; large ones: chunks of (triangle, row) spans); see the module docstring for the
-    texel convention, the fill rule and the degenerate cases.
+    texel convention, the fill rule and the degenerate cases. ``barycentric=False`` keeps
+    only the covering triangles (24 bytes a texel less; see `barycentrics`).
     """
     if size < 1:
         raise ValueError(f"texture size {size} must be at least 1")
-    uv = uv_triangles if isinstance(uv_triangles, IndexedUVs) else \
-        np.asarray(uv_triangles, dtype=np.float64).reshape(-1, 3, 2)
+    uv = _as_uvs(uv_triangles)
     n = size
     owner = np.full(n * n, -1, dtype=np.int64)
-    bary = np.zeros((n * n, 3), dtype=np.float64)
+    bary = np.zeros((n * n, 3), dtype=np.float64) if barycentric else None
     multi = np.zeros(n * n, dtype=bool)
     outside = degenerate = 0
     big = []
@@ -204,8 +207,31 @@ def rasterise(uv_triangles: np.ndarray | IndexedUVs, size: int) -> Raster:
     big_triangles = np.concatenate(big) if big else np.zeros(0, dtype=np.int64)
     if len(big_triangles):
         _cover_big(n, uv, big_triangles, owner, bary, multi)
-    return Raster(size, owner.reshape(n, n), bary.reshape(n, n, 3),
+    return Raster(size, owner.reshape(n, n), None if bary is None else bary.reshape(n, n, 3),
                   int(np.count_nonzero(multi)), outside, degenerate)
+
+
+def _as_uvs(uv_triangles: np.ndarray | IndexedUVs) -> np.ndarray | IndexedUVs:
+    return uv_triangles if isinstance(uv_triangles, IndexedUVs) else \
+        np.asarray(uv_triangles, dtype=np.float64).reshape(-1, 3, 2)
+
+
+def barycentrics(uv_triangles: np.ndarray | IndexedUVs, size: int, triangle: np.ndarray,
+                 texels: np.ndarray) -> np.ndarray:
+    """(t, 3) barycentrics of the centres of ``texels`` (flat indices row · N + col) in the
+    triangles ``triangle`` (t,) that cover them: bit for bit what `rasterise` records there,
+    since both paths evaluate the edge functions with these operations. Lets a caller keep
+    only ``Raster.triangle`` and interpolate a chunk of texels at a time."""
+    t, _, _, _ = _edge_terms(_as_uvs(uv_triangles)[triangle], size)
+    row, col = np.divmod(texels, size)
+    x2 = (col + 0.5) / size * 2.0
+    y2 = (1.0 - (row + 0.5) / size) * 2.0
+    f = np.empty((3, len(texels)))
+    for k in range(3):  # σ · (du·(y2 − sv) − dv·(x2 − su)), as `_inside` and `_cover_spans`
+        np.subtract(t[_DU + k] * (y2 - t[_SV + k]), t[_DV + k] * (x2 - t[_SU + k]), out=f[k])
+        f[k] *= t[_SIGMA]
+    total = f[0] + f[1] + f[2]
+    return np.stack([f[0] / total, f[1] / total, f[2] / total], axis=1)
 
 
 def _cover_small(n, first, t, on_edge, small, owner, bary, multi):
@@ -328,5 +354,6 @@ def _record(texel, source, f, owner, bary, multi):
         win = owner[texel] == source
         multi[texel[(before >= 0) | ~win]] = True
         texel, f = texel[win], f[:, win]
-    total = f[0] + f[1] + f[2]
-    bary[texel] = np.stack([f[0] / total, f[1] / total, f[2] / total], axis=1)
+    if bary is not None:
+        total = f[0] + f[1] + f[2]
+        bary[texel] = np.stack([f[0] / total, f[1] / total, f[2] / total], axis=1)

@@ -196,6 +196,10 @@ def _channel_sums(values: np.ndarray) -> np.ndarray:
     return total
 
 
+# Rows of a texture rounded per `to_half` pass: its float64 sums stay small (1 MB on 1024²).
+_HALF_ROWS = 128
+
+
 def to_half(channels: np.ndarray) -> np.ndarray:
     """Weights (…, C) as float16, rounded to nearest, keeping Σ of the channels ≤ 1.
 
@@ -206,6 +210,11 @@ def to_half(channels: np.ndarray) -> np.ndarray:
     of the float, and at most C channels per texel change.
     """
     values = np.asarray(channels, dtype=np.float32)
+    if values.ndim > 1 and len(values) > _HALF_ROWS:  # per texel: row blocks give the same values
+        half = np.empty(values.shape, dtype=np.float16)
+        for first in range(0, len(values), _HALF_ROWS):
+            half[first:first + _HALF_ROWS] = to_half(values[first:first + _HALF_ROWS])
+        return half
     half = values.astype(np.float16)
     # Sums that were ≤ 1 before the float32 rounding of the weights (≈ 1e-7 over at most).
     intended = _channel_sums(values) <= 1.0 + 1e-6
