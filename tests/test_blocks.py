@@ -10,15 +10,24 @@ a = 0.25, T = 0.5, w = (0.25, 0.25), sky 0.5.
 
 from __future__ import annotations
 
-import numpy as np
-from boxes import box
+from pathlib import Path
 
+import numpy as np
+import pytest
+from boxes import box
+from pxr import Usd
+
+from usdprobe.bake import run
 from usdprobe.core import surface as surface_module
 from usdprobe.core import urp
+from usdprobe.core.rules import RULES, get_rule
+from usdprobe.core.surface import Surface
 from usdprobe.core.urp import BLOCK_POINTS, urp_weights
 from usdprobe.sink.binding import collapse
+from usdprobe.source.probes import read_probes
 
 N = 2 * BLOCK_POINTS + 7  # two whole blocks and a short one
+SAMPLES = Path(__file__).resolve().parents[1] / "samples"
 
 
 def _points() -> np.ndarray:
@@ -123,3 +132,26 @@ def test_fan_columns_equal_the_triangle_gather():
     assert mixed.fan_columns(world) is None and holed.fan_columns(world) is None
     with_hole = Surface("/H", world, make_triangles=holed.triangles, make_columns=holed.fan_columns)
     assert with_hole.corner_columns.shape == (3, 3, 2 * (len(counts) - 1))
+
+
+@pytest.mark.parametrize("rule_name", sorted(RULES))
+def test_per_point_weights_by_blocks_equal_one_pass_for_every_rule(rule_name):
+    # A mesh bigger than a block is weighed a block at a time straight into float32
+    # (`run._weigh_points`): every rule weighs each point on its own, so that is exactly
+    # one pass's float64 weights cast to float32. The engine sample's probes carry every
+    # rule's properties (§9), and the points fill their bounds.
+    stage = Usd.Stage.Open(str(SAMPLES / "engines.usda"))
+    rule = get_rule(rule_name)
+    rotation = "ignore" if rule_name.startswith("urp") else "honor"
+    probes, _ = read_probes(stage, Usd.TimeCode.Default(), rotation)
+    lo = np.min([v.world_lo for v in probes.volumes], axis=0)
+    hi = np.max([v.world_hi for v in probes.volumes], axis=0)
+    points = np.random.default_rng(9).uniform(lo - 0.5, hi + 0.5, (BLOCK_POINTS + 4321, 3))
+    surface = Surface("/M", points)
+    chosen, weights, sky = run._weigh_points(surface, rule, probes, None)
+    whole_chosen, whole_w, whole_sky = run._weigh(surface, rule, probes, None)
+    assert chosen == whole_chosen and len(chosen) >= 1
+    assert weights.dtype == sky.dtype == np.float32
+    assert np.array_equal(weights, whole_w.astype(np.float32))
+    assert np.array_equal(sky, whole_sky.astype(np.float32))
+    assert (sky < 1).any()  # the points are weighed, not all sky

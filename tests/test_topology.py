@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from usdprobe.core.area import area_inside_box, triangle_areas
-from usdprobe.core.topology import TopologyError, fan_triangulate
+from usdprobe.core.topology import TopologyError, UniformFans, fan_triangulate
 from usdprobe.core.volumes import probe_volume
 
 
@@ -108,3 +108,22 @@ def test_topology_error_is_an_unreadable_prim_error():
 
     assert issubclass(TopologyError, UnreadablePrimError)
     assert issubclass(UnreadablePrimError, UsdProbeError)
+
+
+@pytest.mark.parametrize("corners", [3, 4, 5, 8])
+def test_uniform_fans_give_the_rows_of_fan_triangulate_on_demand(corners):
+    # Texture mode indexes triangles a chunk at a time: slices and index arrays of the lazy
+    # rows equal those of the whole array, as corner and as point indices.
+    rng = np.random.default_rng(corners)
+    faces = 37
+    counts = np.full(faces, corners)
+    indices = rng.integers(0, 50, faces * corners).astype(np.int32)
+    whole = fan_triangulate(counts, indices, 50)
+    lazy, points = UniformFans(faces, corners), UniformFans(faces, corners, indices)
+    assert len(lazy) == len(whole) == faces * (corners - 2)
+    pick = rng.integers(0, len(whole), 200)
+    for key in (slice(None), slice(5, 61), slice(len(whole) - 3, len(whole) + 9), pick):
+        np.testing.assert_array_equal(lazy[key], whole[key])
+        assert lazy[key].dtype == whole.dtype
+        np.testing.assert_array_equal(points[key], indices[whole[key]])
+        assert points[key].dtype == indices.dtype

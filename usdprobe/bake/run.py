@@ -20,7 +20,7 @@ from pxr import Sdf, Usd
 from ..core.area import area_weighted_mean
 from ..core.rules import ENGINE_RULES, Rule, get_rule
 from ..core.selection import ProbeSet
-from ..core.surface import Surface
+from ..core.surface import BLOCK_POINTS, Surface
 from ..errors import UnreadablePrimError, UsageError
 from ..sink.binding import BindingValues, collapse, write_binding
 from ..source.instances import PrototypeCache, prototype_problems, shadowed_instances
@@ -135,8 +135,12 @@ class _Bake:
         except Exception as exc:
             exc.add_note(f"while baking {item.path} ({item.kind})")
             raise
+        del geometries  # the mesh's arrays go before its texture files are written
         times = [self.layer_time(f.code.GetValue()) for f in self.frames] if timed else [None]
         texture = per_frame[0][3]
+        if texture is not None and not isinstance(texture, dict):  # a TextureResult
+            assert self.textures is not None
+            texture = self.textures.write(item.path, texture)
         binding = merge_frames(item.path, self.rule.name, times, [w[:3] for w in per_frame],
                                textures=tuple(texture.get("assets", ())) if texture else (),
                                layout=self.options.primvars)
@@ -317,9 +321,7 @@ def _bind(geometry: ItemGeometry, rule: Rule, frame: Frame, max_probes: int | No
     if item.kind.per_point:
         surface = geometry.surfaces[0]
         assert surface is not None
-        chosen, weights, sky = _weigh(surface, rule, probes, max_probes)
-        # float32 at once (what the layer stores): half the memory while the texels bake.
-        weights, sky = weights.astype(np.float32), sky.astype(np.float32)
+        chosen, weights, sky = _weigh_points(surface, rule, probes, max_probes)
         texture = None
         if textures is not None and chosen:
             texture = textures.bake(item.prim, frame, surface, geometry.arrays,
@@ -348,20 +350,25 @@ class _Textures:
                              "into a layer saved on disk, or give texture_layer")
         self.layer = layer
 
-    def bake(self, prim, frame: Frame, surface: Surface, arrays, volumes, rule: Rule) -> dict:
-        from ..sink.texture_file import pack_channels, write_weights_textures
-        from .texture import bake_texture  # OpenImageIO loads only for texture bakes
+    def bake(self, prim, frame: Frame, surface: Surface, arrays, volumes, rule: Rule):
+        """The prim's `TextureResult` (written by `write`), or ``{"perPoint": reason}``."""
+        from .texture import bake_texture
 
         o = self.options
         try:
-            result = bake_texture(prim, frame.code, surface.points, arrays.corners,
-                                  surface.triangles, volumes, rule, o.texture_size, o.padding, o.uv,
-                                  len(arrays.indices))
+            # The triangles as rows made a chunk at a time (uniform faces): not held whole.
+            return bake_texture(prim, frame.code, surface.points, arrays.corner_fans,
+                                arrays.fans(), volumes, rule, o.texture_size, o.padding, o.uv,
+                                len(arrays.indices))
         except UnreadablePrimError as exc:  # SPEC §5 v2: no usable UV set: per-point instead
             return {"perPoint": str(exc)}
-        path = str(prim.GetPath())
+
+    def write(self, path: str, result) -> dict:
+        """Write a `TextureResult`'s files; the report's texture entry."""
+        from ..sink.texture_file import pack_channels, write_weights_textures  # OpenImageIO
+
         assets = write_weights_textures(self.layer, path, result.channels, result.names,
-                                        o.texture_folder)
+                                        self.options.texture_folder)
         return {"asset": assets[0], "assets": assets,
                 "channels": [list(held) for _, held in pack_channels(result.names)], **result.report}
 
@@ -369,6 +376,24 @@ class _Textures:
 def _weigh(surface: Surface, rule: Rule, probes: ProbeSet, max_probes: int | None):
     chosen = rule.select(surface, probes, max_probes)
     weights, sky = rule.weigh(surface.points, [probes.volumes[i] for i in chosen])
+    return chosen, weights, sky
+
+
+def _weigh_points(surface: Surface, rule: Rule, probes: ProbeSet, max_probes: int | None):
+    """`_weigh`, with the weights as float32 (what the layer stores), weighed in blocks of
+    points into them: a big mesh never holds its float64 weights whole (every rule weighs
+    each point on its own, so blocks give the same numbers)."""
+    points = surface.points
+    if len(points) <= BLOCK_POINTS:
+        chosen, weights, sky = _weigh(surface, rule, probes, max_probes)
+        return chosen, weights.astype(np.float32), sky.astype(np.float32)
+    chosen = rule.select(surface, probes, max_probes)
+    volumes = [probes.volumes[i] for i in chosen]
+    weights = np.empty((len(points), len(volumes)), dtype=np.float32)
+    sky = np.empty(len(points), dtype=np.float32)
+    for start in range(0, len(points), BLOCK_POINTS):
+        block = slice(start, start + BLOCK_POINTS)
+        weights[block], sky[block] = rule.weigh(points[block], volumes)
     return chosen, weights, sky
 
 

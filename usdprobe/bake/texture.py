@@ -12,8 +12,8 @@ result.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
 import dataclasses
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,15 +22,15 @@ from pxr import Sdf, Usd, UsdGeom
 from ..core.padding import fill_in_place
 from ..core.rasterise import IndexedUVs, Raster, barycentrics, rasterise
 from ..core.rules import Rule, Weigher
-from ..core.topology import fan_triangulate
+from ..core.topology import UniformFans, fan_triangulate
 from ..core.volumes import ProbeVolume
 from ..errors import UnreadablePrimError, UsageError
 
 DEFAULT_UV = "st"
 DEFAULT_PADDING = 4  # SPEC §5: --padding default
 
-# Texels positioned and weighed per rule call: bounds the per-texel temporaries (positions,
-# barycentrics, the rule's expressions) to a few MB.
+# Texels (whole rows of them) positioned and weighed per rule call: bounds the per-texel
+# temporaries (positions, barycentrics, the rule's expressions) to a few MB.
 _WEIGH_CHUNK = 1 << 14
 
 _UV_TYPES = {Sdf.ValueTypeNames.TexCoord2fArray, Sdf.ValueTypeNames.TexCoord2dArray,
@@ -130,7 +130,8 @@ def triangle_uvs(uv: UVPrimvar, corners: np.ndarray | None, triangles: np.ndarra
     return indexed_triangle_uvs(uv, corners, triangles, point_count)[:]
 
 
-def indexed_triangle_uvs(uv: UVPrimvar, corners: np.ndarray | None, triangles: np.ndarray,
+def indexed_triangle_uvs(uv: UVPrimvar, corners: np.ndarray | UniformFans | None,
+                         triangles: np.ndarray | UniformFans,
                          point_count: int) -> IndexedUVs:
     """The UVs of each fan triangle's corners, as values and indices (the rasteriser gathers
     them a chunk at a time).
@@ -145,7 +146,9 @@ def indexed_triangle_uvs(uv: UVPrimvar, corners: np.ndarray | None, triangles: n
         what = "face-vertices" if face_varying else "points"
         raise UnreadablePrimError(f"primvar '{uv.name}' has {len(uv.values)} values ({uv.interpolation}) "
                          f"but the mesh has {expected} {what}")
-    lookup = np.asarray(corners if face_varying else triangles).reshape(-1, 3)
+    lookup = corners if face_varying else triangles
+    if not isinstance(lookup, UniformFans):
+        lookup = np.asarray(lookup).reshape(-1, 3)
     # One (u, v) pair per element: a single take, far faster than row indexing. float32 UVs
     # stay float32 (half the memory; they convert exactly when a chunk is gathered).
     dtype, pair = (np.float32, np.complex64) if uv.values.dtype == np.float32 else \
@@ -192,10 +195,11 @@ class _TexelPositions:
     index (positions, barycentrics: 48 bytes a texel) exists whole."""
 
     def __init__(self, uv_triangles: np.ndarray | IndexedUVs, raster: Raster,
-                 world_points: np.ndarray, triangles: np.ndarray):
+                 world_points: np.ndarray, triangles: np.ndarray | UniformFans):
         self.uv, self.size = uv_triangles, raster.size
         self.owner = raster.triangle.reshape(-1)
-        self.triangles = np.asarray(triangles).reshape(-1, 3)
+        self.triangles = triangles if isinstance(triangles, UniformFans) else \
+            np.asarray(triangles).reshape(-1, 3)
         world = np.asarray(world_points)
         # 1-D gathers from contiguous columns: views when the points are (3, n) columns, the
         # layout the rules compute in, kept as stored (float32 points convert per chunk).
@@ -205,10 +209,11 @@ class _TexelPositions:
         """(len(texels), 3) positions of the flat texel indices ``texels`` (all covered)."""
         tri = self.owner[texels]
         weights = barycentrics(self.uv, self.size, tri, texels)
+        rows = self.triangles[tri]
         out = np.empty((3, len(texels)))
         for k in range(3):
             # intp: numpy converts int32 (USD's) indices on every take, slower than the gather.
-            corner = self.triangles[:, k].take(tri).astype(np.intp, copy=False)
+            corner = np.ascontiguousarray(rows[:, k], dtype=np.intp)
             wk = np.ascontiguousarray(weights[:, k])
             for j in range(3):
                 term = self.columns[j].take(corner).astype(np.float64, copy=False)
@@ -221,7 +226,7 @@ class _TexelPositions:
 
 
 def weigh_texels(uv_triangles: np.ndarray | IndexedUVs, raster: Raster, world_points: np.ndarray,
-                 triangles: np.ndarray, volumes: Sequence[ProbeVolume],
+                 triangles: np.ndarray | UniformFans, volumes: Sequence[ProbeVolume],
                  weigh: Weigher) -> np.ndarray:
     """(N, N, k + 1) float32 weights and sky of the covered texels of ``raster`` (numpy only),
     zero elsewhere.
@@ -230,29 +235,33 @@ def weigh_texels(uv_triangles: np.ndarray | IndexedUVs, raster: Raster, world_po
     triangles ``triangles`` (m, 3) over ``world_points`` (n, 3); ``volumes`` are the k probes
     selected for the prim, in slot order; ``weigh`` the rule's weigher.
     """
-    texels = np.flatnonzero(raster.triangle.reshape(-1) >= 0)
     positions = _TexelPositions(uv_triangles, raster, world_points, triangles)
-    k = len(volumes)
-    values = np.zeros((raster.size, raster.size, k + 1), dtype=np.float32)
+    k, n = len(volumes), raster.size
+    values = np.zeros((n, n, k + 1), dtype=np.float32)
     flat = values.reshape(-1, k + 1)
-    # Chunk by chunk from positions to weights to the texture: per-texel temporaries stay small.
-    for first in range(0, len(texels), _WEIGH_CHUNK):
-        chunk = texels[first:first + _WEIGH_CHUNK]
-        w, sky = weigh(positions(chunk), volumes)
-        flat[chunk, :k] = w
-        flat[chunk, k] = sky
+    # Rows at a time from positions to weights to the texture: per-texel temporaries (the
+    # covered texels' indices too) stay small.
+    rows = max(1, _WEIGH_CHUNK // n)
+    for row in range(0, n, rows):
+        chunk = np.flatnonzero(raster.triangle[row:row + rows].reshape(-1) >= 0) + row * n
+        if len(chunk):
+            w, sky = weigh(positions(chunk), volumes)
+            flat[chunk, :k] = w
+            flat[chunk, k] = sky
     return values
 
 
 def bake_texture(prim: Usd.Prim, time: Usd.TimeCode, world_points: np.ndarray,
-                 corners: np.ndarray | Callable[[], np.ndarray] | None, triangles: np.ndarray,
+                 corners: np.ndarray | UniformFans | Callable[[], np.ndarray | UniformFans] | None,
+                 triangles: np.ndarray | UniformFans,
                  volumes: Sequence[ProbeVolume], rule: Rule, size: int,
                  padding: int = DEFAULT_PADDING, uv_name: str = DEFAULT_UV,
                  corner_count: int | None = None) -> TextureResult:
     """The weights texture of one mesh: its UV set ``uv_name`` read, rasterised and weighed.
 
     ``world_points`` (n, 3) and ``triangles`` (m, 3) are the mesh's world points and fan
-    triangles (as :func:`usdprobe.source.meshes.read_surface` gives them); ``corners`` the same
+    triangles (as :func:`usdprobe.source.meshes.read_surface` gives them, or as rows made on
+    demand, `MeshArrays.fans`); ``corners`` the same
     triangles as face-vertex indices, or a function that makes them (``None``: read with
     `read_corners`), used only when the UVs are faceVarying, the only case that needs them; ``volumes``
     the probes ``rule.select`` chose for the prim, in slot order; ``corner_count`` its

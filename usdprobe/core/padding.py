@@ -19,16 +19,18 @@ _NEIGHBOURS = ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1,
 
 
 def nearest_covered(covered: np.ndarray, texels: int) -> np.ndarray:
-    """(N, M) int64: per texel the flat index (row · M + col) of the covered texel whose value
-    it takes — itself when covered — or −1 beyond ``texels`` rings of padding."""
+    """(N, M) int32 (int64 past 2³¹ texels): per texel the flat index (row · M + col) of the
+    covered texel whose value it takes — itself when covered — or −1 beyond ``texels`` rings
+    of padding."""
     covered = np.asarray(covered, dtype=bool)
     if texels < 0:
         raise ValueError(f"padding {texels} must be ≥ 0 texels")
     h, w = covered.shape
     stride = w + 2
     # A one-texel border of −1 ("never filled") lets neighbours be plain flat offsets.
-    source = np.full((h + 2, stride), -1, dtype=np.int64)
-    source[1:-1, 1:-1] = np.where(covered, np.arange(h * w).reshape(h, w), -1)
+    index = np.int32 if h * w < 2 ** 31 else np.int64  # half the memory of int64 indices
+    source: np.ndarray = np.full((h + 2, stride), -1, dtype=index)
+    source[1:-1, 1:-1] = np.where(covered, np.arange(h * w, dtype=index).reshape(h, w), -1)
     flat = source.reshape(-1)
     interior = np.zeros((h + 2, stride), dtype=bool)
     interior[1:-1, 1:-1] = True
@@ -43,7 +45,7 @@ def nearest_covered(covered: np.ndarray, texels: int) -> np.ndarray:
         if not len(ring):
             break
         ring_row, ring_col = ring // stride - 1, ring % stride - 1
-        best = np.full(len(ring), -1, dtype=np.int64)
+        best = np.full(len(ring), -1, dtype=index)
         best_d = np.full(len(ring), np.inf)
         for offset in offsets:  # all gathers read the previous ring's state
             s = flat[ring + offset]

@@ -36,6 +36,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .topology import UniformFans
+
 # Triangles classified (and, when their bounds hold few centres, tested) per numpy pass:
 # small enough that a pass's temporaries stay in cache, large enough that the per-pass
 # Python overhead is negligible.
@@ -165,7 +167,7 @@ class IndexedUVs:
     2 M triangles) never exists. Indexing gives the same rows the full array would."""
 
     pairs: np.ndarray  # (v,) complex128 or complex64: one (u, v) pair per value
-    lookup: np.ndarray  # (m, 3) indices into pairs
+    lookup: np.ndarray | UniformFans  # (m, 3) indices into pairs (or rows made on demand)
 
     def __len__(self) -> int:
         return len(self.lookup)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..errors import UnreadablePrimError
@@ -60,6 +62,35 @@ def _uniform_fans(faces: int, c: int) -> np.ndarray:
         np.add(np.repeat(starts, len(fan)), tiled[:count * len(fan)],
                out=out[first * len(fan):(first + count) * len(fan)])
     return out.reshape(-1, 3)
+
+
+@dataclass(frozen=True, slots=True)
+class UniformFans:
+    """The fan triangles (m, 3) of ``face_count`` faces of ``corners`` corners each (no holes),
+    made on demand a chunk at a time: ``fans[key]`` (a slice or an index array) gives the
+    rows [key] of `fan_triangulate` (corner indices), or of those gathered through
+    ``faces`` (faceVertexIndices: point indices) when given. Texture mode indexes triangles
+    a chunk at a time, so the whole (m, 3) array (24 MB for 2 M triangles) need not exist."""
+
+    face_count: int
+    corners: int
+    faces: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return self.face_count * (self.corners - 2)
+
+    def __getitem__(self, key) -> np.ndarray:
+        if isinstance(key, slice):
+            span = range(len(self))[key]
+            triangle = np.arange(span.start, span.stop, span.step, dtype=np.int64)
+        else:
+            triangle = np.asarray(key, dtype=np.int64).reshape(-1)
+        face, i = np.divmod(triangle, self.corners - 2)
+        rows = np.empty((len(triangle), 3), dtype=np.int64)
+        np.multiply(face, self.corners, out=rows[:, 0])  # face f's first corner, f · c
+        np.add(rows[:, 0], i + 1, out=rows[:, 1])  # its fan i: (f·c, f·c + i + 1, f·c + i + 2)
+        np.add(rows[:, 1], 1, out=rows[:, 2])
+        return rows if self.faces is None else self.faces[rows]
 
 
 def check_topology(face_vertex_counts, face_vertex_indices, point_count: int) -> None:

@@ -8,7 +8,7 @@ import numpy as np
 from pxr import Gf, Usd, UsdGeom
 
 from ..core.surface import Surface, transform_points
-from ..core.topology import check_topology, fan_triangulate
+from ..core.topology import UniformFans, check_topology, fan_triangulate
 from ..errors import UnreadablePrimError
 from .skinning import SkinTarget
 
@@ -46,6 +46,16 @@ class MeshArrays:
             return out.reshape(-1, 3)
         corners = self.corners()
         return self.indices[corners] if len(corners) else np.zeros((0, 3), np.int64)
+
+    def fans(self) -> np.ndarray | UniformFans:
+        """`triangles`, as rows made on demand when the faces are uniform (texture mode)."""
+        c = self._uniform_corners()
+        return UniformFans(len(self.counts), c, self.indices) if c else self.triangles()
+
+    def corner_fans(self) -> np.ndarray | UniformFans:
+        """`corners`, as rows made on demand when the faces are uniform (texture mode)."""
+        c = self._uniform_corners()
+        return UniformFans(len(self.counts), c) if c else self.corners()
 
     def _uniform_corners(self) -> int:
         """c when every face has the same c corners, 3 ≤ c ≤ `_UNIFORM_CORNERS_MAX` (all quads,
