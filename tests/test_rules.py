@@ -625,3 +625,22 @@ def test_containment_whole_none_part():
     assert containment(v, np.array([11, 1, 1.0]), np.array([12, 2, 2.0])) == NONE
     assert containment(v, np.array([9, 1, 1.0]), np.array([12, 2, 2.0])) == PART
     assert containment(v, np.array([np.nan, 1, 1]), np.array([2, 2, 2.0])) == PART
+
+
+def test_containments_of_a_mesh_s_candidates_at_once():
+    # One pass over a mesh's tied candidates: aligned boxes as one by one, an oriented box
+    # always PART (its area is clipped in its own frame).
+    from usdprobe.core.area import NONE, PART, WHOLE, containments
+    from usdprobe.core.volumes import probe_volume
+
+    turned = np.eye(4)
+    turned[:2, :2] = [[0.0, 1.0], [-1.0, 0.0]]  # 90° about z, around the origin
+    oriented, _ = probe_volume("/turned", turned, np.array([40.0, 40, 40]), (0, 0, 0), 1, 1.0,
+                               rotation="honor")
+    assert oriented is not None and not oriented.aligned
+    boxes = [box((0, 0, 0), (10, 10, 10)), box((3, 0, 0), (10, 10, 10)),
+             box((5, 5, 5), (6, 6, 6)), box((11, 11, 11), (12, 12, 12)), oriented]
+    lo, hi = np.array([1, 1, 1.0]), np.array([4, 4, 4.0])
+    assert containments(boxes, lo, hi) == [WHOLE, PART, NONE, NONE, PART]
+    assert containments(boxes, np.array([np.nan, 1, 1]), hi) == [PART] * 5
+    assert containments([], lo, hi) == []

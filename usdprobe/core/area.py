@@ -8,6 +8,9 @@ triangles at once. Triangles wholly inside or outside are settled without clippi
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from functools import partial
+
 import numpy as np
 
 from .volumes import ProbeVolume
@@ -131,13 +134,20 @@ def containment(volume: ProbeVolume, lo: np.ndarray, hi: np.ndarray) -> str:
     (``WHOLE``: the area inside is the total area), none of them (``NONE``: 0), or must be
     clipped (``PART``). Oriented boxes are always ``PART``: their exact area is computed in
     the box frame, whose rounding a shortcut would not reproduce."""
-    if not volume.aligned or not (np.isfinite(lo).all() and np.isfinite(hi).all()):
-        return PART
-    if np.all(lo >= volume.lo) and np.all(hi <= volume.hi):
-        return WHOLE
-    if np.any(hi < volume.lo) or np.any(lo > volume.hi):
-        return NONE
-    return PART
+    return containments([volume], lo, hi)[0]
+
+
+def containments(volumes, lo: np.ndarray, hi: np.ndarray) -> list[str]:
+    """`containment` of each of ``volumes`` over the same bounds, in one numpy pass (a mesh's
+    tied candidates: one small numpy call per box was most of a tie-break that clips nothing)."""
+    if not len(volumes) or not (np.isfinite(lo).all() and np.isfinite(hi).all()):
+        return [PART] * len(volumes)
+    box_lo = np.array([v.lo for v in volumes], dtype=np.float64).reshape(-1, 3)
+    box_hi = np.array([v.hi for v in volumes], dtype=np.float64).reshape(-1, 3)
+    whole = ((lo >= box_lo) & (hi <= box_hi)).all(axis=1).tolist()
+    none = ((hi < box_lo) | (lo > box_hi)).any(axis=1).tolist()
+    return [PART if not v.aligned else WHOLE if w else NONE if n else PART
+            for v, w, n in zip(volumes, whole, none, strict=True)]
 
 
 # A box plane is skipped in clipping when the bounds lie inside it by more than this
@@ -188,20 +198,28 @@ class BoxAreas:
         n = len(self.volumes)
         self.lower = [0.0] * n
         self.upper = [0.0] * n
-        # box → (its straddling triangles (k, 3, 3) in its frame, the planes to clip against)
-        self._pieces: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        # box → (its straddling triangles (k, 3, 3) in its frame, or a function that gathers
+        # them (aligned boxes: only for the boxes `exact` is asked for), the planes to clip)
+        self._pieces: dict[int, tuple[np.ndarray | Callable[[], np.ndarray], np.ndarray]] = {}
         if c.size == 0 or not n:
             return
         m = c.shape[2]
         every_plane = np.ones(6, dtype=bool)
         aligned = [b for b, v in enumerate(self.volumes) if v.aligned]
-        if aligned:  # the world is their frame: per-coordinate bounds of every triangle, once
-            # NaN propagates through minimum/maximum: finite bounds mean finite triangles.
-            tmin = [np.minimum(np.minimum(c[a, 0], c[a, 1]), c[a, 2]) for a in range(3)]
-            tmax = [np.maximum(np.maximum(c[a, 0], c[a, 1]), c[a, 2]) for a in range(3)]
-            soup_lo = np.array([tmin[a].min() for a in range(3)])
-            soup_hi = np.array([tmax[a].max() for a in range(3)])
+        if aligned:  # the world is their frame: per-coordinate bounds of the triangles
+            # NaN propagates through min/max: finite bounds mean finite triangles.
+            soup_lo = np.array([c[a].min() for a in range(3)])
+            soup_hi = np.array([c[a].max() for a in range(3)])
             all_finite = bool(np.isfinite(soup_lo).all() and np.isfinite(soup_hi).all())
+            # Per triangle, made for a coordinate only when some box cuts the soup there.
+            made: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+            def bounds(a: int) -> tuple[np.ndarray, np.ndarray]:
+                if a not in made:
+                    made[a] = (np.minimum(np.minimum(c[a, 0], c[a, 1]), c[a, 2]),
+                               np.maximum(np.maximum(c[a, 0], c[a, 1]), c[a, 2]))
+                return made[a]
+
             finite: np.ndarray = np.asarray(np.isfinite(c).all(axis=(0, 1))) if not all_finite \
                 else np.ones(m, bool)
             areas = _column_areas(c)  # per triangle, the same value whatever the batch
@@ -222,14 +240,16 @@ class BoxAreas:
                     inside = np.ones(m, dtype=bool)
                     outside = np.zeros(m, dtype=bool)
                 for a in cut_lo:
-                    inside &= tmin[a] >= lo[a]
-                    outside |= tmax[a] < lo[a]
+                    tmin, tmax = bounds(a)
+                    inside &= tmin >= lo[a]
+                    outside |= tmax < lo[a]
                 for a in cut_hi:
-                    inside &= tmax[a] <= hi[a]
-                    outside |= tmin[a] > hi[a]
+                    tmin, tmax = bounds(a)
+                    inside &= tmax <= hi[a]
+                    outside |= tmin > hi[a]
                 # The same sequence summed as this box alone would sum: identical rounding.
                 self.lower[box] = self.upper[box] = float(areas[inside].sum())
-                straddle = np.flatnonzero(~outside & ~inside)
+                straddle = np.flatnonzero(~(outside | inside))
                 if not len(straddle):
                     continue
                 planes = every_plane
@@ -241,7 +261,7 @@ class BoxAreas:
                     planes[0::2] = soup_hi > hi - near
                     planes[1::2] = soup_lo < lo + near
                 self.upper[box] += float(areas[straddle].sum())
-                self._pieces[box] = (c[:, :, straddle].transpose(2, 1, 0), planes)
+                self._pieces[box] = (partial(_gather, c, straddle), planes)
         for box, volume in enumerate(self.volumes):
             if volume.aligned:
                 continue
@@ -262,13 +282,21 @@ class BoxAreas:
                 self.upper[box] += float(triangle_areas(local[straddle]).sum())
                 self._pieces[box] = (local[straddle], every_plane)
 
+    def _triangles(self, box: int) -> np.ndarray:
+        """The box's straddling triangles (k, 3, 3), gathered on first use."""
+        triangles, planes = self._pieces[box]
+        if callable(triangles):
+            triangles = triangles()
+            self._pieces[box] = (triangles, planes)
+        return triangles
+
     def exact(self, boxes) -> list[float]:
         """The exact areas inside ``boxes`` (indices into the volumes)."""
         boxes = list(boxes)
         pending = [b for b in boxes if b in self._pieces]
         totals = {b: self.lower[b] for b in boxes}
         if pending:  # every box's straddling triangles clipped in one batch
-            rows = [self._pieces[b][0] for b in pending]
+            rows = [self._triangles(b) for b in pending]
 
             def stacked(per_box):
                 return np.concatenate([np.broadcast_to(per_box(b), (len(r), *np.shape(per_box(b))))
@@ -285,6 +313,11 @@ class BoxAreas:
                 totals[box] += float(clipped[start:end][kept[start:end]].sum())
                 start = end
         return [totals[b] for b in boxes]
+
+
+def _gather(columns: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Triangles (k, 3, 3) [triangle, corner, coordinate] from corner columns (3, 3, m)."""
+    return columns[:, :, triangles].transpose(2, 1, 0)
 
 
 def areas_inside_boxes(columns: np.ndarray, volumes) -> list[float]:

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .area import NONE, WHOLE, BoxAreas, containment
+from .area import NONE, WHOLE, BoxAreas, containments
 from .broadphase import ProbeGrid
 from .surface import Surface
 from .volumes import ProbeVolume, overlaps_aabb
@@ -178,7 +178,8 @@ def _by_area(surface: Surface, probes: ProbeSet, tied: list[int], areas: dict[in
     places are wanted: a box whose upper area bound lies below (1 − 1e-6) × the need-th
     largest lower bound cannot reach them (every member of the groups that fill them is
     within 1e-6 of an area at least that large), so it is left out unclipped."""
-    kinds = {i: containment(probes.volumes[i], surface.lo, surface.hi) for i in tied}
+    kinds = dict(zip(tied, containments([probes.volumes[i] for i in tied], surface.lo, surface.hi),
+                     strict=True))
     if all(kind == WHOLE for kind in kinds.values()):  # all hold the same total area
         return _by_path(tied, probes)
     some = [i for i in tied if kinds[i] != NONE]
