@@ -192,7 +192,10 @@ class BoxAreas:
     largest areas clip only the boxes whose bounds could put them there.
     """
 
-    def __init__(self, columns: np.ndarray, volumes):
+    def __init__(self, columns: np.ndarray, volumes, bounds=None):
+        """``bounds``: (lo, hi) that hold every corner (the mesh's point bounds, which the
+        caller has already; None: found from the corners). Bounds looser than the corners'
+        only make more triangles take the exact per-triangle test: the areas are the same."""
         c = np.asarray(columns, dtype=np.float64)
         self.volumes = list(volumes)
         n = len(self.volumes)
@@ -208,13 +211,16 @@ class BoxAreas:
         aligned = [b for b, v in enumerate(self.volumes) if v.aligned]
         if aligned:  # the world is their frame: per-coordinate bounds of the triangles
             # NaN propagates through min/max: finite bounds mean finite triangles.
-            soup_lo = np.array([c[a].min() for a in range(3)])
-            soup_hi = np.array([c[a].max() for a in range(3)])
+            if bounds is None:
+                soup_lo = np.array([c[a].min() for a in range(3)])
+                soup_hi = np.array([c[a].max() for a in range(3)])
+            else:
+                soup_lo, soup_hi = (np.asarray(b, dtype=np.float64) for b in bounds)
             all_finite = bool(np.isfinite(soup_lo).all() and np.isfinite(soup_hi).all())
             # Per triangle, made for a coordinate only when some box cuts the soup there.
             made: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
-            def bounds(a: int) -> tuple[np.ndarray, np.ndarray]:
+            def triangle_bounds(a: int) -> tuple[np.ndarray, np.ndarray]:
                 if a not in made:
                     made[a] = (np.minimum(np.minimum(c[a, 0], c[a, 1]), c[a, 2]),
                                np.maximum(np.maximum(c[a, 0], c[a, 1]), c[a, 2]))
@@ -240,11 +246,11 @@ class BoxAreas:
                     inside = np.ones(m, dtype=bool)
                     outside = np.zeros(m, dtype=bool)
                 for a in cut_lo:
-                    tmin, tmax = bounds(a)
+                    tmin, tmax = triangle_bounds(a)
                     inside &= tmin >= lo[a]
                     outside |= tmax < lo[a]
                 for a in cut_hi:
-                    tmin, tmax = bounds(a)
+                    tmin, tmax = triangle_bounds(a)
                     inside &= tmax <= hi[a]
                     outside |= tmin > hi[a]
                 # The same sequence summed as this box alone would sum: identical rounding.

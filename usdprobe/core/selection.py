@@ -185,7 +185,8 @@ def _by_area(surface: Surface, probes: ProbeSet, tied: list[int], areas: dict[in
     some = [i for i in tied if kinds[i] != NONE]
     # Boxes holding the prim wholly cost nothing more there (no face cuts its bounds: the
     # total area, summed once); boxes missing it hold 0.
-    box_areas = BoxAreas(surface.corner_columns, [probes.volumes[i] for i in some])
+    box_areas = BoxAreas(surface.corner_columns, [probes.volumes[i] for i in some],
+                         (surface.lo, surface.hi))
     lower = dict.fromkeys(tied, 0.0)
     upper = dict.fromkeys(tied, 0.0)
     for k, i in enumerate(some):
