@@ -101,6 +101,7 @@ def main() -> None:
     harness.run_child(["-m", "usdprobe", "bake", str(scene), "-o", str(baked), "--frames", span,
                        "--quiet"])
     runs: dict[str, list] = {"floor": [], "bake": [], "bake --no-fingerprints": []}
+    harness.byte_compile_usdprobe()
     for _ in range(args.repeat):
         runs["floor"].append(harness.run_child([__file__, "--child-floor", str(scene), str(baked),
                                                 str(WORK / "frames_floor.usdc")]))

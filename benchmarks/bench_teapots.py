@@ -16,6 +16,8 @@ import sys
 import time
 from pathlib import Path
 
+from harness import byte_compile_usdprobe  # the bake as pip installs it (byte-compiled)
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 SCENE = ROOT.parent / "shared/assets/usd-wg-assets/intent-vfx/scenes/teapotScene_layout.usd"
@@ -44,6 +46,7 @@ def main() -> None:
     import usdprobe  # noqa: F401  registers the schemas before the helper opens a stage
 
     WORK.mkdir(exist_ok=True)
+    byte_compile_usdprobe()
     wrapper = wrap_with_probes(SCENE, WORK / "teapots.wrap.usda")
     for mode in ("per-instance", "uninstance"):
         out = WORK / f"teapots.{mode}.usdc"

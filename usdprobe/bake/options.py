@@ -6,19 +6,30 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pxr import Usd
+from pxr import Sdf, Usd
 
 from ..core.rules import get_rule
 from ..core.volumes import ROTATION_MODES, SCALE_MODES
 from ..errors import UsageError, check_choice
 from ..source.walk import bake_time
 from ..tokens import PRIMVAR_LAYOUTS
-from .texture import DEFAULT_PADDING, DEFAULT_UV, check_uv_name
 
 INSTANCING_MODES = ("per-instance", "uninstance")
 MODES = ("vertex", "texture")
 EXECUTORS = ("process", "dask")  # usdprobe.bake.executors.EXECUTORS holds the implementations
 DEFAULT_TEXTURE_SIZE = 512
+# Texture mode's UV set and padding (SPEC §5 defaults); here, not in `texture`, so that a
+# vertex bake never imports the rasteriser.
+DEFAULT_UV = "st"
+DEFAULT_PADDING = 4
+
+
+def check_uv_name(name: str) -> str:
+    """The primvar name of the UV set (``st`` or ``primvars:st`` → ``st``); UsageError if invalid."""
+    base = name.removeprefix("primvars:")
+    if not base or not Sdf.Path.IsValidNamespacedIdentifier(base):
+        raise UsageError(f"--uv {name!r} is not a primvar name (expected e.g. 'st' or 'uv:map1')")
+    return base
 
 
 @dataclass(frozen=True, slots=True)

@@ -24,10 +24,8 @@ from ..core.rasterise import IndexedUVs, Raster, barycentrics, rasterise
 from ..core.rules import Rule, Weigher
 from ..core.topology import UniformFans, fan_triangulate
 from ..core.volumes import ProbeVolume
-from ..errors import UnreadablePrimError, UsageError
-
-DEFAULT_UV = "st"
-DEFAULT_PADDING = 4  # SPEC §5: --padding default
+from ..errors import UnreadablePrimError
+from .options import DEFAULT_PADDING, DEFAULT_UV, check_uv_name
 
 # Texels (whole rows of them) positioned and weighed per rule call: bounds the per-texel
 # temporaries (positions, barycentrics, the rule's expressions) to a few MB.
@@ -42,14 +40,6 @@ _UV_INTERPOLATIONS = (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying, UsdGeom.Tok
 def channel_names(probes: int) -> tuple[str, ...]:
     """The EXR channel names for ``probes`` slots: ``w0 … w{k-1}`` then ``sky`` (SPEC §5)."""
     return (*(f"w{i}" for i in range(probes)), "sky")
-
-
-def check_uv_name(name: str) -> str:
-    """The primvar name of the UV set (``st`` or ``primvars:st`` → ``st``); UsageError if invalid."""
-    base = name.removeprefix("primvars:")
-    if not base or not Sdf.Path.IsValidNamespacedIdentifier(base):
-        raise UsageError(f"--uv {name!r} is not a primvar name (expected e.g. 'st' or 'uv:map1')")
-    return base
 
 
 @dataclass(frozen=True, slots=True)
