@@ -17,7 +17,6 @@ import pytest
 from boxes import box
 from pxr import Usd
 
-from usdprobe.bake import run
 from usdprobe.core import surface as surface_module
 from usdprobe.core import urp
 from usdprobe.core.rules import RULES, get_rule
@@ -135,11 +134,12 @@ def test_fan_columns_equal_the_triangle_gather():
 
 
 @pytest.mark.parametrize("rule_name", sorted(RULES))
-def test_per_point_weights_by_blocks_equal_one_pass_for_every_rule(rule_name):
-    # A mesh bigger than a block is weighed a block at a time straight into float32
-    # (`run._weigh_points`): every rule weighs each point on its own, so that is exactly
-    # one pass's float64 weights cast to float32. The engine sample's probes carry every
-    # rule's properties (§9), and the points fill their bounds.
+def test_every_rule_weighs_each_point_on_its_own(rule_name):
+    # Texture mode weighs a mesh's texels a chunk at a time, so every rule's weigh must give
+    # a block of points exactly what it gives those points within the whole array (and
+    # Forward+ and the engine rules, which reuse the weights their select computed for the
+    # whole array, the same as a fresh walk over a block). The engine sample's probes carry
+    # every rule's properties (§9), and the points fill their bounds.
     stage = Usd.Stage.Open(str(SAMPLES / "engines.usda"))
     rule = get_rule(rule_name)
     rotation = "ignore" if rule_name.startswith("urp") else "honor"
@@ -148,10 +148,11 @@ def test_per_point_weights_by_blocks_equal_one_pass_for_every_rule(rule_name):
     hi = np.max([v.world_hi for v in probes.volumes], axis=0)
     points = np.random.default_rng(9).uniform(lo - 0.5, hi + 0.5, (BLOCK_POINTS + 4321, 3))
     surface = Surface("/M", points)
-    chosen, weights, sky = run._weigh_points(surface, rule, probes, None)
-    whole_chosen, whole_w, whole_sky = run._weigh(surface, rule, probes, None)
-    assert chosen == whole_chosen and len(chosen) >= 1
-    assert weights.dtype == sky.dtype == np.float32
-    assert np.array_equal(weights, whole_w.astype(np.float32))
-    assert np.array_equal(sky, whole_sky.astype(np.float32))
-    assert (sky < 1).any()  # the points are weighed, not all sky
+    chosen = rule.select(surface, probes, None)
+    volumes = [probes.volumes[i] for i in chosen]
+    assert len(volumes) >= 1
+    whole_w, whole_sky = rule.weigh(points, volumes)
+    assert (whole_sky < 1).any()  # the points are weighed, not all sky
+    for block in (slice(0, 1000), slice(BLOCK_POINTS - 7, BLOCK_POINTS + 9), slice(5000, None)):
+        w, sky = rule.weigh(points[block].copy(), volumes)
+        assert np.array_equal(w, whole_w[block]) and np.array_equal(sky, whole_sky[block])

@@ -20,7 +20,7 @@ from pxr import Sdf, Usd
 from ..core.area import area_weighted_mean
 from ..core.rules import ENGINE_RULES, Rule, get_rule
 from ..core.selection import ProbeSet
-from ..core.surface import BLOCK_POINTS, Surface
+from ..core.surface import Surface
 from ..errors import UnreadablePrimError, UsageError
 from ..sink.binding import BindingValues, collapse, write_binding
 from ..source.instances import PrototypeCache, prototype_problems, shadowed_instances
@@ -380,21 +380,11 @@ def _weigh(surface: Surface, rule: Rule, probes: ProbeSet, max_probes: int | Non
 
 
 def _weigh_points(surface: Surface, rule: Rule, probes: ProbeSet, max_probes: int | None):
-    """`_weigh`, with the weights as float32 (what the layer stores), weighed in blocks of
-    points into them: a big mesh never holds its float64 weights whole (every rule weighs
-    each point on its own, so blocks give the same numbers)."""
-    points = surface.points
-    if len(points) <= BLOCK_POINTS:
-        chosen, weights, sky = _weigh(surface, rule, probes, max_probes)
-        return chosen, weights.astype(np.float32), sky.astype(np.float32)
-    chosen = rule.select(surface, probes, max_probes)
-    volumes = [probes.volumes[i] for i in chosen]
-    weights = np.empty((len(points), len(volumes)), dtype=np.float32)
-    sky = np.empty(len(points), dtype=np.float32)
-    for start in range(0, len(points), BLOCK_POINTS):
-        block = slice(start, start + BLOCK_POINTS)
-        weights[block], sky[block] = rule.weigh(points[block], volumes)
-    return chosen, weights, sky
+    """`_weigh`, with the weights as float32 at once (what the layer stores): half the memory
+    while a texture bakes. (Whole, not in blocks: Forward+ and the engine rules hand the
+    weights their select computed to their weigh, for the same points array.)"""
+    chosen, weights, sky = _weigh(surface, rule, probes, max_probes)
+    return chosen, weights.astype(np.float32), sky.astype(np.float32)
 
 
 def _weigh_mean(surface: Surface, rule: Rule, probes: ProbeSet, max_probes: int | None):
