@@ -156,3 +156,32 @@ def test_every_rule_weighs_each_point_on_its_own(rule_name):
     for block in (slice(0, 1000), slice(BLOCK_POINTS - 7, BLOCK_POINTS + 9), slice(5000, None)):
         w, sky = rule.weigh(points[block].copy(), volumes)
         assert np.array_equal(w, whole_w[block]) and np.array_equal(sky, whole_sky[block])
+
+
+@pytest.mark.parametrize("rule_name", sorted(RULES))
+def test_every_rule_weighs_a_big_mesh_by_blocks_as_in_one_pass(rule_name, monkeypatch):
+    # Forward+ and the engine rules walk a big mesh 32,768 points at a time (their
+    # (k, 3, n) temporaries were ~200 MB on a million points): bit for bit one pass.
+    from usdprobe.core.engines import mapping
+
+    stage = Usd.Stage.Open(str(SAMPLES / "engines.usda"))
+    rule = get_rule(rule_name)
+    probes, _ = read_probes(stage, Usd.TimeCode.Default(),
+                            "ignore" if rule_name.startswith("urp") else "honor")
+    lo = np.min([v.world_lo for v in probes.volumes], axis=0)
+    hi = np.max([v.world_hi for v in probes.volumes], axis=0)
+    points = np.random.default_rng(4).uniform(lo - 0.5, hi + 0.5, (2 * BLOCK_POINTS + 77, 3))
+
+    def bake():
+        surface = Surface("/M", points.copy())
+        chosen = rule.select(surface, probes, None)
+        volumes = [probes.volumes[i] for i in chosen]
+        return chosen, *rule.weigh(surface.points, volumes), *rule.weigh(points.copy(), volumes)
+
+    blocked = bake()
+    for module in (urp, mapping):
+        monkeypatch.setattr(module, "BLOCK_POINTS", len(points) + 1)
+    whole = bake()
+    assert blocked[0] == whole[0] and len(blocked[0]) >= 1
+    for b, w in zip(blocked[1:], whole[1:], strict=True):
+        assert np.array_equal(b, w)

@@ -99,6 +99,12 @@ def forward_plus_weights(points: np.ndarray,
 def _forward_plus_walk(points: np.ndarray,
                        volumes: Sequence[ProbeVolume]) -> tuple[np.ndarray, np.ndarray]:
     n = len(points)
+    if n > BLOCK_POINTS:  # per point: blocks give the same numbers, their temporaries in cache
+        w, sky = np.empty((n, len(volumes))), np.empty(n)
+        for start in range(0, n, BLOCK_POINTS):
+            block = slice(start, start + BLOCK_POINTS)
+            w[block], sky[block] = _forward_plus_walk(points[block], volumes)
+        return w, sky
     total = np.zeros(n)
     w = np.zeros((n, len(volumes)))
     for slot, volume in enumerate(volumes):

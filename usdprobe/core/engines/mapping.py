@@ -20,7 +20,7 @@ from ..broadphase import ProbeGrid
 from ..choice import Choice, Placement
 from ..probe_fields import ProbeFields
 from ..selection import ProbeSet, same_size, tolerant_order
-from ..surface import Surface
+from ..surface import BLOCK_POINTS, Surface
 from ..volumes import ProbeVolume, VolumeIssue
 
 # Rows of M whose pairwise |cos| exceeds this are sheared (as core.volumes decides it).
@@ -236,6 +236,20 @@ class EngineRule:
     def records(self, volumes: Sequence[ProbeVolume]) -> list[EngineProbe | None]:
         return [mapped(v, self.name, self.mapper)[0] for v in volumes]
 
+    def _kernel(self, points: np.ndarray, probes: Sequence[EngineProbe]) -> tuple[np.ndarray, np.ndarray]:
+        """The kernel, block by block over a big mesh: its (k, 3, n) temporaries stay small
+        (a million points under eight candidates made ~200 MB of them, page-faulted anew on
+        every mesh). Every step is per point, so blocks give the whole array's numbers."""
+        points = np.asarray(points)
+        n = len(points)
+        if n <= BLOCK_POINTS:
+            return self.kernel(points, probes)
+        w, sky = np.empty((n, len(probes))), np.empty(n)
+        for start in range(0, n, BLOCK_POINTS):
+            block = slice(start, start + BLOCK_POINTS)
+            w[block], sky[block] = self.kernel(points[block], probes)
+        return w, sky
+
     def weigh(self, points: np.ndarray, volumes: Sequence[ProbeVolume]) -> tuple[np.ndarray, np.ndarray]:
         """Effective weights (n, k) and sky (n,) of ``volumes`` in slot order; a probe the
         engine leaves out (sheared, ...) weighs 0."""
@@ -251,8 +265,8 @@ class EngineRule:
         if not kept:
             return np.zeros((n, len(records))), np.ones(n)
         if len(kept) == len(records):
-            return self.kernel(np.asarray(points), kept)
-        w, sky = self.kernel(np.asarray(points), kept)
+            return self._kernel(points, kept)
+        w, sky = self._kernel(points, kept)
         full = np.zeros((n, len(records)))
         full[:, [i for i, r in enumerate(records) if r is not None]] = w
         return full, sky
@@ -264,7 +278,7 @@ class EngineRule:
         candidates = es.overlapping(surface.lo, surface.hi)
         if not candidates:
             return ()
-        w, sky = self.kernel(np.asarray(surface.points), [es.get(i) for i in candidates])
+        w, sky = self._kernel(surface.points, [es.get(i) for i in candidates])
         used = w.max(axis=0) > 0 if len(w) else np.zeros(len(candidates), bool)
         chosen = [i for i, keep in zip(candidates, used, strict=True) if keep]
         if max_probes is None or len(chosen) <= max_probes:
@@ -279,7 +293,7 @@ class EngineRule:
         es = engine_set(probes, self.name, self.mapper)
         order = es.overlapping(surface.lo, surface.hi)
         n = len(surface.points)
-        raw = self.kernel(np.asarray(surface.points), [es.get(i) for i in order])[0] \
+        raw = self._kernel(surface.points, [es.get(i) for i in order])[0] \
             if order else np.zeros((n, 0))
         chosen = self.select(surface, probes, max_probes)
         w, sky = self.weigh(surface.points, [probes.volumes[i] for i in chosen])
