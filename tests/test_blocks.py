@@ -185,3 +185,23 @@ def test_every_rule_weighs_a_big_mesh_by_blocks_as_in_one_pass(rule_name, monkey
     assert blocked[0] == whole[0] and len(blocked[0]) >= 1
     for b, w in zip(blocked[1:], whole[1:], strict=True):
         assert np.array_equal(b, w)
+
+
+def test_area_weighted_mean_by_blocks_equals_one_pass(monkeypatch):
+    # An instance's area mean is made per triangle a block at a time (no (m, 3, 3) corners
+    # of a big prototype): the same bits as one pass. Hand-derived: triangles of area 1
+    # (0,0,0)(1,0,0)(0,2,0) and 2 (0,0,0)(2,0,0)(0,2,0) with corner means 0.25 and 0.5
+    # give (1 · 0.25 + 2 · 0.5) / 3 = 5/12.
+    from usdprobe.core import area
+
+    points = np.array([[0, 0, 0], [1, 0, 0], [0, 2, 0], [2, 0, 0.0]])
+    values = np.array([[0.0], [0.75], [0.0], [1.5]])
+    triangles = np.array([[0, 1, 2], [0, 3, 2]])
+    assert area.area_weighted_mean(values, points, triangles)[0] == pytest.approx(5 / 12, abs=1e-15)
+    rng = np.random.default_rng(2)
+    points = rng.random((5000, 3))
+    triangles = rng.integers(0, 5000, (3 * area.MEAN_BLOCK + 11, 3))
+    values = rng.random((5000, 3))
+    blocked = area.area_weighted_mean(values, points, triangles)
+    monkeypatch.setattr(area, "MEAN_BLOCK", len(triangles) + 1)
+    assert np.array_equal(blocked, area.area_weighted_mean(values, points, triangles))

@@ -351,9 +351,20 @@ def area_weighted_mean(values: np.ndarray, points: np.ndarray, triangles: np.nda
     values = np.asarray(values, dtype=np.float64).reshape(len(points), -1)
     if len(points) == 0:
         return np.zeros(values.shape[1])
-    areas = triangle_areas(points[triangles]) if len(triangles) else np.zeros(0)
+    triangles = np.asarray(triangles).reshape(-1, 3)
+    # Per triangle, a block at a time into whole arrays: no (m, 3, 3) corners nor (m, 3, k)
+    # values (~300 MB for a 2 M-triangle prototype); the sums below see the same arrays.
+    m, block = len(triangles), MEAN_BLOCK
+    areas = np.empty(m)
+    for start in range(0, m, block):
+        areas[start:start + block] = triangle_areas(points[triangles[start:start + block]])
     total = areas.sum()
     if not total > 0:
         return values.mean(axis=0)
-    corner_mean = values[triangles].mean(axis=1)  # (m, k)
+    corner_mean = np.empty((m, values.shape[1]))
+    for start in range(0, m, block):
+        corner_mean[start:start + block] = values[triangles[start:start + block]].mean(axis=1)
     return areas @ corner_mean / total
+
+
+MEAN_BLOCK = 1 << 15  # triangles per step of `area_weighted_mean`
