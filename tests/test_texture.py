@@ -407,3 +407,26 @@ def test_texture_files_hold_their_slice_and_a_rebake_with_fewer_removes_the_rest
     assert write_weights_textures(layer, "/World/Floor", values[..., [0, 1, 5]],
                                   channel_names(2)) == ["./out.textures/World_Floor.exr"]
     assert sorted(p.name for p in first.parent.iterdir()) == ["World_Floor.exr"]
+
+
+@pytest.mark.parametrize("type_name", ["TexCoord2dArray", "TexCoord2hArray", "Double2Array"])
+def test_double_and_half_uvs_bake_as_float_ones_with_the_same_values(tmp_path, type_name):
+    # UVs are kept as stored (float64 for double ones, float32 for half and float: exact),
+    # and every use converts them exactly: a double or half UV set holding the same values as
+    # a float one bakes the same texture, bit for bit.
+    half = "2h" in type_name
+    st = uv_of(GRID).astype(np.float16 if half else np.float32)
+    results = []
+    for kind in (type_name, "TexCoord2fArray"):
+        stage, prim = plane_scene(tmp_path / kind, uv_kind=None)
+        pv = UsdGeom.PrimvarsAPI(prim).CreatePrimvar("st", getattr(Sdf.ValueTypeNames, kind),
+                                                     "vertex")
+        values = st.astype(np.float64 if "Double" in kind or "2d" in kind else
+                           np.float16 if "2h" in kind else np.float32)
+        pv.Set([tuple(map(float, uv)) for uv in values])
+        uv = read_uv_primvar(prim, bake_time(None), "st")
+        assert uv.values.dtype == (np.float64 if values.dtype == np.float64 else np.float32)
+        np.testing.assert_array_equal(uv.values, st.astype(np.float64))
+        results.append(bake(prim, size=16)[0])
+    np.testing.assert_array_equal(results[0].channels, results[1].channels)
+    assert results[0].texels == results[1].texels == 16 * 16
