@@ -430,3 +430,27 @@ def test_double_and_half_uvs_bake_as_float_ones_with_the_same_values(tmp_path, t
         results.append(bake(prim, size=16)[0])
     np.testing.assert_array_equal(results[0].channels, results[1].channels)
     assert results[0].texels == results[1].texels == 16 * 16
+
+
+@pytest.mark.parametrize("uv_kind", ["vertex", "faceVarying", "faceVarying-indexed"])
+def test_triangles_made_on_demand_bake_the_texture_of_the_whole_arrays(tmp_path, uv_kind):
+    # The bake hands texture mode its uniform faces' triangles as rows made on demand
+    # (`MeshArrays.fans`, `corner_fans`): the texture is that of the whole triangle arrays.
+    from usdprobe.core.topology import UniformFans
+    from usdprobe.source.meshes import read_mesh_arrays
+
+    stage, prim = plane_scene(tmp_path, uv_kind, probes="two")
+    code = bake_time(None)
+    xforms = UsdGeom.XformCache(code)
+    probes, _ = read_probes(stage, code, "ignore", xforms)
+    surface = read_surface(prim, code, xforms)
+    rule = get_rule("urp")
+    volumes = [probes.volumes[i] for i in rule.select(surface, probes, None)]
+    arrays = read_mesh_arrays(prim, code)
+    assert isinstance(arrays.fans(), UniformFans) and isinstance(arrays.corner_fans(), UniformFans)
+    lazy = bake_texture(prim, code, surface.points, arrays.corner_fans, arrays.fans(), volumes,
+                        rule, 32, 4, "st", len(arrays.indices))
+    whole = bake_texture(prim, code, surface.points, arrays.corners(), arrays.triangles(),
+                         volumes, rule, 32, 4, "st")
+    np.testing.assert_array_equal(lazy.channels, whole.channels)
+    assert lazy.report == whole.report
