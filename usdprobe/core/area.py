@@ -144,8 +144,8 @@ def containments(volumes, lo: np.ndarray, hi: np.ndarray) -> list[str]:
         return [PART] * len(volumes)
     box_lo = np.array([v.lo for v in volumes], dtype=np.float64).reshape(-1, 3)
     box_hi = np.array([v.hi for v in volumes], dtype=np.float64).reshape(-1, 3)
-    whole = ((lo >= box_lo) & (hi <= box_hi)).all(axis=1).tolist()
-    none = ((hi < box_lo) | (lo > box_hi)).any(axis=1).tolist()
+    whole = np.asarray(((lo >= box_lo) & (hi <= box_hi)).all(axis=1)).tolist()
+    none = np.asarray(((hi < box_lo) | (lo > box_hi)).any(axis=1)).tolist()
     return [PART if not v.aligned else WHOLE if w else NONE if n else PART
             for v, w, n in zip(volumes, whole, none, strict=True)]
 
