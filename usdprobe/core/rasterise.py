@@ -4,7 +4,9 @@ Pure numpy. Texel (col, row) of an N × N texture has its centre at
 ``uv = ((col + 0.5) / N, 1 − (row + 0.5) / N)``: row 0 is the top of the image, as
 ``UsdUVTexture`` reads it. `rasterise` returns, per texel, the index of the covering
 triangle (−1 when none) and the barycentric coordinates of the centre in it, so that any
-per-corner quantity (world position, …) interpolates to the texel.
+per-corner quantity (world position, …) interpolates to the texel; or only the triangles,
+and `barycentrics` remakes the coordinates of any texels later, bit for bit (texture mode
+interpolates a chunk of texels at a time).
 
 Coverage is decided with a consistent fill rule: the edge function of edge s → e at a centre
 c is evaluated as ``d × (2c − (s + e))`` with ``d = e − s``, which is exactly (bit for bit)
