@@ -18,10 +18,9 @@ from boxes import box
 from pxr import Usd
 
 from usdprobe.core import surface as surface_module
-from usdprobe.core import urp
 from usdprobe.core.rules import RULES, get_rule
-from usdprobe.core.surface import Surface
-from usdprobe.core.urp import BLOCK_POINTS, urp_weights
+from usdprobe.core.surface import BLOCK_POINTS, Surface
+from usdprobe.core.urp import urp_weights
 from usdprobe.sink.binding import collapse
 from usdprobe.source.probes import read_probes
 
@@ -57,7 +56,7 @@ def test_urp_weights_by_blocks_equal_one_pass(monkeypatch):
     one = [box((1, 1, 1), (9, 9, 9), bd=2.0)]
     points = _points()
     blocked = [urp_weights(points, volumes) for volumes in (tie, nested, one)]
-    monkeypatch.setattr(urp, "BLOCK_POINTS", N + 1)  # one pass over the whole array
+    monkeypatch.setattr(surface_module, "BLOCK_POINTS", N + 1)  # one pass over the whole array
     for volumes, (w, sky) in zip((tie, nested, one), blocked, strict=True):
         whole_w, whole_sky = urp_weights(points, volumes)
         assert w.shape == whole_w.shape == (N, len(volumes))
@@ -162,8 +161,6 @@ def test_every_rule_weighs_each_point_on_its_own(rule_name):
 def test_every_rule_weighs_a_big_mesh_by_blocks_as_in_one_pass(rule_name, monkeypatch):
     # Forward+ and the engine rules walk a big mesh 32,768 points at a time (their
     # (k, 3, n) temporaries were ~200 MB on a million points): bit for bit one pass.
-    from usdprobe.core.engines import mapping
-
     stage = Usd.Stage.Open(str(SAMPLES / "engines.usda"))
     rule = get_rule(rule_name)
     probes, _ = read_probes(stage, Usd.TimeCode.Default(),
@@ -179,8 +176,7 @@ def test_every_rule_weighs_a_big_mesh_by_blocks_as_in_one_pass(rule_name, monkey
         return chosen, *rule.weigh(surface.points, volumes), *rule.weigh(points.copy(), volumes)
 
     blocked = bake()
-    for module in (urp, mapping):
-        monkeypatch.setattr(module, "BLOCK_POINTS", len(points) + 1)
+    monkeypatch.setattr(surface_module, "BLOCK_POINTS", len(points) + 1)
     whole = bake()
     assert blocked[0] == whole[0] and len(blocked[0]) >= 1
     for b, w in zip(blocked[1:], whole[1:], strict=True):

@@ -14,6 +14,21 @@ _IDENTITY = np.eye(4)
 # blocks give exactly the whole-array numbers.
 BLOCK_POINTS = 1 << 15
 
+
+def weigh_by_blocks(weigh, points: np.ndarray, probes) -> tuple[np.ndarray, np.ndarray]:
+    """``weigh(points, probes)`` → (weights (n, k), sky (n,)), over a big array `BLOCK_POINTS`
+    points at a time into whole results, for a ``weigh`` that takes each point on its own
+    (every rule's): the blocks' temporaries stay in cache instead of being the size of the
+    mesh, and the numbers are the whole array's."""
+    n = len(points)
+    if n <= BLOCK_POINTS:
+        return weigh(points, probes)
+    w, sky = np.empty((n, len(probes))), np.empty(n)
+    for start in range(0, n, BLOCK_POINTS):
+        block = slice(start, start + BLOCK_POINTS)
+        w[block], sky[block] = weigh(points[block], probes)
+    return w, sky
+
 def transform_points(points: np.ndarray, matrix: np.ndarray | None) -> np.ndarray:
     """Points (n, 3) by a 4×4 row-vector matrix (None: the identity), as (n, 3) with
     contiguous columns (float64, or the stored float32 values when the matrix is the identity).

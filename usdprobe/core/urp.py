@@ -11,7 +11,7 @@ import numpy as np
 
 from .choice import Choice, Placement
 from .selection import ProbeSet, rank_probes, same_size
-from .surface import BLOCK_POINTS, Surface
+from .surface import Surface, weigh_by_blocks
 from .volumes import ProbeVolume
 from .weights import probe_weight
 
@@ -37,13 +37,8 @@ def urp_weights(points: np.ndarray, volumes: Sequence[ProbeVolume]) -> tuple[np.
         return np.zeros((n, 0)), np.ones(n)
     if len(volumes) > 2:
         raise ValueError(f"urp blends at most two probes, got {len(volumes)}")
-    if n <= BLOCK_POINTS:  # blocks: ~1.6× faster on a million points, no mesh-sized temporary
-        return _urp_block(points, volumes)
-    w, sky = np.empty((n, len(volumes))), np.empty(n)
-    for start in range(0, n, BLOCK_POINTS):
-        block = slice(start, start + BLOCK_POINTS)
-        w[block], sky[block] = _urp_block(points[block], volumes)
-    return w, sky
+    # Blocks: ~1.6× faster on a million points, no mesh-sized temporary.
+    return weigh_by_blocks(_urp_block, points, volumes)
 
 
 def _urp_block(points: np.ndarray, volumes: Sequence[ProbeVolume]) -> tuple[np.ndarray, np.ndarray]:
@@ -98,13 +93,12 @@ def forward_plus_weights(points: np.ndarray,
 
 def _forward_plus_walk(points: np.ndarray,
                        volumes: Sequence[ProbeVolume]) -> tuple[np.ndarray, np.ndarray]:
+    return weigh_by_blocks(_forward_plus_block, points, volumes)
+
+
+def _forward_plus_block(points: np.ndarray,
+                        volumes: Sequence[ProbeVolume]) -> tuple[np.ndarray, np.ndarray]:
     n = len(points)
-    if n > BLOCK_POINTS:  # per point: blocks give the same numbers, their temporaries in cache
-        w, sky = np.empty((n, len(volumes))), np.empty(n)
-        for start in range(0, n, BLOCK_POINTS):
-            block = slice(start, start + BLOCK_POINTS)
-            w[block], sky[block] = _forward_plus_walk(points[block], volumes)
-        return w, sky
     total = np.zeros(n)
     w = np.zeros((n, len(volumes)))
     for slot, volume in enumerate(volumes):

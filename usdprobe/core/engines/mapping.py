@@ -20,7 +20,7 @@ from ..broadphase import ProbeGrid
 from ..choice import Choice, Placement
 from ..probe_fields import ProbeFields
 from ..selection import ProbeSet, same_size, tolerant_order
-from ..surface import BLOCK_POINTS, Surface
+from ..surface import Surface, weigh_by_blocks
 from ..volumes import ProbeVolume, VolumeIssue
 
 # Rows of M whose pairwise |cos| exceeds this are sheared (as core.volumes decides it).
@@ -240,15 +240,7 @@ class EngineRule:
         """The kernel, block by block over a big mesh: its (k, 3, n) temporaries stay small
         (a million points under eight candidates made ~200 MB of them, page-faulted anew on
         every mesh). Every step is per point, so blocks give the whole array's numbers."""
-        points = np.asarray(points)
-        n = len(points)
-        if n <= BLOCK_POINTS:
-            return self.kernel(points, probes)
-        w, sky = np.empty((n, len(probes))), np.empty(n)
-        for start in range(0, n, BLOCK_POINTS):
-            block = slice(start, start + BLOCK_POINTS)
-            w[block], sky[block] = self.kernel(points[block], probes)
-        return w, sky
+        return weigh_by_blocks(self.kernel, np.asarray(points), probes)
 
     def weigh(self, points: np.ndarray, volumes: Sequence[ProbeVolume]) -> tuple[np.ndarray, np.ndarray]:
         """Effective weights (n, k) and sky (n,) of ``volumes`` in slot order; a probe the
