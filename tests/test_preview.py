@@ -215,3 +215,26 @@ def test_picture_outlines_each_rules_own_volume(tmp_path, monkeypatch, rule):
     assert len(drawn["/World/Probes/Lamp"]) > 12  # rings, not 12 box edges
     assert len(drawn["/World/Probes/Room"]) == 12
     assert (tmp_path / "engines.png").stat().st_size > 0
+
+
+def test_no_picture_meshes_without_a_png(tmp_path, monkeypatch):
+    # The picture's triangles and colours (144 bytes a triangle: 2.9 GB on ten 1 M-point
+    # meshes) are gathered only when a PNG is asked for; the layer is the same either way.
+    from usdprobe.preview import layer as preview_layer
+
+    def stages():
+        stage = Usd.Stage.Open(str(ROOM))
+        stage.SetEditTarget(Usd.EditTarget(stage.GetSessionLayer()))
+        return stage
+
+    with_picture = stages()
+    preview_stage(with_picture, PreviewOptions(png=str(tmp_path / "room.png")))
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a picture mesh was made without --png")
+
+    monkeypatch.setattr(preview_layer, "PictureMesh", refuse)
+    without = stages()
+    report = preview_stage(without, PreviewOptions())
+    assert report.coloured and report.picture is None
+    assert without.GetSessionLayer().ExportToString() == with_picture.GetSessionLayer().ExportToString()

@@ -336,7 +336,7 @@ def preview_stage(stage: Usd.Stage, options: PreviewOptions | None = None) -> Pr
             spaces.add(space)
             try:
                 picture = _colour_item(read_item(item, frame), targets, weights, sky, space,
-                                       colourer, frame)
+                                       colourer, frame, picture=bool(options.png))
             except UnreadablePrimError as exc:
                 report.notes.append(f"{item.prim.GetPath()}: not coloured: {exc}")
                 continue
@@ -365,8 +365,11 @@ def preview_stage(stage: Usd.Stage, options: PreviewOptions | None = None) -> Pr
     return report
 
 
-def _colour_item(geometry: ItemGeometry, targets, weights, sky, space, colourer, frame: Frame):
-    """Author one item's displayColor; returns its picture meshes (colours in lin_rec709)."""
+def _colour_item(geometry: ItemGeometry, targets, weights, sky, space, colourer, frame: Frame,
+                 picture: bool = True):
+    """Author one item's displayColor; returns its picture meshes (colours in lin_rec709), or
+    none without ``picture``: the triangles' corners and colours (144 bytes a triangle) are
+    gathered only for a picture."""
     radiance = colourer.options.radiance
     item = geometry.item
     prim = item.prim
@@ -396,6 +399,8 @@ def _colour_item(geometry: ItemGeometry, targets, weights, sky, space, colourer,
                         f"binding has {len(colours)} rows for {len(surface.points)} points")
                 _author_display_color(prim, colours, UsdGeom.Tokens.vertex, space)
                 per_point = colours
+            if not picture:
+                return []
             shown = convert_rgb(per_point, space, DEFAULT_RENDERING_SPACE)
             return [PictureMesh(surface.points[triangles], shown[triangles])]
         case ItemKind.INSTANCE:
@@ -403,6 +408,8 @@ def _colour_item(geometry: ItemGeometry, targets, weights, sky, space, colourer,
             assert surface is not None
             colour = _mean_colour(colourer, targets, weights, sky, surface, space, radiance)
             _author_display_color(prim, colour[None], UsdGeom.Tokens.constant, space)
+            if not picture:
+                return []
             shown = convert_rgb(colour, space, DEFAULT_RENDERING_SPACE)
             return [PictureMesh(surface.triangle_corners,
                                 np.broadcast_to(shown, (len(surface.triangles), 3, 3)))]
@@ -418,7 +425,7 @@ def _colour_item(geometry: ItemGeometry, targets, weights, sky, space, colourer,
                 row_w = None if weights is None else weights[i:i + 1]
                 colour = _mean_colour(colourer, targets, row_w, sky[i:i + 1], surface, space, radiance)
                 colours.append(colour)
-                if surface is not None and len(surface.triangles):
+                if picture and surface is not None and len(surface.triangles):
                     shown = convert_rgb(colour, space, DEFAULT_RENDERING_SPACE)
                     pictures.append(PictureMesh(surface.triangle_corners,
                                                 np.broadcast_to(shown, (len(surface.triangles), 3, 3))))
