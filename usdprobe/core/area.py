@@ -27,7 +27,7 @@ def triangle_areas(triangles: np.ndarray) -> np.ndarray:
     equal).
     """
     t = np.asarray(triangles, dtype=np.float64)  # float32 squares overflow past ~1e19
-    return _column_areas(t.transpose(2, 1, 0))  # (axis, corner, m) views, no copy
+    return column_areas(t.transpose(2, 1, 0))  # (axis, corner, m) views, no copy
 
 
 def _polygon_areas(corners: np.ndarray, counts: np.ndarray) -> np.ndarray:
@@ -163,7 +163,7 @@ def corner_columns(triangles: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(tris.transpose(2, 1, 0))
 
 
-def _column_areas(c: np.ndarray) -> np.ndarray:
+def column_areas(c: np.ndarray) -> np.ndarray:
     """`triangle_areas` of triangles given as corner columns (3, 3, m), bit for bit."""
     ax, ay, az = c[0, 0], c[1, 0], c[2, 0]
     ux, uy, uz = c[0, 1] - ax, c[1, 1] - ay, c[2, 1] - az
@@ -228,7 +228,7 @@ class BoxAreas:
 
             finite: np.ndarray = np.asarray(np.isfinite(c).all(axis=(0, 1))) if not all_finite \
                 else np.ones(m, bool)
-            areas = _column_areas(c)  # per triangle, the same value whatever the batch
+            areas = column_areas(c)  # per triangle, the same value whatever the batch
             for box in aligned:
                 lo, hi = self.volumes[box].lo, self.volumes[box].hi
                 cut_lo: list[int]

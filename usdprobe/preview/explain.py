@@ -15,7 +15,7 @@ from typing import assert_never
 from pxr import Sdf, Usd
 
 from ..bake.options import BakeOptions
-from ..core.area import area_inside_box, triangle_areas
+from ..core.area import areas_inside_boxes, column_areas
 from ..core.rules import ENGINE_RULES, explain_choice, get_rule
 from ..core.selection import ProbeSet
 from ..core.surface import Surface
@@ -104,9 +104,12 @@ def explain_surface(surface: Surface, probes: ProbeSet, rule_name: str,
     """The candidates of one surface in the rule's order, with the rule's reasons (no USD
     here); the area inside is computed for every candidate, whatever the rule needed."""
     rule = get_rule(rule_name)
-    triangles = surface.triangle_corners
-    areas = {i: area_inside_box(triangles, probes.volumes[i])
-             for i in probes.overlapping(surface.lo, surface.hi)}
+    # Every candidate's area in one batch from the corner columns (the bake's own, bit for
+    # bit `area_inside_box`): no (m, 3, 3) corners and no copy of them per candidate.
+    columns = surface.corner_columns
+    overlapping = probes.overlapping(surface.lo, surface.hi)
+    areas = dict(zip(overlapping, areas_inside_boxes(columns, [probes.volumes[i] for i in overlapping]),
+                     strict=True))
     choice = explain_choice(rule, surface, probes, max_probes, areas)
     notes = list(choice.notes)
     if len(choice.sky):
@@ -115,7 +118,7 @@ def explain_surface(surface: Surface, probes: ProbeSet, rule_name: str,
     for rank, place in enumerate(choice.order, start=1):
         v = probes.volumes[place.probe]
         slot = choice.chosen.index(place.probe) if place.probe in choice.chosen else None
-        area = areas[place.probe] if place.probe in areas else area_inside_box(triangles, v)
+        area = areas[place.probe] if place.probe in areas else areas_inside_boxes(columns, [v])[0]
         candidates.append(Candidate(v.path, v.importance, v.volume, area,
                                     v.diagonal_squared, v.blend_distance, rank, slot,
                                     slot is not None, place.decided_by, place.reason,
@@ -137,7 +140,7 @@ def explain_prim(stage: Usd.Stage, prim_path: str, options: BakeOptions | None =
     candidates, notes = explain_surface(surface, frame.probes, options.rule, options.max_probes)
     notes += tuple(f"probe {i.path} {'excluded' if i.excluded else 'warning'}: {i.reason}"
                    for i in frame.issues)
-    area = float(triangle_areas(surface.triangle_corners).sum()) if len(surface.triangles) else 0.0
+    area = float(column_areas(surface.corner_columns).sum()) if len(surface.triangles) else 0.0
     rotation = "honor" if options.rule in ENGINE_RULES else options.rotation  # §9 rules honour it
     return Explanation(prim_path, kind, options.rule, rotation,
                        "earliest" if options.time is None else options.time, area, candidates, notes,
