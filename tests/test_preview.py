@@ -238,3 +238,25 @@ def test_no_picture_meshes_without_a_png(tmp_path, monkeypatch):
     report = preview_stage(without, PreviewOptions())
     assert report.coloured and report.picture is None
     assert without.GetSessionLayer().ExportToString() == with_picture.GetSessionLayer().ExportToString()
+
+
+def test_picture_by_triangle_chunks_equals_one_pass(tmp_path, monkeypatch):
+    # The picture gathers, projects and culls its triangles a chunk at a time (no corner
+    # arrays of every mesh at once): any chunk size draws the same pixels.
+    from usdprobe.preview import picture
+    from usdprobe.preview.picture import PictureBox, PictureMesh, render_picture
+
+    rng = np.random.default_rng(8)
+    points = rng.uniform(0, 10, (400, 3))
+    triangles = rng.integers(0, 400, (900, 3))
+    colours = rng.uniform(0, 1, (400, 3))
+    meshes = [PictureMesh(points, triangles, colours),
+              PictureMesh(points + 3.0, triangles[:50], np.broadcast_to(colours[0], (400, 3)))]
+    box = PictureBox(np.array([[[0, 0, 0], [10, 10, 10.0]]]), np.array([1.0, 0, 0]), "/P")
+    render_picture(meshes, [box], str(tmp_path / "whole.png"))
+    monkeypatch.setattr(picture, "_CHUNK_TRIANGLES", 37)
+    render_picture(meshes, [box], str(tmp_path / "chunked.png"))
+    whole = oiio.ImageBuf(str(tmp_path / "whole.png"))
+    chunked = oiio.ImageBuf(str(tmp_path / "chunked.png"))
+    assert np.array_equal(whole.get_pixels(), chunked.get_pixels())
+    assert (whole.get_pixels() != whole.get_pixels()[0, 0]).any()  # something was drawn

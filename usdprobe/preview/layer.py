@@ -402,7 +402,7 @@ def _colour_item(geometry: ItemGeometry, targets, weights, sky, space, colourer,
             if not picture:
                 return []
             shown = convert_rgb(per_point, space, DEFAULT_RENDERING_SPACE)
-            return [PictureMesh(surface.points[triangles], shown[triangles])]
+            return [PictureMesh(surface.points, triangles, shown)]
         case ItemKind.INSTANCE:
             surface = geometry.surfaces[0]
             assert surface is not None
@@ -411,8 +411,8 @@ def _colour_item(geometry: ItemGeometry, targets, weights, sky, space, colourer,
             if not picture:
                 return []
             shown = convert_rgb(colour, space, DEFAULT_RENDERING_SPACE)
-            return [PictureMesh(surface.triangle_corners,
-                                np.broadcast_to(shown, (len(surface.triangles), 3, 3)))]
+            return [PictureMesh(surface.points, surface.triangles,
+                                np.broadcast_to(shown, (len(surface.points), 3)))]
         case ItemKind.POINT_INSTANCER:
             n = len(geometry.surfaces)
             if weights is not None and len(weights) == 1:
@@ -427,8 +427,8 @@ def _colour_item(geometry: ItemGeometry, targets, weights, sky, space, colourer,
                 colours.append(colour)
                 if picture and surface is not None and len(surface.triangles):
                     shown = convert_rgb(colour, space, DEFAULT_RENDERING_SPACE)
-                    pictures.append(PictureMesh(surface.triangle_corners,
-                                                np.broadcast_to(shown, (len(surface.triangles), 3, 3))))
+                    pictures.append(PictureMesh(surface.points, surface.triangles,
+                                                np.broadcast_to(shown, (len(surface.points), 3))))
             _author_display_color(prim, np.array(colours).reshape(-1, 3), UsdGeom.Tokens.vertex, space)
             return pictures
         case _:

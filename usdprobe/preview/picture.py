@@ -10,6 +10,7 @@ written as 8-bit sRGB with OpenImageIO. No USD here: the preview hands over plai
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,6 +23,7 @@ PANEL_WIDTH = 640  # pixels per view; the picture is two views wide
 MIN_HEIGHT = 512
 MARGIN = 36
 _CHUNK_PIXELS = 1 << 22  # (triangle, pixel) pairs per rasterisation chunk: bounded memory
+_CHUNK_TRIANGLES = 1 << 16  # triangles gathered, projected and culled at a time
 BACKGROUND = np.array([0.85, 0.85, 0.85])  # linear: a light grey that neither palette nor sky is
 INK = (0.1, 0.1, 0.1, 1.0)  # text, in display (sRGB) values
 
@@ -34,10 +36,20 @@ _VIEWS = {
 
 @dataclass(frozen=True, slots=True)
 class PictureMesh:
-    """World triangles (m, 3, 3), counter-clockwise seen from the front, and their corner colours."""
+    """World points (n, 3), triangles (m, 3) into them (counter-clockwise seen from the
+    front) and a colour per point (n, 3: linear, in the rendering space). The corners are
+    gathered a chunk of triangles at a time (`corner_chunks`): 144 bytes a triangle, 2.9 GB
+    on ten million-point meshes, never exist whole."""
 
+    points: np.ndarray
     triangles: np.ndarray
-    colours: np.ndarray  # (m, 3, 3) linear, in the rendering space
+    colours: np.ndarray
+
+    def corner_chunks(self, size: int):
+        """(corners (k, 3, 3), corner colours (k, 3, 3)) of ``size`` triangles at a time."""
+        for start in range(0, len(self.triangles), size):
+            rows = self.triangles[start:start + size]
+            yield self.points[rows], self.colours[rows]
 
 
 @dataclass(frozen=True, slots=True)
@@ -152,14 +164,27 @@ def render_picture(meshes: list[PictureMesh], boxes: list[PictureBox], path: str
                    title: str = "") -> tuple[int, int]:
     """Write the picture to ``path`` (any format OIIO writes; PNG is 8-bit sRGB). Returns (w, h)."""
     views = _VIEWS["Z" if up_axis == "Z" else "Y"]
-    triangles = np.concatenate([m.triangles.reshape(-1, 3, 3) for m in meshes] or [np.zeros((0, 3, 3))])
-    colours = np.concatenate([m.colours.reshape(-1, 3, 3) for m in meshes] or [np.zeros((0, 3, 3))])
-    everything = np.concatenate([triangles.reshape(-1, 3)] + [b.segments.reshape(-1, 3) for b in boxes])
-    if len(everything) == 0:
-        everything = np.zeros((1, 3))
     bases = [_view_basis(v) for v in views]
-    lows = [(everything @ b.T).min(axis=0) for b in bases]
-    highs = [(everything @ b.T).max(axis=0) for b in bases]
+
+    def chunks():  # every mesh's triangles, in order, a chunk at a time
+        for mesh in meshes:
+            yield from mesh.corner_chunks(_CHUNK_TRIANGLES)
+
+    # The views' extents over every corner and outline point (a point at the origin when
+    # there is nothing to draw).
+    lows = [np.full(3, np.inf) for _ in bases]
+    highs = [np.full(3, -np.inf) for _ in bases]
+    outlines = [b.segments.reshape(-1, 3) for b in boxes]
+    drawn = False
+    for points in itertools.chain((corners.reshape(-1, 3) for corners, _ in chunks()), outlines):
+        if len(points):
+            drawn = True
+            for k, basis in enumerate(bases):
+                seen = points @ basis.T
+                lows[k] = np.minimum(lows[k], seen.min(axis=0))
+                highs[k] = np.maximum(highs[k], seen.max(axis=0))
+    if not drawn:
+        lows, highs = [np.zeros(3) for _ in bases], [np.zeros(3) for _ in bases]
     extent_x = max(max(h[0] - lo[0] for lo, h in zip(lows, highs, strict=True)), 1e-9)
     extent_y = max(max(h[1] - lo[1] for lo, h in zip(lows, highs, strict=True)), 1e-9)
     scale = (PANEL_WIDTH - 2 * MARGIN) / extent_x
@@ -181,7 +206,8 @@ def render_picture(meshes: list[PictureMesh], boxes: list[PictureBox], path: str
         depth = np.full((panel_height, PANEL_WIDTH), -np.inf)
         centre = (low[:2] + high[:2]) / 2
         origin = centre - np.array([PANEL_WIDTH, panel_height]) / (2 * scale)
-        rasterise(triangles, colours, basis, scale, origin, panel, depth)
+        for corners, corner_colours in chunks():
+            rasterise(corners, corner_colours, basis, scale, origin, panel, depth)
         for box in boxes:
             screen = ((box.segments.reshape(-1, 3) @ basis.T)[:, :2] - origin) * scale
             draw_segments(panel, screen[0::2], screen[1::2], box.colour)
