@@ -260,3 +260,20 @@ def test_picture_by_triangle_chunks_equals_one_pass(tmp_path, monkeypatch):
     chunked = oiio.ImageBuf(str(tmp_path / "chunked.png"))
     assert np.array_equal(whole.get_pixels(), chunked.get_pixels())
     assert (whole.get_pixels() != whole.get_pixels()[0, 0]).any()  # something was drawn
+
+
+def test_reflected_radiance_by_blocks_equals_one_pass(monkeypatch):
+    # Radiance mode shades a big mesh's normals a block at a time: the same numbers.
+    from usdprobe.core import surface
+    from usdprobe.preview import radiance
+
+    rng = np.random.default_rng(6)
+    normals = rng.normal(size=(5000, 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    coefficients = rng.normal(size=(9, 3))
+    env = radiance.Environment(coefficients, "lin_rec709_scene")
+    monkeypatch.setattr(radiance, "BLOCK_POINTS", 333)
+    blocked = env.reflected(normals)
+    monkeypatch.setattr(radiance, "BLOCK_POINTS", surface.BLOCK_POINTS)
+    assert np.array_equal(blocked, env.reflected(normals))
+    assert (blocked > 0).any() and (blocked >= 0).all()

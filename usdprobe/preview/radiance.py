@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import OpenImageIO as oiio
 
+from ..core.surface import BLOCK_POINTS
 from ..source.cubemap import CubemapError, classify_layout
 from .colourspaces import convert_rgb, decode_to_linear
 from .cubefaces import texel_directions
@@ -58,8 +59,17 @@ class Environment:
         return (sh9_basis(normals) * _CONVOLUTION) @ self.coefficients
 
     def reflected(self, normals: np.ndarray) -> np.ndarray:
-        """E(n) / π (n, 3): what a white diffuse surface facing n shows (≥ 0)."""
-        return np.clip(self.irradiance(normals) / np.pi, 0.0, None)
+        """E(n) / π (n, 3): what a white diffuse surface facing n shows (≥ 0); per normal, so
+        a big mesh goes `BLOCK_POINTS` normals at a time (its (n, 9) basis was 72 MB per
+        million points, page-faulted anew for every probe)."""
+        normals = np.asarray(normals)
+        if len(normals) <= BLOCK_POINTS:
+            return np.clip(self.irradiance(normals) / np.pi, 0.0, None)
+        out = np.empty((len(normals), 3))
+        for start in range(0, len(normals), BLOCK_POINTS):
+            block = slice(start, start + BLOCK_POINTS)
+            out[block] = np.clip(self.irradiance(normals[block]) / np.pi, 0.0, None)
+        return out
 
     def scaled(self, factor: np.ndarray | float) -> Environment:
         return Environment(self.coefficients * np.asarray(factor, dtype=np.float64), self.colour_space)
