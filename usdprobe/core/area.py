@@ -192,7 +192,8 @@ class BoxAreas:
     largest areas clip only the boxes whose bounds could put them there.
     """
 
-    def __init__(self, columns: np.ndarray, volumes, bounds=None):
+    def __init__(self, columns: np.ndarray, volumes,
+                 bounds: tuple[np.ndarray, np.ndarray] | None = None):
         """``bounds``: (lo, hi) that hold every corner (the mesh's point bounds, which the
         caller has already; None: found from the corners). Bounds looser than the corners'
         only make more triangles take the exact per-triangle test: the areas are the same."""
@@ -341,6 +342,9 @@ def area_inside_box(triangles: np.ndarray, volume: ProbeVolume) -> float:
     return areas_inside_boxes(corner_columns(triangles), [volume])[0]
 
 
+MEAN_BLOCK = 1 << 15  # triangles per step of `area_weighted_mean`
+
+
 def area_weighted_mean(values: np.ndarray, points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     """Σ over triangles of area × (mean of its three corners' values) ÷ total area (SPEC §5).
 
@@ -365,6 +369,3 @@ def area_weighted_mean(values: np.ndarray, points: np.ndarray, triangles: np.nda
     for start in range(0, m, block):
         corner_mean[start:start + block] = values[triangles[start:start + block]].mean(axis=1)
     return areas @ corner_mean / total
-
-
-MEAN_BLOCK = 1 << 15  # triangles per step of `area_weighted_mean`

@@ -2,20 +2,22 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 _IDENTITY = np.eye(4)
-# Points per numpy pass over a big mesh (here and in the weights, `urp.urp_weights`): a
+# Points per numpy pass over a big mesh (the transform here, every rule's weights through
+# `weigh_by_blocks`, the preview's radiance): a
 # block's temporaries (32k float64s: 256 KiB each) stay in cache, and a (3 × 3) · (3 × 32k)
 # product is too small for BLAS to spin up its threads on. Every step is per point, so
 # blocks give exactly the whole-array numbers.
 BLOCK_POINTS = 1 << 15
 
 
-def weigh_by_blocks(weigh, points: np.ndarray, probes) -> tuple[np.ndarray, np.ndarray]:
+def weigh_by_blocks(weigh: Callable[[np.ndarray, Sequence], tuple[np.ndarray, np.ndarray]],
+                    points: np.ndarray, probes: Sequence) -> tuple[np.ndarray, np.ndarray]:
     """``weigh(points, probes)`` → (weights (n, k), sky (n,)), over a big array `BLOCK_POINTS`
     points at a time into whole results, for a ``weigh`` that takes each point on its own
     (every rule's): the blocks' temporaries stay in cache instead of being the size of the
@@ -28,6 +30,7 @@ def weigh_by_blocks(weigh, points: np.ndarray, probes) -> tuple[np.ndarray, np.n
         block = slice(start, start + BLOCK_POINTS)
         w[block], sky[block] = weigh(points[block], probes)
     return w, sky
+
 
 def transform_points(points: np.ndarray, matrix: np.ndarray | None) -> np.ndarray:
     """Points (n, 3) by a 4×4 row-vector matrix (None: the identity), as (n, 3) with
@@ -52,7 +55,6 @@ def transform_points(points: np.ndarray, matrix: np.ndarray | None) -> np.ndarra
         np.matmul(rotation, points[start:start + BLOCK_POINTS].T.astype(np.float64), out=block)
         block += translation  # while the block is in cache
     return world.T
-
 
 
 @dataclass(frozen=True, slots=True)
