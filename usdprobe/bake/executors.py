@@ -283,9 +283,18 @@ def _dask(function: Callable, calls: Sequence[tuple], options: BakeOptions) -> I
     except OSError as exc:
         raise UsageError(f"cannot reach the dask scheduler at {options.scheduler}: {exc}") from None
     with client:
-        futures = [client.submit(function, *call, pure=False) for call in calls]
+        futures = [client.submit(_in_dask_worker, function, *call, pure=False) for call in calls]
         for future in futures:
             yield future.result()
+
+
+def _in_dask_worker(function: Callable, *args):
+    """``function(*args)`` in a dask worker, with the bake's allocator settings meanwhile (the
+    worker's own, set by its nanny, made a texture shard 2.4× slower)."""
+    from . import allocator
+
+    with allocator.tuned_for_task():
+        return function(*args)
 
 
 EXECUTORS: dict[str, Executor] = {"process": _process_pool, "dask": _dask}
