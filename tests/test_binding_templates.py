@@ -24,6 +24,7 @@ def _bindings():
         cases += [
             ("/World/Geo/a", PROBES, varying, rng.random(n), layout),
             ("/World/Geo/a2", PROBES, rng.random((n, 2)), rng.random(n), layout),  # a's shape
+            ("/World/Geo/a3", PROBES, rng.random((n, 2)), rng.random(n), layout),  # copied again
             ("/World/Geo/b", PROBES, constant, np.full(n, 0.5), layout),
             ("/World/Geo/c", PROBES, constant, rng.random(n), layout),  # weights constant, sky not
             ("/World/Geo/c2", PROBES, constant * 0.5, rng.random(n), layout),
@@ -115,3 +116,22 @@ def test_threads_keep_their_own_templates():
     for t in threads:
         t.join()
     assert results == serial * 3
+
+
+def test_a_shape_gets_a_template_from_its_second_prim(monkeypatch):
+    """A shape written once costs one direct authoring, not a template and a copy (a bake
+    over thousands of probes has mostly shapes that come once)."""
+    stage = Usd.Stage.CreateInMemory()
+    fresh = sink._Templates()
+    monkeypatch.setattr(sink, "_templates", lambda: fresh)
+    copies = []
+    real_copy = Sdf.CopySpec
+    monkeypatch.setattr(Sdf, "CopySpec", lambda *a: copies.append(a[3]) or real_copy(*a))
+    rng = np.random.default_rng(9)
+    for i in range(4):
+        stage.DefinePrim(f"/M{i}", "Mesh")
+    stage.SetEditTarget(stage.GetSessionLayer())  # fresh specs, as in a bake's output layer
+    for i, probes in enumerate([PROBES, PROBES[:1], PROBES, PROBES]):
+        write_binding(stage, BindingValues(f"/M{i}", probes, "urp",
+                                           ((None, rng.random((3, len(probes))), rng.random(3)),)))
+    assert len(fresh.paths) == 1 and [str(p) for p in copies] == ["/M2", "/M3"]

@@ -220,13 +220,16 @@ class _Templates:
     """Prim specs of bindings, one per shape (targets, rule, layout, interpolations, blocked
     names), copied with `Sdf.CopySpec` and given their values: one C++ copy instead of a
     dozen Sdf calls from Python per prim, with the same specs in the same order (a test keeps
-    the output equal to `_author`'s)."""
+    the output equal to `_author`'s). A shape's first prim is authored directly: a template
+    pays for itself only from its second copy, and most shapes of a bake over many probes
+    (Forward+ under 4,096 probes: 886 of 1,000 prims) come once."""
 
     LIMIT = 4096  # shapes kept; past that, new shapes are authored directly
 
     def __init__(self) -> None:
         self.layer: Sdf.Layer | None = None
         self.paths: dict[tuple, Sdf.Path] = {}
+        self.seen: set[tuple] = set()  # shapes written once, directly
 
     @staticmethod
     def fits(binding: BindingValues) -> bool:
@@ -264,7 +267,10 @@ class _Templates:
         key = (binding.probes, binding.rule, binding.layout, tuple(interps), sky_interp, blocked)
         template = self.paths.get(key)
         if template is None:
-            if len(self.paths) >= self.LIMIT:
+            if key not in self.seen or len(self.paths) >= self.LIMIT:
+                if len(self.seen) >= 4 * self.LIMIT:  # bounded: a shape forgotten is remade
+                    self.seen.clear()
+                self.seen.add(key)
                 return _author(Sdf.CreatePrimInLayer(layer, spec_path), binding, before, True)
             if self.layer is None:
                 self.layer = Sdf.Layer.CreateAnonymous("usdprobe_binding_templates")
