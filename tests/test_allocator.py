@@ -47,67 +47,85 @@ def test_only_the_command_tunes(monkeypatch, capsys, command):
     assert calls == ([1] if command else [])
 
 
-# Run in a child: what the allocator does with a 4 MB array (mapped on its own, or from the
-# heap) and with 8 MB of 100 KB ones freed (the heap trimmed back, or kept).
-_PROBE = r"""
-import ctypes, json, sys
-import numpy as np
-from usdprobe.bake import allocator
 
-class MallInfo2(ctypes.Structure):
-    _fields_ = [(n, ctypes.c_size_t) for n in ("arena", "ordblks", "smblks", "hblks", "hblkhd",
-                                               "usmblks", "fsmblks", "uordblks", "fordblks", "keepcost")]
-libc = ctypes.CDLL(None)
-libc.mallinfo2.restype = MallInfo2
+@pytest.fixture
+def mallopt_calls(monkeypatch):
+    """mallopt's (parameter, value) calls, recorded instead of made (the thresholds cannot be
+    read back from glibc)."""
+    calls: list[tuple[int, int]] = []
+    monkeypatch.setattr(allocator, "_mallopt", lambda: lambda p, v: calls.append((p, v)) or 1)
+    for name in allocator._USER_SETTINGS:
+        monkeypatch.delenv(name, raising=False)
+    return calls
 
-def state():
-    before = libc.mallinfo2().hblkhd
-    big = np.ones(4 << 20, np.uint8)
-    mapped = libc.mallinfo2().hblkhd - before >= 4 << 20
-    del big
-    small = [np.ones(100_000, np.uint8) for _ in range(80)]
-    peak = libc.mallinfo2().arena
-    del small
-    trimmed = peak - libc.mallinfo2().arena >= 4 << 20
-    return [mapped, trimmed]
 
-seen = {}
-with allocator.tuned_for_task() as tuned:
+SET = [(-3, 32 << 20), (-1, 128 << 20)]  # M_MMAP_THRESHOLD, M_TRIM_THRESHOLD
+
+
+def test_a_dask_task_tunes_while_it_runs_and_gives_the_worker_its_own_back(monkeypatch,
+                                                                            mallopt_calls):
+    """A dask nanny sets MALLOC_TRIM_THRESHOLD_=65536 on its workers, under which a texture
+    shard weighed 2.4× slower. The bake's thresholds hold while usdprobe tasks run (nested or
+    in threads: until the last ends); then the worker's trim threshold and glibc's mmap one."""
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "65536")
+    with allocator.tuned_for_task() as tuned:
+        with allocator.tuned_for_task():
+            assert mallopt_calls == SET
+        assert mallopt_calls == SET
+    assert tuned is True
+    assert mallopt_calls == SET + [(-3, 128 << 10), (-1, 65536)]
+
+
+def test_tasks_in_threads_share_one_tuning(mallopt_calls):
+    import threading
+
+    started, release = threading.Barrier(3), threading.Event()
+
+    def task():
+        with allocator.tuned_for_task():
+            started.wait()
+            release.wait()
+
+    threads = [threading.Thread(target=task) for _ in range(2)]
+    for t in threads:
+        t.start()
+    started.wait()
+    assert mallopt_calls == SET
+    release.set()
+    for t in threads:
+        t.join()
+    assert mallopt_calls == SET + [(-3, 128 << 10), (-1, 128 << 10)]  # glibc's own trim: no env
+
+
+@pytest.mark.parametrize("value", ["lots", "-5"])
+def test_an_unreadable_worker_trim_threshold_gets_glibcs_back(monkeypatch, mallopt_calls, value):
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", value)
     with allocator.tuned_for_task():
         pass
-    seen["nested, inner ended"] = state()
-    seen["tuned"] = tuned
-seen["after"] = state()
-print(json.dumps(seen))
-"""
+    assert mallopt_calls[-1] == (-1, 128 << 10)
 
 
-def _allocator_in_child(env: dict) -> dict:
-    import json
-    import os
+@pytest.mark.parametrize("name", ["MALLOC_MMAP_THRESHOLD_", "GLIBC_TUNABLES"])
+def test_a_dask_task_leaves_the_users_own_settings_alone(monkeypatch, mallopt_calls, name):
+    monkeypatch.setenv(name, "1048576")
+    with allocator.tuned_for_task() as tuned:
+        pass
+    assert tuned is False and mallopt_calls == []
+
+
+@glibc
+def test_a_dask_task_tunes_the_real_allocator():
+    """In a child (the thresholds stay as set): glibc accepts every value set and restored."""
     import subprocess
 
-    child_env = {k: v for k, v in os.environ.items() if k not in allocator._USER_SETTINGS}
-    out = subprocess.run([sys.executable, "-c", _PROBE], env={**child_env, **env},
-                         capture_output=True, text=True, check=True).stdout
-    return json.loads(out)
-
-
-@glibc
-def test_a_dask_task_tunes_while_it_runs_and_gives_the_worker_its_own_back():
-    """A dask nanny sets MALLOC_TRIM_THRESHOLD_=65536 on its workers, under which a texture
-    shard weighed 2.4× slower. While usdprobe tasks run (nested: until the last ends) a big
-    temporary comes from the heap and freed memory stays; after, the worker's threshold is
-    back: big arrays are mapped and freed memory is trimmed."""
-    import ctypes
-
-    if not hasattr(ctypes.CDLL(None), "mallinfo2"):
-        pytest.skip("mallinfo2 needs glibc 2.33")
-    seen = _allocator_in_child({"MALLOC_TRIM_THRESHOLD_": "65536"})
-    assert seen == {"tuned": True, "nested, inner ended": [False, False], "after": [True, True]}
-
-
-@glibc
-def test_a_dask_task_leaves_the_users_tunables_alone():
-    seen = _allocator_in_child({"GLIBC_TUNABLES": "glibc.malloc.trim_threshold=65536"})
-    assert seen["tuned"] is False and seen["nested, inner ended"] == [True, True]
+    code = ("from usdprobe.bake import allocator\n"
+            "calls = []\n"
+            "real = allocator._mallopt\n"
+            "allocator._mallopt = lambda: (lambda p, v: calls.append(real()(p, v)) or calls[-1])\n"
+            "with allocator.tuned_for_task() as tuned:\n"
+            "    pass\n"
+            "print(tuned, calls)\n")
+    env = {"PATH": "/usr/bin:/bin", "MALLOC_TRIM_THRESHOLD_": "65536"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         check=True).stdout
+    assert out.split() == ["True", "[1,", "1,", "1,", "1]"]

@@ -96,6 +96,7 @@ def tuned_for_task() -> Iterator[bool]:
 
 def _worker_trim_threshold() -> int:
     try:
-        return max(0, int(os.environ.get(_WORKER_TRIM, _GLIBC_TRIM_THRESHOLD)))
+        value = int(os.environ.get(_WORKER_TRIM, _GLIBC_TRIM_THRESHOLD))
     except ValueError:  # glibc ignores a value it cannot read
         return _GLIBC_TRIM_THRESHOLD
+    return value if value >= 0 else _GLIBC_TRIM_THRESHOLD
