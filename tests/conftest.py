@@ -30,3 +30,23 @@ def no_usd_diagnostics(request):
     messages = [f"{d.diagnosticCodeString}: {d.commentary}" for d in found
                 if "STATUS" not in d.diagnosticCodeString]
     assert not messages, "unexpected USD diagnostics:\n" + "\n".join(messages)
+
+
+@pytest.fixture
+def local_cluster():
+    """A 2-worker dask LocalCluster; this process's environment as it was, after. Starting
+    its nannies, distributed writes its worker settings (MALLOC_TRIM_THRESHOLD_=65536,
+    OMP_NUM_THREADS=1, …) into os.environ, which every later child process would inherit."""
+    import os
+
+    distributed = pytest.importorskip("distributed")
+    before = dict(os.environ)
+    try:
+        with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                      dashboard_address=None) as cluster:
+            os.environ.clear()  # the workers have started: the test's own children get ours
+            os.environ.update(before)
+            yield cluster
+    finally:
+        os.environ.clear()
+        os.environ.update(before)

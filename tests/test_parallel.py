@@ -79,13 +79,10 @@ def test_shards_are_contiguous_and_cover_everything():
     assert shards(paths[:3], 4) == [["/p0"], ["/p1"], ["/p2"]]
 
 
-def test_dask_executor_on_a_local_cluster(tmp_path):
-    distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:
-        one = bake_text(SAMPLES / "room.usda", tmp_path / "one.usda")
-        two = bake_text(SAMPLES / "room.usda", tmp_path / "two.usda", "--executor", "dask",
-                        "--scheduler", cluster.scheduler_address)
+def test_dask_executor_on_a_local_cluster(tmp_path, local_cluster):
+    one = bake_text(SAMPLES / "room.usda", tmp_path / "one.usda")
+    two = bake_text(SAMPLES / "room.usda", tmp_path / "two.usda", "--executor", "dask",
+                    "--scheduler", local_cluster.scheduler_address)
     assert one == two
 
 

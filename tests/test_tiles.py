@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 from pxr import Sdf, Usd
 
 from tests.conftest import SAMPLES
@@ -60,15 +59,12 @@ def test_a_tiled_bake_equals_a_one_machine_bake(tmp_path):
     assert not (tmp_path / "tiled.tiles").exists()  # the tile layers are gone once stitched
 
 
-def test_a_tiled_bake_on_a_local_dask_cluster(tmp_path):
-    distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:
-        room = SAMPLES / "room.usda"
-        one, tiled = tmp_path / "one.usda", tmp_path / "tiled.usda"
-        assert main(["bake", str(room), "-o", str(one), "--quiet", "--no-fingerprints"]) == 0
-        assert main(["bake", str(room), "-o", str(tiled), "--quiet", "--tile", "3",
-                     "--executor", "dask", "--scheduler", cluster.scheduler_address]) == 0
+def test_a_tiled_bake_on_a_local_dask_cluster(tmp_path, local_cluster):
+    room = SAMPLES / "room.usda"
+    one, tiled = tmp_path / "one.usda", tmp_path / "tiled.usda"
+    assert main(["bake", str(room), "-o", str(one), "--quiet", "--no-fingerprints"]) == 0
+    assert main(["bake", str(room), "-o", str(tiled), "--quiet", "--tile", "3",
+                 "--executor", "dask", "--scheduler", local_cluster.scheduler_address]) == 0
     assert _bindings(tiled) == _bindings(one) and len(_bindings(one)) == 10
 
 
