@@ -1,7 +1,7 @@
 """Per-texel cost of the texture bake against the per-point cost of the vertex bake (run by hand).
 
 usage: python benchmarks/bench_texture.py [--side S] [--size N] [--probes P] [--rule urp]
-                                          [--padding 4] [--repeat R]
+                                          [--padding 4] [--repeat R] [--against-exr]
 
 One grid mesh of S × S points (linear vertex UVs over [0, 1]²) and P overlapping probes
 are generated into benchmarks/_work/. The vertex bake (`bake_stage`, read + select + weigh
@@ -9,12 +9,18 @@ are generated into benchmarks/_work/. The vertex bake (`bake_stage`, read + sele
 selection (read UVs, rasterise, interpolate, weigh, pad, and write the EXR) per texel of an
 N × N texture. With the defaults points and texels are both about a million. The goal is a
 per-sample ratio ≤ 3.
+
+``--against-exr`` measures issue 15's texture target instead: `usdprobe bake --mode texture`
+against a process that writes EXRs of the same shapes and channels (`write_weights_exr`,
+random values) and nothing else, in alternating fresh processes: CPU (user + sys) and peak
+RSS medians [min–max] and their run-by-run ratios (goals 3× and 1.5×).
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import time
 from pathlib import Path
 
@@ -24,6 +30,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 import usdprobe  # noqa: F401  registers the schemas first
 
 WORK = Path(__file__).resolve().parent / "_work"
+sys.path.insert(0, str(WORK.parent))  # harness, for --against-exr
 
 
 def generate(path: Path, side: int, probes: int, seed: int = 7) -> None:
@@ -116,7 +123,50 @@ def weigh_only(scene: Path, rule_name: str, size: int) -> tuple[float, float, fl
     return t1 - t0, t2 - t1, t3 - t2
 
 
+def write_exrs_alone(folder: str, out: str) -> None:
+    """Write EXRs of the shapes and channels of the baked ones in ``folder`` (random values),
+    nothing else: the floor of texture mode."""
+    import OpenImageIO as oiio
+
+    from usdprobe.sink.texture_file import write_weights_exr
+
+    for path in sorted(Path(folder).glob("*.exr")):
+        spec = oiio.ImageInput.open(str(path)).spec()
+        shape = (spec.height, spec.width, spec.nchannels)
+        names = [spec.channelnames[i] for i in range(spec.nchannels)]
+        values = np.random.default_rng(0).random(shape, dtype=np.float32) / shape[2]
+        write_weights_exr(str(Path(out) / path.name), values, names)
+
+
+def against_exr(scene: Path, size: int, repeat: int) -> None:
+    import harness
+
+    out = WORK / "texture_vs_exr"
+    (out / "alone").mkdir(parents=True, exist_ok=True)
+    bake = ["-m", "usdprobe", "bake", str(scene), "-o", str(out / "bake.usda"), "--quiet",
+            "--mode", "texture", "--texture-size", str(size)]
+    harness.byte_compile_usdprobe()
+    harness.run_child(bake)  # once, untimed: the EXRs whose shapes the floor writes
+    folder = next((out / "bake.textures").iterdir())
+    alone = [__file__, "--write-exrs", str(folder), str(out / "alone")]
+    runs: dict[str, list] = {"alone": [], "bake": []}
+    for _ in range(repeat):
+        runs["alone"].append(harness.run_child(alone))
+        runs["bake"].append(harness.run_child(bake))
+    print(f"{scene.name}, {size}² texels, {repeat} alternating pairs: CPU s, peak MiB")
+    for name, label in (("alone", "EXR write alone"), ("bake", "texture bake")):
+        cpu, mib = harness._stats(runs[name], 2), harness._stats(runs[name], 1)
+        print(f"  {label:16s} CPU {cpu[0]:.2f} [{cpu[1]:.2f}–{cpu[2]:.2f}]  {mib[0]:.0f} MiB")
+    for column, what, goal in ((2, "CPU", 3), (1, "memory", 1.5)):
+        r = [b[column] / a[column] for a, b in zip(runs["alone"], runs["bake"], strict=True)]
+        print(f"  ratio {what}: {statistics.median(r):.2f}× [{min(r):.2f}–{max(r):.2f}] "
+              f"(goal ≤ {goal}×)")
+
+
 def main() -> None:
+    if len(sys.argv) == 4 and sys.argv[1] == "--write-exrs":
+        write_exrs_alone(sys.argv[2], sys.argv[3])
+        return
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--side", type=int, default=1025)
     ap.add_argument("--size", type=int, default=1024)
@@ -124,11 +174,16 @@ def main() -> None:
     ap.add_argument("--rule", default="urp")
     ap.add_argument("--padding", type=int, default=4)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--against-exr", action="store_true",
+                    help="the texture bake against writing the same EXRs alone (fresh processes)")
     a = ap.parse_args()
     WORK.mkdir(exist_ok=True)
     scene = WORK / f"texture_scene_{a.side}_p{a.probes}.usdc"
     if not scene.exists():
         generate(scene, a.side, a.probes)
+    if a.against_exr:
+        against_exr(scene, a.size, a.repeat)
+        return
     vertex = [vertex_bake(scene, a.rule) for _ in range(a.repeat)]
     v_time, points = statistics.median(t for t, _ in vertex), vertex[0][1]
     tex = [texture_bake(scene, a.rule, a.size, a.padding) for _ in range(a.repeat)]
