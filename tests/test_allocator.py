@@ -125,7 +125,10 @@ def test_a_dask_task_tunes_the_real_allocator():
             "with allocator.tuned_for_task() as tuned:\n"
             "    pass\n"
             "print(tuned, calls)\n")
-    env = {"PATH": "/usr/bin:/bin", "MALLOC_TRIM_THRESHOLD_": "65536"}
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k not in allocator._USER_SETTINGS}
+    env["MALLOC_TRIM_THRESHOLD_"] = "65536"
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
                          check=True).stdout
     assert out.split() == ["True", "[1,", "1,", "1,", "1]"]
