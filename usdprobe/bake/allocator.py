@@ -28,8 +28,9 @@ _M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # glibc's malloc.h
 _USER_SETTINGS = ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_", "GLIBC_TUNABLES")
 
 
-# glibc's defaults, which a dask worker's allocator gets back after a task (its dynamic
-# mmap threshold, once set by hand, stays where it is put).
+# glibc's defaults, which a dask worker's allocator gets back after a task. A worker started
+# with MALLOC_TRIM_THRESHOLD_ (dask's default) has a fixed 128 KiB mmap threshold already:
+# setting the trim threshold turns glibc's dynamic thresholds off, as setting either does.
 _GLIBC_MMAP_THRESHOLD = _GLIBC_TRIM_THRESHOLD = 128 << 10
 
 
