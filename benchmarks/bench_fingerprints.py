@@ -26,12 +26,8 @@ def main() -> None:
     ap.add_argument("--points", type=int, default=1000)
     ap.add_argument("--repeat", type=int, default=9)
     a = ap.parse_args()
-    harness.WORK.mkdir(exist_ok=True)
-    scene = harness.WORK / f"scene2_{a.meshes}x{a.points}_p8.usdc"
-    if not scene.exists():
-        partial = scene.with_name("partial_" + scene.name)
-        harness.generate(partial, a.meshes, a.points, 8)
-        partial.rename(scene)
+    scene = harness.generated(harness.WORK / f"scene2_{a.meshes}x{a.points}_p8.usdc",
+                              lambda path: harness.generate(path, a.meshes, a.points, 8))
     bake = ["-m", "usdprobe", "bake", str(scene), "-o", str(harness.WORK / "fingerprints.usdc"),
             "--quiet"]
     harness.byte_compile_usdprobe()

@@ -37,60 +37,31 @@ import harness  # noqa: E402  (the scene generator and child-process timing)
 def generate_textured(path: Path, meshes: int = 8, side: int = 257, seed: int = 7) -> None:
     """``meshes`` jittered grids of side² points, 20 units square, in rows of four, with
     linear vertex UVs; two probes of random sizes per mesh over them."""
-    from pxr import Gf, Sdf, Usd, UsdGeom, Vt
-
-    import usdprobe  # noqa: F401  registers the schemas
+    from bench_texture import define_probe, define_textured_mesh, grid_topology, new_stage
 
     rng = np.random.default_rng(seed)
-    u, v = np.meshgrid(np.linspace(0, 1, side), np.linspace(0, 1, side))
-    st = Vt.Vec2fArray.FromNumpy(np.stack([u.ravel(), v.ravel()], axis=1).astype(np.float32))
-    corner = np.arange(side * side).reshape(side, side)
-    faces = np.stack([corner[:-1, :-1], corner[:-1, 1:], corner[1:, 1:], corner[1:, :-1]], axis=-1)
-    counts = Vt.IntArray.FromNumpy(np.full(faces.shape[0] * faces.shape[1], 4, np.int32))
-    indices = Vt.IntArray.FromNumpy(faces.reshape(-1).astype(np.int32))
-    stage = Usd.Stage.Open(Sdf.Layer.CreateNew(str(path)))
-    UsdGeom.SetStageUpAxis(stage, "Y")
-    stage.SetDefaultPrim(UsdGeom.Xform.Define(stage, "/World").GetPrim())
+    u, v, st, counts, indices = grid_topology(side)
+    stage = new_stage(path)
     for k in range(meshes):
         x, z = (k % 4) * 20.0, (k // 4) * 20.0
         points = np.stack([u.ravel() * 20 + x, rng.normal(0, 0.05, u.size), v.ravel() * 20 + z],
-                          axis=1).astype(np.float32)
-        mesh = UsdGeom.Mesh.Define(stage, f"/World/Geo/m{k}")
-        mesh.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(points))
-        mesh.GetFaceVertexCountsAttr().Set(counts)
-        mesh.GetFaceVertexIndicesAttr().Set(indices)
-        UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray,
-                                                "vertex").Set(st)
+                          axis=1)
+        define_textured_mesh(stage, f"/World/Geo/m{k}", points, counts, indices, st)
     rows = (meshes + 3) // 4
     for i in range(2 * meshes):
-        probe = UsdGeom.Xform.Define(stage, f"/World/Probes/p{i}")
-        probe.AddTranslateOp().Set(Gf.Vec3d(rng.uniform(0, 80), rng.uniform(0, 1),
-                                            rng.uniform(0, 20 * rows)))
-        prim = probe.GetPrim()
-        prim.ApplyAPI("ReflectionProbeAPI")
-        prim.GetAttribute("reflectionProbe:boxSize").Set(Gf.Vec3f(*rng.uniform(6, 14, 3)))
-        prim.GetAttribute("reflectionProbe:importance").Set(int(rng.integers(1, 3)))
-        prim.GetAttribute("reflectionProbe:blendDistance").Set(float(rng.uniform(0.5, 2)))
+        translate = (rng.uniform(0, 80), rng.uniform(0, 1), rng.uniform(0, 20 * rows))
+        define_probe(stage, f"/World/Probes/p{i}", translate, rng)
     stage.GetRootLayer().Save()
 
 
 def scene(case: str) -> tuple[Path, list[str]]:
     """The case's scene (generated once into _work/) and its bake arguments."""
-    WORK.mkdir(exist_ok=True)
     if case == "texture":
-        path, args = WORK / "parallel_texture_8x257.usdc", ["--mode", "texture",
-                                                             "--texture-size", "1024"]
-        make = generate_textured
-    else:
-        path, args = WORK / "scene2_1000x10000_p4096.usdc", ["--rule", "urp-forward-plus"]
-
-        def make(p):
-            harness.generate(p, 1000, 10000, 4096)
-    if not path.exists():
-        partial = path.with_name("partial_" + path.name)
-        make(partial)
-        partial.rename(path)
-    return path, args
+        return (harness.generated(WORK / "parallel_texture_8x257.usdc", generate_textured),
+                ["--mode", "texture", "--texture-size", "1024"])
+    return (harness.generated(WORK / "scene2_1000x10000_p4096.usdc",
+                              lambda path: harness.generate(path, 1000, 10000, 4096)),
+            ["--rule", "urp-forward-plus"])
 
 
 def layer_text(path: Path) -> str:

@@ -33,31 +33,54 @@ WORK = Path(__file__).resolve().parent / "_work"
 sys.path.insert(0, str(WORK.parent))  # harness, for --against-exr
 
 
-def generate(path: Path, side: int, probes: int, seed: int = 7) -> None:
-    rng = np.random.default_rng(seed)
+def grid_topology(side: int):
+    """A side × side grid over [0, 1]²: its (u, v) coordinates (side, side), its linear vertex
+    UVs, faceVertexCounts and faceVertexIndices (quads), the last three as Vt arrays."""
     u, v = np.meshgrid(np.linspace(0, 1, side), np.linspace(0, 1, side))
-    st = np.stack([u.ravel(), v.ravel()], axis=1).astype(np.float32)
-    points = np.stack([u.ravel() * 20, np.zeros(u.size), v.ravel() * 20], axis=1).astype(np.float32)
+    st = Vt.Vec2fArray.FromNumpy(np.stack([u.ravel(), v.ravel()], axis=1).astype(np.float32))
     quads = np.arange(side * side).reshape(side, side)
     faces = np.stack([quads[:-1, :-1], quads[:-1, 1:], quads[1:, 1:], quads[1:, :-1]], axis=-1)
+    counts = Vt.IntArray.FromNumpy(np.full(faces.shape[0] * faces.shape[1], 4, np.int32))
+    return u, v, st, counts, Vt.IntArray.FromNumpy(faces.reshape(-1).astype(np.int32))
+
+
+def new_stage(path: Path) -> Usd.Stage:
+    """A Y-up stage in a new layer at ``path``, /World its default prim."""
     stage = Usd.Stage.Open(Sdf.Layer.CreateNew(str(path)))
     UsdGeom.SetStageUpAxis(stage, "Y")
     stage.SetDefaultPrim(UsdGeom.Xform.Define(stage, "/World").GetPrim())
-    mesh = UsdGeom.Mesh.Define(stage, "/World/Floor")
-    mesh.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(points))
-    mesh.GetFaceVertexCountsAttr().Set(Vt.IntArray.FromNumpy(np.full(faces.shape[0] * faces.shape[1], 4,
-                                                                     np.int32)))
-    mesh.GetFaceVertexIndicesAttr().Set(Vt.IntArray.FromNumpy(faces.reshape(-1).astype(np.int32)))
+    return stage
+
+
+def define_textured_mesh(stage: Usd.Stage, path: str, points: np.ndarray, counts, indices, st) -> None:
+    mesh = UsdGeom.Mesh.Define(stage, path)
+    mesh.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(points.astype(np.float32)))
+    mesh.GetFaceVertexCountsAttr().Set(counts)
+    mesh.GetFaceVertexIndicesAttr().Set(indices)
     UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray,
-                                            "vertex").Set(Vt.Vec2fArray.FromNumpy(st))
+                                            "vertex").Set(st)
+
+
+def define_probe(stage: Usd.Stage, path: str, translate, rng: np.random.Generator) -> None:
+    """A probe at ``translate`` with a random box (6–14), importance (1–2) and blend distance
+    (0.5–2), drawn from ``rng`` in that order."""
+    probe = UsdGeom.Xform.Define(stage, path)
+    probe.AddTranslateOp().Set(Gf.Vec3d(*translate))
+    prim = probe.GetPrim()
+    prim.ApplyAPI("ReflectionProbeAPI")
+    prim.GetAttribute("reflectionProbe:boxSize").Set(Gf.Vec3f(*rng.uniform(6, 14, 3)))
+    prim.GetAttribute("reflectionProbe:importance").Set(int(rng.integers(1, 3)))
+    prim.GetAttribute("reflectionProbe:blendDistance").Set(float(rng.uniform(0.5, 2)))
+
+
+def generate(path: Path, side: int, probes: int, seed: int = 7) -> None:
+    rng = np.random.default_rng(seed)
+    u, v, st, counts, indices = grid_topology(side)
+    points = np.stack([u.ravel() * 20, np.zeros(u.size), v.ravel() * 20], axis=1)
+    stage = new_stage(path)
+    define_textured_mesh(stage, "/World/Floor", points, counts, indices, st)
     for i in range(probes):
-        x = UsdGeom.Xform.Define(stage, f"/World/Probes/p{i}")
-        x.AddTranslateOp().Set(Gf.Vec3d(*rng.uniform(0, 20, 3) * (1, 0.05, 1)))
-        prim = x.GetPrim()
-        prim.ApplyAPI("ReflectionProbeAPI")
-        prim.GetAttribute("reflectionProbe:boxSize").Set(Gf.Vec3f(*rng.uniform(6, 14, 3)))
-        prim.GetAttribute("reflectionProbe:importance").Set(int(rng.integers(1, 3)))
-        prim.GetAttribute("reflectionProbe:blendDistance").Set(float(rng.uniform(0.5, 2)))
+        define_probe(stage, f"/World/Probes/p{i}", rng.uniform(0, 20, 3) * (1, 0.05, 1), rng)
     stage.GetRootLayer().Save()
 
 

@@ -33,6 +33,7 @@ import os
 import statistics
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -124,6 +125,17 @@ def generate(path: Path, meshes: int, points: int, probes: int, seed: int = 7,
         prim.GetAttribute("reflectionProbe:importance").Set(int(importances[k]))
         prim.GetAttribute("reflectionProbe:blendDistance").Set(blend)
     layer.Save()
+
+
+def generated(scene: Path, make: Callable[[Path], None]) -> Path:
+    """``scene``, made by ``make`` first if it does not exist: beside it and renamed, so that
+    a failed run leaves none behind."""
+    if not scene.exists():
+        scene.parent.mkdir(exist_ok=True)
+        partial = scene.with_name("partial_" + scene.name)
+        make(partial)
+        partial.rename(scene)
+    return scene
 
 
 def io_floor(scene: str, out: str) -> None:
@@ -298,11 +310,8 @@ def measure(meshes: int, points: int, probes: int, rule: str, repeat: int,
     """Alternate the plain floor, the fair floor and the bake ``repeat`` times each."""
     WORK.mkdir(exist_ok=True)
     stem = f"scene2_{meshes}x{points}_p{probes}" + ("" if layout == "random" else f"_{layout}")
-    scene = WORK / f"{stem}.usdc"
-    if not scene.exists():  # generated beside it and renamed: a failed run leaves none
-        partial = scene.with_name("partial_" + scene.name)
-        generate(partial, meshes, points, probes, layout=layout)
-        partial.rename(scene)
+    scene = generated(WORK / f"{stem}.usdc",
+                      lambda path: generate(path, meshes, points, probes, layout=layout))
     bake_cmd = ["-m", "usdprobe", "bake", str(scene), "-o", str(WORK / "bake.usdc"), "--quiet",
                 "--rule", rule, *extra] + (["--jobs", str(jobs)] if jobs > 1 else [])
     shapes = WORK / f"{stem}_{rule}.shapes.npz"
