@@ -15,6 +15,9 @@ SLOT = "primvars:reflectionProbe:weight{}"
 SKY = "primvars:reflectionProbe:skyWeight"
 SCENES = {  # name: (entry, bake options) — a room, a skinned asset, an uninstanced instancer
     "room": (None, ()),
+    # usdc: bindings copied from templates store their fields in another order than those
+    # authored spec by spec (each shape's first prim); Blender must read both alike.
+    "room-usdc": (None, ()),
     "skinned": ("usd-wg-assets/CesiumMan/CesiumMan.usdz", ()),
     "instanced": ("usd-wg-assets/SubdivisionSurfaces/Creases_SpinningPyramids.usda",
                   ("--instancing", "uninstance")),
@@ -33,7 +36,7 @@ def baked(tmp_path_factory):
             entry, options = SCENES[name]
             source = SAMPLES / "room.usda" if entry is None else \
                 wrap_with_probes(asset(entry), folder / f"{name}.usda")
-            out = folder / f"{name}.probes.usda"
+            out = folder / f"{name}.probes.{'usdc' if name.endswith('-usdc') else 'usda'}"
             report = run("bake", str(source), "-o", str(out), "--primvars", "slots", *options)
             preview = folder / f"{name}.preview.usda"
             run("preview", str(out), "-o", str(preview))
