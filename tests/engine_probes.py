@@ -37,7 +37,7 @@ def bake_points(rule: str, points, volumes, max_probes=None):
     surface = Surface("/Mesh", points, np.zeros((0, 3), np.int64))
     probes = ProbeSet(tuple(volumes))
     r = get_rule(rule)
-    chosen = r.select(surface, probes, max_probes)
+    chosen = r.select(surface, probes, max_probes).chosen
     w, sky = r.weigh(points, [probes.volumes[i] for i in chosen])
     return [probes.volumes[i].path for i in chosen], w, sky
 

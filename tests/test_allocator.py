@@ -1,4 +1,4 @@
-"""The usdprobe command tunes glibc's malloc for its temporaries (usdprobe.bake.allocator);
+"""The usdprobe command tunes glibc's malloc for its temporaries (usdprobe.runtime.allocator);
 a host that calls ``main`` keeps its own allocator settings, and so does a user who set
 glibc's own variables."""
 
@@ -10,9 +10,9 @@ import sys
 
 import pytest
 
-from usdprobe import _early
-from usdprobe.bake import allocator
 from usdprobe.cli import app
+from usdprobe.runtime import allocator
+from usdprobe.runtime import early as _early
 
 glibc = pytest.mark.skipif(not sys.platform.startswith("linux") or platform.libc_ver()[0] != "glibc",
                            reason="mallopt is glibc's")
@@ -118,7 +118,7 @@ def test_a_dask_task_tunes_the_real_allocator():
     """In a child (the thresholds stay as set): glibc accepts every value set and restored."""
     import subprocess
 
-    code = ("from usdprobe.bake import allocator\n"
+    code = ("from usdprobe.runtime import allocator\n"
             "calls = []\n"
             "real = allocator._mallopt\n"
             "allocator._mallopt = lambda: (lambda p, v: calls.append(real()(p, v)) or calls[-1])\n"

@@ -1,5 +1,6 @@
-"""The sink's binding templates (`Sdf.CopySpec` of one prim spec per shape) author exactly
-what `_author` writes spec by spec: the same layer text, for every layout and interpolation."""
+"""The sink's binding templates (`Sdf.CopySpec` of one prim spec per shape, then the values)
+author exactly what `author_binding` writes spec by spec from the same `BindingPlan`: the
+same layer text, for every layout and interpolation."""
 
 from __future__ import annotations
 
@@ -48,10 +49,9 @@ def _bake(use_templates: bool, monkeypatch, stale: bool = False) -> str:
             spec = weaker.GetPrimAtPath(path)
             for name in ("primvars:reflectionProbe:weight3", "primvars:reflectionProbe:weights"):
                 Sdf.AttributeSpec(spec, name, Sdf.ValueTypeNames.FloatArray)
-    fresh = sink._Templates()
-    monkeypatch.setattr(sink, "_templates", lambda: fresh)
+    writer = sink.BindingWriter()
     if not use_templates:
-        monkeypatch.setattr(sink._Templates, "fits", staticmethod(lambda binding: False))
+        monkeypatch.setattr(sink.BindingWriter, "LIMIT", 0)  # every shape authored directly
     texts = []
     for layout in ("packed", "slots", "both"):
         out = Sdf.Layer.CreateAnonymous(".usda")
@@ -61,7 +61,7 @@ def _bake(use_templates: bool, monkeypatch, stale: bool = False) -> str:
             for path, probes, weights, sky, case_layout in _bindings():
                 if case_layout == layout:
                     write_binding(stage, BindingValues(path, probes, "urp", ((None, weights, sky),),
-                                                       layout=layout))
+                                                       layout=layout), writer)
         texts.append(out.ExportToString())
         stage.GetSessionLayer().subLayerPaths.remove(out.identifier)
     return "\n".join(texts)
@@ -81,30 +81,31 @@ def test_templates_return_the_interpolation_written(monkeypatch):
     stage = Usd.Stage.CreateInMemory()
     stage.DefinePrim("/A", "Mesh")
     stage.DefinePrim("/B", "Mesh")
-    fresh = sink._Templates()
-    monkeypatch.setattr(sink, "_templates", lambda: fresh)
+    writer = sink.BindingWriter()
     w = np.array([[0.5, 0.5], [0.25, 0.75]])
-    assert write_binding(stage, BindingValues("/A", PROBES, "urp", ((None, w, np.zeros(2)),))) \
-        == "vertex"
+    assert write_binding(stage, BindingValues("/A", PROBES, "urp", ((None, w, np.zeros(2)),)),
+                         writer) == "vertex"
     assert write_binding(stage, BindingValues("/B", (), "urp", ((None, np.zeros((2, 0)),
-                                                                 np.ones(2)),))) == "none"
+                                                                 np.ones(2)),)), writer) == "none"
     assert stage.GetPrimAtPath("/A").GetAttribute(
         "primvars:reflectionProbe:weights").Get() == pytest.approx(w.reshape(-1))
 
 
 def test_threads_keep_their_own_templates():
-    """Dask workers may author in threads of one process: each thread copies from its own
-    template layer, and the layers equal a serial run's."""
+    """Dask workers may author in threads of one process: each bake (thread) copies from its
+    own writer's template layer, and the layers equal a serial run's."""
     import threading
 
     def author(out: list) -> None:
         stage = Usd.Stage.CreateInMemory()
+        writer = sink.BindingWriter()
         rng = np.random.default_rng(5)
         for i in range(200):
             stage.DefinePrim(f"/M{i}", "Mesh")
         for i in range(200):
             write_binding(stage, BindingValues(f"/M{i}", PROBES[: 1 + i % 2], "urp",
-                                               ((None, rng.random((4, 1 + i % 2)), rng.random(4)),)))
+                                               ((None, rng.random((4, 1 + i % 2)), rng.random(4)),)),
+                          writer)
         out.append(stage.GetRootLayer().ExportToString())
 
     serial: list = []
@@ -122,8 +123,7 @@ def test_a_shape_gets_a_template_from_its_second_prim(monkeypatch):
     """A shape written once costs one direct authoring, not a template and a copy (a bake
     over thousands of probes has mostly shapes that come once)."""
     stage = Usd.Stage.CreateInMemory()
-    fresh = sink._Templates()
-    monkeypatch.setattr(sink, "_templates", lambda: fresh)
+    writer = sink.BindingWriter()
     copies = []
     real_copy = Sdf.CopySpec
     monkeypatch.setattr(Sdf, "CopySpec", lambda *a: copies.append(a[3]) or real_copy(*a))
@@ -133,5 +133,6 @@ def test_a_shape_gets_a_template_from_its_second_prim(monkeypatch):
     stage.SetEditTarget(stage.GetSessionLayer())  # fresh specs, as in a bake's output layer
     for i, probes in enumerate([PROBES, PROBES[:1], PROBES, PROBES]):
         write_binding(stage, BindingValues(f"/M{i}", probes, "urp",
-                                           ((None, rng.random((3, len(probes))), rng.random(3)),)))
-    assert len(fresh.paths) == 1 and [str(p) for p in copies] == ["/M2", "/M3"]
+                                           ((None, rng.random((3, len(probes))), rng.random(3)),)),
+                      writer)
+    assert len(writer._templates) == 1 and [str(p) for p in copies] == ["/M2", "/M3"]

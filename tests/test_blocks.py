@@ -147,7 +147,7 @@ def test_every_rule_weighs_each_point_on_its_own(rule_name):
     hi = np.max([v.world_hi for v in probes.volumes], axis=0)
     points = np.random.default_rng(9).uniform(lo - 0.5, hi + 0.5, (BLOCK_POINTS + 4321, 3))
     surface = Surface("/M", points)
-    chosen = rule.select(surface, probes, None)
+    chosen = rule.select(surface, probes, None).chosen
     volumes = [probes.volumes[i] for i in chosen]
     assert len(volumes) >= 1
     whole_w, whole_sky = rule.weigh(points, volumes)
@@ -171,7 +171,7 @@ def test_every_rule_weighs_a_big_mesh_by_blocks_as_in_one_pass(rule_name, monkey
 
     def bake():
         surface = Surface("/M", points.copy())
-        chosen = rule.select(surface, probes, None)
+        chosen = rule.select(surface, probes, None).chosen
         volumes = [probes.volumes[i] for i in chosen]
         return chosen, *rule.weigh(surface.points, volumes), *rule.weigh(points.copy(), volumes)
 

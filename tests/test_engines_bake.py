@@ -18,12 +18,13 @@ from usdprobe.bake.options import BakeOptions
 from usdprobe.bake.run import bake_stage
 from usdprobe.cli.app import main
 from usdprobe.core.area import area_weighted_mean
-from usdprobe.core.rules import ENGINE_RULES, get_rule
+from usdprobe.core.rules import RULES as ALL_RULES
+from usdprobe.core.rules import get_rule
 from usdprobe.source.meshes import read_local_mesh
 from usdprobe.source.probes import read_probes
 from usdprobe.validation.files import validate_files
 
-RULES = sorted(ENGINE_RULES)
+RULES = sorted(r.name for r in ALL_RULES.values() if r.honours_rotation)  # SPEC §9
 SAMPLE = SAMPLES / "engines.usda"
 
 # Box centred at 0, size 10, blend 1, at (0, 0, 0) and (4.5, 0, 0) (test_engines_kernels.ONE_BOX)

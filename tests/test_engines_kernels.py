@@ -13,11 +13,12 @@ import numpy as np
 import pytest
 from engine_probes import bake_points, by_path, probe
 
-from usdprobe.core.rules import ENGINE_RULES, get_rule
+from usdprobe.core.rules import RULES as ALL_RULES
+from usdprobe.core.rules import get_rule
 from usdprobe.core.selection import ProbeSet
 
 EXACT = dict(rtol=0, atol=1e-12)
-RULES = sorted(ENGINE_RULES)
+RULES = sorted(r.name for r in ALL_RULES.values() if r.honours_rotation)  # SPEC §9
 
 
 def weights_at(rule, point, volumes, max_probes=None):
@@ -223,14 +224,14 @@ def test_box_offset_moves_hdrp_and_godot_boxes():
 def test_box_offset_ignored_and_reported(rule):
     moved = probe("/P", offset=(3, 0, 0))
     assert weights_at(rule, (4.5, 0, 0), [moved])[0]["/P"] == pytest.approx(0.5)
-    issues = get_rule(rule).probe_issues(ProbeSet((moved,)))
+    issues = get_rule(rule).probes(ProbeSet((moved,))).issues
     assert [(i.path, i.excluded) for i in issues] == [("/P", False)]
     assert "boxOffset (3, 0, 0) is ignored" in issues[0].reason
 
 
 @pytest.mark.parametrize("rule", ["godot", "bevy"])
 def test_sphere_under_box_only_rule_is_reported(rule):
-    issues = get_rule(rule).probe_issues(ProbeSet((probe("/S", shape="sphere", radius=2),)))
+    issues = get_rule(rule).probes(ProbeSet((probe("/S", shape="sphere", radius=2),))).issues
     assert any("bounding box" in i.reason and not i.excluded for i in issues)
 
 
@@ -240,7 +241,7 @@ def test_sheared_probe_takes_no_part(rule):
     m[1, 0] = 0.5  # y row leans into x: not a rotation
     sheared = probe("/P", m=m)
     assert bake_points(rule, [(0, 0, 0)], [sheared])[0] == []
-    issues = get_rule(rule).probe_issues(ProbeSet((sheared,)))
+    issues = get_rule(rule).probes(ProbeSet((sheared,))).issues
     assert any(i.excluded and "sheared" in i.reason for i in issues)
 
 
@@ -300,19 +301,21 @@ def test_weights_and_sky_sum_to_one_everywhere(rule):
 
 
 def test_tolerant_order_is_transitive_and_ignores_input_order():
-    from usdprobe.core.selection import tolerant_order
+    from usdprobe.core.order import KeyOrder
+
+    order2 = KeyOrder(("x", "y"), (False, False), (True, True), "x and y")
 
     # Relative steps of 0.6e-6: 0 ~ 1, 1 ~ 2, but not 0 ~ 2. Groups anchor on their first
     # (smallest) member: {c, b} (by path), then {a}; the second key breaks no tie here.
     keys = {"/a": (1 + 1.2e-6, 0.0), "/b": (1 + 0.6e-6, 5.0), "/c": (1.0, 9.0)}
     names = sorted(keys)
     for given in itertools.permutations(range(3)):
-        order = tolerant_order(list(given), lambda i: keys[names[i]], lambda i: names[i])
+        order = order2.sort(list(given), lambda i: keys[names[i]], lambda i: names[i])
         assert [names[i] for i in order] == ["/b", "/c", "/a"]
     # A later key orders within a group; a clear first key beats it.
     keys2 = {"/p": (2.0, 1.0), "/q": (2.0 * (1 + 0.5e-6), 0.0), "/r": (1.0, 7.0)}
     names2 = sorted(keys2)
-    order = tolerant_order([0, 1, 2], lambda i: keys2[names2[i]], lambda i: names2[i])
+    order = order2.sort([0, 1, 2], lambda i: keys2[names2[i]], lambda i: names2[i])
     assert [names2[i] for i in order] == ["/r", "/q", "/p"]
 
 
@@ -320,8 +323,6 @@ def test_engine_order_near_ties_do_not_depend_on_stage_order():
     # Godot orders by |size/2| (SPEC §9): x sizes 10(1 + ε), ε = 0, 1.8e-6, 3.6e-6, give
     # relative steps of 0.6e-6 on the key: /c ~ /b, /b ~ /a, not /c ~ /a. Groups {/c, /b}
     # by path, then {/a} — in whatever order the stage lists the probes.
-    from usdprobe.core.engines import godot
-    from usdprobe.core.engines.mapping import engine_set
     from usdprobe.core.selection import ProbeSet
 
     vols = (probe("/a", size=(10 * (1 + 3.6e-6), 10, 10)),
@@ -329,5 +330,5 @@ def test_engine_order_near_ties_do_not_depend_on_stage_order():
             probe("/c", size=(10, 10, 10)))
     for given in itertools.permutations(range(3)):
         shuffled = ProbeSet(tuple(vols[i] for i in given))
-        ordered = engine_set(shuffled, "godot", godot.map_probe).order
+        ordered = get_rule("godot").probes(shuffled).order
         assert [shuffled.volumes[i].path for i in ordered] == ["/b", "/c", "/a"]

@@ -107,10 +107,10 @@ def test_an_explicit_scale_with_an_engine_rule_is_a_usage_error():
     # --scale is parsed elsewhere with default None; the check sees whether it was given.
     from argparse import Namespace
 
-    from usdprobe.cli.app import _rotation
+    from usdprobe.cli.parsing import frame_modes
     from usdprobe.errors import UsageError
 
-    assert _rotation(Namespace(rule="hdrp", rotation=None, scale=None)) == "ignore"
-    assert _rotation(Namespace(rule="urp", rotation="honor", scale="ignore")) == "honor"
+    assert frame_modes(Namespace(rule="hdrp", rotation=None, scale=None)) == ("ignore", "honor")
+    assert frame_modes(Namespace(rule="urp", rotation="honor", scale="ignore")) == ("honor", "ignore")
     with pytest.raises(UsageError, match="--scale does not apply to rule bevy"):
-        _rotation(Namespace(rule="bevy", rotation=None, scale="ignore"))
+        frame_modes(Namespace(rule="bevy", rotation=None, scale="ignore"))

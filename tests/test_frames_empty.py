@@ -11,7 +11,8 @@ import numpy as np
 from pxr import Gf, Vt
 from scenes import add_probe, new_stage
 
-from usdprobe.bake.options import BakeOptions
+from usdprobe.bake.executors import executor_for
+from usdprobe.bake.options import BakeOptions, RunOptions
 from usdprobe.bake.run import bake_stage
 from usdprobe.cli.app import main
 
@@ -149,5 +150,6 @@ def test_a_prototype_mesh_empty_at_some_frames_is_not_reported_skipped(tmp_path)
     stage = _instanced_cache(tmp_path)
     report = bake_stage(stage, BakeOptions(frames=(1.0, 2.0, 3.0)))
     assert report.skipped == []
-    jobs = bake_stage(_instanced_cache(tmp_path / "jobs"), BakeOptions(frames=(1.0, 2.0, 3.0), jobs=2))
+    jobs = bake_stage(_instanced_cache(tmp_path / "jobs"), BakeOptions(frames=(1.0, 2.0, 3.0)),
+                      executor=executor_for(RunOptions(jobs=2)))
     assert jobs.skipped == [] and [p.path for p in jobs.baked] == ["/World/Inst"]

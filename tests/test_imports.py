@@ -1,8 +1,9 @@
 """The shape of the code: folders are the pipeline's stages and imports run downward only.
 
-``core`` is pure numpy (no pxr); ``source`` (the only stage readers) and ``sink`` (the only
-writers) sit on it; ``bake`` ties them together; ``validation`` and ``preview`` use the bake;
-``live`` uses all of those; ``cli`` and the usdview plugin are the thin edges on top.
+``runtime`` (process plumbing) stands alone; ``core`` is pure numpy (no pxr); ``source`` (the
+only stage readers) and ``sink`` (the only writers) sit on it; ``bake`` ties them together;
+``validation`` and ``preview`` use the bake; ``live`` uses all of those; ``cli`` and the
+usdview plugin are the thin edges on top. Every import counts, function-level ones too.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "usdprobe"
 # Layer of each subpackage (top-level modules are their own): an import may go to a lower
 # layer or within its own subpackage, never up or sideways.
 LAYERS = {
-    "errors": 0, "tokens": 0, "_early": 0,
+    "errors": 0, "tokens": 0, "runtime": 0,
     "core": 1,
     "plugin": 2, "source": 2, "sink": 2,
     "bake": 3,
@@ -44,7 +45,7 @@ def _imports(name: str, path: Path, top_level_only: bool = False) -> set[str]:
     here = name.split(".") if is_package else name.split(".")[:-1]
     if name == "__init__":
         here = []
-    nodes = tree.body if top_level_only else ast.walk(tree)
+    nodes = tree.body if top_level_only else _runtime_nodes(tree)
     found = set()
     for node in nodes:
         if isinstance(node, ast.Import):
@@ -65,6 +66,19 @@ def _imports(name: str, path: Path, top_level_only: bool = False) -> set[str]:
             else:
                 found.add(node.module.split(".")[0])
     return found
+
+
+def _runtime_nodes(tree: ast.AST):
+    """Every node but those under ``if TYPE_CHECKING:`` (imports for type hints only)."""
+    todo = [tree]
+    while todo:
+        node = todo.pop()
+        yield node
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.If) and getattr(child.test, "id", None) == "TYPE_CHECKING":
+                todo.extend(child.orelse)
+                continue
+            todo.append(child)
 
 
 def _layer(module: str) -> int:
@@ -103,8 +117,9 @@ def test_imports_run_downward():
 
 
 def test_no_import_cycles():
+    """Function-level imports included: a lazy import that closes a cycle is still a cycle."""
     modules = _modules()
-    graph = {name: {t for t in _internal(_imports(name, path, top_level_only=True), modules)
+    graph = {name: {t for t in _internal(_imports(name, path), modules)
                     if t in modules and t != name}
              for name, path in modules.items()}
     state: dict[str, int] = {}
@@ -123,13 +138,51 @@ def test_no_import_cycles():
             visit(name, [])
 
 
+# What authors USD: creating or changing specs, values, metadata, instancing, saving layers.
+_AUTHORING = ("Sdf.AttributeSpec(", "Sdf.RelationshipSpec(", "Sdf.CreatePrimInLayer(", "Sdf.CopySpec(",
+              ".Export(", ".Save(", "SetInstanceable(", "customLayerData =", "CreatePrimvar(",
+              "Define(", "CreateAttribute(", "RemoveProperty(", "RemovePrim(", ".SetInfo(",
+              "SetTimeSample(", "SetActive(", ".Set(", ".default = ")
+
+
 def test_only_the_sinks_author_usd():
-    """Only ``sink/`` (binding author, incremental carry-over, layers) and the schema generator
-    create specs or save layers."""
+    """Only ``sink/`` (binding author, texture files, layers, instancing, preview prims,
+    incremental carry-over) and the schema generator create or change specs or save
+    layers; the usdview plugin's ``Tf.Type.Define`` registers a type, not a prim."""
     for path in PACKAGE.rglob("*.py"):
         rel = path.relative_to(PACKAGE)
         if rel.parts[0] == "sink" or rel.stem == "schema_gen":
             continue
-        text = path.read_text()
-        for call in ("Sdf.AttributeSpec(", "Sdf.CreatePrimInLayer(", ".Export(", ".Save("):
+        text = path.read_text().replace("Tf.Type.Define(", "")
+        for call in _AUTHORING:
             assert call not in text, f"{rel} calls {call}"
+
+
+def test_process_plumbing_lives_in_runtime():
+    """Signals, clean-up, worker pools and the allocator are `usdprobe.runtime`'s: nothing
+    else looks modules up by name or reaches into multiprocessing's internals."""
+    for path in PACKAGE.rglob("*.py"):
+        rel = path.relative_to(PACKAGE)
+        text = path.read_text()
+        if rel.parts[0] != "runtime":
+            for word in ("sys.modules", "signal.signal(", "pthread_sigmask", "mallopt",
+                         "_processes", "_run_finalizers", "_forkserver"):
+                assert word not in text, f"{rel} uses {word} (process plumbing: usdprobe/runtime)"
+        elif rel.name != "pools.py":
+            for word in ("_processes", "_run_finalizers", "_forkserver_pid"):
+                assert word not in text, f"{rel} uses {word} (CPython internals: runtime/pools.py)"
+
+
+def test_the_package_docstring_names_modules_that_exist():
+    import re
+
+    import usdprobe
+
+    doc = usdprobe.__doc__ or ""
+    modules = _modules()
+    bullets = re.findall(r"^\* ``(\w+)/``[^:\n]*:(.*?)(?=\n\* |\n\n|\Z)", doc, re.DOTALL | re.MULTILINE)
+    assert len(bullets) >= 8, "the package docstring lists the folders as '* ``core/``: …' bullets"
+    for folder, names in bullets:
+        for name in re.findall(r"``(\w+)``", names):
+            if f"{folder}.{name}" not in modules and f"{folder}.engines.{name}" not in modules:
+                raise AssertionError(f"the package docstring names {folder}/{name}, which does not exist")

@@ -17,6 +17,7 @@ from usdprobe.bake.incremental import compute_dirty, incremental_bake
 from usdprobe.bake.options import BakeOptions
 from usdprobe.bake.run import bake_stage
 from usdprobe.cli.app import main
+from usdprobe.core.rules import get_rule
 from usdprobe.live.engine import LiveBake
 from usdprobe.source.probes import read_probes
 from usdprobe.source.walk import bake_time, renderable_prims
@@ -229,7 +230,7 @@ def test_forward_plus_reorder_of_unchanged_probes_is_dirtied():
     # Sizes so that diag² of B, A, C are 300·(1, 1 + 0.75e-6, 1 + 1.5e-6).
     stage = _near_tie_scene([np.sqrt(100 + 300.0 * f) - 10 for f in (0.0, 0.75e-6, 1.5e-6)])
     probes, _ = read_probes(stage, bake_time(None), "ignore")
-    names = [probes.volumes[i].path for i in probes.forward_plus_order]
+    names = [probes.volumes[i].path for i in get_rule("urp-forward-plus").probes(probes).order]
     assert names.index("/World/Pc") < names.index("/World/Pa")  # A before C with B present
     _assert_removing_b_reorders_a_and_c(stage, BakeOptions(rule="urp-forward-plus"))
 
@@ -237,13 +238,10 @@ def test_forward_plus_reorder_of_unchanged_probes_is_dirtied():
 def test_engine_rule_reorder_of_unchanged_probes_is_dirtied():
     """Godot orders the stage's probes by |size/2| with relative-1e-6 ties (SPEC §9), groups
     anchored on their smallest member: the Forward+ case above under an engine rule."""
-    from usdprobe.core.engines import godot
-    from usdprobe.core.engines.mapping import engine_set
-
     # z sizes 10 + g so that |size/2| of B, A, C is √75 · (1, 1 + 0.75e-6, 1 + 1.5e-6).
     stage = _near_tie_scene([2 * (np.sqrt(75 * (1 + f) ** 2 - 50) - 5) for f in (0.0, 0.75e-6, 1.5e-6)])
     probes, _ = read_probes(stage, bake_time(None), "honor")
-    names = [probes.volumes[i].path for i in engine_set(probes, "godot", godot.map_probe).order]
+    names = [probes.volumes[i].path for i in get_rule("godot").probes(probes).order]
     assert names.index("/World/Pc") < names.index("/World/Pa")  # A before C with B present
     _assert_removing_b_reorders_a_and_c(stage, BakeOptions(rule="godot"))
 
@@ -251,10 +249,10 @@ def test_engine_rule_reorder_of_unchanged_probes_is_dirtied():
 def test_compute_dirty_without_previous_or_with_new_options_is_everything():
     stage = row_scene()
     new = fingerprint_items(stage, BakeOptions())
-    assert compute_dirty(None, new, "urp").paths == set(new.items)
+    assert compute_dirty(None, new, get_rule("urp")).paths == set(new.items)
     other = fingerprint_items(stage, BakeOptions(rule="urp-forward-plus"))
-    assert compute_dirty(new, other, "urp-forward-plus").paths == set(new.items)
-    assert compute_dirty(new, fingerprint_items(stage, BakeOptions()), "urp").paths == set()
+    assert compute_dirty(new, other, get_rule("urp-forward-plus")).paths == set(new.items)
+    assert compute_dirty(new, fingerprint_items(stage, BakeOptions()), get_rule("urp")).paths == set()
 
 
 @pytest.mark.parametrize("rule", ["urp-forward-plus", "hdrp"])  # order keys 2 and 3 wide
@@ -267,9 +265,10 @@ def test_fingerprints_round_trip_through_layer_custom_data(tmp_path, rule):
     prints = fingerprint_items(stage, BakeOptions(frames=(1.0, 2.0), rule=rule))
     assert prints.probes[str(hidden.GetPath())].keys[1] is None
     layer = Sdf.Layer.CreateNew(str(tmp_path / "f.usda"))
-    from usdprobe.bake.fingerprints import write_fingerprints
+    from usdprobe.bake.fingerprints import fingerprint_entries
+    from usdprobe.sink.layers import write_layer_data
 
-    write_fingerprints(layer, prints)
+    write_layer_data(layer, fingerprint_entries(prints))
     layer.Save()
     back = read_fingerprints(Sdf.Layer.OpenAsAnonymous(str(tmp_path / "f.usda")))
     assert isinstance(back, Fingerprints)

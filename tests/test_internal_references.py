@@ -25,7 +25,8 @@ import numpy as np
 from pxr import Sdf, Usd
 from scenes import weights_of
 
-from usdprobe.bake.options import BakeOptions
+from usdprobe.bake.executors import executor_for
+from usdprobe.bake.options import BakeOptions, RunOptions
 from usdprobe.bake.run import bake_stage
 from usdprobe.validation.facts import CheckOptions
 from usdprobe.validation.files import validate_stage
@@ -231,7 +232,7 @@ def test_a_sky_only_prim_blocks_every_value_it_must_not_have(tmp_path):
 def test_parallel_bake_uninstances_the_same_way(tmp_path):
     stage = _scene(tmp_path)
     stage.GetRootLayer().Save()
-    report = bake_stage(stage, BakeOptions(jobs=2))
+    report = bake_stage(stage, BakeOptions(), executor=executor_for(RunOptions(jobs=2)))
     assert not stage.GetPrimAtPath("/World/Instanced").IsInstance()
     assert weights_of(stage.GetPrimAtPath("/World/Instanced/Geo"))[0] == []
     assert any(n.startswith("/World/Instanced:") for n in report.notes)

@@ -10,8 +10,8 @@ from conftest import SAMPLES, SHARED
 from pxr import Sdf, Usd
 from scenes import wrap_with_probes
 
-from usdprobe.bake.executors import StageSource, shards
-from usdprobe.bake.options import BakeOptions
+from usdprobe.bake.executors import StageSource, executor_for, shards
+from usdprobe.bake.options import BakeOptions, RunOptions
 from usdprobe.bake.run import bake_stage
 from usdprobe.cli.app import main
 from usdprobe.errors import UsageError
@@ -60,7 +60,7 @@ def test_unsaved_root_layers_are_refused(tmp_path):
     stage = open_stage(open_layer(str(tmp_path / "s" / "room.usda")))
     stage.GetPrimAtPath("/World/Probes/Left").SetActive(False)
     with pytest.raises(UsageError, match="unsaved changes"):
-        bake_stage(stage, BakeOptions(jobs=2))
+        bake_stage(stage, BakeOptions(), executor=executor_for(RunOptions(jobs=2)))
 
 
 def test_stage_source_round_trips_an_anonymous_root(tmp_path):
@@ -118,12 +118,13 @@ def test_packed_results_round_trip_every_field():
     import pickle
 
     from usdprobe.bake.executors import PackedResults
+    from usdprobe.bake.plan import plan_bake
     from usdprobe.bake.report import Note
-    from usdprobe.bake.run import _Bake
+    from usdprobe.bake.weigh import weigh
 
     stage = Usd.Stage.Open(str(SAMPLES / "room.usda"))
-    bake = _Bake(stage, BakeOptions(frames=(1.0, 2.0), fingerprints=True, primvars="both"))
-    results = [bake.compute(item) for item in bake.items] + [Note("/World/Gone", "a reason")]
+    plan = plan_bake(stage, BakeOptions(frames=(1.0, 2.0), primvars="both"), fingerprints=True)
+    results = weigh(plan, plan.items) + [Note("/World/Gone", "a reason")]
     back = pickle.loads(pickle.dumps(PackedResults.of(results))).unpack()
     assert len(back) == len(results)
     for got, want in zip(back, results, strict=True):

@@ -11,7 +11,8 @@ from pxr import Gf, Sdf, Usd, UsdGeom
 from scenes import add_probe, new_stage
 
 from usdprobe.bake.fingerprints import _Hasher, probe_prints
-from usdprobe.core.rules import reach_bounds
+from usdprobe.core.rules import get_rule
+from usdprobe.core.selection import ProbeSet
 from usdprobe.core.volumes import ProbeVolume, probe_volume, probe_volumes
 from usdprobe.source.items import read_frames
 from usdprobe.source.probes import read_probes
@@ -92,10 +93,11 @@ def _engines_stage() -> Usd.Stage:
     return stage
 
 
-@pytest.mark.parametrize("rule", [None, "urp", "hdrp"])
-def test_probe_digests_hash_each_volumes_arrays_time_by_time(rule):
+@pytest.mark.parametrize("rule_name", ["urp", "hdrp"])
+def test_probe_digests_hash_each_volumes_arrays_time_by_time(rule_name):
     stage = _engines_stage()
     frames = read_frames(stage, [Usd.TimeCode(1), Usd.TimeCode(2)], "honor")
+    rule = get_rule(rule_name)
     prints = probe_prints(frames, rule)
     assert set(prints) == {"/World/Probes/Room", "/World/Probes/Lamp", "/World/Probes/Corner"}
     for path, found in prints.items():
@@ -119,11 +121,12 @@ def test_the_reach_is_the_box_under_urp_and_takes_in_the_engines_volume_under_it
     stage = new_stage(tmp_path / "offset.usda")
     add_probe(stage, "/World/P", (4, -1, -1), (6, 1, 1), translate=(0, 0, 0))
     (volume,) = read_probes(stage, Usd.TimeCode.EarliestTime(), "honor")[0].volumes
-    lo, hi = reach_bounds(volume, "urp")
-    assert lo.tolist() == [4, -1, -1] and hi.tolist() == [6, 1, 1]
-    for rule in ("eevee", None):  # None: under every rule, eevee's box among them
-        lo, hi = reach_bounds(volume, rule)
-        assert lo == pytest.approx([-1, -1, -1], abs=1e-6) and hi == pytest.approx([6, 1, 1], abs=1e-6)
+    probes = ProbeSet((volume,))
+    view = get_rule("urp").probes(probes)
+    assert view.reach_lo[0].tolist() == [4, -1, -1] and view.reach_hi[0].tolist() == [6, 1, 1]
+    view = get_rule("eevee").probes(probes)  # eevee's own volume and the box
+    assert view.reach_lo[0] == pytest.approx([-1, -1, -1], abs=1e-6)
+    assert view.reach_hi[0] == pytest.approx([6, 1, 1], abs=1e-6)
 
 
 PROBE_SCENE = """#usda 1.0

@@ -17,8 +17,9 @@ import numpy as np
 import pytest
 from boxes import box
 
+from usdprobe.core.order import same_size, tie_groups
 from usdprobe.core.rules import RULES, forward_plus_weights, get_rule, urp_weights
-from usdprobe.core.selection import ProbeSet, rank_probes, same_size, tie_groups
+from usdprobe.core.selection import ProbeSet, rank_probes
 from usdprobe.core.surface import Surface
 from usdprobe.core.volumes import probe_volume
 from usdprobe.errors import UsageError
@@ -150,7 +151,7 @@ def test_urp_nested_equal_importance():
     # §13.8. Select: equal importance → smaller volume (inner, 64 < 8000) is slot 0.
     probes = _nested()
     mesh = surface(pts((10, 10, 10), (8.5, 10, 10), (10, 10.5, 10)))
-    slots = URP.select(mesh, probes, None)
+    slots = URP.select(mesh, probes, None).chosen
     assert slots == (1, 0)
     volumes = [probes.volumes[i] for i in slots]
     # (10,10,10): inner d = 2 → a 1; outer d = 10 / 2 → a 1. Inner dominates (48 − 1200 <
@@ -176,7 +177,7 @@ def test_urp_importance_beats_size():
     # w_outer = 1, w_inner = min(1, 1 − 1) = 0; at (8.5,10,10) outer 1, inner min(0.5, 0) = 0.
     probes = _nested(outer_importance=2)
     mesh = surface(pts((10, 10, 10), (8.5, 10, 10), (10, 10.5, 10)))
-    slots = URP.select(mesh, probes, None)
+    slots = URP.select(mesh, probes, None).chosen
     assert slots == (0, 1)
     w, sky = URP.weigh(pts((10, 10, 10), (8.5, 10, 10)), [probes.volumes[i] for i in slots])
     np.testing.assert_allclose(w, [[1, 0], [1, 0]], **EXACT)
@@ -278,9 +279,9 @@ def test_urp_select_candidates_by_bounds():
     nowhere = surface(pts((50, 1, 1), (51, 1, 1), (50, 2, 1)))
     # The mesh's bounds [10,11]×… touch A's face x = 10 (closed) → A is a candidate.
     touching = surface(pts((10, 1, 1), (11, 1, 1), (10, 2, 1)))
-    assert URP.select(inside_b, probes, None) == (1,)
-    assert URP.select(nowhere, probes, None) == ()
-    assert URP.select(touching, probes, None) == (0,)
+    assert URP.select(inside_b, probes, None).chosen == (1,)
+    assert URP.select(nowhere, probes, None).chosen == ()
+    assert URP.select(touching, probes, None).chosen == (0,)
 
 
 def test_urp_select_keeps_the_first_two():
@@ -289,9 +290,9 @@ def test_urp_select_keeps_the_first_two():
                        box((8, 8, 8), (12, 12, 12), path="/Small"),
                        box((5, 5, 5), (15, 15, 15), path="/Mid")))
     mesh = surface(pts((10, 10, 10), (10.5, 10, 10), (10, 10.5, 10)))
-    assert URP.select(mesh, probes, None) == (1, 2)
-    assert URP.select(mesh, probes, 1) == (1,)
-    assert URP.select(mesh, probes, 5) == (1, 2)
+    assert URP.select(mesh, probes, None).chosen == (1, 2)
+    assert URP.select(mesh, probes, 1).chosen == (1,)
+    assert URP.select(mesh, probes, 5).chosen == (1, 2)
 
 
 # ---------------------------------------------------------------- ranking keys
@@ -474,7 +475,7 @@ def test_forward_plus_stage_order():
             sized((math.sqrt(100.00015), 10, 10), path="/a"),
             sized((math.sqrt(100 - 0.0006), 10, 10), path="/z"),
             sized((1, 1, 1), importance=0, path="/low"))
-    assert ProbeSet(vols).forward_plus_order == (0, 3, 2, 1, 4)
+    assert FPLUS.probes(ProbeSet(vols)).order == (0, 3, 2, 1, 4)
 
 
 def test_forward_plus_order_uses_diagonal_not_volume():
@@ -483,7 +484,7 @@ def test_forward_plus_order_uses_diagonal_not_volume():
     a = sized((10, 10, 0.1), path="/A")
     b = sized((3, 3, 3), path="/B")
     probes = ProbeSet((a, b))
-    assert probes.forward_plus_order == (1, 0)
+    assert FPLUS.probes(probes).order == (1, 0)
     p, t = rect(4.5, 5.5, 4.5, 5.5, 5)
     assert rank_probes(surface(p, t), probes, [0, 1]).order == (0, 1)
 
@@ -498,9 +499,9 @@ def test_forward_plus_select_binds_only_contributing_probes_in_order():
     d = box((50, 50, 50), (60, 60, 60), path="/D")
     e = box((0.6, 0, 0), (2, 10, 10), path="/E")
     probes = ProbeSet((c, d, b, e, a))  # indices: C 0, D 1, B 2, E 3, A 4
-    assert probes.forward_plus_order == (3, 4, 1, 2, 0)
+    assert FPLUS.probes(probes).order == (3, 4, 1, 2, 0)
     mesh = surface(pts((0.6, 5, 5), (0.6, 5.1, 5), (0.6, 5, 5.1)))
-    slots = FPLUS.select(mesh, probes, None)
+    slots = FPLUS.select(mesh, probes, None).chosen
     assert slots == (4, 2)
     w, sky = FPLUS.weigh(mesh.points, [probes.volumes[i] for i in slots])
     np.testing.assert_allclose(w, [[0.6, 0.4]] * 3, **EXACT)
@@ -512,7 +513,7 @@ def test_forward_plus_select_binds_a_probe_used_by_any_point():
     a, b, c = _nested_three()
     probes = ProbeSet((a, b, c))
     mesh = surface(pts((0.6, 5, 5), (25, 5, 5), (0.6, 5.1, 5)))
-    assert FPLUS.select(mesh, probes, None) == (0, 1, 2)
+    assert FPLUS.select(mesh, probes, None).chosen == (0, 1, 2)
 
 
 def test_forward_plus_max_probes_keeps_the_first_candidates():
@@ -520,8 +521,8 @@ def test_forward_plus_max_probes_keeps_the_first_candidates():
     a, b, c = _nested_three()
     probes = ProbeSet((c, b, a))
     mesh = surface(pts((0.6, 5, 5), (0.6, 5.1, 5), (0.6, 5, 5.1)))
-    assert FPLUS.select(mesh, probes, 1) == (2,)
-    assert FPLUS.select(mesh, probes, 2) == (2, 1)
+    assert FPLUS.select(mesh, probes, 1).chosen == (2,)
+    assert FPLUS.select(mesh, probes, 2).chosen == (2, 1)
     w, sky = FPLUS.weigh(mesh.points[:1], [probes.volumes[2]])
     np.testing.assert_allclose(w, [[0.6]], **EXACT)
     np.testing.assert_allclose(sky, [0.4], **EXACT)
@@ -531,8 +532,8 @@ def test_forward_plus_select_nothing():
     a, _, _ = _nested_three()
     probes = ProbeSet((a,))
     far = surface(pts((50, 5, 5), (51, 5, 5), (50, 6, 5)))
-    assert FPLUS.select(far, probes, None) == ()
-    assert FPLUS.select(far, ProbeSet(()), None) == ()
+    assert FPLUS.select(far, probes, None).chosen == ()
+    assert FPLUS.select(far, ProbeSet(()), None).chosen == ()
 
 
 def test_empty_surface_binds_nothing():
@@ -541,8 +542,8 @@ def test_empty_surface_binds_nothing():
     # contains the world origin.
     probes = ProbeSet((box((-1, -1, -1), (1, 1, 1), path="/Origin"),))
     empty = Surface("/Empty", np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64))
-    assert FPLUS.select(empty, probes, None) == ()
-    assert URP.select(empty, probes, None) == ()
+    assert FPLUS.select(empty, probes, None).chosen == ()
+    assert URP.select(empty, probes, None).chosen == ()
 
 
 # ---------------------------------------------------------------- transitive near ties
@@ -596,7 +597,7 @@ def test_forward_plus_order_near_ties_are_transitive():
             box((0, 0, 0), (10, 10, 10), path="/c"))
     for given in itertools.permutations(range(3)):
         shuffled = tuple(vols[i] for i in given)
-        order = ProbeSet(shuffled).forward_plus_order
+        order = FPLUS.probes(ProbeSet(shuffled)).order
         assert [shuffled[i].path for i in order] == ["/b", "/c", "/a"]
 
 

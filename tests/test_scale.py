@@ -89,7 +89,7 @@ def test_unknown_scale_mode():
     with pytest.raises(ValueError, match="unknown scale mode 'sideways'; available: honor, ignore"):
         probe_volume("/P", M, SIZE, OFFSET, 1, 0.5, "ignore", scale_mode="sideways")
     with pytest.raises(UsageError, match="unknown scale mode"):
-        BakeOptions(scale="sideways").validate()
+        BakeOptions(scale="sideways")
 
 
 def _scene(tmp_path):

@@ -14,15 +14,9 @@ import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 from scenes import add_mesh, add_probe, new_stage
 
-from usdprobe.bake.texture import (
-    TextureResult,
-    bake_texture,
-    channel_names,
-    check_uv_name,
-    read_uv_primvar,
-)
 from usdprobe.core.rasterise import texel_centres
 from usdprobe.core.rules import get_rule
+from usdprobe.core.texels import TextureResult, channel_names, texture_weights
 from usdprobe.core.weights import probe_weight
 from usdprobe.errors import InputError, UnreadablePrimError, UsageError
 from usdprobe.sink.texture_file import (
@@ -38,6 +32,7 @@ from usdprobe.sink.texture_file import (
 )
 from usdprobe.source.meshes import read_surface
 from usdprobe.source.probes import read_probes
+from usdprobe.source.uv import check_uv_name, read_corners, read_uv_primvar
 from usdprobe.source.walk import bake_time
 
 W, D = 10.0, 10.0  # the plane spans x ∈ [0, 10], z ∈ [0, 10]
@@ -94,6 +89,17 @@ def plane_scene(tmp_path, uv_kind="vertex", probes="one", translate=None):
     return stage, mesh.GetPrim()
 
 
+def bake_texture(prim, code, points, corners, triangles, volumes, rule, size, padding=4, uv="st",
+                 corner_count=None):
+    """One mesh's weights texture as the bake makes it: its UV set read, then rasterised,
+    weighed with ``rule`` and the ``volumes`` selected, and padded (``corners`` None: read)."""
+    primvar = read_uv_primvar(prim, code, uv, corner_count)
+    if corners is None:
+        corners = read_corners(prim, code, len(points))
+    return texture_weights(primvar, corners, points, triangles,
+                           lambda at: rule.weigh(at, volumes), len(volumes), size, padding)
+
+
 def bake(prim, rule="urp", size=16, padding=4, uv="st", corners=None):
     """Select probes for the prim exactly as the vertex bake does, then bake its texture."""
     stage = prim.GetStage()
@@ -102,7 +108,7 @@ def bake(prim, rule="urp", size=16, padding=4, uv="st", corners=None):
     probes, _ = read_probes(stage, code, "ignore", xforms)
     surface = read_surface(prim, code, xforms)
     r = get_rule(rule)
-    chosen = r.select(surface, probes, None)
+    chosen = r.select(surface, probes, None).chosen
     volumes = [probes.volumes[i] for i in chosen]
     result = bake_texture(prim, code, surface.points, corners, surface.triangles, volumes, r,
                           size, padding, uv)
@@ -445,7 +451,7 @@ def test_triangles_made_on_demand_bake_the_texture_of_the_whole_arrays(tmp_path,
     probes, _ = read_probes(stage, code, "ignore", xforms)
     surface = read_surface(prim, code, xforms)
     rule = get_rule("urp")
-    volumes = [probes.volumes[i] for i in rule.select(surface, probes, None)]
+    volumes = [probes.volumes[i] for i in rule.select(surface, probes, None).chosen]
     arrays = read_mesh_arrays(prim, code)
     assert isinstance(arrays.fans(), UniformFans) and isinstance(arrays.corner_fans(), UniformFans)
     lazy = bake_texture(prim, code, surface.points, arrays.corner_fans, arrays.fans(), volumes,

@@ -12,6 +12,7 @@ import math
 import numpy as np
 import pytest
 
+from usdprobe.core.rules import get_rule
 from usdprobe.core.selection import ProbeSet
 from usdprobe.core.volumes import ProbeVolume, VolumeIssue, overlaps_aabb, probe_volume
 from usdprobe.core.weights import probe_weight
@@ -298,7 +299,7 @@ def test_probeset_of_nothing():
     ps = ProbeSet(())
     assert len(ps) == 0
     assert ps.overlapping(np.zeros(3), np.ones(3)) == []
-    assert ps.forward_plus_order == ()
+    assert get_rule("urp-forward-plus").probes(ps).order == ()
 
 
 def test_honor_blend_zero_and_mirrored_frame():
@@ -327,5 +328,5 @@ def test_honor_rotated_probe_selected_by_exact_overlap():
     inside = Surface("/I", np.array([[3.0, 3, 0], [4, 3, 0], [3, 4, 1]]), tri)
     for name in ("urp", "urp-forward-plus"):
         rule = get_rule(name)
-        assert rule.select(corner, probes, None) == ()
-        assert rule.select(inside, probes, None) == (0,)
+        assert rule.select(corner, probes, None).chosen == ()
+        assert rule.select(inside, probes, None).chosen == (0,)

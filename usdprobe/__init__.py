@@ -6,35 +6,42 @@ Architecture: folders are the pipeline's stages, and imports run downward only
     Usd.Stage ─> source/ ─> core/ ─> sink/ ─> layer (and EXR files)
                  readers    numpy    writers
                      └──────── bake/ ───────┘   validation/  preview/  live/  cli/
+                  (plan ─> weigh ─> write)
 
-* ``core/`` (pure numpy, never pxr): probe ``volumes``, the probe ``weights``, the rule
-  registry ``rules`` with the URP rules in ``urp`` and the SPEC §9 engine rules in
-  ``engines/`` (``hdrp``, ``godot``, ``eevee``, ``bevy`` on a shared ``mapping``; each rule
-  selects, weighs and explains its ``choice``), ``probe_fields`` (a probe as authored),
-  ``selection``/``broadphase``/``area`` (candidates and their ranking),
-  ``surface``/``topology``, and texture mode's ``rasterise``/``padding``.
-* ``source/``: the only code that reads a stage. ``kinds`` is the one enumeration of bake
-  item kinds; ``items.read_item`` turns an item and a ``Frame`` into the surfaces the rules
-  weigh — the bake, fingerprints, inspect, preview and validation all read items through it;
-  ``scene`` walks the stage and reads probes (``probe_fields`` their §9 properties), meshes
-  and skinning, ``instances`` the
-  prototypes of native instances and PointInstancers, ``cubemap`` the probes' images.
+* ``core/`` (pure numpy, never pxr): the rule registry ``rules`` (a `Rule` is one object:
+  how it selects, weighs and explains, and its traits), URP's rules in ``urp`` and the SPEC §9
+  engine rules ``hdrp``, ``godot``, ``eevee``, ``bevy`` on a shared ``mapping``; probe
+  ``volumes`` and ``weights``; ``order`` (how rules compare their keys), ``choice`` (what a rule
+  decides), ``probe_fields`` (a probe as authored), ``selection``/``broadphase``/``area``
+  (candidates and their ranking), ``surface``/``topology``, and texture mode's
+  ``texels``/``rasterise``/``padding``.
+* ``source/``: the only code that reads a stage. ``kinds`` is the one enumeration of bake item
+  kinds; ``items`` turns an item and a frame into the surfaces the rules weigh (the bake,
+  fingerprints, inspect, preview and validation all read items through it); ``walk`` finds
+  the items, ``probes`` and ``probe_values`` read the probes, ``meshes``, ``skinning`` and
+  ``instances`` the geometry, ``uv`` the UV sets, ``cubemap`` the probes' images,
+  ``binding_reader`` what a bake wrote.
 * ``sink/``: the only code that writes: ``binding`` (ReflectionProbeBindingAPI opinions),
-  ``texture_file`` (OpenEXR), ``layers`` (output layers, atomic saves), ``carry`` (bindings
-  copied by an incremental bake).
-* ``bake/``: ``options`` (``BakeOptions``), ``run`` (``bake_stage``), ``files`` (``bake_file``: what the
-  ``bake`` command does), ``executors`` (``--jobs``, dask), ``texture`` (texture mode),
-  ``fingerprints``/``incremental`` (``--incremental``), ``recorded`` (options stored in the
-  output), ``report``.
-* ``validation/``: ``findings`` (records), ``checks`` (RP001… in one registry;
-  ``engine_checks`` adds RP016–RP019), ``files``
-  (validating files), ``usd_registry`` (the same checks as UsdValidation validators).
-* ``preview/``: ``explain`` (``inspect``), ``layer`` (the preview layer) with ``palette``,
+  ``texture_file`` (OpenEXR), ``layers`` (output layers, atomic saves, layer data),
+  ``instancing`` (instancing turned off), ``preview`` (display colours and guides),
+  ``carry`` and ``stitch`` (bindings copied by incremental and tiled bakes).
+* ``bake/``: the three stages ``plan`` (`plan_bake`), ``weigh`` and ``write``; ``run``
+  (`bake_stage`, with an executor from ``executors``: this process, local processes, dask);
+  ``options`` (`BakeOptions`, `RunOptions`), ``files`` (`bake_file`: what ``usdprobe bake``
+  does), ``fingerprints``/``incremental`` (``--incremental``), ``tiles``, ``recorded``
+  (options stored in the output), ``report``.
+* ``validation/``: ``findings`` (records), ``registry`` and ``checks`` (RP001… each a small
+  function), ``files`` (validating files), ``usd_registry`` (the same checks as
+  UsdValidation validators).
+* ``preview/``: ``explain`` (``usdprobe inspect``), ``layer`` (the preview layer) with ``palette``,
   ``picture``, ``radiance``, ``cubefaces`` and ``colourspaces``.
-* ``live/``: ``engine`` (``LiveBake``, notice-driven re-bakes) and ``session`` (what the
-  usdview plugin in ``usdview_plugin`` calls). ``cli/``: the ``usdprobe`` command.
-* ``errors`` (one root, ``UsdProbeError``; only ``UnreadablePrimError`` skips a prim),
-  ``tokens`` (schema names), ``plugin`` (registration), ``schema_gen``.
+* ``live/``: ``engine`` (`LiveBake`, notice-driven re-bakes) and ``session`` (what the usdview
+  plugin in `usdprobe.usdview_plugin` calls). ``cli/``: the usdprobe command, one module per
+  command.
+* ``runtime/``: process plumbing — ``signals``, ``cleanup`` of temporaries, worker ``pools``,
+  the ``allocator``.
+* At the top: ``errors`` (one root, `UsdProbeError`; only `UnreadablePrimError` skips a prim),
+  ``tokens`` (schema names and fallbacks), ``plugin`` (registration), ``schema_gen``.
 
 The codeless schemas live in ``schema/`` with their USD plugin in ``plugInfo/``;
 importing this package registers the plugin (see :mod:`usdprobe.plugin`), which has to
@@ -42,7 +49,7 @@ happen before USD builds its schema registry. Hosts that load USD content first 
 ``PXR_PLUGINPATH_NAME`` to :func:`plugin_path` before they start.
 """
 
-from . import _early
+from .runtime import early as _early
 
 _early.hold()  # a Ctrl-C while USD loads is held, not swallowed by its module loader
 
@@ -71,12 +78,23 @@ def _register_validators() -> None:
 _register_validators()
 _early.release()
 
-_LAZY = {"BakeOptions": "bake.options", "bake_stage": "bake.run", "BakeReport": "bake.report",
-         "bake_file": "bake.files"}
+# The library API, imported on first use so that ``import usdprobe`` stays light.
+_LAZY = {
+    # bake
+    "BakeOptions": "bake.options", "RunOptions": "bake.options", "BakeReport": "bake.report",
+    "bake_stage": "bake.run", "bake_file": "bake.files", "plan_bake": "bake.plan",
+    "weigh": "bake.weigh", "write": "bake.write",
+    # validate
+    "validate_files": "validation.files", "validate_stage": "validation.files",
+    # inspect and preview
+    "explain_prim": "preview.explain", "preview_stage": "preview.layer",
+    "PreviewOptions": "preview.layer",
+    # rules
+    "Rule": "core.rules", "RULES": "core.rules", "get_rule": "core.rules",
+}
 
 
 def __getattr__(name: str):
-    """The bake API, imported on first use so that ``import usdprobe`` stays light."""
     if name in _LAZY:
         import importlib
 
@@ -84,4 +102,4 @@ def __getattr__(name: str):
     raise AttributeError(f"module 'usdprobe' has no attribute {name!r}")
 
 
-__all__ = ["BakeOptions", "BakeReport", "__version__", "bake_file", "bake_stage", "plugin_path"]
+__all__ = ["__version__", "plugin_path", *_LAZY]

@@ -24,6 +24,24 @@ WEIGHT = "reflectionProbe:weight"
 FALLOFF = "reflectionProbe:falloff"
 ENGINE_PROPERTIES = (SHAPE, RADIUS, BLEND_POSITIVE, BLEND_NEGATIVE, WEIGHT, FALLOFF)
 
+# The schema's fallbacks (schema/schema.usda), used when a property has no value: the registry
+# supplies them too, but only when usdprobe was registered in time. None: no fallback (the
+# rule derives a value). A test keeps this table equal to the registry's.
+FALLBACKS = {
+    IMPORTANCE: 1,
+    BLEND_DISTANCE: 1.0,
+    BOX_SIZE: (10.0, 10.0, 10.0),
+    BOX_OFFSET: (0.0, 0.0, 0.0),
+    BOX_PROJECTION: False,
+    INTENSITY: 1.0,
+    SHAPE: "box",
+    RADIUS: 5.0,
+    BLEND_POSITIVE: None,
+    BLEND_NEGATIVE: None,
+    WEIGHT: 1.0,
+    FALLOFF: None,
+}
+
 # ReflectionProbeBindingAPI (SPEC §2), what a bake writes
 PROBES_REL = "reflectionProbe:probes"
 RULE = "reflectionProbe:rule"

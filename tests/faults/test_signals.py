@@ -236,7 +236,7 @@ def test_the_interrupted_command_stops_its_resource_tracker():
     # print "leaked semaphore" warnings after usdprobe's one line.
     code = ("import os\n"
             "from multiprocessing import resource_tracker\n"
-            "from usdprobe.bake.executors import stop_resource_tracker\n"
+            "from usdprobe.runtime.pools import stop_resource_tracker\n"
             "resource_tracker.ensure_running()\n"
             "pid = resource_tracker._resource_tracker._pid\n"
             "stop_resource_tracker()\n"

@@ -1,41 +1,77 @@
-"""Parallel and distributed bakes: items weighed in other processes, written here.
+"""Who weighs a plan's items: this process (`in_process`), or `Workers` — local worker
+processes or a dask.distributed scheduler (`executor_for`). An executor is called with the
+stage before the bake plans (and edits) it, and returns what weighs the plan: a callable
+that yields `Batch`es of outcomes in the plan's item order; `bake_stage` writes each as it
+comes, so the output is identical whoever weighed.
 
-The parent reads the stage once to list the bake items, splits them into shards of
-neighbouring prims (traversal order keeps subtrees together), and hands each shard, with a
-`StageSource` that lets a worker open the same composed stage, to an executor. A worker
-builds its own bake on its own stage and returns its `ItemResult`s packed (`PackedResults`:
-two float32 arrays and plain tuples); the parent writes them into its edit target exactly
-as a one-process bake would, so results are identical to ``jobs=1``.
-
-Executors live in `EXECUTORS`: ``process`` (a local pool, spawned so that no USD thread
-state is forked) and ``dask`` (a dask.distributed scheduler: workers must see the same
-files at the same paths, and have usdprobe installed).
+In other processes: the parent has planned (read the stage, listed the items); it splits the
+items into shards of neighbours (traversal order keeps subtrees together) and hands each
+shard, with a `StageSource` that lets a worker open the same composed stage, to a worker. The
+worker plans the same bake on its stage with the items it was given (no walk, no edits),
+weighs them and returns them packed (`PackedResults`: two float32 arrays and plain tuples).
+Workers must see the same files at the same paths, and have usdprobe installed.
 """
 
 from __future__ import annotations
 
-import contextlib
-import dataclasses
 import os
-import signal
-import sys
-import time
 import uuid
-from collections.abc import Callable, Collection, Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 from pxr import Sdf, Usd
 
 from ..errors import UnreadablePrimError, UsageError
+from ..runtime import allocator, pools
 from ..sink.binding import BindingValues
 from ..source.instances import prototype_problems
 from ..source.kinds import ItemKind
 from ..source.walk import items_at
 from .fingerprints import ItemPrint
-from .options import BakeOptions
-from .report import BakeReport, Note
-from .run import ItemResult, Progress, _Bake
+from .options import BakeOptions, RunOptions
+from .plan import BakePlan, TexturePlace, plan_bake
+from .report import Note
+from .weigh import ItemResult, Outcome, weigh_item
+
+# Prims are weighed and written in batches: one ChangeBlock per batch, and memory bounded
+# by the weights a batch holds (a few big meshes fill one as 64 small ones do).
+BATCH = 64
+BATCH_POINTS = 1 << 20
+
+
+@dataclass(frozen=True, slots=True)
+class Batch:
+    """Outcomes of consecutive items of a plan, and the prototype problems the weigher met
+    (a worker's own: the parent's are in its plan)."""
+
+    results: Sequence[Outcome]
+    problems: Sequence[tuple[str, str]] = ()
+
+
+PlanWeigher = Callable[[BakePlan], Iterator[Batch]]
+# The stage before the bake's own edits -> what weighs the plan.
+Executor = Callable[[Usd.Stage], PlanWeigher]
+
+
+def in_process(stage: Usd.Stage) -> PlanWeigher:
+    """The executor that weighs here (the default)."""
+    return weigh_here
+
+
+def weigh_here(plan: BakePlan) -> Iterator[Batch]:
+    """Weigh the plan's items here, a batch at a time (`BATCH` items or `BATCH_POINTS` weight
+    rows, whichever comes first)."""
+    results: list[Outcome] = []
+    held = 0  # weight rows the batch holds
+    for done, item in enumerate(plan.items, 1):
+        result = weigh_item(plan, item)
+        results.append(result)
+        if isinstance(result, ItemResult):
+            held += sum(len(w) for _, w, _ in result.binding.values)
+        if len(results) == BATCH or held >= BATCH_POINTS or done == len(plan.items):
+            yield Batch(results)
+            results, held = [], 0
 
 
 @dataclass(frozen=True, slots=True)
@@ -57,13 +93,11 @@ class StageSource:
     def of(cls, stage: Usd.Stage) -> StageSource:
         root = stage.GetRootLayer()
         if root.anonymous:
-            source = cls(None, root.ExportToString(), stage.GetSessionLayer().ExportToString())
-        elif root.dirty:
+            return cls(None, root.ExportToString(), stage.GetSessionLayer().ExportToString())
+        if root.dirty:
             raise UsageError(f"{root.identifier} has unsaved changes, which other processes "
                              "would not see: save it first or bake with jobs=1")
-        else:
-            source = cls(root.identifier, None, stage.GetSessionLayer().ExportToString())
-        return source
+        return cls(root.identifier, None, stage.GetSessionLayer().ExportToString())
 
     def open(self) -> Usd.Stage:
         import usdprobe  # noqa: F401  registers the schemas in a fresh worker
@@ -78,35 +112,42 @@ class StageSource:
         return Usd.Stage.Open(root, session, Usd.Stage.LoadAll)
 
 
-# Per worker process: the stage and bake state it opened last. A worker weighs several shards
-# of one bake; opening the stage and reading every probe once per worker, not once per shard,
-# is what lets parallel bakes over thousands of probes pay.
-_OPENED: dict = {}
+@dataclass(frozen=True, slots=True)
+class Shard:
+    """What a worker weighs: the bake's source and options, where its textures go, whether
+    it fingerprints, and the (path, kind) pairs of its items."""
+
+    source: StageSource
+    options: BakeOptions
+    textures: TexturePlace | None
+    fingerprints: bool
+    entries: tuple[tuple[str, str], ...]
 
 
-def compute_shard(source: StageSource, options: BakeOptions,
-                  entries: Sequence[tuple[str, str]]) -> tuple[PackedResults,
-                                                             list[tuple[str, str]]]:
-    """Weigh the bake items ``entries`` ((path, kind) pairs the parent found) of the stage
-    ``source`` opens (runs in a worker): no walk of the stage, no edits to it.
+# Per worker process: the plan it made last. A worker weighs several shards of one bake;
+# opening the stage and reading every probe once per worker, not once per shard, is what
+# lets parallel bakes over thousands of probes pay.
+_worker_plan: dict[tuple, BakePlan] = {}
 
-    Returns the results in the order of ``entries`` and the prototype problems met. Items
-    the parent de-instanced are read here through instance proxies, which read alike.
-    """
-    local = dataclasses.replace(options, jobs=1, executor="process")
-    key = (source, local)
+
+def weigh_shard(shard: Shard) -> tuple[PackedResults, list[tuple[str, str]]]:
+    """Weigh a shard's items (runs in a worker); returns them packed in the order of its
+    entries, and the prototype problems met. Items the parent de-instanced are read here
+    through instance proxies, which read alike."""
+    key = (shard.source, shard.options, shard.textures, shard.fingerprints)
     try:
-        bake = _OPENED.get(key)
-        if bake is None:
-            _OPENED.clear()
-            bake = _OPENED[key] = _Bake(source.open(), local, known=[])
-        items = items_at(bake.stage, entries)
+        plan = _worker_plan.get(key)
+        if plan is None:
+            _worker_plan.clear()
+            plan = _worker_plan[key] = plan_bake(shard.source.open(), shard.options, known=[],
+                                                 textures=shard.textures,
+                                                 fingerprints=shard.fingerprints)
+        items = items_at(plan.stage, shard.entries)
     except UnreadablePrimError as exc:
         return PackedResults.of([Note(path, f"the worker could not read it: {exc}")
-                                 for path, _ in entries]), []
-    results = PackedResults.of([bake.compute(item) for item in items])
-    problems = prototype_problems([f.prototypes for f in bake.frames])
-    return results, problems
+                                 for path, _ in shard.entries]), []
+    results = PackedResults.of([weigh_item(plan, item) for item in items])
+    return results, prototype_problems([f.prototypes for f in plan.frames])
 
 
 @dataclass(frozen=True, slots=True)
@@ -121,7 +162,7 @@ class PackedResults:
     sky: np.ndarray
 
     @classmethod
-    def of(cls, results: Sequence[ItemResult | Note]) -> PackedResults:
+    def of(cls, results: Sequence[Outcome]) -> PackedResults:
         rows: list[tuple] = []
         weights: list[np.ndarray] = []
         sky: list[np.ndarray] = []
@@ -145,9 +186,9 @@ class PackedResults:
 
         return cls(rows, joined(weights), joined(sky))
 
-    def unpack(self) -> list[ItemResult | Note]:
+    def unpack(self) -> list[Outcome]:
         """The results, their arrays views of the two arrays."""
-        out: list[ItemResult | Note] = []
+        out: list[Outcome] = []
         w_at = s_at = 0
         for row in self.rows:
             if row[0] == "note":
@@ -179,155 +220,88 @@ def shards(entries: Sequence, count: int, largest: int = 2048) -> list[list]:
     return [list(entries[a:b]) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
 
 
-# (function, argument tuples, options) -> the function's results in the order of the calls
-Executor = Callable[[Callable, Sequence[tuple], BakeOptions], Iterator]
+# (function, argument tuples) -> the function's results in the order of the calls
+Calls = Callable[[Callable, Sequence[tuple]], Iterator]
 
 
-def die_with_parent(signum: int = signal.SIGKILL) -> None:
-    """Ask Linux to send ``signum`` to this process when its parent ends, however it ends
-    (``prctl(PR_SET_PDEATHSIG)``); elsewhere a no-op."""
-    if not sys.platform.startswith("linux"):
-        return
-    import ctypes
-
-    libc = ctypes.CDLL(None, use_errno=True)
-    libc.prctl(1, signum, 0, 0, 0)  # PR_SET_PDEATHSIG = 1
-    if os.getppid() == 1:  # the parent ended before the request took effect
-        os.kill(os.getpid(), signum)
-
-
-def _in_forkserver() -> bool:
-    return any("multiprocessing.forkserver import main" in a for a in getattr(sys, "orig_argv", ()))
-
-
-def _worker_started() -> None:
-    """In each process the server forks: die with the server, and leave Ctrl-C (sent to the
-    whole terminal group) to the bake, which stops its workers itself."""
-    die_with_parent()
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-if _in_forkserver():  # the server preloads this module: it ends with the bake that started it
-    die_with_parent(signal.SIGKILL)
-    os.register_at_fork(after_in_child=_worker_started)
-    from . import allocator
-
-    allocator.tune()  # the workers fork from here, and keep its allocator settings
-
-_POOLS: list = []  # the process pools running now (`stop_workers`)
-
-
-def stop_workers() -> None:
-    """Kill this process's workers and fork server, and unlink the pools' semaphores (a
-    signal handler ends the bake). Safe at any moment, a pool half made or half shut down
-    included."""
-    forkserver = sys.modules.get("multiprocessing.forkserver")
-    server = getattr(getattr(forkserver, "_forkserver", None), "_forkserver_pid", None)
-    if server:  # first, so that no worker is half started (its children die with it)
-        with contextlib.suppress(OSError):
-            os.kill(server, signal.SIGKILL)
-    for pool in list(_POOLS):
-        for process in list((getattr(pool, "_processes", None) or {}).values()):
-            if process.is_alive():
-                process.kill()
-        for process in list((getattr(pool, "_processes", None) or {}).values()):
-            process.join(1)
-    # The pools' semaphores are named and unlinked by finalizers: run them, or the
-    # resource tracker reports them as leaked.
-    util = sys.modules.get("multiprocessing.util")
-    if util is not None:
-        util._run_finalizers(0)
-
-
-def stop_resource_tracker() -> None:
-    """Kill multiprocessing's resource tracker (the usdprobe command's, as it ends on a
-    signal; a host's tracker is the host's). It shares our stderr and outlives us by a
-    moment: a semaphore made in the instant the signal came (registered, its finalizer not
-    yet run) would have it print a "leaked semaphore" warning after our one line. Every
-    other one `stop_workers` has unlinked."""
-    tracker = sys.modules.get("multiprocessing.resource_tracker")
-    pid = getattr(getattr(tracker, "_resource_tracker", None), "_pid", None)
-    if pid:
-        with contextlib.suppress(OSError):
-            os.kill(pid, signal.SIGKILL)
-
-
-def _process_pool(function: Callable, calls: Sequence[tuple], options: BakeOptions) -> Iterator:
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    # Workers fork from a fresh server that imported usdprobe once: fast to start, and no
-    # process holding USD's threads or stages is ever forked. Server and workers ask to
-    # die with their parent, so a killed bake leaves no process behind.
-    context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload(["usdprobe.bake.executors"])
-    pool = ProcessPoolExecutor(max_workers=options.jobs, mp_context=context)
-    _POOLS.append(pool)  # until it has shut down: `stop_workers` may be called at any moment
-    try:
-        with pool:
+def process_calls(jobs: int) -> Calls:
+    """Calls run by ``jobs`` local worker processes (`usdprobe.runtime.pools`: they die with
+    the bake and are stopped on a signal)."""
+    def run(function: Callable, calls: Sequence[tuple]) -> Iterator:
+        with pools.process_pool(jobs, preload=["usdprobe.bake.executors"]) as pool:
             futures = [pool.submit(function, *call) for call in calls]
             for future in futures:  # in submission order: the output is written in stage order
                 yield future.result()
-    finally:
-        _POOLS.remove(pool)
+    return run
 
 
-def _dask(function: Callable, calls: Sequence[tuple], options: BakeOptions) -> Iterator:
-    try:
-        from distributed import Client
-    except ImportError:
-        raise UsageError("the dask executor needs dask.distributed: pip install "
-                         "'usdprobe[dask]'") from None
-    try:
-        client = Client(options.scheduler, timeout="10s")
-    except OSError as exc:
-        raise UsageError(f"cannot reach the dask scheduler at {options.scheduler}: {exc}") from None
-    with client:
-        futures = [client.submit(_in_dask_worker, function, *call, pure=False) for call in calls]
-        for future in futures:
-            yield future.result()
+def dask_calls(scheduler: str) -> Calls:
+    """Calls run by the workers of the dask.distributed scheduler at ``scheduler``."""
+    def run(function: Callable, calls: Sequence[tuple]) -> Iterator:
+        try:
+            from distributed import Client
+        except ImportError:
+            raise UsageError("the dask executor needs dask.distributed: pip install "
+                             "'usdprobe[dask]'") from None
+        try:
+            client = Client(scheduler, timeout="10s")
+        except OSError as exc:
+            raise UsageError(f"cannot reach the dask scheduler at {scheduler}: {exc}") from None
+        with client:
+            futures = [client.submit(_in_dask_worker, function, *call, pure=False) for call in calls]
+            for future in futures:
+                yield future.result()
+    return run
 
 
 def _in_dask_worker(function: Callable, *args):
     """``function(*args)`` in a dask worker, with the bake's allocator settings meanwhile (the
     worker's own, set by its nanny, made a texture shard 2.4× slower)."""
-    from . import allocator
-
     with allocator.tuned_for_task():
         return function(*args)
 
 
-EXECUTORS: dict[str, Executor] = {"process": _process_pool, "dask": _dask}
+@dataclass(frozen=True, slots=True)
+class Workers:
+    """An executor that weighs shards in other processes: ``calls`` runs them (local
+    processes or dask), ``jobs`` sizes the shards (at least two per job)."""
+
+    calls: Calls
+    jobs: int
+    name: str  # for the report's note: "process" or "dask"
+
+    def __call__(self, stage: Usd.Stage) -> PlanWeigher:
+        # Before the bake's own edits (uninstancing): a worker reads the items the parent
+        # de-instanced through instance proxies, which read alike.
+        source = StageSource.of(stage)
+        return lambda plan: self._weigh(source, plan)
+
+    def _weigh(self, source: StageSource, plan: BakePlan) -> Iterator[Batch]:
+        entries = [(i.path, str(i.kind)) for i in plan.items]
+        work = shards(entries, self.jobs)
+        plan.report.notes.append(f"weighed in {len(work)} shard(s) by the {self.name} executor "
+                                 f"({self.jobs} job(s), process {os.getpid()} wrote the results)")
+        options = plan.options
+        calls = [(Shard(source, options, plan.textures, plan.fingerprints, tuple(s)),) for s in work]
+        for packed, problems in self.calls(weigh_shard, calls):
+            yield Batch(packed.unpack(), problems)
 
 
-def run_calls(function: Callable, calls: Sequence[tuple], options: BakeOptions) -> Iterator:
-    """``function(*call)`` for each call, by ``options.executor`` with ``options.jobs`` local
-    processes (or the dask scheduler); results come back in the order of ``calls``. Every
-    parallel job of usdprobe (shards of a bake, tiles) runs through here, so all get the
-    workers that die with the bake and `stop_workers` on a signal."""
-    return EXECUTORS[options.executor](function, calls, options)
+def executor_for(run: RunOptions) -> Executor:
+    """The executor ``run`` asks for: this process, local worker processes, or dask."""
+    if run.executor == "dask":
+        assert run.scheduler is not None  # RunOptions checks it
+        return Workers(dask_calls(run.scheduler), max(run.jobs, 2), "dask")
+    if run.jobs > 1:
+        return Workers(process_calls(run.jobs), run.jobs, "process")
+    return in_process
 
 
-def bake_in_parallel(stage: Usd.Stage, options: BakeOptions, progress: Progress | None = None,
-                     paths: Collection[str] | None = None) -> BakeReport:
-    """`bake_stage` with the items weighed by ``options.executor`` in ``options.jobs`` workers."""
-    source = StageSource.of(stage)  # before the bake's own edits (uninstancing)
-    bake = _Bake(stage, options, paths)
-    if bake.textures:  # workers write textures beside the parent's layer, wherever they open it
-        options = dataclasses.replace(options, texture_layer=bake.textures.layer)
-    entries = [(str(i.prim.GetPath()), i.kind) for i in bake.items]
-    work = shards(entries, options.jobs if options.executor == "process" else max(options.jobs, 2))
-    bake.report.notes.append(f"weighed in {len(work)} shard(s) by the {options.executor} executor "
-                             f"({options.jobs} job(s), process {os.getpid()} wrote the results)")
-    done, problems = 0, []
-    started = time.perf_counter()
-    for packed, shard_problems in run_calls(compute_shard, [(source, options, s) for s in work],
-                                            options):
-        results = packed.unpack()
-        bake.write(results)
-        problems.extend(shard_problems)
-        done += len(results)
-        if progress:
-            progress(done, len(entries))
-    bake.report.timings["weigh"] = time.perf_counter() - started - bake.report.timings["write"]
-    return bake.finish(problems)
+def run_calls(function: Callable, calls: Sequence[tuple], run: RunOptions) -> Iterator:
+    """``function(*call)`` for each call, by ``run``'s executor (every parallel job of usdprobe
+    — shards of a bake, tiles — runs through here); results in the order of ``calls``."""
+    if run.executor == "dask":
+        assert run.scheduler is not None
+        return dask_calls(run.scheduler)(function, calls)
+    return process_calls(run.jobs)(function, calls)
+

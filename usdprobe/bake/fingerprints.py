@@ -1,8 +1,9 @@
 """Input fingerprints: what every bake item and probe looked like to a bake, as hashes and bounds.
 
-A fingerprint is the scene source's view of one input reduced to a digest (SHA-1 of the
+A fingerprint is the scene source's view of one input reduced to a digest (xxh3-128 of the
 exact arrays the bake consumes: world points, topology, instance placements, probe boxes)
-plus the world bounds the selection tests probes against. Two bakes with equal fingerprints
+plus the world bounds the selection tests probes against; the options digest is a blake2b of
+the options that shape a binding and usdprobe's version. Two bakes with equal fingerprints
 for an item, and equal fingerprints for every probe that can reach it, bind it identically;
 that is what `usdprobe.bake.incremental` relies on to re-bake only what changed.
 
@@ -23,12 +24,13 @@ import xxhash
 from pxr import Sdf, Usd, Vt
 
 from .. import __version__
-from ..core.rules import ENGINE_RULE_OBJECTS, engine_record, reach_bounds
+from ..core.rules import Rule, get_rule
 from ..core.volumes import ProbeVolume
 from ..errors import UnreadablePrimError
 from ..source.items import Frame, ItemGeometry, read_frames, read_item
 from ..source.kinds import BakeItem
 from ..source.walk import renderable_prims
+from .options import BakeOptions, recorded_fields
 
 CUSTOM_DATA_KEY = "usdprobe:fingerprints"
 # 2: digests of the item reader's inputs (source.items); 3: items as arrays; 4: packed headers
@@ -145,12 +147,11 @@ def _vt(values) -> Vt.DoubleArray:
     return Vt.DoubleArray.FromNumpy(np.asarray(values, dtype=np.float64).reshape(-1))
 
 
-def options_digest(options) -> str:
-    """Digest of every bake option that shapes a binding, and of usdprobe's version (a new
-    version may weigh differently, so its bakes never reuse an older one's)."""
-    keys = ("rule", "rotation", "scale", "time", "max_probes", "instancing", "frames", "mode",
-            "texture_size", "uv", "padding", "primvars")
-    text = repr((__version__, *(getattr(options, k) for k in keys)))
+def options_digest(options: BakeOptions) -> str:
+    """Digest of every bake option that shapes a binding (`recorded_fields`), and of
+    usdprobe's version (a new version may weigh differently, so its bakes never reuse an
+    older one's)."""
+    text = repr((__version__, *(getattr(options, name) for name, _ in recorded_fields())))
     return hashlib.blake2b(text.encode(), digest_size=16).hexdigest()
 
 
@@ -223,16 +224,16 @@ def read_item_print(item: BakeItem, frames: Sequence[Frame], uv: str | None = No
     return item_print(item, geometries)
 
 
-def probe_prints(frames: Sequence[Frame], rule: str | None = None) -> dict[str, ProbePrint]:
+def probe_prints(frames: Sequence[Frame], rule: Rule) -> dict[str, ProbePrint]:
     """Fingerprints of every probe taking part at any bake time; their bounds reach what the
-    probe can weigh under ``rule`` (None: under any rule). A bake's fingerprints are only
-    compared with those of a bake of the same options, so its own rule's reach suffices."""
+    probe can weigh under ``rule`` and their keys are the rule's order keys (a bake's
+    fingerprints are only compared with those of a bake of the same options)."""
     segments = [_probe_segments(frame.probes.volumes) for frame in frames]
     per_probe: dict[str, list[int | None]] = {}
     for f, frame in enumerate(frames):
         for i, volume in enumerate(frame.probes.volumes):
             per_probe.setdefault(volume.path, [None] * len(frames))[f] = i
-    reaches = [_reaches(frame.probes.volumes, rule) for frame in frames]
+    views = [rule.probes(frame.probes) for frame in frames]
     prints = {}
     for path, indices in per_probe.items():
         h = xxhash.xxh3_128(b"probe")
@@ -243,32 +244,12 @@ def probe_prints(frames: Sequence[Frame], rule: str | None = None) -> dict[str, 
                 h.update(b"absent")
                 keys.append(None)
                 continue
-            i = index
+            i, view = index, views[f]
             h.update(segments[f][i])
-            lo, hi = np.minimum(lo, reaches[f][0][i]), np.maximum(hi, reaches[f][1][i])
-            keys.append(order_keys(frames[f].probes.volumes[i], rule))
+            lo, hi = np.minimum(lo, view.reach_lo[i]), np.maximum(hi, view.reach_hi[i])
+            keys.append(view.keys[i])
         prints[path] = ProbePrint(h.hexdigest(), lo, hi, tuple(keys))
     return prints
-
-
-def order_keys(volume: ProbeVolume, rule: str | None) -> tuple[float, ...] | None:
-    """What the stage-wide order of ``rule`` sorts ``volume`` by (then by path): an engine
-    rule's own keys (None when it takes no part there), else Forward+'s (importance,
-    |diagonal|²)."""
-    if (rule or "") not in ENGINE_RULE_OBJECTS:
-        return (float(volume.importance), volume.diagonal_squared)
-    record = engine_record(volume, rule)
-    return None if record is None else tuple(float(k) for k in record.keys)
-
-
-def _reaches(volumes: Sequence[ProbeVolume], rule: str | None) -> tuple[np.ndarray, np.ndarray]:
-    """(P, 3) world lows and highs of what each probe can weigh under ``rule``."""
-    if rule is not None and rule not in ENGINE_RULE_OBJECTS:  # the urp rules weigh the box
-        return (np.array([v.world_lo for v in volumes]).reshape(-1, 3),
-                np.array([v.world_hi for v in volumes]).reshape(-1, 3))
-    bounds = [reach_bounds(v, rule) for v in volumes]
-    return (np.array([b[0] for b in bounds]).reshape(-1, 3),
-            np.array([b[1] for b in bounds]).reshape(-1, 3))
 
 
 def _header(*shapes: tuple[int, ...]) -> np.ndarray:
@@ -327,26 +308,22 @@ def _segment(arrays: Sequence[np.ndarray]) -> bytes:
     return _array_header(flat) + b"".join(a.tobytes() for a in flat if a.size)
 
 
-def fingerprint_items(stage: Usd.Stage, options, items: Iterable[BakeItem] | None = None,
+def fingerprint_items(stage: Usd.Stage, options: BakeOptions, items: Iterable[BakeItem] | None = None,
                       frames: Sequence[Frame] | None = None) -> Fingerprints:
     """Fingerprints of ``items`` (default: every bake item) and of every probe of ``stage``
-    (a bake gathers the same in its own pass: `bake_stage` with ``options.fingerprints``)."""
+    (a bake gathers the same in its own pass: `bake_stage` with ``fingerprints``)."""
     codes = options.time_codes()
     frames = read_frames(stage, codes, options.rotation, options.scale) if frames is None else frames
     if items is None:
         items, _ = renderable_prims(stage, codes[0], codes[1:])
     uv = options.uv if options.mode == "texture" else None
     prints = {i.path: read_item_print(i, frames, uv) for i in items}
-    return Fingerprints(options_digest(options), prints, probe_prints(frames, options.rule))
+    return Fingerprints(options_digest(options), prints, probe_prints(frames, get_rule(options.rule)))
 
 
-def write_fingerprints(layer: Sdf.Layer, prints: Fingerprints, extra: dict | None = None) -> None:
-    """Store ``prints`` in ``layer``'s customLayerData under ``usdprobe:fingerprints`` (and
-    the ``extra`` entries: customLayerData is set whole, so one set is cheaper than two)."""
-    data = dict(layer.customLayerData)
-    data[CUSTOM_DATA_KEY] = prints.to_dict()
-    data.update(extra or {})
-    layer.customLayerData = data
+def fingerprint_entries(prints: Fingerprints) -> dict:
+    """The customLayerData entry that stores ``prints`` (`usdprobe.sink.layers.write_layer_data`)."""
+    return {CUSTOM_DATA_KEY: prints.to_dict()}
 
 
 def read_fingerprints(layer: Sdf.Layer) -> Fingerprints | None:

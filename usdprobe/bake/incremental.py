@@ -14,10 +14,10 @@ Which items a change dirties (`compute_dirty`), given fingerprints before and af
 3. a probe that was added, removed or changed (box, transform, importance, blend distance,
    visibility): every item whose world bounds meet its old or its new world box — a probe
    that reaches neither cannot be a candidate of the item, before or after;
-4. ``urp-forward-plus`` and the SPEC §9 engine rules: the stage-wide order is a sort with
-   tolerant ties (relative 1e-6 on |diagonal|², SPEC §4, or on an engine's keys, §9), so a
-   changed probe can swap two unchanged ones; for every such pair, the items whose bounds
-   meet both. (``urp`` ranks each item's own candidates only, so rule 3 covers it.)
+4. a rule with a stage-wide order (``Rule.stage_order``: Forward+ and the SPEC §9 engine
+   rules): its sort has ties (URP's relative 1e-6 on |diagonal|², SPEC §4), so a changed
+   probe can swap two unchanged ones; for every such pair, the items whose bounds meet both.
+   (``urp`` ranks each item's own candidates only, so rule 3 covers it.)
 
 Policies: a bake item the stage no longer has loses its binding; an item that becomes
 unreadable is skipped and its binding removed, as a full bake would not write one.
@@ -25,40 +25,27 @@ unreadable is skipped and its binding removed, as a full bake would not write on
 
 from __future__ import annotations
 
-import dataclasses
 import time as _time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import assert_never
 
 import numpy as np
-from pxr import Sdf, Usd, UsdGeom
+from pxr import Sdf, Usd
 
-from ..core.rules import ENGINE_RULES
-from ..core.selection import forward_plus_order, tolerant_order
+from ..core.rules import Rule, get_rule
 from ..errors import InputError
-from ..sink.carry import (
-    copy_binding,
-)
-from ..sink.layers import open_layer
+from ..sink.carry import copy_binding
+from ..sink.layers import open_layer, write_layer_data
 from ..source.binding_reader import read_binding
-from ..source.kinds import BakeItem, ItemKind
-from ..source.walk import renderable_prims
+from ..source.items import element_count
+from ..source.kinds import BakeItem
 from ..tokens import WEIGHTS_TEXTURE
-from .fingerprints import (
-    Fingerprints,
-    fingerprint_items,
-    read_fingerprints,
-    write_fingerprints,
-)
+from .executors import Executor, in_process
+from .fingerprints import Fingerprints, fingerprint_entries, fingerprint_items, read_fingerprints
 from .options import BakeOptions
+from .plan import Progress, TexturePlace, bake_items
 from .report import BakedPrim, BakeReport, Note
-from .run import Progress, bake_stage, uninstance, uninstance_shadowed
-
-__all__ = ["DirtySet", "bake_with_fingerprints", "compute_dirty",
-           "fingerprint_items", "incremental_bake", "write_fingerprints"]
-
-FORWARD_PLUS = "urp-forward-plus"
+from .run import bake_stage
 
 # --------------------------------------------------------------------------- dirty sets
 
@@ -86,16 +73,7 @@ class DirtySet:
         return counts
 
 
-@dataclass(frozen=True, slots=True)
-class _OrderKey:
-    """What `forward_plus_order` reads of a volume."""
-
-    path: str
-    importance: int
-    diagonal_squared: float
-
-
-def compute_dirty(old: Fingerprints | None, new: Fingerprints, rule: str) -> DirtySet:
+def compute_dirty(old: Fingerprints | None, new: Fingerprints, rule: Rule) -> DirtySet:
     """The items of ``new`` whose binding can differ from the one baked with ``old`` (see the
     module docstring for the rules)."""
     if old is None or old.options != new.options:
@@ -129,25 +107,20 @@ def compute_dirty(old: Fingerprints | None, new: Fingerprints, rule: str) -> Dir
                     hit |= meets(prints[probe])
             for i in np.flatnonzero(hit):
                 reasons.setdefault(paths[i], f"probe {probe}")
-        if rule == FORWARD_PLUS or rule in ENGINE_RULES:
+        if rule.stage_order:
             for a, b in _reordered_pairs(old, new, set(changed), rule):
                 for i in np.flatnonzero(meets(new.probes[a]) & meets(new.probes[b])):
                     reasons.setdefault(paths[i], f"order {a} {b}")
     return DirtySet(reasons, frozenset(set(old.items) - set(new.items)), tuple(changed))
 
 
-def _stage_order(keys: dict[str, tuple[float, ...]], rule: str) -> list[str]:
+def _stage_order(keys: dict[str, tuple[float, ...]], rule: Rule) -> list[str]:
     """Probe paths in ``rule``'s stage-wide order, from their stored order keys."""
-    paths = sorted(keys)
-    if rule == FORWARD_PLUS:
-        volumes: list = [_OrderKey(p, int(keys[p][0]), keys[p][1]) for p in paths]
-        return [paths[i] for i in forward_plus_order(volumes)]
-    return [paths[i] for i in tolerant_order(range(len(paths)), lambda i: keys[paths[i]],
-                                             paths.__getitem__)]
+    return rule.order.sort(sorted(keys), keys.__getitem__, lambda path: path)
 
 
 def _reordered_pairs(old: Fingerprints, new: Fingerprints, changed: set[str],
-                     rule: str = FORWARD_PLUS) -> set[tuple[str, str]]:
+                     rule: Rule) -> set[tuple[str, str]]:
     """Pairs of unchanged probes whose stage-wide order under ``rule`` flipped at some bake
     time."""
     frames = max((len(p.keys) for p in new.probes.values()), default=0)
@@ -172,49 +145,53 @@ def _reordered_pairs(old: Fingerprints, new: Fingerprints, changed: set[str],
 def bake_with_fingerprints(stage: Usd.Stage, options: BakeOptions | None = None,
                            progress: Progress | None = None,
                            previous: str | Sdf.Layer | None = None,
-                           layer_data: dict | None = None) -> BakeReport:
-    """A bake that stores its input fingerprints in the edit target's layer, so that its
-    output can serve as PREVIOUS of a later ``--incremental`` bake; with ``previous``, an
-    `incremental_bake` over it. (What ``usdprobe bake`` runs.)"""
+                           layer_data: dict | None = None, *, executor: Executor = in_process,
+                           textures: TexturePlace | None = None) -> BakeReport:
+    """A bake that stores its input fingerprints in the edit target's layer (with the
+    ``layer_data`` entries), so that its output can serve as PREVIOUS of a later
+    ``--incremental`` bake; with ``previous``, an `incremental_bake` over it. (What
+    ``usdprobe bake`` runs.)"""
     options = options or BakeOptions()
     if previous is not None:
-        return incremental_bake(stage, previous, options, progress, layer_data)
+        return incremental_bake(stage, previous, options, progress, layer_data,
+                                executor=executor, textures=textures)
     # The bake gathers the fingerprints in its own pass over the items (no second read).
-    report = bake_stage(stage, dataclasses.replace(options, fingerprints=True), progress)
-    write_fingerprints(stage.GetEditTarget().GetLayer(), report.fingerprints, layer_data)
+    report = bake_stage(stage, options, progress, executor=executor, textures=textures,
+                        fingerprints=True)
+    write_layer_data(stage.GetEditTarget().GetLayer(),
+                     {**fingerprint_entries(report.fingerprints), **(layer_data or {})})
     report.fingerprints = None
     return report
 
 
 def incremental_bake(stage: Usd.Stage, previous: str | Sdf.Layer, options: BakeOptions | None = None,
-                     progress: Progress | None = None, layer_data: dict | None = None) -> BakeReport:
+                     progress: Progress | None = None, layer_data: dict | None = None, *,
+                     executor: Executor = in_process,
+                     textures: TexturePlace | None = None) -> BakeReport:
     """Bake into the stage's edit target, re-baking only the items whose inputs changed since
     ``previous`` (a bake output of the same input, or its path) and copying the other items'
-    bindings from it; the result equals a full bake. Stores the new fingerprints.
+    bindings from it; the result equals a full bake. Stores the new fingerprints (and the
+    ``layer_data`` entries).
 
     ``report.incremental`` counts the items re-baked (by reason) and reused. A ``previous``
     without fingerprints (an older usdprobe's output) re-bakes everything, with a note.
     """
     options = options or BakeOptions()
-    options.validate()
+    rule = get_rule(options.rule)
     started = _time.perf_counter()
     previous_layer, previous_file = _previous_layer(previous)
-    if options.instancing == "uninstance":
-        uninstance(stage, options.time_codes()[0], later=options.time_codes()[1:])
-    items, skipped = renderable_prims(stage, options.time_codes()[0], options.time_codes()[1:])
-    items, skipped, _ = uninstance_shadowed(stage, options.time_codes()[0], items, skipped,
-                                            options.time_codes()[1:])
+    items, skipped, _ = bake_items(stage, options)
     new = fingerprint_items(stage, options, items)
     old = read_fingerprints(previous_layer)
-    dirty = compute_dirty(old, new, options.rule)
+    dirty = compute_dirty(old, new, rule)
     fingerprinted = _time.perf_counter() - started
 
     target = stage.GetEditTarget()
     layer = target.GetLayer()
     texture_layers = None
     if options.mode == "texture" and previous_file:
-        texture_layers = (previous_file, options.texture_layer or layer.realPath,
-                          options.texture_folder)
+        texture_layers = (previous_file, textures.layer if textures else layer.realPath,
+                          textures.folder if textures else None)
     reused, missing = [], []
     if previous_layer is not layer:
         with Sdf.ChangeBlock():
@@ -228,14 +205,15 @@ def incremental_bake(stage: Usd.Stage, previous: str | Sdf.Layer, options: BakeO
                     missing.append(path)
     else:
         reused = [p for p in new.items if p not in dirty.reasons]
-    report = bake_stage(stage, options, progress, paths=set(dirty.reasons) | set(missing))
+    report = bake_stage(stage, options, progress, paths=set(dirty.reasons) | set(missing),
+                        executor=executor, textures=textures)
     baked = {b.path: b for b in report.baked}
-    kinds = {str(i.prim.GetPath()): i for i in items}
+    kinds = {i.path: i for i in items}
     report.baked = [baked[p] if p in baked else _reused_prim(kinds[p], options)
                     for p in new.items if p in baked or p in reused]
     reported = {n.path for n in report.skipped}
     report.skipped.extend(Note(s.path, s.reason) for s in skipped if s.path not in reported)
-    write_fingerprints(layer, new, layer_data)
+    write_layer_data(layer, {**fingerprint_entries(new), **(layer_data or {})})
     report.incremental = {
         "previous": previous_file or previous_layer.identifier,
         "rebaked": len(baked), "reused": len(reused), "removed": len(dirty.removed),
@@ -265,19 +243,8 @@ def _reused_prim(item: BakeItem, options: BakeOptions) -> BakedPrim:
     stored = read_binding(prim, code)  # any primvar layout
     probes = stored.targets if stored else ()
     interpolation = stored.interpolation if stored and probes else "none"
-    match item.kind:
-        case ItemKind.INSTANCE:
-            points = 1
-        case ItemKind.POINT_INSTANCER:
-            points = len(UsdGeom.PointInstancer(prim).GetProtoIndicesAttr().Get(code) or [])
-        case ItemKind.MESH | ItemKind.SKINNED_MESH:
-            points = len(UsdGeom.Mesh(prim).GetPointsAttr().Get(code) or [])
-        case _:
-            assert_never(item.kind)
     texture = None
     asset = prim.GetAttribute(WEIGHTS_TEXTURE)
     if asset and asset.HasAuthoredValue():
         texture = {"asset": asset.Get().path, "reused": True}
-    return BakedPrim(str(prim.GetPath()), item.kind, points, probes, interpolation, texture)
-
-
+    return BakedPrim(item.path, item.kind, element_count(item, code), probes, interpolation, texture)

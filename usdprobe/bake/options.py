@@ -1,73 +1,68 @@
-"""Bake options: how to bake (`BakeOptions`, checked by `BakeOptions.validate`), and the
-time codes of ``--frames``."""
+"""Bake options: what a bake computes (`BakeOptions`, each field that shapes the binding
+marked for the record and the fingerprints), how it runs (`RunOptions`), and the time codes
+of ``--frames``."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
+from dataclasses import dataclass, field
 
 import numpy as np
-from pxr import Sdf, Usd
+from pxr import Usd
 
-from ..core.rules import get_rule
+from ..core.rules import DEFAULT_RULE, Rule, get_rule
+from ..core.texels import DEFAULT_PADDING
 from ..core.volumes import ROTATION_MODES, SCALE_MODES
 from ..errors import UsageError, check_choice
+from ..source.uv import DEFAULT_UV, check_uv_name
 from ..source.walk import bake_time
 from ..tokens import PRIMVAR_LAYOUTS
 
 INSTANCING_MODES = ("per-instance", "uninstance")
 MODES = ("vertex", "texture")
-EXECUTORS = ("process", "dask")  # usdprobe.bake.executors.EXECUTORS holds the implementations
+EXECUTORS = ("process", "dask")  # usdprobe.bake.executors.executor_for makes them
 DEFAULT_TEXTURE_SIZE = 512
-# Texture mode's UV set and padding (SPEC §5 defaults); here, not in `texture`, so that a
-# vertex bake never imports the rasteriser.
-DEFAULT_UV = "st"
-DEFAULT_PADDING = 4
+MAX_TEXTURE_SIZE = 16384
 
 
-def check_uv_name(name: str) -> str:
-    """The primvar name of the UV set (``st`` or ``primvars:st`` → ``st``); UsageError if invalid."""
-    base = name.removeprefix("primvars:")
-    if not base or not Sdf.Path.IsValidNamespacedIdentifier(base):
-        raise UsageError(f"--uv {name!r} is not a primvar name (expected e.g. 'st' or 'uv:map1')")
-    return base
+def _recorded(key: str, default):
+    """A field that shapes the binding: recorded in the output as ``key`` and part of the
+    fingerprints' options digest (`usdprobe.bake.recorded`, `usdprobe.bake.fingerprints`)."""
+    return field(default=default, metadata={"recorded": key})
 
 
 @dataclass(frozen=True, slots=True)
 class BakeOptions:
-    """How to bake.
+    """What a bake computes: every field shapes the bindings it writes (how it runs is
+    `RunOptions`). Checked once, when made: an invalid one cannot exist.
 
     ``time`` None means the stage's earliest time code. ``frames`` (time codes, in the
-    stage's own units) bakes time samples instead and overrides ``time``.
+    stage's own units) bakes time samples instead and overrides ``time``. A rule that fixes
+    the probe's frame itself (`usdprobe.core.rules.Rule.honours_rotation`) ignores
+    ``rotation`` and ``scale``.
     """
 
-    rule: str = "urp"
-    rotation: str = "ignore"
-    scale: str = "honor"  # "ignore": box size and offset in world units, as Unity (SPEC §3)
-    time: float | None = None
-    max_probes: int | None = None
-    instancing: str = "per-instance"
-    frames: tuple[float, ...] | None = None
-    mode: str = "vertex"
-    texture_size: int = DEFAULT_TEXTURE_SIZE
-    uv: str = DEFAULT_UV
-    padding: int = DEFAULT_PADDING
-    texture_layer: str | None = None  # the layer textures are relative to (default: edit target's)
-    texture_folder: str | None = None  # where they are written (default: beside texture_layer)
-    jobs: int = 1  # processes that weigh items (usdprobe.bake.executors)
-    executor: str = "process"  # how jobs run: "process" (local) or "dask" (a dask scheduler)
-    scheduler: str | None = None  # the dask scheduler address
-    # Gather the fingerprints `--incremental` needs in the same pass (report.fingerprints);
-    # not part of the result, so not part of `options_digest`.
-    fingerprints: bool = False
-    primvars: str = "packed"  # PRIMVAR_LAYOUTS: packed weights, one primvar per slot, or both
+    rule: str = _recorded("rule", DEFAULT_RULE)
+    rotation: str = _recorded("rotation", "ignore")
+    # "ignore": box size and offset in world units, as Unity takes them (SPEC §3)
+    scale: str = _recorded("scale", "honor")
+    time: float | None = _recorded("time", None)
+    max_probes: int | None = _recorded("maxProbes", None)
+    instancing: str = _recorded("instancing", "per-instance")
+    frames: tuple[float, ...] | None = _recorded("frames", None)
+    mode: str = _recorded("mode", "vertex")
+    texture_size: int = _recorded("textureSize", DEFAULT_TEXTURE_SIZE)
+    uv: str = _recorded("uv", DEFAULT_UV)
+    padding: int = _recorded("padding", DEFAULT_PADDING)
+    primvars: str = _recorded("primvars", "packed")  # PRIMVAR_LAYOUTS: packed, one primvar per slot, or both
 
-    def validate(self) -> None:
+    def __post_init__(self) -> None:
         get_rule(self.rule)
         check_choice("primvar layout", self.primvars, PRIMVAR_LAYOUTS)
         check_choice("mode", self.mode, MODES)
         if self.mode == "texture":
-            if not 1 <= self.texture_size <= 16384:
-                raise UsageError(f"texture size {self.texture_size} must be from 1 to 16384")
+            if not 1 <= self.texture_size <= MAX_TEXTURE_SIZE:
+                raise UsageError(f"texture size {self.texture_size} must be from 1 to {MAX_TEXTURE_SIZE}")
             if self.padding < 0:
                 raise UsageError(f"padding {self.padding} must be ≥ 0 texels")
             if self.frames is not None:
@@ -78,11 +73,6 @@ class BakeOptions:
         check_choice("scale mode", self.scale, SCALE_MODES)
         if self.max_probes is not None and self.max_probes < 1:
             raise UsageError(f"max probes {self.max_probes} must be at least 1")
-        if self.jobs < 1:
-            raise UsageError(f"jobs {self.jobs} must be at least 1")
-        check_choice("executor", self.executor, EXECUTORS)
-        if self.executor == "dask" and not self.scheduler:
-            raise UsageError("the dask executor needs --scheduler ADDRESS (e.g. tcp://host:8786)")
         if self.frames is not None and len(self.frames) == 0:
             raise UsageError("frames is empty; give at least one time code")
 
@@ -90,6 +80,37 @@ class BakeOptions:
         if self.frames is not None:
             return [Usd.TimeCode(t) for t in self.frames]
         return [bake_time(self.time)]
+
+    def rotation_for(self, rule: Rule) -> str:
+        """The rotation mode the bake uses: ``honor`` for a rule that fixes it, else ours."""
+        return "honor" if rule.honours_rotation else self.rotation
+
+
+def recorded_fields() -> list[tuple[str, str]]:
+    """(field name, recorded key) of every option that shapes a binding, in field order."""
+    return [(f.name, f.metadata["recorded"]) for f in dataclasses.fields(BakeOptions)
+            if "recorded" in f.metadata]
+
+
+@dataclass(frozen=True, slots=True)
+class RunOptions:
+    """How a bake runs, not what it computes: ``jobs`` processes weigh items, by the
+    ``executor`` (``process``: local processes; ``dask``: the scheduler at ``scheduler``)."""
+
+    jobs: int = 1
+    executor: str = "process"
+    scheduler: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.jobs < 1:
+            raise UsageError(f"jobs {self.jobs} must be at least 1")
+        check_choice("executor", self.executor, EXECUTORS)
+        if self.executor == "dask" and not self.scheduler:
+            raise UsageError("the dask executor needs --scheduler ADDRESS (e.g. tcp://host:8786)")
+
+    @property
+    def parallel(self) -> bool:
+        return self.jobs > 1 or self.executor != "process"
 
 
 def frame_range(text: str) -> tuple[float, ...]:

@@ -7,27 +7,21 @@ time codes), keyed by the CLI's option names.
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Iterable
 
 from pxr import Sdf, Usd, Vt
 
-from .options import BakeOptions
+from ..errors import UsageError
+from .options import BakeOptions, recorded_fields
 
 OPTIONS_KEY = "usdprobe:options"
-
-# BakeOptions field -> recorded key: every option that shapes a binding (not how it runs).
-_RECORDED = {"rule": "rule", "rotation": "rotation", "scale": "scale", "time": "time", "frames": "frames",
-             "instancing": "instancing", "max_probes": "maxProbes", "mode": "mode",
-             "texture_size": "textureSize", "uv": "uv", "padding": "padding",
-             "primvars": "primvars"}
 
 
 def options_record(options: BakeOptions) -> dict:
     """The recorded form of ``options`` (None values as empty strings: USD dictionaries hold
     no None)."""
     record = {}
-    for name, key in _RECORDED.items():
+    for name, key in recorded_fields():
         value = getattr(options, name)
         if name == "frames":
             value = Vt.DoubleArray(list(value)) if value is not None else ""
@@ -39,17 +33,10 @@ def options_record(options: BakeOptions) -> dict:
     return record
 
 
-def record_options(layer: Sdf.Layer, options: BakeOptions) -> None:
-    """Store ``options`` in ``layer``'s customLayerData."""
-    data = dict(layer.customLayerData)
-    data[OPTIONS_KEY] = options_record(options)
-    layer.customLayerData = data
-
-
 def options_from_record(record: dict) -> BakeOptions:
     """Inverse of `options_record` (unknown keys ignored, missing ones at their defaults)."""
     values = {}
-    for name, key in _RECORDED.items():
+    for name, key in recorded_fields():
         if key not in record:
             continue
         value = record[key]
@@ -64,7 +51,7 @@ def options_from_record(record: dict) -> BakeOptions:
         else:
             value = str(value)
         values[name] = value
-    return dataclasses.replace(BakeOptions(), **values)
+    return BakeOptions(**values)
 
 
 def recorded_options(layers: Iterable[Sdf.Layer]) -> BakeOptions | None:
@@ -75,7 +62,7 @@ def recorded_options(layers: Iterable[Sdf.Layer]) -> BakeOptions | None:
         if record:
             try:
                 return options_from_record(dict(record))
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, UsageError):  # another usdprobe's record
                 return None
     return None
 

@@ -12,7 +12,6 @@ then copies each baked prim's opinions from the tile layers into the output.
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import shutil
 from dataclasses import dataclass
@@ -22,22 +21,24 @@ import numpy as np
 from pxr import Sdf, Usd, UsdGeom
 
 from ..errors import UsageError
+from ..runtime import cleanup
 from ..sink.layers import (
     check_output_path,
     open_layer,
     open_stage,
     output_layer,
-    remove_unless_finished,
     save_output,
+    write_layer_data,
 )
 from ..sink.stitch import stitch
 from ..source.items import read_frames
-from ..source.walk import renderable_prims
+from ..source.walk import composition_problems, renderable_prims
 from .executors import run_calls
-from .options import BakeOptions
+from .options import BakeOptions, RunOptions
+from .plan import bake_items
 from .recorded import OPTIONS_KEY, options_record
 from .report import BakedPrim, BakeReport, Note
-from .run import bake_stage, uninstance_shadowed
+from .run import bake_stage
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,8 +60,6 @@ def plan_tiles(stage: Usd.Stage, options: BakeOptions, size: float,
                folder: Path) -> tuple[list[TileJob], list[Note]]:
     """The items of ``stage`` grouped by tile (bounds from USD's BBoxCache: authored extents
     where present, so the parent does not read every point), and the prims the walk skips."""
-    from ..source.walk import composition_problems, renderable_prims
-
     codes = options.time_codes()
     items, skipped = renderable_prims(stage, codes[0], codes[1:])
     cache = UsdGeom.BBoxCache(codes[0], [UsdGeom.Tokens.default_, UsdGeom.Tokens.render])
@@ -82,26 +81,23 @@ def bake_tile(input: str, options: BakeOptions, job: TileJob) -> dict:
     layer = open_layer(input)
     target = output_layer(layer, job.layer)
     stage = open_stage(target)
-    report = bake_stage(stage, dataclasses.replace(options, jobs=1, executor="process"),
-                        paths=set(job.paths))
+    report = bake_stage(stage, options, paths=set(job.paths))
     del stage
     save_output(target, layer, job.layer)
     return report.to_json()
 
 
 def bake_tiled(input: str, output: str, options: BakeOptions, tile_size: float,
-               workers: int = 2) -> BakeReport:
-    """Bake ``input`` into ``output`` tile by tile (``tile_size`` in stage units) with
-    ``options.executor`` (local processes, ``workers`` of them, or dask at
-    ``options.scheduler``); the output equals a one-machine bake's (without fingerprints:
-    a tiled output is not an ``--incremental`` PREVIOUS)."""
+               run: RunOptions = RunOptions(jobs=2)) -> BakeReport:
+    """Bake ``input`` into ``output`` tile by tile (``tile_size`` in stage units) by ``run``'s
+    executor (local processes, or dask); the output equals a one-machine bake's (without
+    fingerprints: a tiled output is not an ``--incremental`` PREVIOUS)."""
     if not tile_size > 0 or not np.isfinite(tile_size):
         raise UsageError(f"tile size {tile_size} must be a finite number > 0 (stage units)")
     if options.mode == "texture":
         raise UsageError("a tiled bake is vertex mode only; bake textures without --tile")
     if options.instancing == "uninstance":
         raise UsageError("a tiled bake keeps instancing; use --instancing per-instance")
-    options.validate()
     check_output_path(output, input)
     folder = Path(output).resolve().with_name(Path(output).stem + ".tiles")
     layer = open_layer(input)
@@ -112,39 +108,35 @@ def bake_tiled(input: str, output: str, options: BakeOptions, tile_size: float,
     probes = list(dict.fromkeys(v.path for f in frames for v in f.probes.volumes))
     del stage, frames
     folder.mkdir(exist_ok=True)
-    remove_unless_finished(folder)  # a signal mid-bake leaves no tile layers behind
+    cleanup.remove_unless_finished(folder)  # a signal mid-bake leaves no tile layers behind
     try:
         # The bake's own executors: tile workers die with the bake and stop on a signal too.
-        runner = dataclasses.replace(options, jobs=max(1, workers))
-        reports = list(run_calls(bake_tile, [(input, options, job) for job in jobs], runner))
+        reports = list(run_calls(bake_tile, [(input, options, job) for job in jobs], run))
         target = output_layer(layer, output)
         report = _merged_report(reports, options)
         report.probes = probes
         report.skipped[:0] = walk_skipped
         stitch(target, [j.layer for j in jobs], [b.path for b in report.baked], uninstanced)
         report.notes.extend(shadow_notes)
-        data = dict(target.customLayerData)
-        data[OPTIONS_KEY] = options_record(options)
-        target.customLayerData = data
+        write_layer_data(target, {OPTIONS_KEY: options_record(options)})
         save_output(target, layer, output)
     finally:
         shutil.rmtree(folder, ignore_errors=True)
     report.input, report.output = input, output
     report.notes.append(f"baked in {len(jobs)} tile(s) of {tile_size:g} stage units by the "
-                        f"{options.executor} executor (process {os.getpid()} stitched them)")
+                        f"{run.executor} executor (process {os.getpid()} stitched them)")
     return report
 
 
 def _uninstance_shadowed(stage: Usd.Stage, options: BakeOptions) -> tuple[list[str], list[str]]:
     """Uninstance, in ``stage``'s session layer, the instances a bake uninstances because their
-    prototype would show another binding (`run.uninstance_shadowed`), so that the tiles are
-    planned over the meshes the tile jobs bake; returns (instance root paths, report notes)."""
-    codes = options.time_codes()
-    items, skipped = renderable_prims(stage, codes[0], codes[1:])
+    prototype would show another binding (`usdprobe.bake.plan.bake_items`; a tiled bake keeps
+    instancing otherwise), so that the tiles are planned over the meshes the tile jobs bake;
+    returns (instance root paths, report notes)."""
     target = stage.GetEditTarget()
     stage.SetEditTarget(Usd.EditTarget(stage.GetSessionLayer()))
     try:
-        _, _, notes = uninstance_shadowed(stage, codes[0], items, skipped, codes[1:])
+        _, _, notes = bake_items(stage, options)
     finally:
         stage.SetEditTarget(target)
     session, roots = stage.GetSessionLayer(), []

@@ -1,4 +1,4 @@
-"""The ``usdprobe`` command: argument parsing and printing only."""
+"""The ``usdprobe`` command: one module per command, argument parsing and printing only."""
 
 from .app import main
 

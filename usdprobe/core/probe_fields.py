@@ -8,13 +8,15 @@ the transform, the box as authored and the six §9 properties with their fallbac
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
+from ..tokens import FALLBACKS, RADIUS, WEIGHT
+
 SHAPES = ("box", "sphere")
-RADIUS_FALLBACK = 5.0
-WEIGHT_FALLBACK = 1.0
+RADIUS_FALLBACK = float(FALLBACKS[RADIUS])  # type: ignore[arg-type]
+WEIGHT_FALLBACK = float(FALLBACKS[WEIGHT])  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True, slots=True)
@@ -38,7 +40,6 @@ class ProbeFields:
     weight: float = WEIGHT_FALLBACK
     falloff: float | None = None
     intensity: float = 1.0
-    derived: dict = field(default_factory=dict, compare=False, repr=False)  # per-rule cache
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__

@@ -4,28 +4,25 @@ The broadphase (`ProbeSet.overlapping`) asks a sweep over x (`broadphase.ProbeGr
 probes near a prim, tests their AABBs against its bounds in one numpy expression and refines
 oriented boxes with the exact separating-axis test. The
 URP ranking is importance, then volume, then area inside (computed only for the pairs the
-first two keys leave tied), then path; Forward+ orders probes once for the whole stage.
+first two keys leave tied), then path. `ProbeSet.derived` keeps what each rule derives from
+the probes (Forward+'s and the engines' stage orders, the engines' mapped volumes).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 import numpy as np
 
 from .area import NONE, WHOLE, BoxAreas, containments
 from .broadphase import ProbeGrid
+from .order import RELATIVE_TIE, runs
 from .surface import Surface
 from .volumes import ProbeVolume, overlaps_aabb
 
-RELATIVE_TIE = 1e-6  # SPEC §4: volumes, areas and |diagonal|² this close count as equal
-
-
-def same_size(a: float, b: float) -> bool:
-    """Whether two volumes, areas or squared diagonals tie (relative 1e-6)."""
-    return abs(a - b) <= RELATIVE_TIE * max(abs(a), abs(b))
-
+T = TypeVar("T")
 
 @dataclass(frozen=True, slots=True)
 class ProbeSet:
@@ -34,12 +31,10 @@ class ProbeSet:
     volumes: tuple[ProbeVolume, ...]
     _lo: np.ndarray = field(init=False, repr=False)
     _hi: np.ndarray = field(init=False, repr=False)
-    forward_plus_order: tuple[int, ...] = field(init=False, repr=False)
-    forward_plus_rank: np.ndarray = field(init=False, repr=False)  # probe → its place in that order
     _grid: ProbeGrid = field(init=False, repr=False)
     _aligned: np.ndarray = field(init=False, repr=False)
-    # What the SPEC §9 engine rules derive from these probes, per rule (core.engines.mapping).
-    engine_cache: dict = field(init=False, repr=False, compare=False, default_factory=dict)
+    # What each rule derives from these probes (`derived`): the one cache of the selection.
+    _derived: dict = field(init=False, repr=False, compare=False, default_factory=dict)
 
     def __post_init__(self) -> None:
         lo = np.array([v.world_lo for v in self.volumes]).reshape(-1, 3)
@@ -48,14 +43,19 @@ class ProbeSet:
         object.__setattr__(self, "_hi", hi)
         object.__setattr__(self, "_grid", ProbeGrid(lo, hi))
         object.__setattr__(self, "_aligned", np.array([v.aligned for v in self.volumes], bool))
-        order = forward_plus_order(self.volumes)
-        rank = np.empty(len(order), dtype=np.int64)
-        rank[list(order)] = np.arange(len(order))
-        object.__setattr__(self, "forward_plus_order", order)
-        object.__setattr__(self, "forward_plus_rank", rank)
 
     def __len__(self) -> int:
         return len(self.volumes)
+
+    def derived(self, key: str, build: Callable[[ProbeSet], T]) -> T:
+        """``build(self)``, made once per key: what a rule derives from a stage's probes
+        (`usdprobe.core.rules.Rule.probes`: its mapped volumes, order keys, stage order and
+        broadphase). The probes are immutable, so it never goes stale; it lives as long as
+        the ProbeSet (one bake time's probes)."""
+        if key not in self._derived:
+            self._derived[key] = build(self)
+        result: T = self._derived[key]
+        return result
 
     def overlapping(self, lo: np.ndarray, hi: np.ndarray) -> list[int]:
         """Indices of the probes whose volume meets the world box [lo, hi] (closed)."""
@@ -77,70 +77,12 @@ class Ranking:
     areas: dict[int, float]
 
 
-def tie_groups(values: Sequence[float]) -> list[int]:
-    """A group number per value of ``values`` (given in rank order): a group starts at the
-    first value that is not within the relative tie of the group's first member.
-
-    Pairwise "within 1e-6" is not transitive (a ~ b and b ~ c without a ~ c); anchoring each
-    group on its first member makes "same group" an equivalence, so the order built on it
-    is total and transitive, and independent of the order candidates arrive in.
-    """
-    groups: list[int] = []
-    first = None
-    for v in values:
-        if first is None or not same_size(first, v):
-            first = v
-            groups.append(len(groups) and groups[-1] + 1)
-        else:
-            groups.append(groups[-1])
-    return groups
-
-
-def _runs(items: Sequence[int], key) -> list[list[int]]:
-    """``items`` cut into runs of consecutive equal ``key``."""
-    runs: list[list[int]] = []
-    for i in items:
-        if runs and key(runs[-1][0]) == key(i):
-            runs[-1].append(i)
-        else:
-            runs.append([i])
-    return runs
-
-
-def _tied_runs(items: Sequence[int], value) -> list[list[int]]:
-    """``items`` (in rank order of ``value``) cut into their `tie_groups`."""
-    runs: list[list[int]] = []
-    groups = tie_groups([value(i) for i in items])
-    for i, group in zip(items, groups, strict=True):
-        if group == len(runs):
-            runs.append([])
-        runs[-1].append(i)
-    return runs
-
-
-def tolerant_order(items: Sequence[int], keys: Callable[[int], Sequence[float]],
-                   path: Callable[[int], str]) -> list[int]:
-    """``items`` by each of their ``keys`` ascending, values in one `tie_groups` group (within
-    a relative 1e-6 of its first member) counting as equal, then by ``path``. Transitive:
-    the order does not depend on the order the items come in."""
-    depth = len(keys(items[0])) if len(items) else 0
-
-    def order(group: list[int], level: int) -> list[int]:
-        if level == depth or len(group) < 2:
-            return sorted(group, key=path)
-        ranked = sorted(group, key=lambda i: keys(i)[level])
-        return [i for run in _tied_runs(ranked, lambda i: keys(i)[level])
-                for i in order(run, level + 1)]
-
-    return order(list(items), 0)
-
-
 def rank_probes(surface: Surface, probes: ProbeSet, candidates: Sequence[int],
                 slots: int | None = None) -> Ranking:
     """Order candidates by URP's CPU keys: importance ↓, volume ↑, area inside ↓, path ↑.
 
     Volumes and areas tie within a relative 1e-6 of the smallest volume (largest area) of
-    their group (`tie_groups`). The area of the prim inside a box is computed only for
+    their group (`usdprobe.core.order.tie_groups`). The area of the prim inside a box is computed only for
     candidates whose importance and volume tie with another's; a box that holds the
     prim's bounds wholly has the prim's total area and one they miss has 0, without
     clipping; when every tied box holds it wholly, no area is needed at all. ``slots``:
@@ -151,8 +93,8 @@ def rank_probes(surface: Surface, probes: ProbeSet, candidates: Sequence[int],
     areas: dict[int, float] = {}
     order: list[int] = []
     by_size = sorted(candidates, key=lambda i: (-volumes[i].importance, volumes[i].volume))
-    for same_importance in _runs(by_size, lambda i: volumes[i].importance):
-        for tied in _tied_runs(same_importance, lambda i: volumes[i].volume):
+    for same_importance in runs(by_size, lambda i: volumes[i].importance, tolerant=False):
+        for tied in runs(same_importance, lambda i: volumes[i].volume, tolerant=True):
             if slots is not None and len(order) >= slots:
                 return Ranking(tuple(order[:slots]), areas)
             if len(tied) > 1:
@@ -201,20 +143,5 @@ def _by_area(surface: Surface, probes: ProbeSet, tied: list[int], areas: dict[in
         areas[some[k]] = area
     areas.update((i, 0.0) for i in contenders if kinds[i] == NONE)
     by_area = sorted(contenders, key=lambda i: -areas[i])
-    return [i for group in _tied_runs(by_area, areas.__getitem__) for i in _by_path(group, probes)]
-
-
-def forward_plus_order(volumes: Sequence[ProbeVolume]) -> tuple[int, ...]:
-    """Stage-wide Forward+ order: importance ↓, |diagonal|² ↑ (relative tie), path ↑.
-
-    URP ForwardLights.cs sorts visible probes by importance, then bounds extents
-    sqrMagnitude; the path is the SPEC's deterministic stand-in for engine order. Sizes tie
-    within 1e-6 of the smallest of their group (`tie_groups`).
-    """
-    by_size = sorted(range(len(volumes)),
-                     key=lambda i: (-volumes[i].importance, volumes[i].diagonal_squared))
-    order: list[int] = []
-    for same_importance in _runs(by_size, lambda i: volumes[i].importance):
-        for tied in _tied_runs(same_importance, lambda i: volumes[i].diagonal_squared):
-            order.extend(sorted(tied, key=lambda i: volumes[i].path))
-    return tuple(order)
+    return [i for group in runs(by_area, areas.__getitem__, tolerant=True)
+            for i in _by_path(group, probes)]

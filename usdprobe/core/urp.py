@@ -4,15 +4,16 @@ per-point weights with the shader's thresholds, and why each candidate got its p
 
 from __future__ import annotations
 
-import weakref
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
-from .choice import Choice, Placement
-from .selection import ProbeSet, rank_probes, same_size
+from .choice import Choice, Placement, Selection
+from .order import KeyOrder, Keys, same_size
+from .selection import ProbeSet, rank_probes
 from .surface import Surface, weigh_by_blocks
-from .volumes import ProbeVolume
+from .volumes import ProbeVolume, VolumeIssue, overlaps_aabb
 from .weights import probe_weight
 
 # URP GlobalIllumination.hlsl: a probe is sampled only above 0.01, the sky only below 0.99.
@@ -65,7 +66,7 @@ def _urp_block(points: np.ndarray, volumes: Sequence[ProbeVolume]) -> tuple[np.n
     return w, sky
 
 
-def urp_select(surface: Surface, probes: ProbeSet, max_probes: int | None) -> tuple[int, ...]:
+def urp_candidates(surface: Surface, probes: ProbeSet, max_probes: int | None) -> tuple[int, ...]:
     """The two best probes overlapping the prim's bounds, by URP's CPU ranking."""
     slots = 2 if max_probes is None else min(2, max_probes)
     candidates = probes.overlapping(surface.lo, surface.hi)
@@ -74,25 +75,15 @@ def urp_select(surface: Surface, probes: ProbeSet, max_probes: int | None) -> tu
     return rank_probes(surface, probes, candidates, slots).order
 
 
-# The last Forward+ selection's weights: (the points, by weak reference; the volumes
-# chosen; their weights; sky). Selecting walks every candidate and so has already computed
-# the chosen probes' weights: the walk over the chosen ones alone gives the same numbers
-# (the others weigh 0 everywhere, so T never differs), and the weigh step reuses them.
-_last_walk: tuple | None = None
+def urp_select(surface: Surface, probes: ProbeSet, max_probes: int | None) -> Selection:
+    """`urp_candidates` and their weights at the surface's points."""
+    chosen = urp_candidates(surface, probes, max_probes)
+    return Selection(chosen, *urp_weights(surface.points, [probes.volumes[i] for i in chosen]))
 
 
 def forward_plus_weights(points: np.ndarray,
                          volumes: Sequence[ProbeVolume]) -> tuple[np.ndarray, np.ndarray]:
     """URP Forward+ front-to-back fill: w = min(a, 1 − T) while T < 0.99 (SPEC §4)."""
-    last = _last_walk
-    if last is not None and last[0]() is points and len(last[1]) == len(volumes) \
-            and all(a is b for a, b in zip(last[1], volumes, strict=True)):
-        return last[2].copy(), last[3].copy()
-    return _forward_plus_walk(points, volumes)
-
-
-def _forward_plus_walk(points: np.ndarray,
-                       volumes: Sequence[ProbeVolume]) -> tuple[np.ndarray, np.ndarray]:
     return weigh_by_blocks(_forward_plus_block, points, volumes)
 
 
@@ -112,22 +103,20 @@ def _forward_plus_block(points: np.ndarray,
     return w, sky
 
 
-def forward_plus_select(surface: Surface, probes: ProbeSet,
-                        max_probes: int | None) -> tuple[int, ...]:
-    """Candidates in the stage's Forward+ order that weigh > 0 at some point of the prim.
+def forward_plus_select(surface: Surface, probes: ProbeSet, max_probes: int | None) -> Selection:
+    """Candidates in the stage's Forward+ order that weigh > 0 at some point of the prim,
+    with their weights (the walk over every candidate already gives them: a probe weighing 0
+    everywhere changes no other weight).
 
     ``max_probes`` keeps only the first N candidates (SPEC §4) before the walk.
     """
-    rank = probes.forward_plus_rank
+    rank = FORWARD_PLUS.stage(probes).rank
     candidates = sorted(probes.overlapping(surface.lo, surface.hi), key=rank.__getitem__)
     candidates = candidates[:max_probes]
-    volumes = [probes.volumes[i] for i in candidates]
-    w, sky = _forward_plus_walk(surface.points, volumes)
+    w, sky = forward_plus_weights(surface.points, [probes.volumes[i] for i in candidates])
     used = w.max(axis=0, initial=0.0) > 0 if len(w) else np.zeros(len(candidates), bool)
-    global _last_walk
-    _last_walk = (weakref.ref(surface.points), [v for v, keep in zip(volumes, used, strict=True)
-                                                 if keep], w[:, used], sky)
-    return tuple(i for i, keep in zip(candidates, used, strict=True) if keep)
+    return Selection(tuple(i for i, keep in zip(candidates, used, strict=True) if keep),
+                     np.ascontiguousarray(w[:, used]), sky)
 
 
 def _fmt(value: float) -> str:
@@ -161,8 +150,7 @@ def urp_explain(surface: Surface, probes: ProbeSet, max_probes: int | None,
     two kept (``areas``: the area of the prim inside each candidate's box)."""
     overlapping = probes.overlapping(surface.lo, surface.hi)
     order = list(rank_probes(surface, probes, overlapping).order) if overlapping else []
-    chosen = urp_select(surface, probes, max_probes)
-    w, sky = urp_weights(surface.points, [probes.volumes[i] for i in chosen])
+    chosen, w, sky = _fields(urp_select(surface, probes, max_probes))
     max_w = {i: float(w[:, s].max(initial=0.0)) for s, i in enumerate(chosen)}
     slots = 2 if max_probes is None else min(2, max_probes)
     placements = []
@@ -183,7 +171,7 @@ def forward_plus_explain(surface: Surface, probes: ProbeSet, max_probes: int | N
                          areas: dict[int, float]) -> Choice:
     """Every candidate in the stage's Forward+ order, and why one gets no weight."""
     overlapping = set(probes.overlapping(surface.lo, surface.hi))
-    order = [i for i in probes.forward_plus_order if i in overlapping]
+    order = [i for i in FORWARD_PLUS.stage(probes).order if i in overlapping]
     walked = order[:max_probes]
     w, sky = forward_plus_weights(surface.points, [probes.volumes[i] for i in walked])
     max_w = {i: float(w[:, s].max(initial=0.0)) for s, i in enumerate(walked)}
@@ -207,5 +195,75 @@ def forward_plus_explain(surface: Surface, probes: ProbeSet, max_probes: int | N
                    f"the probes before it already reach T ≥ {SKY_THRESHOLD} where a > 0")
             words = f"{words}; no weight: {why}"
         placements.append(Placement(i, key, words, max_w.get(i)))
-    chosen = forward_plus_select(surface, probes, max_probes)
+    chosen = forward_plus_select(surface, probes, max_probes).chosen
     return Choice(tuple(placements), chosen, sky, tuple(notes))
+
+
+def _fields(selection: Selection) -> tuple[tuple[int, ...], np.ndarray, np.ndarray]:
+    return selection.chosen, selection.weights, selection.sky
+
+
+def sphere_as_box_issues(probes: ProbeSet) -> tuple[VolumeIssue, ...]:
+    """SPEC §9 RP016 for the urp rules: a sphere probe bakes as its bounding box."""
+    return tuple(VolumeIssue(v.path, f"sphere probe under a urp rule (box only): baked as its "
+                                     f"bounding box ({2 * v.fields.radius:g} on each side)", False)
+                 for v in probes.volumes if v.fields is not None and v.fields.sphere)
+
+
+@dataclass(frozen=True, slots=True)
+class UrpProbes:
+    """What a urp rule derives from a stage's probes (`usdprobe.core.choice.RuleProbes`): the
+    boxes as they are, each probe's order keys and the stage order they give."""
+
+    keys: tuple[Keys | None, ...]
+    order: tuple[int, ...]
+    rank: np.ndarray  # probe → its place in ``order``
+    reach_lo: np.ndarray
+    reach_hi: np.ndarray
+    issues: tuple[VolumeIssue, ...]
+
+    volumes: tuple[ProbeVolume, ...]
+
+    def guide(self, index: int) -> np.ndarray | None:
+        return None  # the ProbeVolume's box is what a urp rule weighs
+
+    def meet(self, a: int, b: int) -> bool:
+        va, vb = self.volumes[a], self.volumes[b]
+        return overlaps_aabb(va, vb.world_lo, vb.world_hi) if vb.aligned else \
+            overlaps_aabb(vb, va.world_lo, va.world_hi)
+
+
+@dataclass(frozen=True, slots=True)
+class UrpOrder:
+    """One urp rule's order: which value of a volume each key reads, and how keys compare."""
+
+    order: KeyOrder
+    values: tuple[str, ...]  # ProbeVolume attributes, one per key
+
+    def keys(self, volume: ProbeVolume) -> Keys:
+        return tuple(float(getattr(volume, name)) for name in self.values)
+
+    def stage(self, probes: ProbeSet) -> UrpProbes:
+        """The rule's view of ``probes``, made once per ProbeSet."""
+        return probes.derived(self.order.text, self._derive)
+
+    def _derive(self, probes: ProbeSet) -> UrpProbes:
+        volumes = probes.volumes
+        keys = tuple(self.keys(v) for v in volumes)
+        order = tuple(self.order.sort(range(len(volumes)), keys.__getitem__,
+                                      lambda i: volumes[i].path))
+        rank = np.empty(len(order), dtype=np.int64)
+        rank[list(order)] = np.arange(len(order))
+        lo = np.array([v.world_lo for v in volumes]).reshape(-1, 3)
+        hi = np.array([v.world_hi for v in volumes]).reshape(-1, 3)
+        return UrpProbes(keys, order, rank, lo, hi, sphere_as_box_issues(probes), volumes)
+
+
+# URP's CPU ranking (SPEC §4) orders a prim's candidates by importance, then volume (relative
+# tie), then the area inside, which is the prim's own; RP010 compares the first two.
+URP = UrpOrder(KeyOrder(("importance", "volume"), (True, False), (False, True),
+                        "importance and volume"), ("importance", "volume"))
+# URP ForwardLights.cs sorts visible probes by importance, then bounds extents sqrMagnitude;
+# the path is the SPEC's deterministic stand-in for engine order.
+FORWARD_PLUS = UrpOrder(KeyOrder(("importance", "|diag|²"), (True, False), (False, True),
+                                 "importance and |diag|²"), ("importance", "diagonal_squared"))

@@ -30,8 +30,10 @@ from pxr import Sdf, Tf, Usd, UsdGeom, UsdLux, UsdShade
 from ..bake.fingerprints import Fingerprints, ItemPrint, options_digest, probe_prints, read_item_print
 from ..bake.incremental import DirtySet, compute_dirty
 from ..bake.options import BakeOptions
+from ..bake.plan import bake_items
 from ..bake.report import BakeReport
-from ..bake.run import bake_stage, uninstance_shadowed
+from ..bake.run import bake_stage
+from ..core.rules import RULE_PROPERTIES, get_rule
 from ..errors import UsageError
 from ..sink.binding import BINDING_PROPERTIES
 from ..sink.carry import clear_binding
@@ -109,7 +111,6 @@ class LiveBake:
                  layer: Sdf.Layer | None = None,
                  on_dirty: Callable[[LiveBake], None] | None = None):
         options = options or BakeOptions()
-        options.validate()
         if options.instancing == "uninstance":
             raise UsageError("a live bake does not uninstance (that would edit the stage's "
                              "instancing); use instancing per-instance")
@@ -257,8 +258,9 @@ class LiveBake:
             p: i for p, i in self._items.items() if p in pending.items or p not in self.prints.items}
         fresh = {p: read_item_print(i, frames, uv) for p, i in todo.items()}
         prints: dict[str, ItemPrint] = {p: fresh.get(p) or self.prints.items[p] for p in self._items}
-        new = Fingerprints(self.prints.options, prints, probe_prints(frames, options.rule))
-        dirty = compute_dirty(None if first else self.prints, new, options.rule)
+        rule = get_rule(options.rule)
+        new = Fingerprints(self.prints.options, prints, probe_prints(frames, rule))
+        dirty = compute_dirty(None if first else self.prints, new, rule)
         report, cleared = self._write(dirty)
         self.prints = new
         result = Refresh(dirty, len(fresh), tuple(b.path for b in report.baked) if report else (),
@@ -276,8 +278,7 @@ class LiveBake:
         stage.SetEditTarget(_edit_target(stage, self.layer))
         self._writing = True
         try:
-            codes = self.options.time_codes()
-            return uninstance_shadowed(stage, codes[0], items, [], codes[1:])[0]
+            return bake_items(stage, self.options)[0]
         finally:
             self._writing = False
             stage.SetEditTarget(target)
@@ -317,8 +318,11 @@ def _edit_target(stage: Usd.Stage, layer: Sdf.Layer) -> Usd.EditTarget:
 
 def _matters(name: str, options: BakeOptions) -> bool:
     """Whether an edit of the property ``name`` can change a binding."""
-    if name == INTENSITY and options.rule == "godot":
-        return True  # SPEC §9: godot skips a probe whose intensity is ≤ 0
+    rule = get_rule(options.rule)
+    if name in rule.reads:
+        return True  # e.g. godot skips a probe whose intensity is ≤ 0 (SPEC §9)
+    if name in RULE_PROPERTIES:
+        return False  # a property some rule reads, but not this one
     if name in _IGNORED_PROPERTIES or name.startswith(_IGNORED_PREFIXES) or is_binding_property(name):
         return False
     if name.startswith("primvars:") and not name.startswith("primvars:skel:"):

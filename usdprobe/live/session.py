@@ -18,7 +18,8 @@ from ..bake.options import BakeOptions
 from ..core.rules import get_rule
 from ..errors import UsageError
 from ..preview.explain import explain_prim
-from ..preview.layer import GUIDE_NAME, PreviewOptions, preview_stage
+from ..preview.layer import PreviewOptions, preview_stage
+from ..sink.preview import DISPLAY_COLOR, remove_display_color, remove_guide
 from ..source.probes import has_probe_api, probe_prims
 from ..source.walk import bake_time, renderable_prims
 from ..tokens import PROBES_REL
@@ -26,7 +27,6 @@ from ..validation.facts import CheckOptions
 from ..validation.files import ValidationResult, text_report, validate_stage
 from .engine import LiveBake, Refresh
 
-DISPLAY_COLOR = "primvars:displayColor"
 EXPLAIN_LIMIT = 20  # bake items explained per selected prim (a selected root holds thousands)
 
 
@@ -51,14 +51,11 @@ def show_probe_volumes(stage: Usd.Stage, options: BakeOptions | None = None) -> 
 
 def hide_probe_volumes(stage: Usd.Stage) -> list[str]:
     """Remove the guides `show_probe_volumes` authored; returns their paths."""
-    layer = stage.GetSessionLayer()
     removed = []
     with session_edits(stage):
         for prim in probe_prims(stage):
-            path = prim.GetPath().AppendChild(GUIDE_NAME)
-            if layer.GetPrimAtPath(path):
-                stage.RemovePrim(path)
-                removed.append(str(path))
+            if path := remove_guide(stage, str(prim.GetPath())):
+                removed.append(path)
     return removed
 
 
@@ -82,8 +79,7 @@ def clear_colours(stage: Usd.Stage) -> list[str]:
         for item in renderable_prims(stage, Usd.TimeCode.EarliestTime())[0]:
             path = item.prim.GetPath()
             if layer.GetPropertyAtPath(path.AppendProperty(DISPLAY_COLOR)):
-                item.prim.RemoveProperty(DISPLAY_COLOR)
-                item.prim.RemoveProperty(DISPLAY_COLOR + ":indices")
+                remove_display_color(item.prim)
                 cleared.append(str(path))
     return cleared
 

@@ -10,18 +10,16 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
-from typing import assert_never
 
 from pxr import Sdf, Usd
 
 from ..bake.options import BakeOptions
 from ..core.area import areas_inside_boxes, column_areas
-from ..core.rules import ENGINE_RULES, explain_choice, get_rule
+from ..core.rules import get_rule
 from ..core.selection import ProbeSet
 from ..core.surface import Surface
 from ..errors import UnreadablePrimError, UsageError
 from ..source.items import Frame, read_frame, read_item
-from ..source.kinds import ItemKind
 from ..source.walk import bake_time, renderable_prims
 
 _INSTANCE_INDEX = re.compile(r"^(?P<path>.+)\[(?P<index>\d+)\]$")
@@ -110,7 +108,7 @@ def explain_surface(surface: Surface, probes: ProbeSet, rule_name: str,
     overlapping = probes.overlapping(surface.lo, surface.hi)
     areas = dict(zip(overlapping, areas_inside_boxes(columns, [probes.volumes[i] for i in overlapping]),
                      strict=True))
-    choice = explain_choice(rule, surface, probes, max_probes, areas)
+    choice = rule.explain_choice(surface, probes, max_probes, areas)
     notes = list(choice.notes)
     if len(choice.sky):
         notes.append(f"sky weight from {float(choice.sky.min()):.3g} to {float(choice.sky.max()):.3g}")
@@ -134,15 +132,13 @@ def explain_prim(stage: Usd.Stage, prim_path: str, options: BakeOptions | None =
     that names it and says why.
     """
     options = options or BakeOptions()
-    options.validate()
     frame = read_frame(stage, bake_time(options.time), options.rotation, options.scale)
     surface, kind = _prim_surface(stage, prim_path, frame)
     candidates, notes = explain_surface(surface, frame.probes, options.rule, options.max_probes)
     notes += tuple(f"probe {i.path} {'excluded' if i.excluded else 'warning'}: {i.reason}"
                    for i in frame.issues)
     area = float(column_areas(surface.corner_columns).sum()) if len(surface.triangles) else 0.0
-    rotation = "honor" if options.rule in ENGINE_RULES else options.rotation  # §9 rules honour it
-    return Explanation(prim_path, kind, options.rule, rotation,
+    return Explanation(prim_path, kind, options.rule, options.rotation_for(get_rule(options.rule)),
                        "earliest" if options.time is None else options.time, area, candidates, notes,
                        options.scale)
 
@@ -168,27 +164,19 @@ def _prim_surface(stage: Usd.Stage, prim_path: str, frame: Frame) -> tuple[Surfa
         geometry = read_item(item, frame)
     except UnreadablePrimError as exc:
         raise UsageError(f"--prim {prim_path}: cannot be read: {exc}") from None
-    match item.kind:
-        case ItemKind.MESH | ItemKind.SKINNED_MESH | ItemKind.INSTANCE:
-            if index is not None:
-                raise UsageError(f"--prim {prim_path}: [i] selects a PointInstancer instance; "
-                                 f"{path} is a {KIND_NAMES[item.kind]}")
-            surface = geometry.surfaces[0]
-            assert surface is not None
-            return surface, KIND_NAMES[item.kind]
-        case ItemKind.POINT_INSTANCER:
-            count = len(geometry.surfaces)
-            if index is None or index >= count:
-                raise UsageError(f"--prim {prim_path}: a PointInstancer with {count} instances; "
-                                 f"name one as {path}[i], i in 0..{max(count - 1, 0)}")
-            instance = geometry.surfaces[index]
-            if instance is None:
-                raise UsageError(f"--prim {prim_path}: this instance is not drawn (hidden by "
-                                 "invisibleIds/inactiveIds, or its prototype has no mesh): sky only")
-            return instance, "pointInstancer instance"
-        case _:
-            assert_never(item.kind)
-
-
-KIND_NAMES = {ItemKind.MESH: "mesh", ItemKind.SKINNED_MESH: "skinned mesh",
-              ItemKind.INSTANCE: "instance", ItemKind.POINT_INSTANCER: "pointInstancer instance"}
+    if not item.kind.per_instance:
+        if index is not None:
+            raise UsageError(f"--prim {prim_path}: [i] selects a PointInstancer instance; "
+                             f"{path} is a {item.kind.label}")
+        surface = geometry.surfaces[0]
+        assert surface is not None
+        return surface, item.kind.label
+    count = len(geometry.surfaces)
+    if index is None or index >= count:
+        raise UsageError(f"--prim {prim_path}: a PointInstancer with {count} instances; "
+                         f"name one as {path}[i], i in 0..{max(count - 1, 0)}")
+    instance = geometry.surfaces[index]
+    if instance is None:
+        raise UsageError(f"--prim {prim_path}: this instance is not drawn (hidden by "
+                         "invisibleIds/inactiveIds, or its prototype has no mesh): sky only")
+    return instance, item.kind.label

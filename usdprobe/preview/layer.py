@@ -28,28 +28,28 @@ from pathlib import Path
 from typing import assert_never
 
 import numpy as np
-from pxr import Ar, Sdf, Usd, UsdGeom, UsdLux, Vt
+from pxr import Ar, Sdf, Usd, UsdGeom, UsdLux
 
 from ..bake.options import BakeOptions
 from ..bake.run import bake_stage
 from ..core.area import area_weighted_mean
 from ..core.engines.mapping import CORNER_BITS, box_edges
-from ..core.rules import guide_segments
+from ..core.rules import Rule, get_rule
+from ..core.selection import ProbeSet
 from ..core.volumes import ProbeVolume
 from ..errors import UnreadablePrimError
+from ..sink.preview import GUIDE_NAME, author_display_color, author_guide  # noqa: F401  (GUIDE_NAME: re-exported)
 from ..source.binding_reader import binding_targets, read_binding
 from ..source.cubemap import CubemapError, cubemap_asset, read_cubemap
 from ..source.items import Frame, ItemGeometry, read_frame, read_item
 from ..source.kinds import ItemKind
+from ..source.meshes import is_left_handed, read_point_normals
 from ..source.walk import bake_time, renderable_prims
 from ..tokens import BINDING_API, INTENSITY
 from .colourspaces import DEFAULT_RENDERING_SPACE, convert_rgb, is_known_space
 from .palette import probe_palette, sky_grey
 from .picture import PictureBox, PictureMesh, render_picture
 from .radiance import constant_environment, environment_from_file
-
-GUIDE_NAME = "ProbeVolumeGuide"
-GUIDE_WIDTH = 0.02  # world-ish units: the outline's curve width in the probe's local space
 
 
 @dataclass(frozen=True, slots=True)
@@ -113,11 +113,11 @@ def box_corners(volume: ProbeVolume) -> np.ndarray:
     return volume.origin + frame @ volume.axes
 
 
-def volume_segments(volume: ProbeVolume, rule: str = "urp") -> np.ndarray:
-    """World line segments (m, 2, 3) outlining the volume ``rule`` weighs: the bake's box
-    (its 12 edges), or an engine rule's own volume, spheres as rings (SPEC §9)."""
-    segments = guide_segments(volume, rule)
-    return box_edges(box_corners(volume)) if segments is None else segments
+def volume_segments(probes: ProbeSet, index: int, rule: Rule) -> np.ndarray:
+    """World line segments (m, 2, 3) outlining the volume ``rule`` weighs for probe ``index``:
+    the bake's box (its 12 edges), or an engine rule's own volume, spheres as rings (SPEC §9)."""
+    segments = rule.probes(probes).guide(index)
+    return box_edges(box_corners(probes.volumes[index])) if segments is None else segments
 
 
 def vertex_normals(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
@@ -265,46 +265,11 @@ def _file_colour_space(path: str) -> str:
     return cubemap_colour_space("", spec.get_string_attribute("oiio:ColorSpace"), is_float)[0]
 
 
-def _author_display_color(prim: Usd.Prim, colours: np.ndarray, interpolation: str, space: str) -> None:
-    primvar = UsdGeom.PrimvarsAPI(prim).CreatePrimvar("displayColor", Sdf.ValueTypeNames.Color3fArray,
-                                                      interpolation)
-    primvar.SetInterpolation(interpolation)
-    primvar.Set(Vt.Vec3fArray.FromNumpy(np.asarray(colours, dtype=np.float32).reshape(-1, 3)))
-    if primvar.GetIndicesAttr().HasAuthoredValue():
-        primvar.BlockIndices()
-    primvar.GetAttr().SetColorSpace(space)
-
-
-def _author_guide(stage: Usd.Stage, volume: ProbeVolume, colour: np.ndarray, space: str,
-                  time: Usd.TimeCode, xforms: UsdGeom.XformCache, rule: str = "urp") -> str | None:
-    probe = stage.GetPrimAtPath(volume.path)
-    if not probe or probe.IsInstanceProxy():
-        return None
-    matrix = np.array(xforms.GetLocalToWorldTransform(probe))
-    # The guide sits under the probe's transform: draw the bake's world volume in its local space
-    # (for --rotation ignore that is the world-aligned box, whatever the probe's rotation; an
-    # engine rule's own volume, spheres as rings, SPEC §9).
-    segments = volume_segments(volume, rule)
-    world = segments.reshape(-1, 3)
-    points = (np.c_[world, np.ones(len(world))] @ np.linalg.inv(matrix))[:, :3]
-    curves = UsdGeom.BasisCurves.Define(stage, Sdf.Path(volume.path).AppendChild(GUIDE_NAME))
-    curves.CreateTypeAttr(UsdGeom.Tokens.linear)
-    curves.CreateCurveVertexCountsAttr(Vt.IntArray([2] * len(segments)))
-    curves.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(points.astype(np.float32)))
-    curves.CreateWidthsAttr(Vt.FloatArray([GUIDE_WIDTH]))
-    curves.SetWidthsInterpolation(UsdGeom.Tokens.constant)
-    # The extent validators compute (UsdGeom's own plugin, widths included), to the last ulp.
-    curves.CreateExtentAttr(UsdGeom.Boundable.ComputeExtentFromPlugins(curves, Usd.TimeCode.Default()))
-    curves.CreatePurposeAttr(UsdGeom.Tokens.guide)
-    _author_display_color(curves.GetPrim(), colour[None], UsdGeom.Tokens.constant, space)
-    return str(curves.GetPath())
-
-
 def preview_stage(stage: Usd.Stage, options: PreviewOptions | None = None) -> PreviewReport:
     """Author the preview into the stage's edit target; bake into the session layer first when
     the stage holds no binding. Returns what was authored (and writes ``options.png``)."""
     options = options or PreviewOptions()
-    options.bake.validate()
+    rule = get_rule(options.bake.rule)
     report = PreviewReport(mode="radiance" if options.radiance else "weights")
     target = stage.GetEditTarget()
     if not has_bindings(stage):
@@ -344,10 +309,13 @@ def preview_stage(stage: Usd.Stage, options: PreviewOptions | None = None) -> Pr
             meshes.extend(picture)
     finally:
         colourer.close()
-    for volume in probes.volumes if options.guides else ():
+    for index, volume in enumerate(probes.volumes if options.guides else ()):
         space = rendering_space(stage.GetPrimAtPath(volume.path))
         colour = colourer.palette(space)[volume.path]
-        guide = _author_guide(stage, volume, colour, space, code, xforms, options.bake.rule)
+        # The guide draws the bake's world volume (for --rotation ignore the world-aligned
+        # box, whatever the probe's rotation; an engine rule's own volume, SPEC §9).
+        guide = author_guide(stage, volume.path, volume_segments(probes, index, rule), colour,
+                             space, xforms)
         if guide:
             report.guides.append(guide)
         else:
@@ -356,8 +324,8 @@ def preview_stage(stage: Usd.Stage, options: PreviewOptions | None = None) -> Pr
     if options.png:
         palette = colourer.palette(DEFAULT_RENDERING_SPACE)
         # The picture outlines what the guides draw: each rule's own volume.
-        boxes = [PictureBox(volume_segments(v, options.bake.rule), palette[v.path], v.path)
-                 for v in probes.volumes]
+        boxes = [PictureBox(volume_segments(probes, i, rule), palette[v.path], v.path)
+                 for i, v in enumerate(probes.volumes)]
         up = UsdGeom.GetStageUpAxis(stage)
         report.picture = render_picture(meshes, boxes, options.png, up_axis=str(up),
                                         legend_extra=(("sky", sky_grey()),),
@@ -378,7 +346,7 @@ def _colour_item(geometry: ItemGeometry, targets, weights, sky, space, colourer,
             surface = geometry.surfaces[0]
             assert surface is not None
             triangles = surface.triangles
-            if UsdGeom.Mesh(prim).GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
+            if is_left_handed(prim):
                 triangles = triangles[:, [0, 2, 1]]
             rows = max(len(sky), 0 if weights is None else len(weights))
             normals = None
@@ -391,13 +359,13 @@ def _colour_item(geometry: ItemGeometry, targets, weights, sky, space, colourer,
                 raise UnreadablePrimError(f"binding has {rows} rows for {len(surface.points)} points")
             colours = colourer.colours(targets, weights, sky, normals, space)
             if len(colours) == 1:
-                _author_display_color(prim, colours, UsdGeom.Tokens.constant, space)
+                author_display_color(prim, colours, UsdGeom.Tokens.constant, space)
                 per_point = np.repeat(colours, len(surface.points), axis=0)
             else:
                 if len(colours) != len(surface.points):
                     raise UnreadablePrimError(
                         f"binding has {len(colours)} rows for {len(surface.points)} points")
-                _author_display_color(prim, colours, UsdGeom.Tokens.vertex, space)
+                author_display_color(prim, colours, UsdGeom.Tokens.vertex, space)
                 per_point = colours
             if not picture:
                 return []
@@ -407,7 +375,7 @@ def _colour_item(geometry: ItemGeometry, targets, weights, sky, space, colourer,
             surface = geometry.surfaces[0]
             assert surface is not None
             colour = _mean_colour(colourer, targets, weights, sky, surface, space, radiance)
-            _author_display_color(prim, colour[None], UsdGeom.Tokens.constant, space)
+            author_display_color(prim, colour[None], UsdGeom.Tokens.constant, space)
             if not picture:
                 return []
             shown = convert_rgb(colour, space, DEFAULT_RENDERING_SPACE)
@@ -429,7 +397,7 @@ def _colour_item(geometry: ItemGeometry, targets, weights, sky, space, colourer,
                     shown = convert_rgb(colour, space, DEFAULT_RENDERING_SPACE)
                     pictures.append(PictureMesh(surface.points, surface.triangles,
                                                 np.broadcast_to(shown, (len(surface.points), 3))))
-            _author_display_color(prim, np.array(colours).reshape(-1, 3), UsdGeom.Tokens.vertex, space)
+            author_display_color(prim, np.array(colours).reshape(-1, 3), UsdGeom.Tokens.vertex, space)
             return pictures
         case _:
             assert_never(item.kind)
@@ -451,12 +419,10 @@ def _mean_colour(colourer, targets, weights, sky, surface, space, radiance) -> n
 
 def _mesh_normals(prim, points, triangles, code, xforms) -> np.ndarray:
     """World unit normals per point: authored vertex/varying normals, else from the faces."""
-    mesh = UsdGeom.Mesh(prim)
-    authored = mesh.GetNormalsAttr().Get(code)
-    if authored is not None and len(authored) == len(points) and \
-            mesh.GetNormalsInterpolation() in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying):
+    authored = read_point_normals(prim, code, len(points))
+    if authored is not None:
         m = np.array(xforms.GetLocalToWorldTransform(prim))[:3, :3]
-        normals = np.asarray(authored, dtype=np.float64) @ np.linalg.inv(m).T
+        normals = authored @ np.linalg.inv(m).T
         length = np.linalg.norm(normals, axis=1, keepdims=True)
         return np.where(length > 0, normals / np.where(length > 0, length, 1), [0.0, 1.0, 0.0])
     return vertex_normals(points, triangles)

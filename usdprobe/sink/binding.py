@@ -6,7 +6,6 @@ Writes go through the Sdf API on the stage's edit target, so callers can batch t
 
 from __future__ import annotations
 
-from _thread import get_ident
 from dataclasses import dataclass
 
 import numpy as np
@@ -89,37 +88,90 @@ def _apply_binding_api(prim_spec: Sdf.PrimSpec) -> None:
     prim_spec.SetInfo("apiSchemas", ops)
 
 
-def _write_primvar(prim_spec: Sdf.PrimSpec, name: str, samples, element_size: int,
-                   fresh: bool = False, constant: bool | None = None) -> str:
-    """Write (time, values) samples of one primvar; ``constant`` only if every sample is
-    (or as ``constant`` says, for primvars that must share one interpolation).
+@dataclass(frozen=True, slots=True)
+class PrimvarValues:
+    """One binding primvar as it is written: its values per time (None: the default; a
+    primvar whose samples all agree is written once, as the default), each a flat float32
+    array, its interpolation and element size."""
 
-    Samples that all hold the same values are written once, as the default.
-    """
+    name: str
+    element_size: int
+    interpolation: str  # "vertex" or "constant"
+    samples: tuple[tuple[float | None, np.ndarray], ...]
+
+
+@dataclass(frozen=True, slots=True)
+class BindingPlan:
+    """Everything one prim's binding writes, decided once (`plan_binding`): the primvars in
+    the order they are authored, the texture assets, the binding properties blocked, and the
+    interpolation of the weights (``none`` without probes). Both ways of authoring
+    (`author_binding` and the templates) write exactly this, and the report reads its
+    interpolation from here."""
+
+    binding: BindingValues
+    primvars: tuple[PrimvarValues, ...]
+    blocked: tuple[str, ...]
+    interpolation: str
+
+    @property
+    def shape(self) -> tuple:
+        """What two bindings must share to be authored from one template: every spec and
+        field but the primvars' values."""
+        b = self.binding
+        return (b.probes, b.rule, b.layout,
+                tuple((p.name, p.interpolation, tuple(t for t, _ in p.samples)) for p in self.primvars),
+                self.blocked)
+
+
+def _primvar_values(name: str, samples, element_size: int,
+                    constant: bool | None = None) -> PrimvarValues:
+    """One primvar's (time, values) samples as written: ``constant`` only if every sample is
+    (or as ``constant`` says, for primvars that must share one interpolation)."""
     samples = [(t, np.asarray(v, dtype=np.float32)) for t, v in samples]
     if len(samples) > 1 and all(np.array_equal(v, samples[0][1]) for _, v in samples[1:]):
         samples = [(None, samples[0][1])]
     collapsed = [collapse(values) for _, values in samples]
     if constant is None:
         constant = all(interp == "constant" for _, interp in collapsed)
-    interpolation = "constant" if constant else "vertex"
-    spec = _attribute_spec(prim_spec, name, Sdf.ValueTypeNames.FloatArray, fresh=fresh)
-    layer = prim_spec.layer
-    for (time, values), (rows, _) in zip(samples, collapsed, strict=True):
-        array = Vt.FloatArray.FromNumpy((rows if constant else values).reshape(-1))
-        if time is None:
-            spec.default = array
-        else:
-            layer.SetTimeSample(spec.path, time, array)
-    spec.SetInfo("interpolation", interpolation)
-    # Even 1: a prim that references a baked prim (same layer stack) would inherit its size.
-    spec.SetInfo("elementSize", element_size)
-    return interpolation
+    arrays = tuple((time, (rows if constant else values).reshape(-1))
+                   for (time, values), (rows, _) in zip(samples, collapsed, strict=True))
+    return PrimvarValues(name, element_size, "constant" if constant else "vertex", arrays)
 
 
 def _all_constant(samples) -> bool:
     """Whether every sample's rows agree (what `collapse` would write as ``constant``)."""
     return all(collapse(np.asarray(v, dtype=np.float32))[1] == "constant" for _, v in samples)
+
+
+def plan_binding(binding: BindingValues, before: set[str]) -> BindingPlan:
+    """What ``binding`` writes (SPEC §2): the layout's primvars (``packed``: ``weights`` with
+    ``elementSize`` = targets; ``slots``: ``weight0 … weight{k-1}``, each with the
+    interpolation of ``skyWeight``; or both), ``skyWeight``, and a block for every binding
+    property it does not write that the prim composes now (``before``) — ``weights`` and
+    ``weightsTexture`` always."""
+    if binding.layout not in PRIMVAR_LAYOUTS:
+        raise ValueError(f"unknown primvar layout {binding.layout!r}; available: "
+                         f"{', '.join(PRIMVAR_LAYOUTS)}")
+    k = len(binding.probes)
+    sky_samples = [(t, sky) for t, _, sky in binding.values]
+    primvars = []
+    shared = None  # slots: one interpolation for every slot and the sky
+    interpolation = "none"
+    if k and binding.layout in ("slots", "both"):
+        shared = _all_constant(sky_samples) and _all_constant([(t, w) for t, w, _ in binding.values])
+        for slot in range(k):
+            primvars.append(_primvar_values(
+                weight_slot(slot), [(t, np.asarray(w)[:, slot]) for t, w, _ in binding.values], 1,
+                constant=shared))
+            interpolation = primvars[-1].interpolation
+    if k and binding.layout in ("packed", "both"):
+        primvars.append(_primvar_values(WEIGHTS, [(t, w) for t, w, _ in binding.values], k))
+        interpolation = primvars[-1].interpolation
+    primvars.append(_primvar_values(SKY_WEIGHT, sky_samples, 1, constant=shared))
+    written = {PROBES_REL, RULE, *(p.name for p in primvars),
+               *(weights_texture(i) for i in range(len(binding.textures)))}
+    blocked = tuple(sorted((before | {WEIGHTS, WEIGHTS_TEXTURE}) - written))
+    return BindingPlan(binding, tuple(primvars), blocked, interpolation)
 
 
 def _stale_names(stack, prim_spec: Sdf.PrimSpec, fresh: bool) -> set[str]:
@@ -131,43 +183,87 @@ def _stale_names(stack, prim_spec: Sdf.PrimSpec, fresh: bool) -> set[str]:
             if "reflectionProbe:" in name and is_binding_property(name)}
 
 
-def write_binding(stage: Usd.Stage, binding: BindingValues) -> str:
-    """Author ReflectionProbeBindingAPI on the prim at ``binding.path`` in the edit target.
+def write_binding(stage: Usd.Stage, binding: BindingValues,
+                  writer: BindingWriter | None = None) -> str:
+    """Author ReflectionProbeBindingAPI on the prim at ``binding.path`` in the edit target
+    (`BindingWriter.write`; ``writer`` keeps its templates across calls). Returns the
+    interpolation written for the weights."""
+    return (writer or BindingWriter()).write(stage, binding)
 
-    Writes the layout ``binding.layout`` (SPEC §2): ``packed`` (``weights`` with
-    ``elementSize`` = targets), ``slots`` (``weight0 … weight{k-1}``, each with the
-    interpolation of ``skyWeight``) or ``both``. A prim no probe affects gets an empty
-    relationship, blocked weights and a constant sky weight of 1. Every property the binding
-    does not use is blocked, not left unauthored (SPEC §2): ``weights`` and ``weightsTexture``
-    always, and any other binding primvar the prim composes now (another layout's, more slots
-    or texture files than this bake writes): the opinions also reach every prim that
-    references this one in the same layer stack, and a weaker layer's or a referenced prim's
-    values must not show through. Returns the interpolation written for weights (``none``
-    when there are no probes). Uses only the Sdf API, so it is safe inside a ChangeBlock.
+
+class BindingWriter:
+    """Writes bindings into a stage's edit target: each from its `BindingPlan`, copying a
+    template spec when the plan's shape has been written before.
+
+    A prim spec of a binding is a dozen Sdf calls from Python; `Sdf.CopySpec` of a template
+    with the same shape is one C++ copy, after which only the values are set. A shape's first
+    prim is authored directly (a template pays for itself only from its second copy, and most
+    shapes of a bake over many probes come once: Forward+ under 4,096 probes, 886 of 1,000
+    prims); the second makes the template. Sdf layers are not written concurrently, so each
+    bake (each thread) uses a writer of its own.
     """
-    if binding.layout not in PRIMVAR_LAYOUTS:
-        raise ValueError(f"unknown primvar layout {binding.layout!r}; available: "
-                         f"{', '.join(PRIMVAR_LAYOUTS)}")
-    target = stage.GetEditTarget()
-    layer = target.GetLayer()
-    spec_path = target.MapToSpecPath(Sdf.Path(binding.path))
-    prim_spec = layer.GetPrimAtPath(spec_path)
-    fresh = prim_spec is None  # a new spec has no properties to replace (the usual case)
-    # The composed opinions as Sdf specs: inside a caller's ChangeBlock the stage's own view
-    # (UsdPrim properties) is stale and may not be read once other prims were written.
-    prim = stage.GetPrimAtPath(binding.path)
-    stack = prim.GetPrimStack() if prim else []
-    before = _stale_names(stack, prim_spec, fresh)
-    if fresh and _Templates.fits(binding):
-        return _templates().write(layer, spec_path, binding, before)
-    if fresh:
-        prim_spec = Sdf.CreatePrimInLayer(layer, spec_path)
-    return _author(prim_spec, binding, before, fresh)
+
+    LIMIT = 4096  # shapes kept; past that, new shapes are authored directly
+
+    def __init__(self) -> None:
+        self._layer: Sdf.Layer | None = None  # the templates, in an anonymous layer
+        self._templates: dict[tuple, Sdf.Path] = {}
+        self._seen: set[tuple] = set()  # shapes written once, directly
+
+    def write(self, stage: Usd.Stage, binding: BindingValues) -> str:
+        """Author the binding (SPEC §2): targets, rule, the layout's primvars and a block for
+        every binding property it does not use — ``weights`` and ``weightsTexture`` always, and
+        any other binding primvar the prim composes now (another layout's, more slots or
+        texture files than this bake writes): the opinions also reach every prim that
+        references this one in the same layer stack, and a weaker layer's or a referenced
+        prim's values must not show through. A prim no probe affects gets an empty
+        relationship, blocked weights and a constant sky weight of 1. Uses only the Sdf API,
+        so it is safe inside a ChangeBlock. Returns the interpolation written for weights
+        (``none`` when there are no probes)."""
+        target = stage.GetEditTarget()
+        layer = target.GetLayer()
+        spec_path = target.MapToSpecPath(Sdf.Path(binding.path))
+        prim_spec = layer.GetPrimAtPath(spec_path)
+        fresh = prim_spec is None  # a new spec has no properties to replace (the usual case)
+        # The composed opinions as Sdf specs: inside a caller's ChangeBlock the stage's own
+        # view (UsdPrim properties) is stale and may not be read once other prims were written.
+        prim = stage.GetPrimAtPath(binding.path)
+        stack = prim.GetPrimStack() if prim else []
+        plan = plan_binding(binding, _stale_names(stack, prim_spec, fresh))
+        if fresh and len(binding.values) == 1 and binding.values[0][0] is None and not binding.textures:
+            self._copy_or_author(layer, spec_path, plan)
+        else:
+            author_binding(prim_spec or Sdf.CreatePrimInLayer(layer, spec_path), plan, fresh)
+        return plan.interpolation
+
+    def _copy_or_author(self, layer: Sdf.Layer, spec_path: Sdf.Path, plan: BindingPlan) -> None:
+        shape = plan.shape
+        template = self._templates.get(shape)
+        if template is None:
+            if shape not in self._seen or len(self._templates) >= self.LIMIT:
+                if len(self._seen) >= 4 * self.LIMIT:  # bounded: a shape forgotten is remade
+                    self._seen.clear()
+                self._seen.add(shape)
+                author_binding(Sdf.CreatePrimInLayer(layer, spec_path), plan, True)
+                return
+            if self._layer is None:
+                self._layer = Sdf.Layer.CreateAnonymous("usdprobe_binding_templates")
+            template = Sdf.Path(f"/t{len(self._templates)}")
+            author_binding(Sdf.CreatePrimInLayer(self._layer, template), plan, True)
+            self._templates[shape] = template
+        parent = spec_path.GetParentPath()
+        if parent != Sdf.Path.absoluteRootPath:  # CopySpec needs the parent
+            Sdf.CreatePrimInLayer(layer, parent)
+        Sdf.CopySpec(self._layer, template, layer, spec_path)
+        for primvar in plan.primvars:  # defaults only: the shape says so
+            spec = layer.GetAttributeAtPath(spec_path.AppendProperty(primvar.name))
+            spec.default = Vt.FloatArray.FromNumpy(primvar.samples[0][1])
 
 
-def _author(prim_spec: Sdf.PrimSpec, binding: BindingValues, before: set[str], fresh: bool) -> str:
-    """Write the binding's opinions on ``prim_spec`` (see `write_binding`); ``before``: the
-    binding properties the prim composes now."""
+def author_binding(prim_spec: Sdf.PrimSpec, plan: BindingPlan, fresh: bool) -> None:
+    """Write ``plan`` on ``prim_spec``, spec by spec (``fresh``: the spec was just created,
+    so there is nothing to replace)."""
+    binding = plan.binding
     layer, spec_path = prim_spec.layer, prim_spec.path
     if fresh:
         prim_spec.SetInfo("apiSchemas", Sdf.TokenListOp.Create(prependedItems=[BINDING_API]))
@@ -183,121 +279,23 @@ def _author(prim_spec: Sdf.PrimSpec, binding: BindingValues, before: set[str], f
     rule = _attribute_spec(prim_spec, RULE, Sdf.ValueTypeNames.Token, Sdf.VariabilityUniform,
                            fresh=fresh)
     rule.default = binding.rule
-
-    k = len(binding.probes)
-    written = {PROBES_REL, RULE, SKY_WEIGHT}
-    sky_samples = [(t, sky) for t, _, sky in binding.values]
-    shared = None  # slots: one interpolation for every slot and the sky
-    interpolation = "none"
-    if k and binding.layout in ("slots", "both"):
-        shared = _all_constant(sky_samples) and _all_constant([(t, w) for t, w, _ in binding.values])
-        for slot in range(k):
-            name = weight_slot(slot)
-            interpolation = _write_primvar(prim_spec, name,
-                                           [(t, np.asarray(w)[:, slot]) for t, w, _ in binding.values],
-                                           1, fresh, constant=shared)
-            written.add(name)
-    if k and binding.layout in ("packed", "both"):
-        interpolation = _write_primvar(prim_spec, WEIGHTS, [(t, w) for t, w, _ in binding.values],
-                                       k, fresh)
-        written.add(WEIGHTS)
-    _write_primvar(prim_spec, SKY_WEIGHT, sky_samples, 1, fresh, constant=shared)
+    for primvar in plan.primvars:
+        spec = _attribute_spec(prim_spec, primvar.name, Sdf.ValueTypeNames.FloatArray, fresh=fresh)
+        for time, values in primvar.samples:
+            array = Vt.FloatArray.FromNumpy(values)
+            if time is None:
+                spec.default = array
+            else:
+                layer.SetTimeSample(spec.path, time, array)
+        spec.SetInfo("interpolation", primvar.interpolation)
+        # Even 1: a prim that references a baked prim (same layer stack) would inherit its size.
+        spec.SetInfo("elementSize", primvar.element_size)
     for index, asset in enumerate(binding.textures):
-        name = weights_texture(index)
-        spec = _attribute_spec(prim_spec, name, Sdf.ValueTypeNames.Asset, fresh=fresh)
+        spec = _attribute_spec(prim_spec, weights_texture(index), Sdf.ValueTypeNames.Asset, fresh=fresh)
         spec.default = Sdf.AssetPath(asset)
         spec.SetInfo("interpolation", "constant")
-        written.add(name)
-    for name in sorted((before | {WEIGHTS, WEIGHTS_TEXTURE}) - written):
+    for name in plan.blocked:
         type_name = Sdf.ValueTypeNames.Asset if name.startswith(WEIGHTS_TEXTURE) \
             else Sdf.ValueTypeNames.FloatArray
         spec = _attribute_spec(prim_spec, name, type_name, fresh=fresh)
         spec.default = Sdf.ValueBlock()
-    return interpolation
-
-
-class _Templates:
-    """Prim specs of bindings, one per shape (targets, rule, layout, interpolations, blocked
-    names), copied with `Sdf.CopySpec` and given their values: one C++ copy instead of a
-    dozen Sdf calls from Python per prim, with the same specs in the same order (a test keeps
-    the output equal to `_author`'s). A shape's first prim is authored directly: a template
-    pays for itself only from its second copy, and most shapes of a bake over many probes
-    (Forward+ under 4,096 probes: 886 of 1,000 prims) come once."""
-
-    LIMIT = 4096  # shapes kept; past that, new shapes are authored directly
-
-    def __init__(self) -> None:
-        self.layer: Sdf.Layer | None = None
-        self.paths: dict[tuple, Sdf.Path] = {}
-        self.seen: set[tuple] = set()  # shapes written once, directly
-
-    @staticmethod
-    def fits(binding: BindingValues) -> bool:
-        """The usual case: defaults only (one untimed sample), no texture files."""
-        return len(binding.values) == 1 and binding.values[0][0] is None and not binding.textures
-
-    def write(self, layer: Sdf.Layer, spec_path: Sdf.Path, binding: BindingValues,
-              before: set[str]) -> str:
-        _, weights, sky = binding.values[0]
-        k = len(binding.probes)
-        slots = k > 0 and binding.layout in ("slots", "both")
-        packed = k > 0 and binding.layout in ("packed", "both")
-        values: list[tuple[str, np.ndarray]] = []  # (primvar, the array written)
-        interps: list[str] = []
-        if slots:
-            weights = np.asarray(weights, dtype=np.float32)
-            sky = np.asarray(sky, dtype=np.float32)
-            shared = collapse(sky)[1] == "constant" and collapse(weights)[1] == "constant"
-            for slot in range(k):
-                rows = np.asarray(weights[:, slot], dtype=np.float32)
-                values.append((weight_slot(slot), collapse(rows)[0] if shared else rows))
-                interps.append("constant" if shared else "vertex")
-        if packed:
-            rows, interpolation = collapse(weights)  # float32 rows either way
-            values.append((WEIGHTS, rows))
-            interps.append(interpolation)
-        if slots:
-            rows = collapse(sky)[0] if shared else np.asarray(sky, dtype=np.float32)
-            sky_interp = "constant" if shared else "vertex"
-        else:
-            rows, sky_interp = collapse(sky)
-        values.append((SKY_WEIGHT, rows))
-        written = {PROBES_REL, RULE, SKY_WEIGHT, *(name for name, _ in values)}
-        blocked = tuple(sorted((before | {WEIGHTS, WEIGHTS_TEXTURE}) - written))
-        key = (binding.probes, binding.rule, binding.layout, tuple(interps), sky_interp, blocked)
-        template = self.paths.get(key)
-        if template is None:
-            if key not in self.seen or len(self.paths) >= self.LIMIT:
-                if len(self.seen) >= 4 * self.LIMIT:  # bounded: a shape forgotten is remade
-                    self.seen.clear()
-                self.seen.add(key)
-                return _author(Sdf.CreatePrimInLayer(layer, spec_path), binding, before, True)
-            if self.layer is None:
-                self.layer = Sdf.Layer.CreateAnonymous("usdprobe_binding_templates")
-            template = Sdf.Path(f"/t{len(self.paths)}")
-            _author(Sdf.CreatePrimInLayer(self.layer, template), binding, before, True)
-            self.paths[key] = template
-        parent = spec_path.GetParentPath()
-        if parent != Sdf.Path.absoluteRootPath:  # CopySpec needs the parent
-            Sdf.CreatePrimInLayer(layer, parent)
-        Sdf.CopySpec(self.layer, template, layer, spec_path)
-        for name, array in values:
-            spec = layer.GetAttributeAtPath(spec_path.AppendProperty(name))
-            spec.default = Vt.FloatArray.FromNumpy(array.reshape(-1))
-        return interps[-1] if interps else "none"
-
-
-# Templates per thread (Sdf layers are not written concurrently); keyed by the thread's id
-# rather than held in a threading.local, whose import from a USD worker thread (validators
-# import this module there) makes that thread Python's main one.
-_BY_THREAD: dict[int, _Templates] = {}
-
-
-def _templates() -> _Templates:
-    key = get_ident()
-    templates = _BY_THREAD.get(key)
-    if templates is None:
-        if len(_BY_THREAD) >= 64:  # ids of finished threads are reused or gone
-            _BY_THREAD.clear()
-        templates = _BY_THREAD[key] = _Templates()
-    return templates

@@ -15,13 +15,13 @@ import os
 import re
 import secrets
 import shutil
-import signal
 from collections.abc import Iterator
 from pathlib import Path
 
 from pxr import Sdf, Tf, Usd
 
 from ..errors import InputError, UsageError
+from ..runtime import cleanup
 
 # Root-layer metadata that shapes how the stage reads (SPEC §5). timeCodesPerSecond must
 # match, or USD would rescale the sublayer's time samples.
@@ -103,6 +103,14 @@ def output_layer(input_layer: Sdf.Layer, output: str) -> Sdf.Layer:
     return layer
 
 
+def write_layer_data(layer: Sdf.Layer, entries: dict) -> None:
+    """Set ``entries`` in ``layer``'s customLayerData (the bake's record of its options and
+    fingerprints), keeping the others. customLayerData is set whole: one set for all."""
+    data = dict(layer.customLayerData)
+    data.update(entries)
+    layer.customLayerData = data
+
+
 def save_output(layer: Sdf.Layer, input_layer: Sdf.Layer, output: str,
                 staging: Path | None = None) -> Path | None:
     """Point the sublayer at the input relative to ``output`` and write it atomically
@@ -135,37 +143,6 @@ def save_in_place(layer: Sdf.Layer, staging: Path | None = None) -> Path | None:
     return commit(layer, path, args, staging)
 
 
-# Files and folders of the bake in progress that must not outlive it: `discard_pending`
-# removes them (a signal handler may call it, then end the process).
-_PENDING: list[Path] = []
-_COMMITTED = False
-_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
-
-
-def discard_pending() -> None:
-    """Remove the temporary files and the uncommitted texture folder of this process."""
-    while _PENDING:
-        path = _PENDING.pop()
-        with contextlib.suppress(OSError):
-            if path.suffix == ".textures":  # created for this bake: removed once empty
-                path.rmdir()
-            elif path.is_dir() and not path.is_symlink():
-                shutil.rmtree(path, ignore_errors=True)
-            else:
-                path.unlink()
-
-
-def remove_unless_finished(path: Path) -> None:
-    """Remove ``path`` (a file or folder made for this bake) if the bake ends before its
-    output is in place (`discard_pending`, also on a signal)."""
-    _PENDING.append(path)
-
-
-def committed() -> bool:
-    """Whether this process has put its output in place (a signal then no longer undoes it)."""
-    return _COMMITTED
-
-
 def new_staging_folder(layer_file: str | os.PathLike) -> Path:
     """A fresh folder for the textures of one bake of ``layer_file``; removed unless committed."""
     from . import texture_file
@@ -173,12 +150,12 @@ def new_staging_folder(layer_file: str | os.PathLike) -> Path:
     parent = texture_file.texture_folder(layer_file)
     staging = parent / texture_file.staging_name()
     if not parent.is_dir():
-        _PENDING.append(parent)
-    _PENDING.append(staging)
+        cleanup.remove_unless_finished(parent)
+    cleanup.remove_unless_finished(staging)
     try:
         staging.mkdir(parents=True)
     except OSError as exc:
-        discard_pending()
+        cleanup.discard()
         raise InputError(f"{parent}: cannot create the texture folder: {exc.strerror}") from None
     return staging
 
@@ -196,21 +173,20 @@ def commit(layer: Sdf.Layer, path: Path, args: dict | None = None,
     """
     from . import texture_file  # OpenImageIO loads only where textures are
 
-    global _COMMITTED
-    _COMMITTED = False
+    cleanup.begin()
     final, renamed = None, False
     if staging is not None:
         final = staging.with_name(texture_file.folder_digest(staging))
         _repoint_textures(layer, staging.name, final.name)
     tmp = path.with_name(f".usdprobe-{os.getpid()}-{secrets.token_hex(3)}.tmp{path.suffix}")
-    _PENDING.append(tmp)
+    cleanup.remove_unless_finished(tmp)
     try:
         try:
             if not layer.Export(str(tmp), comment="", args=args or {}):
                 raise InputError(f"{path}: could not be written")
         except Tf.ErrorException as exc:
             raise InputError(f"{path}: could not be written: {_write_error(exc, tmp)}") from None
-        with _turn(path.parent), _signals_held():
+        with _turn(path.parent), cleanup.signals_held():
             if staging is not None and final is not None and not final.is_dir():
                 # (else: the same textures are in place already)
                 os.rename(staging, final)
@@ -219,10 +195,9 @@ def commit(layer: Sdf.Layer, path: Path, args: dict | None = None,
                 os.replace(tmp, path)
             except OSError:
                 if renamed and final is not None:
-                    _PENDING.append(final)
+                    cleanup.remove_unless_finished(final)
                 raise
-            _COMMITTED = True
-            _PENDING.clear()
+            cleanup.mark_committed()
             with contextlib.suppress(OSError):  # tidying: the output is in place already
                 if staging is not None and not renamed:  # its twin was there already
                     shutil.rmtree(staging, ignore_errors=True)
@@ -232,8 +207,8 @@ def commit(layer: Sdf.Layer, path: Path, args: dict | None = None,
     except OSError as exc:
         raise InputError(f"{path}: could not be written: {exc.strerror}") from None
     finally:
-        if not _COMMITTED:
-            discard_pending()
+        if not cleanup.committed():
+            cleanup.discard()
     return final
 
 
@@ -248,6 +223,20 @@ def _texture_prims(layer: Sdf.Layer) -> Iterator[Sdf.AttributeSpec]:
         for attr in spec.attributes:
             if attr.name.startswith(WEIGHTS_TEXTURE):
                 yield attr
+
+
+def texture_assets(layer: Sdf.Layer) -> dict[str, list[str]]:
+    """The weights-texture asset paths of each prim spec of ``layer`` (file 0 first), as the
+    layer holds them: after `commit`, the committed folder's."""
+    from ..tokens import WEIGHTS_TEXTURE
+
+    found: dict[str, dict[int, str]] = {}
+    for attr in _texture_prims(layer):
+        value = attr.default
+        if isinstance(value, Sdf.AssetPath) and value.path:
+            index = int(attr.name.removeprefix(WEIGHTS_TEXTURE) or 0)
+            found.setdefault(str(attr.path.GetPrimPath()), {})[index] = value.path
+    return {path: [files[i] for i in sorted(files)] for path, files in found.items()}
 
 
 def _repoint_textures(layer: Sdf.Layer, old: str, new: str) -> None:
@@ -288,18 +277,3 @@ def _turn(folder: Path) -> Iterator[None]:
         yield
     finally:
         os.close(fd)
-
-
-@contextlib.contextmanager
-def _signals_held() -> Iterator[None]:
-    """Delay SIGINT, SIGTERM and SIGHUP (main thread only) while the output switches."""
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)

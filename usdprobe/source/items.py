@@ -123,6 +123,21 @@ def read_item(item: BakeItem, frame: Frame, uv: str | None = None) -> ItemGeomet
             assert_never(item.kind)
 
 
+def element_count(item: BakeItem, code: Usd.TimeCode) -> int:
+    """How many tuples the item's binding has, read without reading its geometry: its points
+    (a mesh), 1 (an instance root) or its instances (a PointInstancer)."""
+    prim = item.prim
+    match item.kind:
+        case ItemKind.INSTANCE:
+            return 1
+        case ItemKind.POINT_INSTANCER:
+            return len(UsdGeom.PointInstancer(prim).GetProtoIndicesAttr().Get(code) or [])
+        case ItemKind.MESH | ItemKind.SKINNED_MESH:
+            return len(UsdGeom.Mesh(prim).GetPointsAttr().Get(code) or [])
+        case _:
+            assert_never(item.kind)
+
+
 def uv_inputs(prim: Usd.Prim, uv: str, code: Usd.TimeCode) -> list[np.ndarray]:
     """A UV primvar's values, indices and interpolation as arrays (for fingerprints)."""
     primvar = UsdGeom.PrimvarsAPI(prim).GetPrimvar(uv)

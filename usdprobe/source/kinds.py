@@ -30,6 +30,20 @@ class ItemKind(enum.StrEnum):
         """Whether the binding has one tuple per point of the prim (else one per whole)."""
         return self in (ItemKind.MESH, ItemKind.SKINNED_MESH)
 
+    @property
+    def per_instance(self) -> bool:
+        """Whether the binding has one tuple per instance (a PointInstancer's surfaces)."""
+        return self is ItemKind.POINT_INSTANCER
+
+    @property
+    def label(self) -> str:
+        """The kind in words (``inspect``): mesh, skinned mesh, instance, pointInstancer instance."""
+        return _LABELS[self]
+
+
+_LABELS = {ItemKind.MESH: "mesh", ItemKind.SKINNED_MESH: "skinned mesh",
+           ItemKind.INSTANCE: "instance", ItemKind.POINT_INSTANCER: "pointInstancer instance"}
+
 
 @dataclass(frozen=True, slots=True)
 class BakeItem:

@@ -166,3 +166,19 @@ def read_surface(prim: Usd.Prim, time: Usd.TimeCode, xform_cache: UsdGeom.XformC
     """World-space points (skinned when ``skin`` is given) of a mesh, its fan triangles made
     on first use; UnreadablePrimError says what is wrong."""
     return read_mesh_surface(prim, time, xform_cache, skin)[0]
+
+
+def is_left_handed(prim: Usd.Prim) -> bool:
+    """Whether the mesh's faces wind clockwise (``orientation = leftHanded``)."""
+    return UsdGeom.Mesh(prim).GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded
+
+
+def read_point_normals(prim: Usd.Prim, time: Usd.TimeCode, point_count: int) -> np.ndarray | None:
+    """The mesh's authored normals (n, 3) float64 in its local space when they are one per
+    point (vertex or varying), else None."""
+    mesh = UsdGeom.Mesh(prim)
+    authored = mesh.GetNormalsAttr().Get(time)
+    if authored is None or len(authored) != point_count or \
+            mesh.GetNormalsInterpolation() not in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying):
+        return None
+    return np.asarray(authored, dtype=np.float64).reshape(-1, 3)

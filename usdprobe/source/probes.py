@@ -12,20 +12,8 @@ from pxr import Gf, Usd, UsdGeom
 from ..core.selection import ProbeSet
 from ..core.volumes import VolumeIssue, probe_volumes
 from ..errors import UnreadablePrimError
-from ..tokens import BLEND_DISTANCE, BOX_OFFSET, BOX_SIZE, IMPORTANCE, PROBE_API
-from .probe_fields import EngineValues, probe_fields, read_engine_values, sphere_problem, value_problems
-
-# The schema's fallbacks (schema/schema.usda), used when an attribute has no value: the
-# registry supplies them too, but only when usdprobe was registered in time. A test keeps
-# these equal to the registry's.
-PROBE_FALLBACKS = {
-    "reflectionProbe:importance": 1,
-    "reflectionProbe:blendDistance": 1.0,
-    "reflectionProbe:boxSize": (10.0, 10.0, 10.0),
-    "reflectionProbe:boxOffset": (0.0, 0.0, 0.0),
-    "reflectionProbe:boxProjection": False,
-    "reflectionProbe:intensity": 1.0,
-}
+from ..tokens import BLEND_DISTANCE, BOX_OFFSET, BOX_SIZE, FALLBACKS, IMPORTANCE, PROBE_API
+from .probe_values import ProbeValues, probe_fields, read_probe_values, sphere_problem, value_problems
 
 
 def has_probe_api(prim: Usd.Prim) -> bool:
@@ -35,10 +23,10 @@ def has_probe_api(prim: Usd.Prim) -> bool:
 
 def _value(prim: Usd.Prim, name: str, time: Usd.TimeCode, authored: Container[str] | None = None):
     if authored is not None and name not in authored:  # no opinion: the schema's fallback
-        return PROBE_FALLBACKS[name]
+        return FALLBACKS[name]
     attr = prim.GetAttribute(name)
     value = attr.Get(time) if attr else None
-    return PROBE_FALLBACKS[name] if value is None else value
+    return FALLBACKS[name] if value is None else value
 
 
 def authored_names(prim: Usd.Prim, path: str, clips: dict[str, bool]) -> set[str] | None:
@@ -102,7 +90,7 @@ def read_probes(stage: Usd.Stage, time: Usd.TimeCode, rotation: str,
     taken: list[int] = []  # the chunk of each probe with a volume to compute
     clips: dict[str, bool] = {}
     paths, matrices, sizes, offsets, importances, blends = [], [], [], [], [], []
-    engine_values: list[EngineValues] = []
+    engine_values: list[ProbeValues] = []
     for prim in probe_prims(stage):
         path = str(prim.GetPath())
         issues: list[VolumeIssue] = []
@@ -128,8 +116,8 @@ def read_probes(stage: Usd.Stage, time: Usd.TimeCode, rotation: str,
                                             "expected an integer", True))
             continue
         try:  # SPEC §9: a sphere is its bounding box for the box volume
-            values = read_engine_values(prim, time, authored)
-        except ValueError as exc:
+            values = read_probe_values(prim, time, authored)
+        except UnreadablePrimError as exc:
             issues.append(VolumeIssue(path, str(exc), True))
             continue
         if problem := sphere_problem(values):

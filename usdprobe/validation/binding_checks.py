@@ -216,11 +216,11 @@ def binding_up_to_date(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
     validation's rotation mode; probes or meshes moved since the bake show up here.
     Fix: re-bake, e.g. ``usdprobe bake scene.usda -o scene.probes.usda --rule urp``.
     """
-    from ..core.rules import RULES
+    from ..core.rules import DEFAULT_RULE, RULES
 
     path = str(prim.GetPath())
     rule_attr = prim.GetAttribute(RULE)
-    rule = (rule_attr.Get() if rule_attr else None) or "urp"
+    rule = (rule_attr.Get() if rule_attr else None) or DEFAULT_RULE
     if rule not in RULES:
         yield path, (f"reflectionProbe:rule is {rule!r}, which usdprobe cannot re-bake; "
                      f"available: {', '.join(RULES)}")

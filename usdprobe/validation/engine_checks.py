@@ -1,8 +1,7 @@
-"""The SPEC §9 checks RP016–RP019 (engine rules), and RP010/RP011 as the engine rules read them.
+"""The SPEC §9 checks RP016–RP019: what a rule reads otherwise than authored, or not at all.
 
-`usdprobe.validation.checks` registers `ENGINE_CHECKS` after RP001–RP014 (this module does
-not import it at load time: checks imports this one); each docstring is the user-facing
-description. ``facts.rule`` is the rule validated for (``validate --rule``).
+Each asks the rule validated for (``facts.rule``, ``validate --rule``) for its traits
+(`usdprobe.core.rules.Rule`); each docstring is the user-facing description.
 """
 
 from __future__ import annotations
@@ -15,6 +14,7 @@ import numpy as np
 from pxr import Usd
 
 from ..core.probe_fields import SHAPES
+from ..core.rules import RULES
 from ..tokens import (
     BLEND_NEGATIVE,
     BLEND_POSITIVE,
@@ -26,22 +26,13 @@ from ..tokens import (
     WEIGHT,
 )
 from .findings import ERROR, INFO, WARNING
+from .registry import check
 from .values import format_values, vector_value
 
 if TYPE_CHECKING:
     from .facts import StageFacts
 
 Issue = tuple[str, str]
-_SCALE_TOLERANCE = 1e-6
-
-BOX_ONLY = ("urp", "urp-forward-plus", "godot", "bevy")
-NO_OFFSET = ("eevee", "bevy")
-# Which rules read each property (SPEC §9 "Properties a rule does not use are ignored").
-READERS = {BLEND_POSITIVE: ("hdrp",), BLEND_NEGATIVE: ("hdrp",), WEIGHT: ("hdrp",),
-           FALLOFF: ("eevee", "bevy")}
-# What each rule orders by, for RP010's message.
-ORDER_KEYS = {"hdrp": "importance, volume and shape", "godot": "half-diagonal |boxSize/2|",
-              "eevee": "volume and centre"}
 
 
 def _authored(prim: Usd.Prim, name: str, time: Usd.TimeCode):
@@ -66,6 +57,7 @@ def _shape(prim: Usd.Prim, facts: StageFacts) -> str:
     return str(value) if value in SHAPES else "box"
 
 
+@check("RP016", "SphereAsBox", WARNING, "probe")
 def sphere_under_box_rule(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
     """Sphere probe under a box-only rule: baked as its bounding box.
 
@@ -73,29 +65,34 @@ def sphere_under_box_rule(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
     ``reflectionProbe:shape = "sphere"`` probe bakes as the box (2r, 2r, 2r) around its centre.
     Fix: bake with ``--rule hdrp`` or ``--rule eevee``, or author a box that fits the room.
     """
-    if facts.rule in BOX_ONLY and _shape(prim, facts) == "sphere":
+    if facts.rule.box_only and _shape(prim, facts) == "sphere":
         radius = _authored(prim, RADIUS, facts.time)
         r = 5.0 if radius is None else float(radius)
-        yield str(prim.GetPath()), (f"sphere probe (radius {r:g}) under rule {facts.rule}, which has "
+        yield str(prim.GetPath()), (f"sphere probe (radius {r:g}) under rule {facts.rule.name}, which has "
                                     f"box probes only: baked as its bounding box ({2 * r:g}, "
-                                    f"{2 * r:g}, {2 * r:g}); use --rule hdrp or eevee for spheres")
+                                    f"{2 * r:g}, {2 * r:g}); use --rule "
+                                    f"{' or '.join(r.name for r in RULES.values() if not r.box_only)} "
+                                    "for spheres")
 
 
+@check("RP017", "BoxOffsetIgnored", WARNING, "probe")
 def box_offset_under_centred_rule(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
     """boxOffset ≠ 0 under ``eevee`` or ``bevy``: ignored, volume centred on the prim origin.
 
     EEVEE and Bevy capture at the centre of the influence volume and have no offset.
     Fix: move the probe prim to the box centre and set ``reflectionProbe:boxOffset`` to (0, 0, 0).
     """
-    if facts.rule not in NO_OFFSET:
+    if not facts.rule.centred_on_origin:
         return
     offset = vector_value(_authored(prim, BOX_OFFSET, facts.time))
     if offset is not None and np.any(offset != 0):
         yield (f"{prim.GetPath()}.{BOX_OFFSET}",
-               f"boxOffset {format_values(offset)} is ignored by rule {facts.rule}: the volume is centred on "
-               "the prim origin; move the prim to the box centre and set boxOffset to (0, 0, 0)")
+               f"boxOffset {format_values(offset)} is ignored by rule {facts.rule.name}: the volume "
+               "is centred on the prim origin; move the prim to the box centre and set boxOffset "
+               "to (0, 0, 0)")
 
 
+@check("RP018", "EnginePropertyIgnored", INFO, "probe")
 def engine_property_ignored(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
     """An engine-rule property (radius, per-face blends, weight, falloff) authored that the rule
     ignores (names it).
@@ -111,10 +108,11 @@ def engine_property_ignored(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue
         if name == RADIUS:
             if not sphere:
                 yield f"{prim.GetPath()}.{name}", f"{name} is authored but shape is box: it is ignored"
-        elif facts.rule not in READERS[name]:
+        elif name not in facts.rule.reads:
+            readers = [r.name for r in RULES.values() if name in r.reads]
             yield (f"{prim.GetPath()}.{name}",
-                   f"{name} is authored but rule {facts.rule} ignores it (read by "
-                   f"{', '.join(READERS[name])} only)")
+                   f"{name} is authored but rule {facts.rule.name} ignores it (read by "
+                   f"{', '.join(readers)} only)")
 
 
 def _bad_number(value, lo: float, hi: float, open_lo: bool) -> bool:
@@ -124,6 +122,7 @@ def _bad_number(value, lo: float, hi: float, open_lo: bool) -> bool:
     return (v <= lo if open_lo else v < lo) or v > hi
 
 
+@check("RP019", "BadEngineProperty", ERROR, "probe")
 def engine_property_values(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
     """``shape`` not ``box``/``sphere``, radius ≤ 0, a per-face blend < 0, weight ∉ [0, 1],
     falloff ∉ (0, 1].
@@ -150,50 +149,3 @@ def engine_property_values(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]
     falloff = _authored(prim, FALLOFF, t)
     if falloff is not None and _bad_number(falloff, 0.0, 1.0, True):
         yield f"{path}.{FALLOFF}", f"falloff {float(falloff):g} must be in (0, 1] (baked clamped)"
-
-
-# (code, UsdValidation name, severity, scope, check): registered by checks.py in this order.
-ENGINE_CHECKS = (
-    ("RP016", "SphereAsBox", WARNING, "probe", sphere_under_box_rule),
-    ("RP017", "BoxOffsetIgnored", WARNING, "probe", box_offset_under_centred_rule),
-    ("RP018", "EnginePropertyIgnored", INFO, "probe", engine_property_ignored),
-    ("RP019", "BadEngineProperty", ERROR, "probe", engine_property_values),
-)
-
-
-def engine_order_ties(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
-    """RP010 under a §9 rule: an overlapping probe equal on every key of the rule's order but
-    the path. ``bevy`` sums its probes (the order only names slots), so it never reports."""
-    from ..core.engines.mapping import engine_set, ties_but_path
-    from ..core.rules import ENGINE_RULE_OBJECTS
-
-    rule = facts.rule
-    if rule not in ORDER_KEYS:
-        return
-    engine = ENGINE_RULE_OBJECTS[rule]
-    es = engine_set(facts.probes, rule, engine.mapper)
-    path = str(prim.GetPath())
-    mine = next((r for r in es.records if r is not None and r.path == path), None)
-    if mine is None:
-        return
-    for other in es.records:
-        if other is None or other.path == path or not ties_but_path(mine, other):
-            continue
-        if np.all(mine.world_lo <= other.world_hi) and np.all(other.world_lo <= mine.world_hi):
-            yield path, (f"overlaps {other.path} and ties with it on rule {rule}'s order "
-                         f"({ORDER_KEYS[rule]}): which one comes first where both reach is decided "
-                         "only by the prim path; make one smaller"
-                         + (" or give it a higher importance" if rule == "hdrp" else ""))
-
-
-def hdrp_scale_ignored(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
-    """RP011 under a §9 rule: never for rotation; under ``hdrp`` a scaled probe (HDRP ignores
-    the transform's scale, SPEC §3's scale warning)."""
-    if facts.rule != "hdrp":
-        return
-    scale = np.linalg.norm(facts.matrix(prim)[:3, :3], axis=1)
-    if np.abs(scale - 1).max() > _SCALE_TOLERANCE:
-        yield str(prim.GetPath()), (f"the probe's world transform is scaled by "
-                                    f"{format_values(scale)} but hdrp ignores scale (boxSize and "
-                                    "radius are world sizes): the bake uses the unscaled sizes; put "
-                                    "the scale into boxSize/radius")

@@ -9,14 +9,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom
 
+from ..core.rules import DEFAULT_RULE, RULES, Rule
 from ..core.volumes import ROTATION_MODES, SCALE_MODES
 from ..sink.binding import RULE
 from ..source.binding_reader import read_binding
 from ..tokens import BINDING_API, PROBE_API
 from .values import element_count
-
-ENGINE_RULE_NAMES = ("hdrp", "godot", "eevee", "bevy")  # SPEC §9 rules (core.rules.ENGINE_RULES)
-
 
 Issue = tuple[str, str]  # (prim or property path, message)
 
@@ -64,15 +62,17 @@ class StageFacts:
     _meshes: dict | None = None
     _fresh: dict | None = None
     _scoped: dict | None = None
-    _rule: str | None = None
+    _rule: Rule | None = None
     _frame: object = None
     _unreadable: dict = field(default_factory=dict)  # item path -> the bake's skip reason | None
 
     @property
-    def rule(self) -> str:
-        """The rule validated for: the options', else the first one a bake recorded, else urp."""
+    def rule(self) -> Rule:
+        """The rule validated for: the options', else the first one a bake recorded (one this
+        usdprobe knows), else the default rule."""
         if self._rule is None:
-            self._rule = self.options.rule or _recorded_rule(self.scoped()["binding"]) or "urp"
+            name = self.options.rule or _recorded_rule(self.scoped()["binding"])
+            self._rule = RULES.get(name or DEFAULT_RULE) or RULES[DEFAULT_RULE]
         return self._rule
 
     def scoped(self) -> dict[str, list[Usd.Prim]]:
@@ -182,8 +182,7 @@ class StageFacts:
         recorded = stage_recorded_options(self.stage)
         base = recorded or BakeOptions(rotation=self.options.rotation, scale=self.options.scale)
         # Texture mode's per-point binding is vertex mode's; the textures are not re-made.
-        return dataclasses.replace(base, rule=rule, mode="vertex", jobs=1, executor="process",
-                                   scheduler=None, texture_layer=None)
+        return dataclasses.replace(base, rule=rule, mode="vertex")
 
 
 def _binding_arrays(prim: Usd.Prim, time: Usd.TimeCode):

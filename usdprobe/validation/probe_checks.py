@@ -11,8 +11,7 @@ from pxr import Usd, UsdGeom
 
 from ..source.probes import has_probe_api
 from ..tokens import BINDING_API, BLEND_DISTANCE, BOX_SIZE, CUBEMAP, PROBE_API
-from .engine_checks import engine_order_ties, hdrp_scale_ignored
-from .facts import ENGINE_RULE_NAMES, Issue, StageFacts, has_binding_api
+from .facts import Issue, StageFacts, has_binding_api
 from .findings import ERROR, WARNING
 from .registry import check
 from .values import (
@@ -211,35 +210,40 @@ def probe_property_types(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
 @check("RP010", "AmbiguousProbeOrder", WARNING, "probe", stage_wide=True)
 def probe_order_decided(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
     """Two overlapping probes with equal importance and equal volume (order decided only by
-    area/path).
+    area/path), or, under a rule with a stage-wide order, equal on every key of it.
 
     Where both boxes cover a prim, which probe a prim binds first depends on how much of
-    its surface lies in each box, and on the prim path when those tie too.
+    its surface lies in each box, and on the prim path when those tie too (``urp``); under
+    Forward+ and the SPEC §9 rules, only on the path.
     Fix: give one probe a higher ``reflectionProbe:importance`` (or make the boxes differ in size).
     """
-    from ..core.selection import same_size
-    from ..core.volumes import overlaps_aabb
-
-    if facts.rule in ENGINE_RULE_NAMES:  # SPEC §9: the rule's own order key (engine_checks)
-        yield from engine_order_ties(prim, facts)
+    rule = facts.rule
+    if not rule.order.names:  # no order keys: the order only names slots (bevy's sum)
         return
+    view = rule.probes(facts.probes)
     path = str(prim.GetPath())
-    volumes = {v.path: v for v in facts.probes.volumes}
-    mine = volumes.get(path)
-    if mine is None:
+    volumes = facts.probes.volumes
+    mine = next((i for i, v in enumerate(volumes) if v.path == path), None)
+    my_keys = None if mine is None else view.keys[mine]
+    if mine is None or my_keys is None:
         return
-    for other in facts.probes.volumes:
-        if other.path == path or other.importance != mine.importance:
+    for other, volume in enumerate(volumes):
+        keys = view.keys[other]
+        if other == mine or keys is None or not rule.order.ties(my_keys, keys):
             continue
-        if not same_size(other.volume, mine.volume):
+        if not view.meet(mine, other):
             continue
-        meets = overlaps_aabb(mine, other.world_lo, other.world_hi) if other.aligned else \
-            overlaps_aabb(other, mine.world_lo, mine.world_hi)
-        if meets:
-            yield path, (f"overlaps {other.path} with equal importance ({mine.importance}) and equal "
-                         f"volume ({mine.volume:g}): which one a prim in both binds first is decided "
+        if not rule.stage_order:  # URP's CPU ranking: the area inside decides next
+            v = volumes[mine]
+            yield path, (f"overlaps {volume.path} with equal importance ({v.importance}) and equal "
+                         f"volume ({v.volume:g}): which one a prim in both binds first is decided "
                          "only by the area inside and the prim path; give one a higher importance "
                          "or a different box size")
+        else:
+            hint = " or give it a higher importance" if "importance" in rule.order.names else ""
+            yield path, (f"overlaps {volume.path} and ties with it on rule {rule.name}'s order "
+                         f"({rule.order.text}): which one comes first where both reach is decided "
+                         f"only by the prim path; make one smaller{hint}")
 
 
 @check("RP011", "RotationIgnored", WARNING, "probe")
@@ -258,8 +262,8 @@ def probe_rotation_honoured(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue
     """
     if not prim.IsA(UsdGeom.Xformable):
         return
-    if facts.rule in ENGINE_RULE_NAMES:  # SPEC §9: engine rules honour rotation; hdrp drops scale
-        yield from hdrp_scale_ignored(prim, facts)
+    if facts.rule.honours_rotation:  # SPEC §9: the rule fixes the frame; some drop the scale
+        yield from _scale_ignored(prim, facts)
         return
     rows = facts.matrix(prim)[:3, :3]
     scale = np.linalg.norm(rows, axis=1)
@@ -300,3 +304,16 @@ def _scale_message(prim: Usd.Prim, facts: StageFacts, scale: np.ndarray) -> str:
             f"scales its box to {vec(scale * size)} world units, but Unity ignores a probe's scale "
             f"and would use boxSize {vec(size)} as world units (and boxOffset unscaled); move the "
             "scale into boxSize, or bake with --scale ignore to reproduce Unity")
+
+
+def _scale_ignored(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
+    """RP011 under a rule that fixes the frame: never for rotation; a scaled probe under a rule
+    that ignores the scale (SPEC §3's scale warning, as ``hdrp``)."""
+    if not facts.rule.ignores_scale:
+        return
+    scale = np.linalg.norm(facts.matrix(prim)[:3, :3], axis=1)
+    if np.abs(scale - 1).max() > _AXIS_TOLERANCE:
+        yield str(prim.GetPath()), (f"the probe's world transform is scaled by "
+                                    f"{format_values(scale)} but {facts.rule.name} ignores scale "
+                                    "(boxSize and radius are world sizes): the bake uses the "
+                                    "unscaled sizes; put the scale into boxSize/radius")

@@ -10,8 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom
 
-from ..source.probes import PROBE_FALLBACKS
-from ..tokens import PROBE_API
+from ..tokens import FALLBACKS, PROBE_API
 
 if TYPE_CHECKING:  # facts reads values through these helpers too
     from .facts import Issue, StageFacts
@@ -50,7 +49,7 @@ def typed_value(prim: Usd.Prim, name: str, time: Usd.TimeCode):
     if attr and expected is not None and authored_type_problem(attr, expected):
         return None
     value = attr.Get(time) if attr else None
-    return PROBE_FALLBACKS.get(name) if value is None else value
+    return FALLBACKS.get(name) if value is None else value
 
 
 def vector_value(value) -> np.ndarray | None:

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..order import KeyOrder
 from ..probe_fields import ProbeFields
 from ..volumes import ProbeVolume, VolumeIssue
 from .eevee import offset_ignored
@@ -69,4 +70,8 @@ def weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> tuple[np.ndarr
     return np.ascontiguousarray(w.T), np.where(full, 0.0, 1.0 - total)
 
 
-RULE = EngineRule(NAME, map_probe, weights)
+# The engine's order keys (EngineProbe.keys), each ascending, then the path.
+ORDER = KeyOrder((), (), (), "the path (an order-free sum)")
+FILL = ("bevy sums its probes (the order only names slots): the environment takes 1 − T "
+        "while T < 0.9999, else every weight is divided by T")
+RULE = EngineRule(NAME, map_probe, weights, ORDER, FILL)

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..order import KeyOrder
 from ..probe_fields import ProbeFields
 from ..volumes import ProbeVolume, VolumeIssue
 from .mapping import (
@@ -85,4 +86,9 @@ def weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> tuple[np.ndarr
     return np.ascontiguousarray(s.T), 1.0 - best
 
 
-RULE = EngineRule(NAME, map_probe, weights)
+# The engine's order keys (EngineProbe.keys), each ascending, then the path.
+ORDER = KeyOrder(("volume", "centre x", "centre y", "centre z"), (False,) * 4, (True,) * 4,
+                 "volume and centre")
+FILL = ("eevee picks one probe per sample; the bake writes the expectation, "
+        "max(0, s − the best earlier score), and the world probe (sky) takes 1 − max s")
+RULE = EngineRule(NAME, map_probe, weights, ORDER, FILL)

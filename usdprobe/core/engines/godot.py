@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..order import KeyOrder
 from ..probe_fields import ProbeFields
 from ..volumes import ProbeVolume, VolumeIssue
 from .mapping import (
@@ -81,4 +82,7 @@ def weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> tuple[np.ndarr
     return np.ascontiguousarray(b.T), np.maximum(1.0 - total, 0.0)
 
 
-RULE = EngineRule(NAME, map_probe, weights)
+# The engine's order keys (EngineProbe.keys), each ascending, then the path.
+ORDER = KeyOrder(("half-diagonal",), (False,), (True,), "half-diagonal |boxSize/2|")
+FILL = "godot adds what exceeds the running maximum: w = max(0, b − A); the sky takes 1 − A"
+RULE = EngineRule(NAME, map_probe, weights, ORDER, FILL)

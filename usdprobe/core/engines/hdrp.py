@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..order import KeyOrder
 from ..probe_fields import ProbeFields
 from ..volumes import ProbeVolume, VolumeIssue
 from .mapping import (
@@ -95,4 +96,9 @@ def weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> tuple[np.ndarr
     return np.ascontiguousarray(raw.T), np.maximum(1.0 - total, 0.0)
 
 
-RULE = EngineRule(NAME, map_probe, weights)
+# The engine's order keys (EngineProbe.keys), each ascending, then the path.
+ORDER = KeyOrder(("importance", "volume", "shape"), (False, False, False), (True, True, True),
+                 "importance, volume and shape")
+FILL = ("hdrp fills front to back: each probe takes min(w, 1 − H) of what is left "
+        "(w = smoothstep(α)·weight); the sky takes 1 − H")
+RULE = EngineRule(NAME, map_probe, weights, ORDER, FILL)

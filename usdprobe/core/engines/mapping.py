@@ -10,16 +10,16 @@ Local coordinates of points about every candidate are one matrix product, (n, 3)
 
 from __future__ import annotations
 
-import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..broadphase import ProbeGrid
-from ..choice import Choice, Placement
+from ..choice import Choice, Placement, Selection
+from ..order import KeyOrder, Keys
 from ..probe_fields import ProbeFields
-from ..selection import ProbeSet, same_size, tolerant_order
+from ..selection import ProbeSet
 from ..surface import Surface, weigh_by_blocks
 from ..volumes import ProbeVolume, VolumeIssue
 
@@ -40,25 +40,9 @@ class Frame:
     sheared: bool
 
 
-# Every engine maps every probe (fingerprints take each probe's reach under all of them), so
-# the same matrix is split four times: computed once, its arrays read-only (they are shared).
-_FRAMES: dict[tuple, Frame] = {}
-_FRAMES_LIMIT = 1 << 16
-
-
 def probe_frame(matrix: np.ndarray) -> Frame:
     """t, R, s of a 4×4 row-vector matrix; a zero scale or a shear makes it ``sheared``."""
-    matrix = np.asarray(matrix)
-    key = (matrix.tobytes(), matrix.dtype.str, matrix.shape)
-    frame = _FRAMES.get(key)
-    if frame is None:
-        frame = _split(matrix.copy())
-        for array in (frame.translation, frame.rows, frame.axes, frame.scale):
-            array.flags.writeable = False
-        if len(_FRAMES) >= _FRAMES_LIMIT:
-            _FRAMES.clear()
-        _FRAMES[key] = frame
-    return frame
+    return _split(np.array(matrix, dtype=np.float64))
 
 
 def _split(matrix: np.ndarray) -> Frame:
@@ -79,7 +63,7 @@ class EngineProbe:
     centre: np.ndarray  # (3,) world
     axes: np.ndarray  # (3, 3) unit rows
     reach: np.ndarray  # (3,) world half-size of its axis-aligned bounds (broadphase)
-    keys: tuple[float, ...]  # order key, ascending; equal within relative 1e-6; path last
+    keys: Keys  # order keys, each compared as the engine's `KeyOrder` says; path last
     params: dict = field(default_factory=dict)
     half: np.ndarray | None = None  # (3,) world half-extents (box) or semi-axes, for guides
     round: bool = False  # a sphere or ellipsoid (``half`` its semi-axes)
@@ -154,45 +138,39 @@ def sat(x: np.ndarray) -> np.ndarray:
     return np.fmin(np.fmax(x, 0.0), 1.0)
 
 
-def ties_but_path(a: EngineProbe, b: EngineProbe) -> bool:
-    """Whether two probes are equal on every key but the path (RP010)."""
-    return all(same_size(x, y) for x, y in zip(a.keys, b.keys, strict=True))
-
-
 Mapper = Callable[[ProbeVolume, ProbeFields], "tuple[EngineProbe | None, list[VolumeIssue]]"]
 Kernel = Callable[[np.ndarray, Sequence[EngineProbe]], "tuple[np.ndarray, np.ndarray]"]
 
 
-def mapped(volume: ProbeVolume, name: str, mapper: Mapper):
-    """(EngineProbe | None, its issues) of one probe under one engine, computed once."""
-    if volume.fields is None:
-        raise ValueError(f"{volume.path}: engine rule {name} needs the probe's fields")
-    cache = volume.fields.derived
-    if name not in cache:
-        cache[name] = mapper(volume, volume.fields)
-    return cache[name]
-
-
 class EngineSet:
-    """A stage's probes under one engine: mapped, ordered, with a broadphase grid."""
+    """A stage's probes under one engine (`usdprobe.core.choice.RuleProbes`): mapped, ordered,
+    with a broadphase grid over what each can weigh."""
 
-    def __init__(self, probes: ProbeSet, name: str, mapper: Mapper):
+    def __init__(self, probes: ProbeSet, name: str, mapper: Mapper, order: KeyOrder):
         self.probes = probes
-        self.mapped = [mapped(v, name, mapper) for v in probes.volumes]
-        self.records: list[EngineProbe | None] = [m[0] for m in self.mapped]
-        self.issues = [issue for m in self.mapped for issue in m[1]]
+        mapped = []
+        for v in probes.volumes:
+            if v.fields is None:
+                raise ValueError(f"{v.path}: engine rule {name} needs the probe's fields")
+            mapped.append(mapper(v, v.fields))
+        self.records: list[EngineProbe | None] = [m[0] for m in mapped]
+        self.issues = tuple(issue for m in mapped for issue in m[1])
+        self.keys = tuple(None if r is None else r.keys for r in self.records)
         usable = [i for i, r in enumerate(self.records) if r is not None]
         self.usable = np.array(usable, dtype=np.int64)
-
-        # SPEC §9 order: each key ascending (relative 1e-6 counts as equal), then path.
-        order = tolerant_order(usable, lambda i: self.get(i).keys, lambda i: self.get(i).path)
+        self.order = tuple(order.sort(usable, lambda i: self.get(i).keys, lambda i: self.get(i).path))
         self.rank = np.full(len(self.records), len(self.records), dtype=np.int64)
-        self.rank[order] = np.arange(len(order))
-        self.order = tuple(order)
+        self.rank[list(self.order)] = np.arange(len(self.order))
         lo = np.array([self.get(i).world_lo for i in usable]).reshape(-1, 3)
         hi = np.array([self.get(i).world_hi for i in usable]).reshape(-1, 3)
         self._lo, self._hi = lo, hi
         self._grid = ProbeGrid(lo, hi)
+        # What a probe can weigh, for dirty sets: its mapped volume's bounds with its box's.
+        pairs = list(zip(probes.volumes, self.records, strict=True))
+        self.reach_lo = np.array([v.world_lo if r is None else np.minimum(v.world_lo, r.world_lo)
+                                  for v, r in pairs]).reshape(-1, 3)
+        self.reach_hi = np.array([v.world_hi if r is None else np.maximum(v.world_hi, r.world_hi)
+                                  for v, r in pairs]).reshape(-1, 3)
 
     def get(self, i: int) -> EngineProbe:
         """The mapped probe ``i`` (one the engine takes part: see ``usable``)."""
@@ -200,6 +178,15 @@ class EngineSet:
         if record is None:
             raise ValueError(f"{self.probes.volumes[i].path} takes no part in this rule")
         return record
+
+    def guide(self, index: int) -> np.ndarray | None:
+        record = self.records[index]
+        return None if record is None else guide_segments(record)
+
+    def meet(self, a: int, b: int) -> bool:
+        ra, rb = self.records[a], self.records[b]
+        return ra is not None and rb is not None and bool(
+            np.all(ra.world_lo <= rb.world_hi) and np.all(rb.world_lo <= ra.world_hi))
 
     def overlapping(self, lo: np.ndarray, hi: np.ndarray) -> list[int]:
         """Probe indices (into the ProbeSet) whose bounds meet [lo, hi], in the engine's order."""
@@ -211,30 +198,20 @@ class EngineSet:
         return sorted(found.tolist(), key=self.rank.__getitem__)
 
 
-def engine_set(probes: ProbeSet, name: str, mapper: Mapper) -> EngineSet:
-    """The `EngineSet` of ``probes`` under engine ``name``, built once per ProbeSet."""
-    cache = probes.engine_cache
-    if name not in cache:
-        cache[name] = EngineSet(probes, name, mapper)
-    return cache[name]
-
-
-# select() weighs every candidate; weigh() on the same points and the probes it kept would
-# compute the same columns again (a probe weighing 0 everywhere changes no other weight), so
-# select leaves its result here for that one call. Per thread: dask workers may share a process.
-_LAST = threading.local()
-
-
 @dataclass(frozen=True, slots=True)
 class EngineRule:
-    """An engine module's mapper and kernel as the registry's select/weigh/probe_issues."""
+    """An engine module's mapper, kernel, order and accumulation text: the registry's
+    ``select``, ``weigh``, ``explain`` and ``probes`` for it."""
 
     name: str
     mapper: Mapper
     kernel: Kernel
+    order: KeyOrder
+    fill: str  # how the engine accumulates, in words (inspect's note)
 
-    def records(self, volumes: Sequence[ProbeVolume]) -> list[EngineProbe | None]:
-        return [mapped(v, self.name, self.mapper)[0] for v in volumes]
+    def probes(self, probes: ProbeSet) -> EngineSet:
+        """The engine's view of ``probes``, made once per ProbeSet."""
+        return probes.derived(self.name, lambda p: EngineSet(p, self.name, self.mapper, self.order))
 
     def _kernel(self, points: np.ndarray, probes: Sequence[EngineProbe]) -> tuple[np.ndarray, np.ndarray]:
         """The kernel, block by block over a big mesh: its (k, 3, n) temporaries stay small
@@ -245,13 +222,7 @@ class EngineRule:
     def weigh(self, points: np.ndarray, volumes: Sequence[ProbeVolume]) -> tuple[np.ndarray, np.ndarray]:
         """Effective weights (n, k) and sky (n,) of ``volumes`` in slot order; a probe the
         engine leaves out (sheared, ...) weighs 0."""
-        last = getattr(_LAST, "value", None)
-        if last is not None:
-            _LAST.value = None
-            if last[0] is points and last[1] == self.name and len(last[2]) == len(volumes) \
-                    and all(a is b for a, b in zip(last[2], volumes, strict=True)):
-                return last[3], last[4]
-        records = self.records(volumes)
+        records = [self.mapper(v, v.fields)[0] if v.fields is not None else None for v in volumes]
         kept = [r for r in records if r is not None]
         n = len(points)
         if not kept:
@@ -263,38 +234,41 @@ class EngineRule:
         full[:, [i for i, r in enumerate(records) if r is not None]] = w
         return full, sky
 
-    def select(self, surface: Surface, probes: ProbeSet, max_probes: int | None) -> tuple[int, ...]:
+    def select(self, surface: Surface, probes: ProbeSet, max_probes: int | None) -> Selection:
         """SPEC §9 binding: in the rule's order, every probe with a non-zero weight at one of
-        the prim's points; ``max_probes`` keeps the first N (the bake then weighs only them)."""
-        es = engine_set(probes, self.name, self.mapper)
+        the prim's points, with their weights; ``max_probes`` keeps the first N and weighs
+        again with only them (as an engine's per-object limit does)."""
+        es = self.probes(probes)
         candidates = es.overlapping(surface.lo, surface.hi)
+        n = len(surface.points)
         if not candidates:
-            return ()
+            return Selection((), np.zeros((n, 0)), np.ones(n))
         w, sky = self._kernel(surface.points, [es.get(i) for i in candidates])
         used = w.max(axis=0) > 0 if len(w) else np.zeros(len(candidates), bool)
         chosen = [i for i, keep in zip(candidates, used, strict=True) if keep]
         if max_probes is None or len(chosen) <= max_probes:
-            _LAST.value = (surface.points, self.name, tuple(probes.volumes[i] for i in chosen),
-                           np.ascontiguousarray(w[:, used]), sky)
-        return tuple(chosen[:max_probes])
+            # A probe weighing 0 everywhere changes no other weight: these are the chosen's.
+            return Selection(tuple(chosen), np.ascontiguousarray(w[:, used]), sky)
+        chosen = chosen[:max_probes]
+        return Selection(tuple(chosen), *self._kernel(surface.points, [es.get(i) for i in chosen]))
 
     def explain(self, surface: Surface, probes: ProbeSet, max_probes: int | None,
                 areas: dict[int, float]) -> Choice:
         """Every candidate in the rule's order, the key that put it ahead of the next, and
         why one is not bound (``areas`` is not used: no §9 rule ranks by area)."""
-        es = engine_set(probes, self.name, self.mapper)
+        es = self.probes(probes)
         order = es.overlapping(surface.lo, surface.hi)
         n = len(surface.points)
         raw = self._kernel(surface.points, [es.get(i) for i in order])[0] \
             if order else np.zeros((n, 0))
-        chosen = self.select(surface, probes, max_probes)
-        w, sky = self.weigh(surface.points, [probes.volumes[i] for i in chosen])
+        selection = self.select(surface, probes, max_probes)
+        chosen, w, sky = selection.chosen, selection.weights, selection.sky
         max_w = {i: float(w[:, s].max(initial=0.0)) for s, i in enumerate(chosen)}
         placements = []
         for pos, i in enumerate(order):
             if pos + 1 < len(order):
                 j = order[pos + 1]
-                key, words = order_reason(self.name, es.get(i), es.get(j))
+                key, words = order_reason(self.order, es.get(i).keys, es.get(j).keys)
                 words = f"{words} (ahead of {probes.volumes[j].path})"
             else:
                 key, words = "-", "last candidate"
@@ -302,41 +276,23 @@ class EngineRule:
                 words += ("; no weight at any point" if not raw[:, pos].max(initial=0.0) > 0
                           else "; beyond --max-probes")
             placements.append(Placement(i, key, words, max_w.get(i, 0.0)))
-        return Choice(tuple(placements), tuple(chosen), sky, (FILL[self.name],))
-
-    def probe_issues(self, probes: ProbeSet) -> list[VolumeIssue]:
-        """Probes the engine leaves out or reads differently than authored, with why."""
-        return list(engine_set(probes, self.name, self.mapper).issues)
+        return Choice(tuple(placements), tuple(chosen), sky, (self.fill,))
 
 
-# The names of each rule's order keys, in EngineProbe.keys order (the path comes last).
-KEY_NAMES = {"hdrp": ("importance", "volume", "shape"), "godot": ("half-diagonal",),
-             "eevee": ("volume", "centre x", "centre y", "centre z"), "bevy": ()}
-FILL = {
-    "hdrp": "hdrp fills front to back: each probe takes min(w, 1 − H) of what is left "
-            "(w = smoothstep(α)·weight); the sky takes 1 − H",
-    "godot": "godot adds what exceeds the running maximum: w = max(0, b − A); the sky takes 1 − A",
-    "eevee": "eevee picks one probe per sample; the bake writes the expectation, "
-             "max(0, s − the best earlier score), and the world probe (sky) takes 1 − max s",
-    "bevy": "bevy sums its probes (the order only names slots): the environment takes 1 − T "
-            "while T < 0.9999, else every weight is divided by T",
-}
-
-
-def order_reason(rule: str, a: EngineProbe, b: EngineProbe) -> tuple[str, str]:
-    """(key, words) for why ``a`` comes before ``b`` in the rule's order."""
-    names = KEY_NAMES[rule]
-    for i, (name, x, y) in enumerate(zip(names, a.keys, b.keys, strict=True)):
-        if same_size(x, y):
-            continue
-        if name == "importance":
-            words = f"importance {-x:g} > {-y:g}"
-        elif name == "shape":
-            words = "sphere before box"
-        else:
-            words = f"{name} {x:.4g} < {y:.4g}"
-        return name, ("tie on " + ", ".join(names[:i]) + "; " if i else "") + words
-    return "path", ("tie on every key; path" if names else "by path (order-free sum)")
+def order_reason(order: KeyOrder, a: Keys, b: Keys) -> tuple[str, str]:
+    """(key, words) for why a probe with keys ``a`` comes before one with ``b``."""
+    names = order.names
+    i = order.first_difference(a, b)
+    if i is None:
+        return "path", ("tie on every key; path" if names else "by path (order-free sum)")
+    name, x, y = names[i], a[i], b[i]
+    if name == "importance":
+        words = f"importance {-x:g} > {-y:g}"
+    elif name == "shape":
+        words = "sphere before box"
+    else:
+        words = f"{name} {x:.4g} < {y:.4g}"
+    return name, ("tie on " + ", ".join(names[:i]) + "; " if i else "") + words
 
 
 GUIDE_RING_SEGMENTS = 48

@@ -1,0 +1,56 @@
+"""Stage 3 of a bake: write weighed items into the stage's edit target and list them in the
+plan's report; `finish` closes the report (prototype problems, fingerprints, timings)."""
+
+from __future__ import annotations
+
+import time as _time
+from collections.abc import Sequence
+
+from pxr import Sdf
+
+from ..source.instances import prototype_problems
+from .fingerprints import Fingerprints, item_print, options_digest, probe_prints
+from .plan import BakePlan
+from .report import BakedPrim, BakeReport, Note
+from .weigh import Outcome, PerPointFallback
+
+
+def write(plan: BakePlan, results: Sequence[Outcome]) -> None:
+    """Author a batch of results in one ChangeBlock and list them in the plan's report."""
+    report = plan.report
+    t0 = _time.perf_counter()
+    with Sdf.ChangeBlock():
+        for result in results:
+            if isinstance(result, Note):
+                report.skipped.append(result)
+                continue
+            if result.fingerprint is not None:
+                plan.prints[result.binding.path] = result.fingerprint
+            binding = result.binding
+            interpolation = plan.bindings.write(plan.stage, binding)
+            if isinstance(result.texture, PerPointFallback):
+                report.notes.append(f"{binding.path}: texture mode: {result.texture.reason}; "
+                                    "per-point weights instead")
+            report.baked.append(BakedPrim(binding.path, result.kind,
+                                          max(len(v[2]) for v in binding.values), binding.probes,
+                                          interpolation,
+                                          None if result.texture is None else result.texture.entry()))
+    report.timings["write"] += _time.perf_counter() - t0
+
+
+def finish(plan: BakePlan, extra_problems: Sequence[tuple[str, str]] = ()) -> BakeReport:
+    """The plan's report, complete: prototype problems met (here and in ``extra_problems``,
+    a worker's), the fingerprints when the plan gathers them, the total time."""
+    report = plan.report
+    problems = dict.fromkeys([*extra_problems,
+                              *prototype_problems([f.prototypes for f in plan.frames])])
+    report.skipped.extend(Note(path, reason) for path, reason in problems)
+    if plan.fingerprints:
+        skipped = {n.path: n.reason for n in report.skipped}
+        for item in plan.items:  # an unreadable item's print is that of its reason
+            if item.path not in plan.prints and item.path in skipped:
+                plan.prints[item.path] = item_print(item, [skipped[item.path]] * len(plan.frames))
+        report.fingerprints = Fingerprints(options_digest(plan.options), dict(plan.prints),
+                                           probe_prints(plan.frames, plan.rule))
+    report.timings["total"] = _time.perf_counter() - plan.started
+    return report

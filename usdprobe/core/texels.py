@@ -1,0 +1,217 @@
+"""Texture mode's numbers (SPEC §5), no USD: each fan triangle's corners mapped to UVs,
+the texels they cover (`usdprobe.core.rasterise`), the world position of every covered texel
+centre interpolated from its triangle and weighed with the rule's weigher, then padded
+(`usdprobe.core.padding`). `texture_weights` chains them for one prim; the UVs come from
+`usdprobe.source.uv` and `usdprobe.sink.texture_file` writes the result.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from ..errors import UnreadablePrimError
+from .padding import fill_in_place
+from .rasterise import IndexedUVs, Raster, barycentrics, rasterise
+from .topology import UniformFans
+
+# Texels (whole rows of them) positioned and weighed per rule call: bounds the per-texel
+# temporaries (positions, barycentrics, the rule's expressions) to a few MB.
+_WEIGH_CHUNK = 1 << 14
+DEFAULT_PADDING = 4
+FACE_VARYING = "faceVarying"
+
+# World points of texel centres (t, 3) -> (weights (t, k), sky (t,)) of the prim's probes.
+TexelWeigher = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+class UVSet(Protocol):
+    """A mesh's UV set as numbers (`usdprobe.source.uv.UVPrimvar`)."""
+
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def values(self) -> np.ndarray: ...  # (n, 2), indices applied
+
+    @property
+    def interpolation(self) -> str: ...
+
+    @property
+    def corner_count(self) -> int: ...
+
+
+def channel_names(probes: int) -> tuple[str, ...]:
+    """The EXR channel names for ``probes`` slots: ``w0 … w{k-1}`` then ``sky`` (SPEC §5)."""
+    return (*(f"w{i}" for i in range(probes)), "sky")
+
+
+def triangle_uvs(uv: UVSet, corners: np.ndarray | None, triangles: np.ndarray,
+                 point_count: int) -> np.ndarray:
+    """UVs (m, 3, 2) of each fan triangle's corners (`indexed_triangle_uvs`, gathered)."""
+    return indexed_triangle_uvs(uv, corners, triangles, point_count)[:]
+
+
+def indexed_triangle_uvs(uv: UVSet, corners: np.ndarray | UniformFans | None,
+                         triangles: np.ndarray | UniformFans,
+                         point_count: int) -> IndexedUVs:
+    """The UVs of each fan triangle's corners, as values and indices (the rasteriser gathers
+    them a chunk at a time).
+
+    vertex and varying UVs are looked up by point index (``triangles``), faceVarying ones by
+    corner index (``corners``, positions in faceVertexIndices). UnreadablePrimError when the primvar
+    does not have one value per point (or per face-vertex).
+    """
+    face_varying = uv.interpolation == FACE_VARYING
+    expected = uv.corner_count if face_varying else point_count
+    if len(uv.values) != expected:
+        what = "face-vertices" if face_varying else "points"
+        raise UnreadablePrimError(f"primvar '{uv.name}' has {len(uv.values)} values ({uv.interpolation}) "
+                         f"but the mesh has {expected} {what}")
+    lookup = corners if face_varying else triangles
+    if not isinstance(lookup, UniformFans):
+        lookup = np.asarray(lookup).reshape(-1, 3)
+    # One (u, v) pair per element: a single take, far faster than row indexing. float32 UVs
+    # stay float32 (half the memory; they convert exactly when a chunk is gathered).
+    dtype, pair = (np.float32, np.complex64) if uv.values.dtype == np.float32 else \
+        (np.float64, np.complex128)
+    pairs = np.ascontiguousarray(uv.values, dtype=dtype).view(pair).reshape(-1)
+    return IndexedUVs(pairs, lookup)
+
+
+@dataclass(frozen=True, slots=True)
+class TextureResult:
+    """One prim's weights texture: ``channels`` (N, N, k+1) float32, row 0 the top, named
+    ``names`` (``w0 … w{k-1}, sky``), and what the rasterisation found."""
+
+    uv: str
+    size: int
+    channels: np.ndarray
+    names: tuple[str, ...]
+    texels: int  # covered by a UV triangle: weighed
+    padded: int  # filled from a neighbour by padding
+    overlapping: int  # covered by more than one UV triangle (the later won)
+    outside: int  # triangles ignored: a UV outside [0, 1]
+    degenerate: int  # triangles ignored: zero UV area
+
+    @property
+    def report(self) -> dict:
+        """The prim's texture entry for the ``--json`` report."""
+        return {"uv": self.uv, "size": self.size, "texels": self.texels,
+                "paddedTexels": self.padded, "overlappingTexels": self.overlapping,
+                "uvOutsideTriangles": self.outside, "degenerateUvTriangles": self.degenerate}
+
+
+def texel_points(uv_triangles: np.ndarray | IndexedUVs, world_points: np.ndarray, triangles: np.ndarray,
+                 size: int):
+    """(raster, world positions (t, 3) of the covered texel centres in row-major order)."""
+    raster = rasterise(uv_triangles, size, barycentric=False)
+    covered = np.flatnonzero(raster.triangle.reshape(-1) >= 0)
+    return raster, _TexelPositions(uv_triangles, raster, world_points, triangles)(covered)
+
+
+class _TexelPositions:
+    """World positions of texel centres, interpolated from their triangle's corners; called a
+    chunk of texels at a time, with the barycentrics remade for the chunk
+    (`rasterise.barycentrics`), so that no per-texel array beside the raster's triangle
+    index (positions, barycentrics: 48 bytes a texel) exists whole."""
+
+    def __init__(self, uv_triangles: np.ndarray | IndexedUVs, raster: Raster,
+                 world_points: np.ndarray, triangles: np.ndarray | UniformFans):
+        self.uv, self.size = uv_triangles, raster.size
+        self.owner = raster.triangle.reshape(-1)
+        self.triangles = triangles if isinstance(triangles, UniformFans) else \
+            np.asarray(triangles).reshape(-1, 3)
+        world = np.asarray(world_points)
+        # 1-D gathers from contiguous columns: views when the points are (3, n) columns, the
+        # layout the rules compute in, kept as stored (float32 points convert per chunk).
+        self.columns = [np.ascontiguousarray(world[:, j]) for j in range(3)]
+
+    def __call__(self, texels: np.ndarray) -> np.ndarray:
+        """(len(texels), 3) positions of the flat texel indices ``texels`` (all covered)."""
+        tri = self.owner[texels]
+        weights = barycentrics(self.uv, self.size, tri, texels)
+        rows = self.triangles[tri]
+        out = np.empty((3, len(texels)))
+        for k in range(3):
+            # intp: numpy converts int32 (USD's) indices on every take, slower than the gather.
+            corner = np.ascontiguousarray(rows[:, k], dtype=np.intp)
+            wk = np.ascontiguousarray(weights[:, k])
+            for j in range(3):
+                term = self.columns[j].take(corner).astype(np.float64, copy=False)
+                if k == 0:
+                    np.multiply(wk, term, out=out[j])
+                else:
+                    term *= wk
+                    out[j] += term
+        return out.T
+
+
+def weigh_texels(uv_triangles: np.ndarray | IndexedUVs, raster: Raster, world_points: np.ndarray,
+                 triangles: np.ndarray | UniformFans, probes: int,
+                 weigh: TexelWeigher) -> np.ndarray:
+    """(N, N, k + 1) float32 weights and sky of the covered texels of ``raster`` (numpy only),
+    zero elsewhere.
+
+    ``raster`` covers the texture with ``uv_triangles`` (m, 3, 2), the UVs of the fan
+    triangles ``triangles`` (m, 3) over ``world_points`` (n, 3); ``weigh`` weighs positions
+    with the ``probes`` (k) selected for the prim, in slot order.
+    """
+    positions = _TexelPositions(uv_triangles, raster, world_points, triangles)
+    k, n = probes, raster.size
+    values = np.zeros((n, n, k + 1), dtype=np.float32)
+    flat = values.reshape(-1, k + 1)
+    # Rows at a time from positions to weights to the texture: per-texel temporaries (the
+    # covered texels' indices too) stay small.
+    rows = max(1, _WEIGH_CHUNK // n)
+    for row in range(0, n, rows):
+        chunk = np.flatnonzero(raster.triangle[row:row + rows].reshape(-1) >= 0) + row * n
+        if len(chunk):
+            w, sky = weigh(positions(chunk))
+            flat[chunk, :k] = w
+            flat[chunk, k] = sky
+    return values
+
+
+
+
+def texture_weights(uv: UVSet, corners: np.ndarray | UniformFans | Callable[[], np.ndarray | UniformFans],
+                    world_points: np.ndarray, triangles: np.ndarray | UniformFans,
+                    weigh: TexelWeigher, probes: int, size: int,
+                    padding: int = DEFAULT_PADDING) -> TextureResult:
+    """The weights texture of one mesh from its UV set: rasterised, weighed and padded.
+
+    ``world_points`` (n, 3) and ``triangles`` (m, 3) are the mesh's world points and fan
+    triangles (or rows made on demand, `usdprobe.core.topology.UniformFans`); ``corners`` the
+    same triangles as face-vertex indices, or a function that makes them, used only when the
+    UVs are faceVarying, the only case that needs them; ``weigh`` weighs texel positions with
+    the ``probes`` the rule selected for the prim. Texels beyond the padding read weights 0
+    and sky 1. UnreadablePrimError says why when no texel centre falls in the UVs.
+    """
+    if uv.interpolation != FACE_VARYING:
+        lookup = None  # vertex and varying UVs are looked up by point: no corners made
+    else:
+        lookup = corners() if callable(corners) else corners
+    name = uv.name
+    uv_triangles = indexed_triangle_uvs(uv, lookup, triangles, len(world_points))
+    del uv, lookup  # the UVs live on in ``uv_triangles`` alone (as stored: float32 mostly)
+    # The raster keeps only each texel's triangle; the weighing remakes the barycentrics a
+    # chunk at a time, and the raster goes before the padding: a million-texel mesh holds
+    # 8 bytes a texel of it, not 32.
+    raster = rasterise(uv_triangles, size, barycentric=False)
+    values = weigh_texels(uv_triangles, raster, world_points, triangles, probes, weigh)
+    covered = raster.covered
+    result = TextureResult(name, size, values, channel_names(probes), raster.texels, 0,
+                           raster.overlapping, raster.outside, raster.degenerate)
+    del raster, uv_triangles
+    if result.texels == 0:
+        raise UnreadablePrimError(
+            f"no texel centre of the {size}×{size} texture falls inside a UV triangle of "
+            f"'{name}' ({len(triangles)} triangles: {result.outside} with UVs outside "
+            f"[0, 1], {result.degenerate} of zero UV area); a larger --texture-size may help")
+    reached = fill_in_place(values, covered, padding, [0.0] * probes + [1.0])  # ``values`` is the result's
+    return dataclasses.replace(result, padded=int(np.count_nonzero(reached)) - result.texels)
