@@ -61,8 +61,7 @@ def main() -> None:
             t0 = time.perf_counter()
             slots = 0
             for surface in surfaces:
-                chosen = rule.select(surface, probes, None)
-                rule.weigh(surface.points, [probes.volumes[i] for i in chosen])
+                rule.select(surface, probes, None)  # selects and weighs
                 slots += len(chosen)
             runs.append(time.perf_counter() - t0)
         t = min(runs)

@@ -108,19 +108,23 @@ def _floor(stage, rule_name: str):
     prim = stage.GetPrimAtPath("/World/Floor")
     surface = read_surface(prim, code, xforms)
     rule = get_rule(rule_name)
-    return prim, code, surface, rule, [probes.volumes[i] for i in rule.select(surface, probes, None)]
+    return prim, code, surface, rule, [probes.volumes[i] for i in rule.select(surface, probes, None).chosen]
 
 
 def texture_bake(scene: Path, rule_name: str, size: int, padding: int) -> tuple[dict, int]:
-    from usdprobe.bake.texture import bake_texture
+    from usdprobe.core.texels import texture_weights
     from usdprobe.sink.texture_file import texture_path, write_weights_exr
+    from usdprobe.source.meshes import read_mesh_arrays
+    from usdprobe.source.uv import read_uv_primvar
 
     stage = Usd.Stage.Open(str(scene))
     t0 = time.perf_counter()
     prim, code, surface, rule, volumes = _floor(stage, rule_name)
     t1 = time.perf_counter()
-    result = bake_texture(prim, code, surface.points, None, surface.triangles, volumes, rule,
-                          size, padding)
+    arrays = read_mesh_arrays(prim, code)
+    result = texture_weights(read_uv_primvar(prim, code), arrays.corner_fans, surface.points,
+                             arrays.fans(), lambda at: rule.weigh(at, volumes), len(volumes),
+                             size, padding)
     t2 = time.perf_counter()
     write_weights_exr(texture_path(WORK / "bench.probes.usda", "/World/Floor"), result.channels,
                       result.names)
@@ -130,7 +134,8 @@ def texture_bake(scene: Path, rule_name: str, size: int, padding: int) -> tuple[
 
 def weigh_only(scene: Path, rule_name: str, size: int) -> tuple[float, float, float]:
     """Kernel times: the rule per point, the rasterisation and the rule per texel."""
-    from usdprobe.bake.texture import read_uv_primvar, texel_points, triangle_uvs
+    from usdprobe.core.texels import texel_points, triangle_uvs
+    from usdprobe.source.uv import read_uv_primvar
 
     stage = Usd.Stage.Open(str(scene))
     prim, code, surface, rule, volumes = _floor(stage, rule_name)

@@ -10,7 +10,7 @@ from pxr import Sdf, Usd
 
 import usdprobe  # noqa: F401  registers the schemas
 from usdprobe.sink import binding as sink
-from usdprobe.sink.binding import BindingValues, write_binding
+from usdprobe.sink.binding import BindingValues
 
 PROBES = ("/World/ProbeA", "/World/ProbeB")
 
@@ -60,8 +60,8 @@ def _bake(use_templates: bool, monkeypatch, stale: bool = False) -> str:
         with Sdf.ChangeBlock():
             for path, probes, weights, sky, case_layout in _bindings():
                 if case_layout == layout:
-                    write_binding(stage, BindingValues(path, probes, "urp", ((None, weights, sky),),
-                                                       layout=layout), writer)
+                    writer.write(stage, BindingValues(path, probes, "urp", ((None, weights, sky),),
+                                                       layout=layout))
         texts.append(out.ExportToString())
         stage.GetSessionLayer().subLayerPaths.remove(out.identifier)
     return "\n".join(texts)
@@ -83,10 +83,9 @@ def test_templates_return_the_interpolation_written(monkeypatch):
     stage.DefinePrim("/B", "Mesh")
     writer = sink.BindingWriter()
     w = np.array([[0.5, 0.5], [0.25, 0.75]])
-    assert write_binding(stage, BindingValues("/A", PROBES, "urp", ((None, w, np.zeros(2)),)),
-                         writer) == "vertex"
-    assert write_binding(stage, BindingValues("/B", (), "urp", ((None, np.zeros((2, 0)),
-                                                                 np.ones(2)),)), writer) == "none"
+    assert writer.write(stage, BindingValues("/A", PROBES, "urp", ((None, w, np.zeros(2)),))) == "vertex"
+    assert writer.write(stage, BindingValues("/B", (), "urp", ((None, np.zeros((2, 0)),
+                                                                np.ones(2)),))) == "none"
     assert stage.GetPrimAtPath("/A").GetAttribute(
         "primvars:reflectionProbe:weights").Get() == pytest.approx(w.reshape(-1))
 
@@ -103,9 +102,8 @@ def test_threads_keep_their_own_templates():
         for i in range(200):
             stage.DefinePrim(f"/M{i}", "Mesh")
         for i in range(200):
-            write_binding(stage, BindingValues(f"/M{i}", PROBES[: 1 + i % 2], "urp",
-                                               ((None, rng.random((4, 1 + i % 2)), rng.random(4)),)),
-                          writer)
+            writer.write(stage, BindingValues(f"/M{i}", PROBES[: 1 + i % 2], "urp",
+                                              ((None, rng.random((4, 1 + i % 2)), rng.random(4)),)))
         out.append(stage.GetRootLayer().ExportToString())
 
     serial: list = []
@@ -132,7 +130,35 @@ def test_a_shape_gets_a_template_from_its_second_prim(monkeypatch):
         stage.DefinePrim(f"/M{i}", "Mesh")
     stage.SetEditTarget(stage.GetSessionLayer())  # fresh specs, as in a bake's output layer
     for i, probes in enumerate([PROBES, PROBES[:1], PROBES, PROBES]):
-        write_binding(stage, BindingValues(f"/M{i}", probes, "urp",
-                                           ((None, rng.random((3, len(probes))), rng.random(3)),)),
-                      writer)
+        writer.write(stage, BindingValues(f"/M{i}", probes, "urp",
+                                          ((None, rng.random((3, len(probes))), rng.random(3)),)))
     assert len(writer._templates) == 1 and [str(p) for p in copies] == ["/M2", "/M3"]
+
+
+def test_the_interpolation_returned_is_the_one_in_the_layer_for_every_copy():
+    """The report lists what `BindingWriter.write` returns; a shape's 2nd and later prims are
+    copied from its template, and what they return must still be what their layer holds."""
+    from pxr import UsdGeom
+
+    stage = Usd.Stage.CreateInMemory()
+    for i in range(12):
+        stage.DefinePrim(f"/M{i}", "Mesh")
+    stage.SetEditTarget(stage.GetSessionLayer())  # fresh specs, as in a bake's output layer
+    writer = sink.BindingWriter()
+    constant = np.tile([[0.25, 0.5]], (4, 1))
+    rng = np.random.default_rng(11)
+    returned = {}
+    for i in range(12):
+        path = f"/M{i}"
+        weights = constant * (1 + i % 3) / 4 if i % 2 else rng.random((4, 2)) / 2
+        sky = np.full(4, 0.25) if i % 2 else rng.random(4) / 4
+        for layout in ("packed",) if i < 6 else ("slots",):
+            returned[path] = writer.write(stage, BindingValues(path, PROBES, "urp", ((None, weights, sky),),
+                                                                layout=layout))
+    assert writer._templates  # copies were made
+    for path, interpolation in returned.items():
+        prim = stage.GetPrimAtPath(path)
+        name = "weights" if int(path[2:]) < 6 else "weight1"
+        primvar = UsdGeom.PrimvarsAPI(prim).GetPrimvar(f"reflectionProbe:{name}")
+        assert primvar.GetInterpolation() == interpolation, path
+        assert interpolation == ("constant" if int(path[2:]) % 2 else "vertex")

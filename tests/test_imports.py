@@ -16,7 +16,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "usdprobe"
 # Layer of each subpackage (top-level modules are their own): an import may go to a lower
 # layer or within its own subpackage, never up or sideways.
 LAYERS = {
-    "errors": 0, "tokens": 0, "runtime": 0,
+    "errors": 0, "tokens": 0, "runtime": 0, "_exports": 0,
     "core": 1,
     "plugin": 2, "source": 2, "sink": 2,
     "bake": 3,

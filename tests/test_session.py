@@ -206,7 +206,7 @@ container.registerPlugins(registry, api)
 container.configureView(registry, builder)
 print("MENU", builder.menus["Reflection Probes"].items)
 for name in ["usdprobe.liveBake", "usdprobe.showVolumes", "usdprobe.colourWeights",
-             "usdprobe.explain", "usdprobe.validation.files"]:
+             "usdprobe.explain", "usdprobe.validate"]:
     registry.commands[name][1](api)
 from pxr import Gf, UsdGeom
 stage.SetEditTarget(Usd.EditTarget(stage.GetSessionLayer()))
@@ -231,7 +231,7 @@ def test_plugin_commands_with_a_stand_in_for_usdview(tmp_path):
     menu, status, selection = lines["MENU"], lines["STATUS"], lines["SELECTION"]
     assert menu == str(["usdprobe.liveBake", "usdprobe.refresh", "usdprobe.nextRule", "-",
                         "usdprobe.showVolumes",
-                        "usdprobe.colourWeights", "-", "usdprobe.explain", "usdprobe.validation.files"])
+                        "usdprobe.colourWeights", "-", "usdprobe.explain", "usdprobe.validate"])
     assert "live bake of 10 prim(s)" in status and "re-baked" in status
     assert "/World/Probes/Left" in selection  # RP010 is reported on the room's Left/Right pair
 

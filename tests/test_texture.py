@@ -32,7 +32,7 @@ from usdprobe.sink.texture_file import (
 )
 from usdprobe.source.meshes import read_surface
 from usdprobe.source.probes import read_probes
-from usdprobe.source.uv import check_uv_name, read_corners, read_uv_primvar
+from usdprobe.source.uv import check_uv_name, read_uv_primvar
 from usdprobe.source.walk import bake_time
 
 W, D = 10.0, 10.0  # the plane spans x ∈ [0, 10], z ∈ [0, 10]
@@ -87,6 +87,14 @@ def plane_scene(tmp_path, uv_kind="vertex", probes="one", translate=None):
     if uv_kind:
         set_uv(mesh, uv_kind)
     return stage, mesh.GetPrim()
+
+
+def read_corners(prim, code, point_count):
+    """Fan-triangle corners (m, 3) of a mesh as indices into faceVertexIndices (the bake's
+    own triangulation: `MeshArrays.corners`)."""
+    from usdprobe.source.meshes import read_mesh_arrays
+
+    return read_mesh_arrays(prim, code).corners()
 
 
 def bake_texture(prim, code, points, corners, triangles, volumes, rule, size, padding=4, uv="st",

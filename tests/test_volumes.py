@@ -237,6 +237,26 @@ def test_overlap_closed_intervals_touching_counts():
     assert overlaps_aabb(v, np.array([-5.0, -5, -5]), np.array([15.0, 15, 15]))
 
 
+def test_an_edge_cross_edge_axis_alone_can_separate_an_oriented_box():
+    """The separating-axis test needs its nine edge × edge axes. A 2 × 2 × 2 box rotated 45°
+    about x, then 45° about y (rows R₀ = (√½, 0, −√½), R₁ = (½, √½, ½), R₂ = (½, −√½, ½)),
+    centred at (−2.5, 0, −2.5), overlaps the AABB [−1, 1]³ on all six face axes: on world x
+    and z its centre −2.5 with radius √½ + ½ + ½ = 1.707 reaches −0.793; on R₁ and R₂ its
+    centre −2.5 with radius 1 meets the AABB's radius 1.707. On n = eᵧ × R₀ ∝ (1, 0, 1)/√2 the
+    AABB spans [−√2, √2] and the box −5/√2 ± (0 + √½ + √½) = [−4.95, −2.12]: a 0.707 gap."""
+    m = np.eye(4)
+    h = np.sqrt(0.5)
+    m[:3, :3] = [[h, 0, -h], [0.5, h, 0.5], [0.5, -h, 0.5]]
+    m[3, :3] = (-2.5, 0, -2.5)
+    box, issue = probe_volume("/P", m, (2, 2, 2), (0, 0, 0), 1, 0.5, "honor")
+    assert issue is None and not box.aligned
+    assert not overlaps_aabb(box, np.full(3, -1.0), np.full(3, 1.0))
+    # Moved 0.8 towards the AABB along n the gap closes: they meet.
+    m[3, :3] += 0.8 * np.array([1.0, 0, 1.0]) / np.sqrt(2)
+    box, _ = probe_volume("/P", m, (2, 2, 2), (0, 0, 0), 1, 0.5, "honor")
+    assert overlaps_aabb(box, np.full(3, -1.0), np.full(3, 1.0))
+
+
 def _diamond():
     # Box 10³ at the origin rotated 45° about Z: in xy it is |x| + |y| ≤ 5√2 ≈ 7.07,
     # z ∈ [−5, 5]; its world AABB is [−5√2, 5√2]² × [−5, 5].

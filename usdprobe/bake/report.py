@@ -5,11 +5,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..source.kinds import ItemKind
+
 
 @dataclass(frozen=True, slots=True)
 class BakedPrim:
     path: str
-    kind: str  # "mesh", "skinnedMesh", "instance" (a native instance root) or "pointInstancer"
+    kind: ItemKind  # its value is the report's "kind" (mesh, skinnedMesh, instance, pointInstancer)
     points: int  # elements written: points, 1 for an instance root, instances of an instancer
     probes: tuple[str, ...]
     interpolation: str  # of the weights: "vertex", "constant" or "none" (no probe)
@@ -60,10 +62,10 @@ class BakeReport:
             "time": self.time,
             "frames": self.frames,
             "counts": {
-                "meshes": sum(1 for p in self.baked if p.kind in ("mesh", "skinnedMesh")),
-                "skinnedMeshes": sum(1 for p in self.baked if p.kind == "skinnedMesh"),
-                "instanceRoots": sum(1 for p in self.baked if p.kind == "instance"),
-                "pointInstancers": sum(1 for p in self.baked if p.kind == "pointInstancer"),
+                "meshes": sum(1 for p in self.baked if p.kind.per_point),
+                "skinnedMeshes": sum(1 for p in self.baked if p.kind is ItemKind.SKINNED_MESH),
+                "instanceRoots": sum(1 for p in self.baked if p.kind is ItemKind.INSTANCE),
+                "pointInstancers": sum(1 for p in self.baked if p.kind is ItemKind.POINT_INSTANCER),
                 "baked": len(self.baked),
                 "skipped": len(self.skipped),
                 "points": sum(p.points for p in self.baked),
@@ -72,7 +74,7 @@ class BakeReport:
                 "probesExcluded": len(self.probes_excluded),
             },
             "prims": [
-                {"path": p.path, "kind": p.kind, "points": p.points, "probes": list(p.probes),
+                {"path": p.path, "kind": str(p.kind), "points": p.points, "probes": list(p.probes),
                  "interpolation": p.interpolation, **({"texture": p.texture} if p.texture else {})}
                 for p in self.baked
             ],

@@ -32,6 +32,7 @@ from ..sink.layers import (
 )
 from ..sink.stitch import stitch
 from ..source.items import read_frames
+from ..source.kinds import ItemKind
 from ..source.walk import composition_problems, renderable_prims
 from .executors import run_calls
 from .options import BakeOptions, RunOptions
@@ -155,7 +156,7 @@ def _merged_report(reports: list[dict], options: BakeOptions) -> BakeReport:
     if options.frames is not None:
         merged.time, merged.frames = "frames", list(options.frames)
     for r in reports:
-        merged.baked.extend(BakedPrim(p["path"], p["kind"], p["points"], tuple(p["probes"]),
+        merged.baked.extend(BakedPrim(p["path"], ItemKind(p["kind"]), p["points"], tuple(p["probes"]),
                                       p["interpolation"], p.get("texture")) for p in r["prims"])
         merged.skipped.extend(Note(s["path"], s["reason"]) for s in r["skipped"])
         for key, notes in (("excluded", merged.probes_excluded), ("warnings", merged.probe_warnings)):

@@ -76,7 +76,6 @@ class Surface:
     make_columns: Callable[[np.ndarray], np.ndarray | None] | None = field(default=None, repr=False)
     lo: np.ndarray = field(init=False)
     hi: np.ndarray = field(init=False)
-    _corners: np.ndarray | None = field(default=None, init=False, repr=False)
     _columns: np.ndarray | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -94,15 +93,6 @@ class Surface:
             object.__setattr__(self, "_triangles", made)
             return made
         return self._triangles
-
-    @property
-    def triangle_corners(self) -> np.ndarray:
-        """World triangles (m, 3, 3), gathered once (every tied candidate's area needs them)."""
-        if self._corners is None:
-            corners = self.points[self.triangles]
-            object.__setattr__(self, "_corners", corners)
-            return corners
-        return self._corners
 
     @property
     def corner_columns(self) -> np.ndarray:

@@ -94,7 +94,8 @@ def probe_volume(
     fields: ProbeFields | None = None,
     scale_mode: str = "honor",
 ) -> tuple[ProbeVolume | None, VolumeIssue | None]:
-    """The world volume of a probe (SPEC §3) and, when there is one, what is wrong with it.
+    """The world volume of a probe (SPEC §3) and, when there is one, what is wrong with it:
+    `probe_volumes` of one probe.
 
     ``matrix`` is the 4×4 local-to-world transform with row vectors, as Gf gives it.
     ``scale_mode="ignore"`` takes every sᵢ as 1 (box size and offset in world units, as
@@ -106,53 +107,26 @@ def probe_volume(
     probe as authored, SPEC §9) defaults to these arguments with the §9 fallbacks.
     """
     _check_modes(rotation, scale_mode)
-    m = np.asarray(matrix, dtype=np.float64)
-    rows = m[:3, :3]
-    translation = m[3, :3]
-    row_lengths = np.linalg.norm(rows, axis=1)
-    scale = row_lengths if scale_mode == "honor" else np.ones(3)
-    box_size = np.asarray(box_size, dtype=np.float64)
-    box_offset = np.asarray(box_offset, dtype=np.float64)
-    world_size = scale * box_size
+    return probe_volumes([path], np.asarray(matrix, dtype=np.float64)[None], np.asarray(box_size)[None],
+                         np.asarray(box_offset)[None], [importance], [blend_distance], rotation,
+                         [fields], scale_mode)[0]
+
+
+def _exclusion(path: str, m: np.ndarray, box_offset: np.ndarray, world_size: np.ndarray,
+               blend_distance: float) -> VolumeIssue:
+    """Why a probe the batch found bad takes no part, in words (the first problem found)."""
     if not np.isfinite(m).all():  # (before the size: a NaN scale would be blamed on the box)
-        return None, VolumeIssue(path, "its transform is not finite (a translate, rotate or "
-                                       "scale holds inf or NaN)", True)
+        return VolumeIssue(path, "its transform is not finite (a translate, rotate or "
+                                 "scale holds inf or NaN)", True)
     if not np.isfinite(box_offset).all():
         offset = ", ".join(f"{v:g}" for v in box_offset)
-        return None, VolumeIssue(path, f"boxOffset ({offset}) is not finite", True)
+        return VolumeIssue(path, f"boxOffset ({offset}) is not finite", True)
     if not np.all(np.isfinite(world_size)) or np.any(world_size <= 0):
         sizes = ", ".join(f"{v:g}" for v in world_size)
-        return None, VolumeIssue(
-            path, f"box size in world space is ({sizes}): every axis must be > 0", True
-        )
-    if not np.isfinite(blend_distance) or blend_distance < 0:
-        what = "is not a finite number" if not np.isfinite(blend_distance) else "is negative"
-        return None, VolumeIssue(path, f"blendDistance {blend_distance:g} {what}; it must be "
-                                       "a distance ≥ 0", True)
-
-    if fields is None:
-        fields = ProbeFields(m, box_size, box_offset, float(blend_distance))
-    issue = None
-    if rotation == "honor":
-        with np.errstate(divide="ignore", invalid="ignore"):  # a zero row reads as sheared
-            axes = rows / row_lengths[:, None]
-        cosines = np.abs(axes @ axes.T - np.eye(3))
-        if cosines.max() <= _SHEAR_TOLERANCE:
-            half = world_size / 2
-            # boxOffset · M; with the scale ignored, the offset along the unit axes.
-            origin = box_offset @ (rows if scale_mode == "honor" else axes) + translation
-            return (
-                ProbeVolume(path, int(importance), float(blend_distance), origin, axes,
-                            -half, half, aligned=False, fields=fields),
-                None,
-            )
-        issue = VolumeIssue(path, _SHEARED, False)
-
-    centre = translation + scale * box_offset
-    half = world_size / 2
-    volume = ProbeVolume(path, int(importance), float(blend_distance), np.zeros(3),
-                         np.eye(3), centre - half, centre + half, aligned=True, fields=fields)
-    return volume, issue
+        return VolumeIssue(path, f"box size in world space is ({sizes}): every axis must be > 0", True)
+    what = "is not a finite number" if not np.isfinite(blend_distance) else "is negative"
+    return VolumeIssue(path, f"blendDistance {blend_distance:g} {what}; it must be "
+                             "a distance ≥ 0", True)
 
 
 def _check_modes(rotation: str, scale_mode: str) -> None:
@@ -179,13 +153,9 @@ def probe_volumes(
     fields: Sequence[ProbeFields | None] | None = None,
     scale_mode: str = "honor",
 ) -> list[tuple[ProbeVolume | None, VolumeIssue | None]]:
-    """`probe_volume` of many probes at once ((P, 4, 4) matrices, (P, 3) box sizes and
-    offsets, P importances, blend distances and fields): the same results, in order.
-
-    The arithmetic runs once over all probes, the same operations per element (and the
-    same matrix products per probe) as `probe_volume`, so the same numbers; a probe with
-    an issue that excludes it goes through `probe_volume` itself, which words the issue.
-    """
+    """The world volumes of many probes ((P, 4, 4) matrices, (P, 3) box sizes and offsets,
+    P importances, blend distances and fields; the policies of `probe_volume`), in order:
+    the arithmetic runs once over all of them."""
     if paths:  # (as probe_volume: a wrong mode is an error once there is a probe to take)
         _check_modes(rotation, scale_mode)
     count = len(paths)
@@ -221,9 +191,8 @@ def probe_volumes(
         shared.flags.writeable = False  # rows are shared by the volumes
     out: list[tuple[ProbeVolume | None, VolumeIssue | None]] = []
     for i, path in enumerate(paths):
-        if bad[i]:  # the single-probe function words the issue
-            out.append(probe_volume(path, m[i], sizes[i], offsets[i], importances[i],
-                                    blend_distances[i], rotation, fields[i], scale_mode))
+        if bad[i]:
+            out.append((None, _exclusion(path, m[i], offsets[i], world_size[i], float(blends[i]))))
             continue
         probe = fields[i]
         if probe is None:

@@ -25,7 +25,6 @@ from __future__ import annotations
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import assert_never
 
 import numpy as np
 from pxr import Ar, Sdf, Usd, UsdGeom, UsdLux
@@ -341,66 +340,55 @@ def _colour_item(geometry: ItemGeometry, targets, weights, sky, space, colourer,
     radiance = colourer.options.radiance
     item = geometry.item
     prim = item.prim
-    match item.kind:
-        case ItemKind.MESH | ItemKind.SKINNED_MESH:
-            surface = geometry.surfaces[0]
-            assert surface is not None
-            triangles = surface.triangles
-            if is_left_handed(prim):
-                triangles = triangles[:, [0, 2, 1]]
-            rows = max(len(sky), 0 if weights is None else len(weights))
-            normals = None
-            if radiance:  # a skinned mesh's authored normals are at rest: use the posed faces
-                normals = (_mesh_normals(prim, surface.points, triangles, frame.code, frame.xforms)
-                           if item.kind is ItemKind.MESH else vertex_normals(surface.points, triangles))
-            if radiance and rows == 1:  # constant binding: the colour still follows the normal
-                rows = len(surface.points)
-            if normals is not None and rows != len(surface.points):
-                raise UnreadablePrimError(f"binding has {rows} rows for {len(surface.points)} points")
-            colours = colourer.colours(targets, weights, sky, normals, space)
-            if len(colours) == 1:
-                author_display_color(prim, colours, UsdGeom.Tokens.constant, space)
-                per_point = np.repeat(colours, len(surface.points), axis=0)
-            else:
-                if len(colours) != len(surface.points):
-                    raise UnreadablePrimError(
-                        f"binding has {len(colours)} rows for {len(surface.points)} points")
-                author_display_color(prim, colours, UsdGeom.Tokens.vertex, space)
-                per_point = colours
-            if not picture:
-                return []
-            shown = convert_rgb(per_point, space, DEFAULT_RENDERING_SPACE)
-            return [PictureMesh(surface.points, triangles, shown)]
-        case ItemKind.INSTANCE:
-            surface = geometry.surfaces[0]
-            assert surface is not None
-            colour = _mean_colour(colourer, targets, weights, sky, surface, space, radiance)
-            author_display_color(prim, colour[None], UsdGeom.Tokens.constant, space)
-            if not picture:
-                return []
+    if item.kind.per_point:
+        surface = geometry.surfaces[0]
+        assert surface is not None
+        triangles = surface.triangles
+        if is_left_handed(prim):
+            triangles = triangles[:, [0, 2, 1]]
+        rows = max(len(sky), 0 if weights is None else len(weights))
+        normals = None
+        if radiance:  # a skinned mesh's authored normals are at rest: use the posed faces
+            normals = (_mesh_normals(prim, surface.points, triangles, frame.code, frame.xforms)
+                       if item.kind is ItemKind.MESH else vertex_normals(surface.points, triangles))
+        if radiance and rows == 1:  # constant binding: the colour still follows the normal
+            rows = len(surface.points)
+        if normals is not None and rows != len(surface.points):
+            raise UnreadablePrimError(f"binding has {rows} rows for {len(surface.points)} points")
+        colours = colourer.colours(targets, weights, sky, normals, space)
+        if len(colours) == 1:
+            author_display_color(prim, colours, UsdGeom.Tokens.constant, space)
+            per_point = np.repeat(colours, len(surface.points), axis=0)
+        else:
+            if len(colours) != len(surface.points):
+                raise UnreadablePrimError(
+                    f"binding has {len(colours)} rows for {len(surface.points)} points")
+            author_display_color(prim, colours, UsdGeom.Tokens.vertex, space)
+            per_point = colours
+        if not picture:
+            return []
+        shown = convert_rgb(per_point, space, DEFAULT_RENDERING_SPACE)
+        return [PictureMesh(surface.points, triangles, shown)]
+    n = len(geometry.surfaces)  # an instance root: 1 (constant); a PointInstancer: per instance
+    if weights is not None and len(weights) == 1:
+        weights = np.repeat(weights, n, axis=0)
+    sky = np.broadcast_to(sky, (n,)) if len(sky) == 1 else sky
+    if len(sky) != n or (weights is not None and len(weights) != n):
+        raise UnreadablePrimError(f"binding has {len(sky)} rows for {n} instances")
+    colours, pictures = [], []
+    for i, surface in enumerate(geometry.surfaces):
+        row_w = None if weights is None else weights[i:i + 1]
+        colour = _mean_colour(colourer, targets, row_w, sky[i:i + 1], surface, space, radiance)
+        colours.append(colour)
+        if picture and surface is not None and len(surface.triangles):
             shown = convert_rgb(colour, space, DEFAULT_RENDERING_SPACE)
-            return [PictureMesh(surface.points, surface.triangles,
-                                np.broadcast_to(shown, (len(surface.points), 3)))]
-        case ItemKind.POINT_INSTANCER:
-            n = len(geometry.surfaces)
-            if weights is not None and len(weights) == 1:
-                weights = np.repeat(weights, n, axis=0)
-            sky = np.broadcast_to(sky, (n,)) if len(sky) == 1 else sky
-            if len(sky) != n or (weights is not None and len(weights) != n):
-                raise UnreadablePrimError(f"binding has {len(sky)} rows for {n} instances")
-            colours, pictures = [], []
-            for i, surface in enumerate(geometry.surfaces):
-                row_w = None if weights is None else weights[i:i + 1]
-                colour = _mean_colour(colourer, targets, row_w, sky[i:i + 1], surface, space, radiance)
-                colours.append(colour)
-                if picture and surface is not None and len(surface.triangles):
-                    shown = convert_rgb(colour, space, DEFAULT_RENDERING_SPACE)
-                    pictures.append(PictureMesh(surface.points, surface.triangles,
-                                                np.broadcast_to(shown, (len(surface.points), 3))))
-            author_display_color(prim, np.array(colours).reshape(-1, 3), UsdGeom.Tokens.vertex, space)
-            return pictures
-        case _:
-            assert_never(item.kind)
+            pictures.append(PictureMesh(surface.points, surface.triangles,
+                                        np.broadcast_to(shown, (len(surface.points), 3))))
+    # A PointInstancer's vertex primvar is per instance (UsdImaging); an instance root's
+    # constant one inherits into its prototype.
+    interpolation = UsdGeom.Tokens.vertex if item.kind.per_instance else UsdGeom.Tokens.constant
+    author_display_color(prim, np.array(colours).reshape(-1, 3), interpolation, space)
+    return pictures
 
 
 def _mean_colour(colourer, targets, weights, sky, surface, space, radiance) -> np.ndarray:

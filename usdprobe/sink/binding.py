@@ -183,14 +183,6 @@ def _stale_names(stack, prim_spec: Sdf.PrimSpec, fresh: bool) -> set[str]:
             if "reflectionProbe:" in name and is_binding_property(name)}
 
 
-def write_binding(stage: Usd.Stage, binding: BindingValues,
-                  writer: BindingWriter | None = None) -> str:
-    """Author ReflectionProbeBindingAPI on the prim at ``binding.path`` in the edit target
-    (`BindingWriter.write`; ``writer`` keeps its templates across calls). Returns the
-    interpolation written for the weights."""
-    return (writer or BindingWriter()).write(stage, binding)
-
-
 class BindingWriter:
     """Writes bindings into a stage's edit target: each from its `BindingPlan`, copying a
     template spec when the plan's shape has been written before.

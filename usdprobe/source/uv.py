@@ -8,7 +8,6 @@ from dataclasses import dataclass
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom
 
-from ..core.topology import fan_triangulate
 from ..errors import UnreadablePrimError, UsageError
 
 DEFAULT_UV = "st"
@@ -82,19 +81,3 @@ def read_uv_primvar(prim: Usd.Prim, time: Usd.TimeCode, name: str = DEFAULT_UV,
         face_vertices = UsdGeom.Mesh(prim).GetFaceVertexIndicesAttr().Get(time)
         corner_count = 0 if face_vertices is None else len(face_vertices)
     return UVPrimvar(name, values, str(interpolation), corner_count)
-
-
-def read_corners(prim: Usd.Prim, time: Usd.TimeCode, point_count: int) -> np.ndarray:
-    """Fan-triangle corners (m, 3) of a mesh as indices into faceVertexIndices.
-
-    The same triangulation as :func:`usdprobe.source.meshes.read_local_mesh` (both call
-    :func:`usdprobe.core.topology.fan_triangulate` on the same arrays), for callers that have
-    only the point triangles.
-    """
-    mesh = UsdGeom.Mesh(prim)
-    counts = mesh.GetFaceVertexCountsAttr().Get(time)
-    indices = mesh.GetFaceVertexIndicesAttr().Get(time)
-    holes = mesh.GetHoleIndicesAttr().Get(time)
-    return fan_triangulate(counts if counts is not None else [],  # TopologyError: unreadable
-                           indices if indices is not None else [], point_count,
-                           holes if holes is not None else [])

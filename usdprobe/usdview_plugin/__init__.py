@@ -41,7 +41,7 @@ COMMANDS = (
     None,
     ("usdprobe.explain", "Explain Selection", "explain_selection",
      "Print why the selected prims bind the probes they bind (usdprobe inspect)"),
-    ("usdprobe.validation.files", "Validate Stage", "validate_stage",
+    ("usdprobe.validate", "Validate Stage", "validate_stage",
      "Run the usdprobe checks (RP001-RP019) and select the prims with findings"),
 )
 
@@ -57,7 +57,8 @@ class ReflectionProbesPluginContainer(PluginContainer):
                 self._commands.append(None)
                 continue
             name, label, function, description = entry
-            callback = _deferred(commands, function)
+            # usdview's DeferredImport hands out attributes that import on first call.
+            callback = getattr(commands, function)
             self._commands.append(plugRegistry.registerCommandPlugin(name, label, callback, description))
 
     def configureView(self, plugRegistry, plugUIBuilder):
@@ -67,13 +68,6 @@ class ReflectionProbesPluginContainer(PluginContainer):
                 menu.addSeparator()
             else:
                 menu.addItem(command)
-
-
-def _deferred(module, function: str):
-    def run(usdviewApi):
-        return getattr(module, function)(usdviewApi)
-    run.__name__ = function
-    return run
 
 
 Tf.Type.Define(ReflectionProbesPluginContainer)
