@@ -186,3 +186,21 @@ def test_the_package_docstring_names_modules_that_exist():
         for name in re.findall(r"``(\w+)``", names):
             if f"{folder}.{name}" not in modules and f"{folder}.engines.{name}" not in modules:
                 raise AssertionError(f"the package docstring names {folder}/{name}, which does not exist")
+
+
+def test_no_module_tests_a_rule_by_name():
+    """A rule's traits are fields of its `Rule` (STYLE habit 11): outside the rule registry
+    and the rules' own modules no code spells a rule's name."""
+    import re
+
+    from usdprobe.core.rules import RULES
+
+    names = "|".join(re.escape(name) for name in RULES)
+    literal = re.compile(rf"""["']({names})["']""")
+    own = {"core/rules.py", "core/urp.py"}
+    for path in PACKAGE.rglob("*.py"):
+        rel = path.relative_to(PACKAGE).as_posix()
+        if rel in own or rel.startswith("core/engines/"):
+            continue
+        found = literal.search(path.read_text())
+        assert found is None, f"usdprobe/{rel} spells the rule name {found.group(0)}"

@@ -132,12 +132,12 @@ register(Rule(
     "urp",
     "Unity URP Forward/Deferred: the two best probes per prim (importance, volume, "
     "area inside), blended by the shader's dominance rule.",
-    urp_select, urp_weights, URP.stage, URP.order, urp_explain, stage_order=False))
+    urp_select, urp_weights, URP.probes, URP.order, urp_explain, stage_order=False))
 register(Rule(
     "urp-forward-plus",
     "Unity URP Forward+: every overlapping probe, front to back in the stage's "
     "importance/size order, until the weights reach 0.99.",
-    forward_plus_select, forward_plus_weights, FORWARD_PLUS.stage, FORWARD_PLUS.order,
+    forward_plus_select, forward_plus_weights, FORWARD_PLUS.probes, FORWARD_PLUS.order,
     forward_plus_explain))
 
 # SPEC §9: the engine rules fix the probe's frame themselves and read their own properties.

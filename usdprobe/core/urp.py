@@ -5,15 +5,15 @@ per-point weights with the shader's thresholds, and why each candidate got its p
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
+from .box_rules import BoxOrder
 from .choice import Choice, Placement, Selection
-from .order import KeyOrder, Keys, same_size
+from .order import KeyOrder, same_size
 from .selection import ProbeSet, rank_probes
 from .surface import Surface, weigh_by_blocks
-from .volumes import ProbeVolume, VolumeIssue, overlaps_aabb
+from .volumes import ProbeVolume
 from .weights import probe_weight
 
 # URP GlobalIllumination.hlsl: a probe is sampled only above 0.01, the sky only below 0.99.
@@ -110,7 +110,7 @@ def forward_plus_select(surface: Surface, probes: ProbeSet, max_probes: int | No
 
     ``max_probes`` keeps only the first N candidates (SPEC §4) before the walk.
     """
-    rank = FORWARD_PLUS.stage(probes).rank
+    rank = FORWARD_PLUS.probes(probes).rank
     candidates = sorted(probes.overlapping(surface.lo, surface.hi), key=rank.__getitem__)
     candidates = candidates[:max_probes]
     w, sky = forward_plus_weights(surface.points, [probes.volumes[i] for i in candidates])
@@ -171,7 +171,7 @@ def forward_plus_explain(surface: Surface, probes: ProbeSet, max_probes: int | N
                          areas: dict[int, float]) -> Choice:
     """Every candidate in the stage's Forward+ order, and why one gets no weight."""
     overlapping = set(probes.overlapping(surface.lo, surface.hi))
-    order = [i for i in FORWARD_PLUS.stage(probes).order if i in overlapping]
+    order = [i for i in FORWARD_PLUS.probes(probes).order if i in overlapping]
     walked = order[:max_probes]
     w, sky = forward_plus_weights(surface.points, [probes.volumes[i] for i in walked])
     max_w = {i: float(w[:, s].max(initial=0.0)) for s, i in enumerate(walked)}
@@ -203,67 +203,13 @@ def _fields(selection: Selection) -> tuple[tuple[int, ...], np.ndarray, np.ndarr
     return selection.chosen, selection.weights, selection.sky
 
 
-def sphere_as_box_issues(probes: ProbeSet) -> tuple[VolumeIssue, ...]:
-    """SPEC §9 RP016 for the urp rules: a sphere probe bakes as its bounding box."""
-    return tuple(VolumeIssue(v.path, f"sphere probe under a urp rule (box only): baked as its "
-                                     f"bounding box ({2 * v.fields.radius:g} on each side)", False)
-                 for v in probes.volumes if v.fields is not None and v.fields.sphere)
-
-
-@dataclass(frozen=True, slots=True)
-class UrpProbes:
-    """What a urp rule derives from a stage's probes (`usdprobe.core.choice.RuleProbes`): the
-    boxes as they are, each probe's order keys and the stage order they give."""
-
-    keys: tuple[Keys | None, ...]
-    order: tuple[int, ...]
-    rank: np.ndarray  # probe → its place in ``order``
-    reach_lo: np.ndarray
-    reach_hi: np.ndarray
-    issues: tuple[VolumeIssue, ...]
-
-    volumes: tuple[ProbeVolume, ...]
-
-    def guide(self, index: int) -> np.ndarray | None:
-        return None  # the ProbeVolume's box is what a urp rule weighs
-
-    def meet(self, a: int, b: int) -> bool:
-        va, vb = self.volumes[a], self.volumes[b]
-        return overlaps_aabb(va, vb.world_lo, vb.world_hi) if vb.aligned else \
-            overlaps_aabb(vb, va.world_lo, va.world_hi)
-
-
-@dataclass(frozen=True, slots=True)
-class UrpOrder:
-    """One urp rule's order: which value of a volume each key reads, and how keys compare."""
-
-    order: KeyOrder
-    values: tuple[str, ...]  # ProbeVolume attributes, one per key
-
-    def keys(self, volume: ProbeVolume) -> Keys:
-        return tuple(float(getattr(volume, name)) for name in self.values)
-
-    def stage(self, probes: ProbeSet) -> UrpProbes:
-        """The rule's view of ``probes``, made once per ProbeSet."""
-        return probes.derived(self.order.text, self._derive)
-
-    def _derive(self, probes: ProbeSet) -> UrpProbes:
-        volumes = probes.volumes
-        keys = tuple(self.keys(v) for v in volumes)
-        order = tuple(self.order.sort(range(len(volumes)), keys.__getitem__,
-                                      lambda i: volumes[i].path))
-        rank = np.empty(len(order), dtype=np.int64)
-        rank[list(order)] = np.arange(len(order))
-        lo = np.array([v.world_lo for v in volumes]).reshape(-1, 3)
-        hi = np.array([v.world_hi for v in volumes]).reshape(-1, 3)
-        return UrpProbes(keys, order, rank, lo, hi, sphere_as_box_issues(probes), volumes)
-
-
 # URP's CPU ranking (SPEC §4) orders a prim's candidates by importance, then volume (relative
 # tie), then the area inside, which is the prim's own; RP010 compares the first two.
-URP = UrpOrder(KeyOrder(("importance", "volume"), (True, False), (False, True),
-                        "importance and volume"), ("importance", "volume"))
+URP = BoxOrder("urp", KeyOrder(("importance", "volume"), (True, False), (False, True),
+                               "importance and volume"), ("importance", "volume"), "a urp rule")
 # URP ForwardLights.cs sorts visible probes by importance, then bounds extents sqrMagnitude;
 # the path is the SPEC's deterministic stand-in for engine order.
-FORWARD_PLUS = UrpOrder(KeyOrder(("importance", "|diag|²"), (True, False), (False, True),
-                                 "importance and |diag|²"), ("importance", "diagonal_squared"))
+FORWARD_PLUS = BoxOrder("urp-forward-plus",
+                        KeyOrder(("importance", "|diag|²"), (True, False), (False, True),
+                                 "importance and |diag|²"), ("importance", "diagonal_squared"),
+                        "a urp rule")
