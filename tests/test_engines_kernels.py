@@ -266,10 +266,15 @@ def test_eevee_breaks_volume_ties_by_centre_before_path():
     assert paths == ["/Z", "/A"]  # x = 0 before x = 1, though "/A" < "/Z"
 
 
-def test_volumes_within_relative_1e_6_tie():
+def test_volumes_compare_exactly_in_float32():
+    """SPEC §9 v3: HDRP sorts the bits of float32 8·e₀e₁e₂. A z size larger by 1e-7 relative
+    is another float32 (10.000001): the smaller box comes first whatever the paths; larger by
+    1e-8 it rounds to the same float32 10: a tie, and the path decides."""
     a = probe("/B", size=(10, 10, 10))
-    b = probe("/A", size=(10, 10, 10 * (1 + 1e-7)))  # larger by 1e-7: counts as equal
-    assert bake_points("hdrp", [(0, 0, 0)], [a, b])[0] == ["/A"]
+    b = probe("/A", size=(10, 10, 10 * (1 + 1e-7)))
+    assert bake_points("hdrp", [(0, 0, 0)], [a, b])[0] == ["/B"]
+    same = probe("/A", size=(10, 10, 10 * (1 + 1e-8)))
+    assert bake_points("hdrp", [(0, 0, 0)], [a, same])[0] == ["/A"]
 
 
 def test_max_probes_keeps_the_first_and_weighs_again():
@@ -319,10 +324,10 @@ def test_tolerant_order_is_transitive_and_ignores_input_order():
     assert [names2[i] for i in order] == ["/r", "/q", "/p"]
 
 
-def test_engine_order_near_ties_do_not_depend_on_stage_order():
-    # Godot orders by |size/2| (SPEC §9): x sizes 10(1 + ε), ε = 0, 1.8e-6, 3.6e-6, give
-    # relative steps of 0.6e-6 on the key: /c ~ /b, /b ~ /a, not /c ~ /a. Groups {/c, /b}
-    # by path, then {/a} — in whatever order the stage lists the probes.
+def test_engine_order_near_ties_are_exact_whatever_the_stage_order():
+    # Godot orders by float32 |size/2| compared exactly (SPEC §9 v3): x sizes 10(1 + ε),
+    # ε = 0, 1.8e-6, 3.6e-6, are three float32 keys, smallest first, in whatever order the
+    # stage lists the probes (v2's relative 1e-6 grouped /c with /b).
     from usdprobe.core.selection import ProbeSet
 
     vols = (probe("/a", size=(10 * (1 + 3.6e-6), 10, 10)),
@@ -331,4 +336,4 @@ def test_engine_order_near_ties_do_not_depend_on_stage_order():
     for given in itertools.permutations(range(3)):
         shuffled = ProbeSet(tuple(vols[i] for i in given))
         ordered = get_rule("godot").probes(shuffled).order
-        assert [shuffled.volumes[i].path for i in ordered] == ["/b", "/c", "/a"]
+        assert [shuffled.volumes[i].path for i in ordered] == ["/c", "/b", "/a"]

@@ -235,15 +235,19 @@ def test_forward_plus_reorder_of_unchanged_probes_is_dirtied():
     _assert_removing_b_reorders_a_and_c(stage, BakeOptions(rule="urp-forward-plus"))
 
 
-def test_engine_rule_reorder_of_unchanged_probes_is_dirtied():
-    """Godot orders the stage's probes by |size/2| with relative-1e-6 ties (SPEC §9), groups
-    anchored on their smallest member: the Forward+ case above under an engine rule."""
+def test_an_engine_rules_exact_order_does_not_depend_on_other_probes():
+    """Godot compares its float32 |size/2| exactly (SPEC §9 v3): the Forward+ scene above,
+    under godot, orders A before C with or without B, so removing B (which reaches nothing)
+    re-bakes nothing — and still equals a full bake."""
     # z sizes 10 + g so that |size/2| of B, A, C is √75 · (1, 1 + 0.75e-6, 1 + 1.5e-6).
     stage = _near_tie_scene([2 * (np.sqrt(75 * (1 + f) ** 2 - 50) - 5) for f in (0.0, 0.75e-6, 1.5e-6)])
-    probes, _ = read_probes(stage, bake_time(None), "honor")
-    names = [probes.volumes[i].path for i in get_rule("godot").probes(probes).order]
-    assert names.index("/World/Pc") < names.index("/World/Pa")  # A before C with B present
-    _assert_removing_b_reorders_a_and_c(stage, BakeOptions(rule="godot"))
+    options = BakeOptions(rule="godot")
+    with LiveBake(stage, options) as engine:
+        before = bindings(stage)["/World/M"][0]
+        stage.RemovePrim("/World/Pb")
+        assert engine.refresh().paths == set()
+        assert bindings(stage)["/World/M"][0] == before == ["/World/Pc", "/World/Pa"]
+        assert_equal_bindings(bindings(stage), full_bake_bindings(stage, options))
 
 
 def test_compute_dirty_without_previous_or_with_new_options_is_everything():

@@ -33,8 +33,9 @@ from ..source.walk import renderable_prims
 from .options import BakeOptions, recorded_fields
 
 CUSTOM_DATA_KEY = "usdprobe:fingerprints"
-# 2: digests of the item reader's inputs (source.items); 3: items as arrays; 4: packed headers
-FORMAT_VERSION = 4
+# 2: digests of the item reader's inputs (source.items); 3: items as arrays; 4: packed headers;
+# 5: each rule's own order keys (urp's, the engines' float32 ones, SPEC §9 v3)
+FORMAT_VERSION = 5
 _EMPTY_LO, _EMPTY_HI = np.full(3, np.inf), np.full(3, -np.inf)
 
 

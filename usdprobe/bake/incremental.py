@@ -14,10 +14,11 @@ Which items a change dirties (`compute_dirty`), given fingerprints before and af
 3. a probe that was added, removed or changed (box, transform, importance, blend distance,
    visibility): every item whose world bounds meet its old or its new world box — a probe
    that reaches neither cannot be a candidate of the item, before or after;
-4. a rule with a stage-wide order (``Rule.stage_order``: Forward+ and the SPEC §9 engine
-   rules): its sort has ties (URP's relative 1e-6 on |diagonal|², SPEC §4), so a changed
-   probe can swap two unchanged ones; for every such pair, the items whose bounds meet both.
-   (``urp`` ranks each item's own candidates only, so rule 3 covers it.)
+4. a rule with a stage-wide order whose keys tie within a tolerance (Forward+: URP's relative
+   1e-6 on |diagonal|², SPEC §4): a changed probe can swap two unchanged ones; for every such
+   pair, the items whose bounds meet both. (``urp`` ranks each item's own candidates only, and
+   the SPEC §9 engines compare their keys exactly, so an order between two probes never
+   depends on a third: rule 3 covers them.)
 
 Policies: a bake item the stage no longer has loses its binding; an item that becomes
 unreadable is skipped and its binding removed, as a full bake would not write one.
@@ -107,7 +108,7 @@ def compute_dirty(old: Fingerprints | None, new: Fingerprints, rule: Rule) -> Di
                     hit |= meets(prints[probe])
             for i in np.flatnonzero(hit):
                 reasons.setdefault(paths[i], f"probe {probe}")
-        if rule.stage_order:
+        if rule.stage_order and any(rule.order.tolerant):  # exact orders never swap others
             for a, b in _reordered_pairs(old, new, set(changed), rule):
                 for i in np.flatnonzero(meets(new.probes[a]) & meets(new.probes[b])):
                     reasons.setdefault(paths[i], f"order {a} {b}")

@@ -11,9 +11,9 @@ from .parsing import SCALE_HELP
 
 def add_parser(commands, selection) -> None:
     validate = commands.add_parser(
-        "validate", help="check probes, cubemaps and baked bindings (codes RP001–RP019, see the README)",
+        "validate", help="check probes, cubemaps and baked bindings (codes RP001–RP021, see the README)",
         description="Report every problem of the probe setup and baked bindings of each INPUT "
-                    "(codes RP001–RP019), plus the stock USD validators that apply. Exit 0: no "
+                    "(codes RP001–RP021), plus the stock USD validators that apply. Exit 0: no "
                     "errors; 1: errors (or warnings with --strict); 2: a usage error or a file "
                     "that cannot be opened.",
         epilog="example: usdprobe validate samples/room.usda --json")
@@ -26,7 +26,7 @@ def add_parser(commands, selection) -> None:
                                "stale weights (RP013)")
     validate.add_argument("--rule", default=None, metavar="RULE",
                           help="the rule the bake uses (default: the rule a bake recorded on the "
-                               "stage, else urp): RP010's order key, RP016–RP019")
+                               "stage, else urp): RP010's order key, RP016–RP021")
     validate.add_argument("--rotation", default=None, metavar="MODE",
                           help="the rotation mode the bake uses: ignore (default) or honor (RP011, "
                                "RP010, RP013)")

@@ -62,6 +62,8 @@ class Rule:
       and radius, which every rule reads) that the rule reads: an edit to any other one
       (intensity or cubemap under ``urp``) re-bakes nothing, and RP018 names the SPEC §9
       properties authored that it does not read.
+    * ``probe_limit``: how many probes the engine holds at most (EEVEE: 127 local probes);
+      more are reported (RP021), not emulated.
     """
 
     name: str
@@ -77,6 +79,7 @@ class Rule:
     box_only: bool = True
     centred_on_origin: bool = False
     reads: frozenset[str] = frozenset()
+    probe_limit: int | None = None
 
     def explain_choice(self, surface: Surface, probes: ProbeSet, max_probes: int | None,
                        areas: dict[int, float]) -> Choice:
@@ -151,7 +154,8 @@ _ENGINES = (
      dict(reads=frozenset({INTENSITY}))),
     (eevee, "Blender EEVEE Next 4.2+: cuboid or ellipsoid on the object matrix, linear "
             "falloff, smallest first, the expectation of EEVEE's stochastic single pick.",
-     dict(box_only=False, centred_on_origin=True, reads=frozenset({FALLOFF}))),
+     dict(box_only=False, centred_on_origin=True, reads=frozenset({FALLOFF}),
+          probe_limit=eevee.MAX_LOCAL_PROBES)),
     (bevy, "Bevy 0.19+: oriented scaled boxes with per-axis falloff, summed; the "
            "environment takes the rest, or the sum is normalised once it reaches 1.",
      dict(centred_on_origin=True, reads=frozenset({FALLOFF}))),

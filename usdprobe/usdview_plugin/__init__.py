@@ -42,7 +42,7 @@ COMMANDS = (
     ("usdprobe.explain", "Explain Selection", "explain_selection",
      "Print why the selected prims bind the probes they bind (usdprobe inspect)"),
     ("usdprobe.validate", "Validate Stage", "validate_stage",
-     "Run the usdprobe checks (RP001-RP019) and select the prims with findings"),
+     "Run the usdprobe checks (RP001-RP021) and select the prims with findings"),
 )
 
 

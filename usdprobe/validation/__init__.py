@@ -1,4 +1,4 @@
-"""The checks RP001–RP019 as small registered functions, run on files, on stages and
+"""The checks RP001–RP021 as small registered functions, run on files, on stages and
 as UsdValidation validators; findings are frozen records."""
 
 from .._exports import lazy

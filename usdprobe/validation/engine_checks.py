@@ -149,3 +149,25 @@ def engine_property_values(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]
     falloff = _authored(prim, FALLOFF, t)
     if falloff is not None and _bad_number(falloff, 0.0, 1.0, True):
         yield f"{path}.{FALLOFF}", f"falloff {float(falloff):g} must be in (0, 1] (baked clamped)"
+
+
+@check("RP021", "TooManyProbes", WARNING, "probe", stage_wide=True)
+def probe_within_engine_limit(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
+    """More probes than the engine holds: EEVEE keeps at most 127 local probes (128 slots, the
+    world probe among them); those past the 127th in its order are dropped by the engine.
+
+    The bake does not emulate the limit (every probe is weighed), so where a dropped probe
+    reaches, EEVEE shows something else than the bake.
+    Fix: merge or remove probes until the stage has at most as many as the engine holds.
+    """
+    limit = facts.rule.probe_limit
+    if limit is None or len(facts.probes.volumes) <= limit:
+        return
+    view = facts.rule.probes(facts.probes)
+    path = str(prim.GetPath())
+    place = next((rank for rank, i in enumerate(view.order) if facts.probes.volumes[i].path == path), None)
+    if place is not None and place >= limit:
+        yield path, (f"rule {facts.rule.name} holds at most {limit} local probes and this one is "
+                     f"number {place + 1} of {len(view.order)} in its order "
+                     f"({facts.rule.order.text}): the engine drops it, the bake weighs it; "
+                     f"keep at most {limit} probes")

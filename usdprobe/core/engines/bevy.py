@@ -1,9 +1,10 @@
 """Bevy 0.19+ (SPEC §9 ``bevy``): a unit cube scaled by the transform, per-axis linear
 falloff, order-free sum; the view environment map takes 1 − T, or everything is ÷ T.
 
-Sources (research/engines.md §4): `light_probe.wesl` light_probe_iterator_next
-(saturate((1 − 2|p|)/(2·falloff)), min over axes, falloff clamped to 1e-4),
-`environment_map.wesl` compute_radiances (the env map only while T < 0.9999, then ÷ T).
+Sources (research/engines.md §4): Bevy 0.19.x `crates/bevy_pbr/src/light_probe/light_probe.wgsl`
+light_probe_iterator_next (saturate((1 − 2|p|)/(2·falloff)), min over axes, falloff clamped
+to 1e-4) and `environment_map.wgsl` compute_radiances (the env map only while T < 0.9999,
+then ÷ T); later main moved them to `light_probe.wesl`.
 Neutral: no 8-nearest or frustum cull. Bevy's capture point is the box centre: boxOffset is
 ignored. The ramp is falloff·size wide, as the code (not the docs) gives.
 """
@@ -30,8 +31,8 @@ from .mapping import (
 )
 
 NAME = "bevy"
-MIN_FALLOFF = 1e-4  # light_probe.wesl: max(falloff, 1e-4)
-FULL = 0.9999  # environment_map.wesl: the view env map joins only while T < 0.9999
+MIN_FALLOFF = 1e-4  # light_probe.wgsl: max(falloff, 1e-4)
+FULL = 0.9999  # environment_map.wgsl: the view env map joins only while T < 0.9999
 
 
 def map_probe(volume: ProbeVolume, f: ProbeFields) -> tuple[EngineProbe | None, list[VolumeIssue]]:

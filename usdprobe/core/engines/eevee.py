@@ -18,10 +18,12 @@ from ..order import KeyOrder
 from ..probe_fields import ProbeFields
 from ..volumes import ProbeVolume, VolumeIssue
 from .mapping import (
+    F32,
     EngineProbe,
     EngineRule,
     box_reach,
     ellipsoid_reach,
+    f32_product,
     local_coordinates,
     max3,
     norm3,
@@ -34,6 +36,8 @@ from .mapping import (
 
 NAME = "eevee"
 MIN_FALLOFF = 1e-8  # sync_sphere: 1 / max(1e-8, falloff)
+# SPHERE_PROBE_MAX = 128 slots, the world probe among them (eevee_defines.hh)
+MAX_LOCAL_PROBES = 127
 
 
 def offset_ignored(volume: ProbeVolume, f: ProbeFields, name: str) -> list[VolumeIssue]:
@@ -57,7 +61,9 @@ def map_probe(volume: ProbeVolume, f: ProbeFields) -> tuple[EngineProbe | None, 
     params = {"inv_half": 1.0 / half, "k": 1.0 / max(MIN_FALLOFF, falloff),
               "sphere": float(f.sphere)}
     reach = ellipsoid_reach(frame.axes, half) if f.sphere else box_reach(frame.axes, half)
-    keys = (float(np.prod(half)), *map(float, centre))
+    # eevee_lightprobe_sphere.cc set_view: volume then location x, y, z, as float compares
+    # (`a->volume != b->volume`); the volume is |det| of the scaled object matrix, h₀h₁h₂.
+    keys = (f32_product(*half), *(float(F32(c)) for c in centre))
     return EngineProbe(volume.path, centre, frame.axes, reach, keys, params, half, f.sphere), \
         offset_ignored(volume, f, NAME)
 
@@ -87,7 +93,7 @@ def weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> tuple[np.ndarr
 
 
 # The engine's order keys (EngineProbe.keys), each ascending, then the path.
-ORDER = KeyOrder(("volume", "centre x", "centre y", "centre z"), (False,) * 4, (True,) * 4,
+ORDER = KeyOrder(("volume", "centre x", "centre y", "centre z"), (False,) * 4, (False,) * 4,
                  "volume and centre")
 FILL = ("eevee picks one probe per sample; the bake writes the expectation, "
         "max(0, s − the best earlier score), and the world probe (sky) takes 1 − max s")

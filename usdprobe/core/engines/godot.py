@@ -18,9 +18,11 @@ from ..order import KeyOrder
 from ..probe_fields import ProbeFields
 from ..volumes import ProbeVolume, VolumeIssue
 from .mapping import (
+    F32,
     EngineProbe,
     EngineRule,
     box_reach,
+    f32_length,
     local_coordinates,
     per_axis,
     probe_frame,
@@ -47,7 +49,8 @@ def map_probe(volume: ProbeVolume, f: ProbeFields) -> tuple[EngineProbe | None, 
     extents = f.urp_box_size() / 2
     centre = f.box_offset @ frame.rows + frame.translation
     params = {"inv_scale": 1.0 / frame.scale, "extents": extents, "blend": f.blend_distance}
-    keys = (float(np.linalg.norm(extents)),)  # |size/2| in node-local units, smaller first
+    # light_storage.cpp: probe_size = extents.length() in float (real_t), sorted exactly.
+    keys = (f32_length(*(F32(v) / F32(2) for v in f.urp_box_size())),)
     reach = box_reach(frame.axes, frame.scale * extents)
     return EngineProbe(volume.path, centre, frame.axes, reach, keys, params,
                        frame.scale * extents), issues
@@ -83,6 +86,6 @@ def weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> tuple[np.ndarr
 
 
 # The engine's order keys (EngineProbe.keys), each ascending, then the path.
-ORDER = KeyOrder(("half-diagonal",), (False,), (True,), "half-diagonal |boxSize/2|")
+ORDER = KeyOrder(("half-diagonal",), (False,), (False,), "half-diagonal |boxSize/2|")
 FILL = "godot adds what exceeds the running maximum: w = max(0, b − A); the sky takes 1 − A"
 RULE = EngineRule(NAME, map_probe, weights, ORDER, FILL)

@@ -18,9 +18,11 @@ from ..order import KeyOrder
 from ..probe_fields import ProbeFields
 from ..volumes import ProbeVolume, VolumeIssue
 from .mapping import (
+    F32,
     EngineProbe,
     EngineRule,
     box_reach,
+    f32_product,
     local_coordinates,
     min3,
     norm3,
@@ -47,12 +49,17 @@ def map_probe(volume: ProbeVolume, f: ProbeFields) -> tuple[EngineProbe | None, 
     if f.sphere:
         radius = max(MIN_EXTENT, f.radius)
         reach = np.full(3, radius) * (1 + 1e-9) + 1e-9
-        size = (2.0 * f.radius) ** 3
+        extents = (radius,) * 3
     else:
         half = np.maximum(MIN_EXTENT, f.box_size / 2)
         reach = box_reach(frame.axes, half)
-        size = float(np.prod(f.box_size))
         radius = 0.0
+        extents = tuple(np.maximum(F32(MIN_EXTENT), f.box_size.astype(F32) / F32(2)))
+    # LightLoop.cs CalculateProbePriority: floatBits(8·ex·ey·ez) in float32, compared as
+    # bits (positive floats order as their bits). The extents are the legacy probe's bounds
+    # (boxSize, or 2r for a sphere, in PrepareCulling): an assumption about Unity's native
+    # bounds, which are C++ and were not read (SPEC §9).
+    size = f32_product(8.0, *extents)
     assert f.blend_positive is not None and f.blend_negative is not None  # set by __post_init__
     params = {
         "sphere": float(f.sphere),
@@ -97,7 +104,7 @@ def weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> tuple[np.ndarr
 
 
 # The engine's order keys (EngineProbe.keys), each ascending, then the path.
-ORDER = KeyOrder(("importance", "volume", "shape"), (False, False, False), (True, True, True),
+ORDER = KeyOrder(("importance", "volume", "shape"), (False, False, False), (False, False, False),
                  "importance, volume and shape")
 FILL = ("hdrp fills front to back: each probe takes min(w, 1 − H) of what is left "
         "(w = smoothstep(α)·weight); the sky takes 1 − H")

@@ -63,7 +63,7 @@ class EngineProbe:
     centre: np.ndarray  # (3,) world
     axes: np.ndarray  # (3, 3) unit rows
     reach: np.ndarray  # (3,) world half-size of its axis-aligned bounds (broadphase)
-    keys: Keys  # order keys, each compared as the engine's `KeyOrder` says; path last
+    keys: Keys  # float32 order keys, compared exactly (SPEC §9 v3); path last
     params: dict = field(default_factory=dict)
     half: np.ndarray | None = None  # (3,) world half-extents (box) or semi-axes, for guides
     round: bool = False  # a sphere or ellipsoid (``half`` its semi-axes)
@@ -75,6 +75,24 @@ class EngineProbe:
     @property
     def world_hi(self) -> np.ndarray:
         return self.centre + self.reach
+
+
+F32 = np.float32
+
+
+def f32_product(*factors: float) -> float:
+    """``f₀·f₁·…`` in float32, left to right, as the engines' C++ or shader code multiplies
+    its float keys (the value, exactly, as a Python float)."""
+    product = float(F32(factors[0]))
+    for factor in factors[1:]:
+        product = float(F32(F32(product) * F32(factor)))
+    return product
+
+
+def f32_length(x: float | np.floating, y: float | np.floating, z: float | np.floating) -> float:
+    """``sqrt(x² + y² + z²)`` in float32, summed left to right (Godot's ``Vector3::length``)."""
+    x, y, z = F32(x), F32(y), F32(z)
+    return float(np.sqrt(F32(F32(x * x + y * y) + z * z)))
 
 
 def box_reach(axes: np.ndarray, half: np.ndarray) -> np.ndarray:
@@ -290,8 +308,11 @@ def order_reason(order: KeyOrder, a: Keys, b: Keys) -> tuple[str, str]:
         words = f"importance {-x:g} > {-y:g}"
     elif name == "shape":
         words = "sphere before box"
-    else:
+    elif f"{x:.4g}" != f"{y:.4g}":
         words = f"{name} {x:.4g} < {y:.4g}"
+    else:  # keys apart in their last float32 bits: show them as float32 shows them
+        words = (f"{name} {np.format_float_positional(F32(x))} < "
+                 f"{np.format_float_positional(F32(y))} (float32)")
     return name, ("tie on " + ", ".join(names[:i]) + "; " if i else "") + words
 
 
