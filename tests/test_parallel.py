@@ -73,10 +73,14 @@ def test_stage_source_round_trips_an_anonymous_root(tmp_path):
 
 
 def test_shards_are_contiguous_and_cover_everything():
-    paths = [f"/p{i}" for i in range(10)]
+    """About eight shards per process (they balance however the items' sizes vary), each at
+    most 512 items, neighbours together."""
+    paths = [f"/p{i}" for i in range(100)]
     parts = shards(paths, 2)
-    assert [p for part in parts for p in part] == paths and len(parts) == 4
+    assert [p for part in parts for p in part] == paths and len(parts) == 16
     assert shards(paths[:3], 4) == [["/p0"], ["/p1"], ["/p2"]]
+    many = shards(list(range(10_000)), 2)
+    assert len(many) == 20 and max(map(len, many)) == 500
 
 
 def test_dask_executor_on_a_local_cluster(tmp_path, local_cluster):

@@ -34,3 +34,9 @@ class UnreadablePrimError(UsdProbeError):
     Only this exception means "skip the prim"; anything else raised while baking a prim is a
     bug and ends the bake (exit 1, ``internal error``, with the prim's path).
     """
+
+
+class WorkerError(UsdProbeError):
+    """A worker process (a ``--jobs`` helper, a dask worker or scheduler) failed for a reason
+    of its own, not of a prim: it died, could not open the input, or did not answer in time.
+    The bake fails as a whole (the CLI exits 1 with this one line; the old output stays)."""

@@ -1,28 +1,39 @@
-"""Who weighs a plan's items: this process (`in_process`), or `Workers` — local worker
-processes or a dask.distributed scheduler (`executor_for`). An executor is called with the
-stage before the bake plans (and edits) it, and returns what weighs the plan: a callable
-that yields `Batch`es of outcomes in the plan's item order; `bake_stage` writes each as it
-comes, so the output is identical whoever weighed.
+"""Who weighs a plan's items: this process (`in_process`), or `Workers` — this process with
+local helper processes, or the workers of a dask.distributed scheduler (`executor_for`).
 
-In other processes: the parent has planned (read the stage, listed the items); it splits the
-items into shards of neighbours (traversal order keeps subtrees together) and hands each
-shard, with a `StageSource` that lets a worker open the same composed stage, to a worker. The
-worker plans the same bake on its stage with the items it was given (no walk, no edits),
-weighs them and returns them packed (`PackedResults`: two float32 arrays and plain tuples).
-Workers must see the same files at the same paths, and have usdprobe installed.
+An executor is called with the stage before the bake plans (and edits) it and returns a
+`Weighing`: called with the plan, it yields `Batch`es of outcomes in the plan's item order
+(`bake_stage` writes each as it comes, so the output is identical whoever weighed), and
+``close`` ends its helpers.
+
+With helpers, the items are cut into shards of neighbours (traversal order keeps subtrees
+together). A helper opens the same composed stage (`StageSource`) — it starts doing so while
+the parent plans — plans the same bake with the items it is given (no walk, no edits),
+weighs them and returns them packed (`PackedResults`). Local helpers take shards from the end
+of the list while this process weighs from the front (it writes too, so the two balance:
+nobody idles); dask workers take every shard. Workers must see the same files at the same
+paths, and have usdprobe installed. A helper that fails for a reason of its own (it dies,
+cannot open the input, does not answer within ``RunOptions.timeout``) fails the bake with a
+`WorkerError` (a dead local helper's shards are retried once on a fresh pool first).
 """
 
 from __future__ import annotations
 
+import logging
 import os
+import time
 import uuid
 from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import Future
+from concurrent.futures import TimeoutError as FutureTimeout
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
+from typing import Any, Protocol
 
 import numpy as np
 from pxr import Sdf, Usd
 
-from ..errors import UnreadablePrimError, UsageError
+from ..errors import UnreadablePrimError, UsageError, WorkerError
 from ..runtime import allocator, pools
 from ..sink.binding import BindingValues
 from ..source.instances import prototype_problems
@@ -43,35 +54,53 @@ BATCH_POINTS = 1 << 20
 @dataclass(frozen=True, slots=True)
 class Batch:
     """Outcomes of consecutive items of a plan, and the prototype problems the weigher met
-    (a worker's own: the parent's are in its plan)."""
+    (a helper's own: the parent's are in its plan)."""
 
     results: Sequence[Outcome]
     problems: Sequence[tuple[str, str]] = ()
 
 
-PlanWeigher = Callable[[BakePlan], Iterator[Batch]]
+class Weighing(Protocol):
+    """What an executor returns: the batches of a plan, then ``close``."""
+
+    def __call__(self, plan: BakePlan) -> Iterator[Batch]: ...
+
+    def close(self) -> None: ...
+
+
 # The stage before the bake's own edits -> what weighs the plan.
-Executor = Callable[[Usd.Stage], PlanWeigher]
+Executor = Callable[[Usd.Stage], Weighing]
 
 
-def in_process(stage: Usd.Stage) -> PlanWeigher:
-    """The executor that weighs here (the default)."""
-    return weigh_here
-
-
-def weigh_here(plan: BakePlan) -> Iterator[Batch]:
-    """Weigh the plan's items here, a batch at a time (`BATCH` items or `BATCH_POINTS` weight
-    rows, whichever comes first)."""
+def weigh_here(plan: BakePlan, items: Sequence | None = None) -> Iterator[Batch]:
+    """Weigh ``items`` (default: the plan's) in this process, a batch at a time (`BATCH`
+    items or `BATCH_POINTS` weight rows, whichever comes first)."""
+    items = plan.items if items is None else items
     results: list[Outcome] = []
     held = 0  # weight rows the batch holds
-    for done, item in enumerate(plan.items, 1):
+    for done, item in enumerate(items, 1):
         result = weigh_item(plan, item)
         results.append(result)
         if isinstance(result, ItemResult):
             held += sum(len(w) for _, w, _ in result.binding.values)
-        if len(results) == BATCH or held >= BATCH_POINTS or done == len(plan.items):
+        if len(results) == BATCH or held >= BATCH_POINTS or done == len(items):
             yield Batch(results)
             results, held = [], 0
+
+
+class _Here:
+    """The default weighing: this process alone."""
+
+    def __call__(self, plan: BakePlan) -> Iterator[Batch]:
+        return weigh_here(plan)
+
+    def close(self) -> None:
+        pass
+
+
+def in_process(stage: Usd.Stage) -> Weighing:
+    """The executor that weighs in this process (the default)."""
+    return _Here()
 
 
 @dataclass(frozen=True, slots=True)
@@ -104,9 +133,16 @@ class StageSource:
 
         if self.root is not None:
             root = Sdf.Layer.FindOrOpen(self.root)
+            if root is None:
+                raise WorkerError(f"a worker (pid {os.getpid()}) cannot open {self.root}: "
+                                  "workers must see the input at the same path")
         else:
             root = Sdf.Layer.CreateAnonymous(".usda")
             root.ImportFromString(self.root_text)
+            for sublayer in root.subLayerPaths:  # the input, by its absolute path
+                if Sdf.Layer.FindOrOpen(sublayer) is None:
+                    raise WorkerError(f"a worker (pid {os.getpid()}) cannot open {sublayer}: "
+                                      "workers must see the input at the same path")
         session = Sdf.Layer.CreateAnonymous(".usda")
         session.ImportFromString(self.session_text)
         return Usd.Stage.Open(root, session, Usd.Stage.LoadAll)
@@ -114,7 +150,7 @@ class StageSource:
 
 @dataclass(frozen=True, slots=True)
 class Shard:
-    """What a worker weighs: the bake's source and options, where its textures go, whether
+    """What a helper weighs: the bake's source and options, where its textures go, whether
     it fingerprints, and the (path, kind) pairs of its items."""
 
     source: StageSource
@@ -124,28 +160,49 @@ class Shard:
     entries: tuple[tuple[str, str], ...]
 
 
-# Per worker process: the plan it made last. A worker weighs several shards of one bake;
-# opening the stage and reading every probe once per worker, not once per shard, is what
-# lets parallel bakes over thousands of probes pay.
-_worker_plan: dict[tuple, BakePlan] = {}
+# Per helper process, the stage it opened for a bake and the plan it made of it. A helper
+# weighs several shards of one bake; opening the stage and reading every probe once per
+# helper, not once per shard, is what lets parallel bakes over thousands of probes pay.
+_opened: dict[str, Any] = {}
+
+
+def _stage_of(source: StageSource) -> Usd.Stage:
+    if _opened.get("source") != source:
+        _opened.clear()
+        try:
+            stage = source.open()
+        except WorkerError:
+            raise
+        except Exception as exc:  # the input as this helper sees it: its reason, not a prim's
+            raise WorkerError(f"a worker (pid {os.getpid()}) cannot open the input: "
+                              f"{type(exc).__name__}: {' '.join(str(exc).split())[:300]}") from None
+        _opened.update(source=source, stage=stage)
+    opened: Usd.Stage = _opened["stage"]
+    return opened
+
+
+def warm(source: StageSource) -> int:
+    """Open the bake's stage in this helper ahead of its first shard; its pid."""
+    _stage_of(source)
+    return os.getpid()
 
 
 def weigh_shard(shard: Shard) -> tuple[PackedResults, list[tuple[str, str]]]:
-    """Weigh a shard's items (runs in a worker); returns them packed in the order of its
+    """Weigh a shard's items (runs in a helper); returns them packed in the order of its
     entries, and the prototype problems met. Items the parent de-instanced are read here
-    through instance proxies, which read alike."""
-    key = (shard.source, shard.options, shard.textures, shard.fingerprints)
+    through instance proxies, which read alike. A prim the parent listed that this helper
+    cannot find is the helper's problem (another version of the input): `WorkerError`."""
+    stage = _stage_of(shard.source)
+    key = (shard.options, shard.textures, shard.fingerprints)
+    if _opened.get("key") != key:
+        _opened.update(key=key, plan=plan_bake(stage, shard.options, known=[], textures=shard.textures,
+                                               fingerprints=shard.fingerprints))
+    plan: BakePlan = _opened["plan"]
     try:
-        plan = _worker_plan.get(key)
-        if plan is None:
-            _worker_plan.clear()
-            plan = _worker_plan[key] = plan_bake(shard.source.open(), shard.options, known=[],
-                                                 textures=shard.textures,
-                                                 fingerprints=shard.fingerprints)
         items = items_at(plan.stage, shard.entries)
     except UnreadablePrimError as exc:
-        return PackedResults.of([Note(path, f"the worker could not read it: {exc}")
-                                 for path, _ in shard.entries]), []
+        raise WorkerError(f"a worker (pid {os.getpid()}) sees another stage than the bake: "
+                          f"{exc}") from None
     results = PackedResults.of([weigh_item(plan, item) for item in items])
     return results, prototype_problems([f.prototypes for f in plan.frames])
 
@@ -209,99 +266,275 @@ class PackedResults:
         return out
 
 
-def shards(entries: Sequence, count: int, largest: int = 2048) -> list[list]:
-    """Contiguous runs of ``entries`` (neighbours in traversal share subtrees): at least two
-    per job, to balance the load, and at most ``largest`` items each, so that the parent
-    starts writing soon after the workers start weighing (a worker opens the stage and reads
-    the probes once per bake, not per shard, so small shards cost little)."""
-    runs = max(2 * max(1, count), -(-len(entries) // largest))
+def shards(entries: Sequence, count: int, largest: int = 512) -> list[list]:
+    """Contiguous runs of ``entries`` (neighbours in traversal share subtrees): about eight
+    per process, so that the processes balance however the items' sizes vary, and at most
+    ``largest`` items each, so that results flow back (and are written) as the bake goes."""
+    runs = max(8 * max(1, count), -(-len(entries) // largest))
     runs = max(1, min(runs, len(entries)))
     bounds = np.linspace(0, len(entries), runs + 1).astype(int)
     return [list(entries[a:b]) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
 
 
-# (function, argument tuples) -> the function's results in the order of the calls
-Calls = Callable[[Callable, Sequence[tuple]], Iterator]
+class Helpers(Protocol):
+    """Processes that run calls: ``submit`` returns a future; ``result`` waits for one
+    (a bounded wait, a `WorkerError` on failure); ``close`` ends them."""
+
+    def submit(self, function: Callable, *args: Any) -> Any: ...
+
+    def resolve(self, future: Any) -> Any: ...
+
+    def result(self, future: Any) -> Any: ...
+
+    def close(self) -> None: ...
 
 
-def process_calls(jobs: int) -> Calls:
-    """Calls run by ``jobs`` local worker processes (`usdprobe.runtime.pools`: they die with
-    the bake and are stopped on a signal)."""
-    def run(function: Callable, calls: Sequence[tuple]) -> Iterator:
-        with pools.process_pool(jobs, preload=["usdprobe.bake.executors"]) as pool:
-            futures = [pool.submit(function, *call) for call in calls]
-            for future in futures:  # in submission order: the output is written in stage order
-                yield future.result()
-    return run
+class LocalHelpers:
+    """``count`` local processes (`usdprobe.runtime.pools`: they die with the bake and are
+    stopped on a signal). A pool that breaks (a helper killed, as the OOM killer does) is made
+    anew once and the calls not yet collected are submitted again; a second break fails the
+    bake, saying which helper died of what."""
+
+    def __init__(self, count: int, timeout: float):
+        self.count, self.timeout = count, timeout
+        self._context: Any = None
+        self._pool: Any = None
+        self._calls: dict[Future, tuple[Callable, tuple]] = {}
+        self._renewed: dict[Future, Future] = {}
+        self._restarted = False
+        self._start()
+
+    def _start(self) -> None:
+        self._context = pools.process_pool(self.count, preload=["usdprobe.bake.executors"])
+        self._pool = self._context.__enter__()
+
+    def submit(self, function: Callable, *args: Any) -> Future:
+        future = self._pool.submit(function, *args)
+        self._calls[future] = (function, args)
+        return future
+
+    def result(self, future: Future) -> Any:
+        try:
+            value = future.result(timeout=self.timeout)
+        except FutureTimeout:
+            raise WorkerError(f"no --jobs helper answered within {self.timeout:g} s (raise it with "
+                              "--timeout)") from None
+        except BrokenProcessPool:
+            died = pools.deaths(self._pool)
+            if self._restarted:
+                raise WorkerError(f"a --jobs helper process died again ({died}); the bake "
+                                  "stopped, the old output is kept") from None
+            return self._retry(future)
+        self._calls.pop(future, None)
+        return value
+
+    def _retry(self, broken: Future) -> Any:
+        """Every call not collected yet, on a fresh pool; then ``broken``'s result."""
+        self._restarted = True
+        pending = list(self._calls.items())
+        self._close_pool()
+        self._start()
+        self._calls = {}
+        self._renewed = {old: self.submit(function, *args) for old, (function, args) in pending}
+        return self.result(self._renewed[broken])
+
+    def resolve(self, future: Future) -> Future:
+        """The future standing for ``future`` after a retry (itself otherwise)."""
+        return self._renewed.get(future, future)
+
+    def _close_pool(self) -> None:
+        context, self._context = self._context, None
+        if context is not None:
+            try:
+                context.__exit__(None, None, None)
+            except BrokenProcessPool:
+                pass
+
+    def close(self) -> None:
+        self._close_pool()
 
 
-def dask_calls(scheduler: str) -> Calls:
-    """Calls run by the workers of the dask.distributed scheduler at ``scheduler``."""
-    def run(function: Callable, calls: Sequence[tuple]) -> Iterator:
+class DaskHelpers:
+    """The workers of the dask.distributed scheduler at ``address``: connecting and every
+    result are waited for at most ``timeout`` seconds; a lost scheduler or worker is a
+    `WorkerError`."""
+
+    def __init__(self, address: str, timeout: float):
         try:
             from distributed import Client
         except ImportError:
             raise UsageError("the dask executor needs dask.distributed: pip install "
                              "'usdprobe[dask]'") from None
+        self.address, self.timeout = address, timeout
+        # distributed logs a lost connection as a multi-line traceback on stderr; this bake
+        # says what happened in one line instead (`WorkerError`). Restored on close.
+        names = [n for n in [*_DASK_LOGGERS, *logging.Logger.manager.loggerDict]
+                 if n.split(".")[0] in _DASK_LOGGERS]
+        self._levels = {name: logging.getLogger(name).level for name in names}
+        for name in names:  # dask's config gives its child loggers levels of their own
+            logging.getLogger(name).setLevel(logging.CRITICAL + 1)
         try:
-            client = Client(scheduler, timeout="10s")
-        except OSError as exc:
-            raise UsageError(f"cannot reach the dask scheduler at {scheduler}: {exc}") from None
-        with client:
-            futures = [client.submit(_in_dask_worker, function, *call, pure=False) for call in calls]
-            for future in futures:
-                yield future.result()
-    return run
+            self.client = _connect(Client, address, timeout)
+        except BaseException:
+            self._restore_logging()
+            raise
+
+    def submit(self, function: Callable, *args: Any) -> Any:
+        return self.client.submit(_in_dask_worker, function, *args, pure=False)
+
+    def resolve(self, future: Any) -> Any:
+        return future
+
+    def result(self, future: Any) -> Any:
+        try:
+            return future.result(timeout=self.timeout)
+        except WorkerError:
+            raise
+        except (TimeoutError, FutureTimeout):
+            raise WorkerError(f"no dask worker of {self.address} answered within {self.timeout:g} s "
+                              "(are its workers alive? raise the wait with --timeout)") from None
+        except UsageError:
+            raise
+        except Exception as exc:  # KilledWorker, CommClosedError, a lost scheduler, …
+            raise WorkerError(f"the dask executor at {self.address} failed: {type(exc).__name__}: "
+                              f"{' '.join(str(exc).split())[:300]}") from None
+
+    def close(self) -> None:
+        try:
+            self.client.close(timeout=min(self.timeout, 10))
+        except Exception:  # a lost scheduler: nothing left to close
+            pass
+        self._restore_logging()
+
+    def _restore_logging(self) -> None:
+        for name, level in self._levels.items():
+            logging.getLogger(name).setLevel(level)
 
 
-def _in_dask_worker(function: Callable, *args):
+_DASK_LOGGERS = ("distributed", "tornado", "asyncio")
+
+
+def _connect(client_class: Any, address: str, timeout: float) -> Any:
+    """A dask Client of ``address``, connected within ``timeout`` seconds (a scheduler that
+    accepts and never answers would hold the connection forever)."""
+    import threading
+
+    done: dict[str, Any] = {}
+
+    def connect() -> None:
+        try:
+            done["client"] = client_class(address, timeout=f"{timeout}s")
+        except BaseException as exc:  # reported below, in this thread's caller
+            done["error"] = exc
+
+    thread = threading.Thread(target=connect, daemon=True, name="usdprobe-dask-connect")
+    thread.start()
+    thread.join(timeout + 1)
+    if thread.is_alive():
+        raise WorkerError(f"the dask scheduler at {address} accepted but did not answer within "
+                          f"{timeout:g} s")
+    if "error" in done:
+        exc = done["error"]
+        if isinstance(exc, (OSError, TimeoutError)):
+            raise UsageError(f"cannot reach the dask scheduler at {address}: {exc}") from None
+        raise WorkerError(f"the dask scheduler at {address} failed: {type(exc).__name__}: "
+                          f"{' '.join(str(exc).split())[:300]}") from None
+    return done["client"]
+
+
+def _in_dask_worker(function: Callable, *args: Any) -> Any:
     """``function(*args)`` in a dask worker, with the bake's allocator settings meanwhile (the
     worker's own, set by its nanny, made a texture shard 2.4× slower)."""
     with allocator.tuned_for_task():
         return function(*args)
 
 
+class _Weighing:
+    """A plan weighed by helpers (and by this process too, ``local``)."""
+
+    def __init__(self, helpers: Helpers, source: StageSource, processes: int, local: bool,
+                 name: str):
+        self.helpers, self.source, self.processes, self.local, self.name = \
+            helpers, source, processes, local, name
+        self.warming = [helpers.submit(warm, source) for _ in range(processes - int(local))]
+
+    def __call__(self, plan: BakePlan) -> Iterator[Batch]:
+        entries = [(i.path, str(i.kind)) for i in plan.items]
+        work = shards(entries, self.processes)
+        plan.report.notes.append(
+            f"weighed in {len(work)} shard(s) by the {self.name} executor ({self.processes} "
+            f"process(es){', this one among them' if self.local else ''}; process "
+            f"{os.getpid()} wrote the results)")
+        started = time.perf_counter()
+        for future in self.warming:  # a helper that cannot open the input fails here
+            self.helpers.result(future)
+        plan.report.timings["helpersReady"] = time.perf_counter() - started
+
+        def shard(i: int) -> Shard:
+            return Shard(self.source, plan.options, plan.textures, plan.fingerprints, tuple(work[i]))
+
+        if not self.local:  # the helpers take every shard, in order
+            submitted = {i: self.helpers.submit(weigh_shard, shard(i)) for i in range(len(work))}
+        else:
+            submitted = {}
+        # Local helpers take shards from the end, this process from the front: they meet
+        # where their speeds say, and the output is still written in stage order.
+        back = len(work) - 1
+        ahead = 2 * (self.processes - 1)  # shards queued for the helpers at a time
+        at = 0
+        for i in range(len(work)):
+            while self.local and back > i and sum(1 for j in submitted if j > i) < ahead:
+                submitted[back] = self.helpers.submit(weigh_shard, shard(back))
+                back -= 1
+            if i in submitted:
+                future = self.helpers.resolve(submitted.pop(i))
+                packed, problems = self.helpers.result(future)
+                yield Batch(packed.unpack(), problems)
+            else:
+                yield from weigh_here(plan, plan.items[at:at + len(work[i])])
+            at += len(work[i])
+
+    def close(self) -> None:
+        self.helpers.close()
+
+
 @dataclass(frozen=True, slots=True)
 class Workers:
-    """An executor that weighs shards in other processes: ``calls`` runs them (local
-    processes or dask), ``jobs`` sizes the shards (at least two per job)."""
+    """An executor that weighs with helpers: ``run.jobs`` local processes (this one among
+    them), or the dask scheduler ``run.scheduler``'s workers."""
 
-    calls: Calls
-    jobs: int
-    name: str  # for the report's note: "process" or "dask"
+    run: RunOptions
 
-    def __call__(self, stage: Usd.Stage) -> PlanWeigher:
-        # Before the bake's own edits (uninstancing): a worker reads the items the parent
+    def __call__(self, stage: Usd.Stage) -> Weighing:
+        # Before the bake's own edits (uninstancing): a helper reads the items the parent
         # de-instanced through instance proxies, which read alike.
         source = StageSource.of(stage)
-        return lambda plan: self._weigh(source, plan)
-
-    def _weigh(self, source: StageSource, plan: BakePlan) -> Iterator[Batch]:
-        entries = [(i.path, str(i.kind)) for i in plan.items]
-        work = shards(entries, self.jobs)
-        plan.report.notes.append(f"weighed in {len(work)} shard(s) by the {self.name} executor "
-                                 f"({self.jobs} job(s), process {os.getpid()} wrote the results)")
-        options = plan.options
-        calls = [(Shard(source, options, plan.textures, plan.fingerprints, tuple(s)),) for s in work]
-        for packed, problems in self.calls(weigh_shard, calls):
-            yield Batch(packed.unpack(), problems)
+        run = self.run
+        if run.executor == "dask":
+            assert run.scheduler is not None  # RunOptions checks it
+            return _Weighing(DaskHelpers(run.scheduler, run.timeout), source, max(run.jobs, 2),
+                             False, "dask")
+        return _Weighing(LocalHelpers(run.jobs - 1, run.timeout), source, run.jobs, True, "process")
 
 
 def executor_for(run: RunOptions) -> Executor:
-    """The executor ``run`` asks for: this process, local worker processes, or dask."""
-    if run.executor == "dask":
-        assert run.scheduler is not None  # RunOptions checks it
-        return Workers(dask_calls(run.scheduler), max(run.jobs, 2), "dask")
-    if run.jobs > 1:
-        return Workers(process_calls(run.jobs), run.jobs, "process")
-    return in_process
+    """The executor ``run`` asks for: this process, local helpers, or dask."""
+    return Workers(run) if run.parallel else in_process
 
 
 def run_calls(function: Callable, calls: Sequence[tuple], run: RunOptions) -> Iterator:
-    """``function(*call)`` for each call, by ``run``'s executor (every parallel job of usdprobe
-    — shards of a bake, tiles — runs through here); results in the order of ``calls``."""
+    """``function(*call)`` for each call by ``run``'s helpers (``run.jobs`` local processes,
+    or dask; every parallel job of usdprobe but a bake's own shards — tiles — runs through
+    here); results in the order of ``calls``, failures as `WorkerError`."""
+    helpers: Helpers
     if run.executor == "dask":
-        assert run.scheduler is not None
-        return dask_calls(run.scheduler)(function, calls)
-    return process_calls(run.jobs)(function, calls)
-
+        assert run.scheduler is not None  # RunOptions checks it
+        helpers = DaskHelpers(run.scheduler, run.timeout)
+    else:
+        helpers = LocalHelpers(run.jobs, run.timeout)
+    try:
+        futures = [helpers.submit(function, *call) for call in calls]
+        for future in futures:
+            yield helpers.result(helpers.resolve(future))
+    finally:
+        helpers.close()

@@ -22,6 +22,7 @@ INSTANCING_MODES = ("per-instance", "uninstance")
 MODES = ("vertex", "texture")
 EXECUTORS = ("process", "dask")  # usdprobe.bake.executors.executor_for makes them
 DEFAULT_TEXTURE_SIZE = 512
+DEFAULT_TIMEOUT = 600.0  # seconds a bake waits for a helper's answer (--timeout)
 MAX_TEXTURE_SIZE = 16384
 
 
@@ -95,11 +96,14 @@ def recorded_fields() -> list[tuple[str, str]]:
 @dataclass(frozen=True, slots=True)
 class RunOptions:
     """How a bake runs, not what it computes: ``jobs`` processes weigh items, by the
-    ``executor`` (``process``: local processes; ``dask``: the scheduler at ``scheduler``)."""
+    ``executor`` (``process``: this process and jobs − 1 local helpers; ``dask``: the
+    workers of the scheduler at ``scheduler``); a helper that does not answer within
+    ``timeout`` seconds fails the bake."""
 
     jobs: int = 1
     executor: str = "process"
     scheduler: str | None = None
+    timeout: float = DEFAULT_TIMEOUT
 
     def __post_init__(self) -> None:
         if self.jobs < 1:
@@ -107,6 +111,8 @@ class RunOptions:
         check_choice("executor", self.executor, EXECUTORS)
         if self.executor == "dask" and not self.scheduler:
             raise UsageError("the dask executor needs --scheduler ADDRESS (e.g. tcp://host:8786)")
+        if not self.timeout > 0:
+            raise UsageError(f"timeout {self.timeout:g} must be a number of seconds > 0")
 
     @property
     def parallel(self) -> bool:

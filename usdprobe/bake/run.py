@@ -35,19 +35,22 @@ def bake_stage(stage: Usd.Stage, options: BakeOptions = BakeOptions(),
     ``textures`` says where a texture bake's files go; ``fingerprints`` gathers what a later
     ``--incremental`` bake needs (``report.fingerprints``).
     """
-    weigh = executor(stage)  # before the plan edits the stage
-    plan = plan_bake(stage, options, paths=paths, textures=textures, fingerprints=fingerprints)
-    done, problems = 0, list[tuple[str, str]]()
-    batches: Iterator[Batch] = weigh(plan)
-    while True:
-        t0 = _time.perf_counter()
-        batch = next(batches, None)
-        plan.report.timings["weigh"] += _time.perf_counter() - t0
-        if batch is None:
-            break
-        write(plan, batch.results)
-        problems.extend(batch.problems)
-        done += len(batch.results)
-        if progress:
-            progress(done, len(plan.items))
+    weighing = executor(stage)  # before the plan edits the stage
+    try:
+        plan = plan_bake(stage, options, paths=paths, textures=textures, fingerprints=fingerprints)
+        done, problems = 0, list[tuple[str, str]]()
+        batches: Iterator[Batch] = weighing(plan)
+        while True:
+            t0 = _time.perf_counter()
+            batch = next(batches, None)
+            plan.report.timings["weigh"] += _time.perf_counter() - t0
+            if batch is None:
+                break
+            write(plan, batch.results)
+            problems.extend(batch.problems)
+            done += len(batch.results)
+            if progress:
+                progress(done, len(plan.items))
+    finally:
+        weighing.close()
     return finish(plan, problems)

@@ -3,9 +3,10 @@
 parser, runs the command and maps errors to exits.
 
 Exit codes: 0 done; 2 a usage error or a file that cannot be opened or written (one
-message on stderr, no traceback); 1 an internal error (a bug: set USDPROBE_DEBUG=1 for the
-traceback); 128 + N ended by signal N (SIGINT 130, SIGTERM 143, SIGHUP 129: "usdprobe:
-interrupted", the temporaries removed, the old output as it was; `usdprobe.runtime.signals`).
+message on stderr, no traceback); 1 a worker that failed (one line: which and why) or an
+internal error (a bug: set USDPROBE_DEBUG=1 for the traceback); 128 + N ended by signal N
+(SIGINT 130, SIGTERM 143, SIGHUP 129: "usdprobe: interrupted", the temporaries removed, the
+old output as it was; `usdprobe.runtime.signals`).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import os
 import sys
 
 from .. import __version__
-from ..errors import UsdProbeError
+from ..errors import UsdProbeError, WorkerError
 from ..runtime import signals
 from . import bake, inspect, plugin_path, preview, validate
 from .parsing import EXIT_INTERNAL, EXIT_USAGE, Parser, selection_parser
@@ -46,6 +47,9 @@ def _main(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.run(args)
+    except WorkerError as exc:  # the bake failed, not the user's input: exit 1, one line
+        print(f"usdprobe: error: {exc}", file=sys.stderr)
+        return EXIT_INTERNAL
     except UsdProbeError as exc:
         print(f"usdprobe: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

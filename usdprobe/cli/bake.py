@@ -6,8 +6,9 @@ import argparse
 import json
 import sys
 
+from ..bake.options import DEFAULT_TIMEOUT
 from ..errors import UsageError
-from .parsing import EXIT_OK, count, positive_int, tile_size
+from .parsing import EXIT_OK, count, positive_int, seconds, tile_size
 
 
 def add_parser(commands, selection) -> None:
@@ -50,12 +51,16 @@ def add_parser(commands, selection) -> None:
                            "job (--jobs N local processes, or --executor dask), stitched into "
                            "OUTPUT (docs/distributed.md)")
     bake.add_argument("--jobs", type=positive_int, default=1, metavar="N",
-                      help="weigh prims in N processes (default 1); the results are identical")
+                      help="weigh prims in N processes: this one and N − 1 helpers (default 1); "
+                           "the results are identical")
     bake.add_argument("--executor", default="process", metavar="NAME",
                       help="process (default: local processes) or dask (a dask.distributed "
                            "scheduler given by --scheduler; needs usdprobe[dask])")
     bake.add_argument("--scheduler", metavar="ADDRESS",
                       help="the dask scheduler, e.g. tcp://10.0.0.5:8786 (with --executor dask)")
+    bake.add_argument("--timeout", type=seconds, default=DEFAULT_TIMEOUT, metavar="SECONDS",
+                      help="how long to wait for a helper process or a dask worker to answer "
+                           f"before the bake fails (default {DEFAULT_TIMEOUT:g})")
     bake.add_argument("--json", action="store_true", help="print the bake report as JSON on stdout")
     bake.add_argument("--quiet", action="store_true", help="print nothing but errors")
     bake.add_argument("--no-fingerprints", action="store_true",
@@ -87,7 +92,8 @@ def run(args: argparse.Namespace) -> int:
     options = bake_options(args, instancing=args.instancing, frames=frames, mode=args.mode,
                            texture_size=args.texture_size, uv=args.uv, padding=args.padding,
                            primvars=args.primvars)
-    run = RunOptions(jobs=args.jobs, executor=args.executor, scheduler=args.scheduler)
+    run = RunOptions(jobs=args.jobs, executor=args.executor, scheduler=args.scheduler,
+                     timeout=args.timeout)
     if args.tile is not None:
         from ..bake.tiles import bake_tiled
 

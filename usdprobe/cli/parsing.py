@@ -37,6 +37,7 @@ frame_time = number(float, math.isfinite, "time {text} is not a finite number (e
 tile_size = number(float, lambda v: 0 < v < math.inf, "tile size {text} is not a number > 0 (stage units)")
 count = number(int, lambda v: v >= 0, "{text} is not a whole number ≥ 0")
 positive_int = number(int, lambda v: v >= 1, "{text} is not a whole number ≥ 1")
+seconds = number(float, lambda v: 0 < v < math.inf, "{text} is not a number of seconds > 0")
 
 SCALE_HELP = ("honor (default, USD: the probe's and its parents' scale apply to boxSize and "
               "boxOffset) or ignore (Unity: boxSize and boxOffset are world units); urp rules only")

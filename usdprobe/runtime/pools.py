@@ -66,6 +66,20 @@ def stop_all() -> None:
     mp.run_finalizers()
 
 
+def deaths(pool: ProcessPoolExecutor) -> str:
+    """Which of a broken pool's processes ended, and how ("process 123 killed by SIGKILL")."""
+    ended = []
+    for process in _MultiprocessingInternals.pool_processes(pool):
+        code = process.exitcode
+        if code is None or code == 0:
+            continue
+        how = f"killed by {signal.Signals(-code).name}" if code < 0 else f"exit code {code}"
+        if code == -signal.SIGKILL:
+            how += ", as the out-of-memory killer does"
+        ended.append(f"process {process.pid} {how}")
+    return "; ".join(ended) or "a helper process ended unexpectedly"
+
+
 def stop_resource_tracker() -> None:
     """Kill multiprocessing's resource tracker (the usdprobe command's, as it ends on a
     signal; a host's tracker is the host's). It shares our stderr and outlives us by a
