@@ -20,7 +20,7 @@ from ..core.volumes import VolumeIssue
 from ..errors import UnreadablePrimError
 from .instances import PrototypeCache, PrototypePart, instancer_placements, place
 from .kinds import BakeItem, ItemKind
-from .meshes import EmptyPoints, MeshArrays, read_mesh_surface
+from .meshes import EmptyPoints, MeshArrays, point_count, read_mesh_surface
 from .probes import read_probes
 
 
@@ -133,7 +133,7 @@ def element_count(item: BakeItem, code: Usd.TimeCode) -> int:
         case ItemKind.POINT_INSTANCER:
             return len(UsdGeom.PointInstancer(prim).GetProtoIndicesAttr().Get(code) or [])
         case ItemKind.MESH | ItemKind.SKINNED_MESH:
-            return len(UsdGeom.Mesh(prim).GetPointsAttr().Get(code) or [])
+            return point_count(prim, code) or 0
         case _:
             assert_never(item.kind)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pxr import Gf, Usd, UsdGeom
+from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 
 from ..core.surface import Surface, transform_points
 from ..core.topology import UniformFans, check_topology, fan_triangulate
@@ -100,10 +100,7 @@ def read_mesh_arrays(prim: Usd.Prim, time: Usd.TimeCode, finite: bool = True) ->
     takes it from the world bounds it computes anyway); a topology error is still reported
     after a non-finite point, as with the check."""
     # The attributes by name: a schema object per call costs as much as the read.
-    points = prim.GetAttribute("points").Get(time)
-    if points is None:
-        raise UnreadablePrimError("points has no value at the bake time")
-    local = np.asarray(points).reshape(-1, 3)  # a read-only view of the float32 values
+    local = point_array(prim.GetAttribute("points").Get(time))
     if len(local) == 0:
         raise EmptyPoints("points is empty")
     if finite:
@@ -121,6 +118,45 @@ def read_mesh_arrays(prim: Usd.Prim, time: Usd.TimeCode, finite: bool = True) ->
         check_finite(local)  # the points' problem first, as without ``finite``
         raise
     return arrays
+
+
+# What a mesh's points may be authored as (SPEC §5/§7): arrays of 3-vectors. point3f[],
+# vector3f[], normal3f[] and color3f[] values are all float3[]; half3[] is read as float32.
+_POINT_ARRAYS = (Vt.Vec3fArray, Vt.Vec3dArray, Vt.Vec3hArray)
+
+
+def point_array(value) -> np.ndarray:
+    """The (n, 3) points of a ``points`` value (a read-only view of the float32 or float64
+    values), or UnreadablePrimError naming what it is instead: USD returns whatever was
+    authored, so ``int points = 7`` or a flat ``double[]`` would otherwise be reshaped into
+    points that are not there."""
+    if value is None:
+        raise UnreadablePrimError("points has no value at the bake time")
+    kind = type(value)
+    if kind not in _POINT_ARRAYS:
+        name = str(Sdf.GetValueTypeNameForValue(value)) or kind.__name__
+        what = f"{len(value)} elements" if hasattr(value, "__len__") and not isinstance(value, str) \
+            else _short(value)
+        raise UnreadablePrimError(f"points is {name} ({what}); a mesh's points must be an "
+                                  "array of 3-vectors: point3f[] (or float3[], double3[])")
+    if kind is Vt.Vec3hArray:
+        return np.asarray(value, dtype=np.float32)
+    return np.asarray(value)
+
+
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def point_count(prim: Usd.Prim, time: Usd.TimeCode) -> int | None:
+    """How many points a point-based prim has at ``time`` (0 when none are authored), None
+    when ``points`` is not an array of 3-vectors (the bake cannot read the prim)."""
+    attr = prim.GetAttribute("points")
+    value = attr.Get(time) if attr else None
+    if value is None:
+        return 0
+    return len(value) if type(value) in _POINT_ARRAYS else None
 
 
 def check_finite(local: np.ndarray) -> None:

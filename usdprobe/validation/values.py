@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom
 
+from ..source.meshes import point_count
 from ..tokens import FALLBACKS, PROBE_API
 
 if TYPE_CHECKING:  # facts reads values through these helpers too
@@ -84,9 +85,8 @@ def element_count(prim: Usd.Prim, time: Usd.TimeCode) -> int | None:
     if prim.IsA(UsdGeom.PointInstancer):
         ids = UsdGeom.PointInstancer(prim).GetProtoIndicesAttr().Get(time)
         return len(ids) if ids is not None else 0
-    if prim.IsA(UsdGeom.PointBased):
-        points = UsdGeom.PointBased(prim).GetPointsAttr().Get(time)
-        return len(points) if points is not None else 0
+    if prim.IsA(UsdGeom.PointBased):  # None when points is not an array of 3-vectors
+        return point_count(prim, time)
     return None
 
 
