@@ -16,7 +16,7 @@ from pathlib import Path
 from pxr import Usd
 
 from ..core.rules import Rule, get_rule
-from ..errors import UsageError
+from ..errors import UnreadablePrimError, UsageError
 from ..sink.binding import BindingWriter
 from ..sink.instancing import turn_off_instancing
 from ..source.instances import PrototypeCache, shadowed_instances
@@ -138,7 +138,8 @@ def bake_items(stage: Usd.Stage, options: BakeOptions, prototypes: PrototypeCach
     items, skipped = renderable_prims(stage, code, later)
     if options.instancing == "uninstance":
         prototypes = prototypes or PrototypeCache(code)
-        while roots := [i.prim for i in items if i.kind is ItemKind.INSTANCE and prototypes.parts(i.prim)]:
+        while roots := [i.prim for i in items
+                        if i.kind is ItemKind.INSTANCE and _holds_meshes(prototypes, i.prim)]:
             turn_off_instancing(roots)
             items, skipped = renderable_prims(stage, code, later)
     notes: list[str] = []
@@ -149,6 +150,15 @@ def bake_items(stage: Usd.Stage, options: BakeOptions, prototypes: PrototypeCach
                      for prim, reason in shadowed)
         items, skipped = renderable_prims(stage, code, later)
     return items, skipped, notes
+
+
+def _holds_meshes(prototypes: PrototypeCache, root: Usd.Prim) -> bool:
+    """Whether uninstancing ``root`` gives meshes to bake: it has renderable parts, or they
+    cannot be read through the instance (instances nested too deep: read per mesh then)."""
+    try:
+        return bool(prototypes.parts(root))
+    except UnreadablePrimError:
+        return True
 
 
 def _edit_layer_file(stage: Usd.Stage) -> str:

@@ -43,7 +43,7 @@ from ..source.cubemap import CubemapError, cubemap_asset, read_cubemap
 from ..source.items import Frame, ItemGeometry, read_frame, read_item
 from ..source.kinds import ItemKind
 from ..source.meshes import is_left_handed, read_point_normals
-from ..source.walk import bake_time, renderable_prims
+from ..source.walk import bake_time, proxy_prims, renderable_prims
 from ..tokens import BINDING_API, INTENSITY
 from .colourspaces import DEFAULT_RENDERING_SPACE, convert_rgb, is_known_space
 from .palette import probe_palette, sky_grey
@@ -95,9 +95,8 @@ def open_preview_stage(layer: Sdf.Layer) -> Usd.Stage:
 
 
 def has_bindings(stage: Usd.Stage) -> bool:
-    predicate = Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)
     return any(BINDING_API in p.GetPrimTypeInfo().GetAppliedAPISchemas()
-               for p in Usd.PrimRange.Stage(stage, predicate))
+               for p in proxy_prims(stage))
 
 
 def rendering_space(prim: Usd.Prim) -> str:

@@ -10,16 +10,18 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TypeAlias
 
 import numpy as np
-from pxr import Sdf, Usd, UsdGeom
+from pxr import Sdf, Tf, Usd, UsdGeom
 
 from ..core.surface import Surface
 from ..errors import UnreadablePrimError
 from ..tokens import BINDING_API
 from .kinds import ItemKind
 from .meshes import EmptyPoints, read_local_mesh
-from .walk import is_rendered
+from .transforms import CheckedXformCache, usd_message
+from .walk import MAX_NESTING, proxy_prims
 
 
 @dataclass(frozen=True, slots=True)
@@ -31,86 +33,135 @@ class PrototypePart:
     to_root: np.ndarray  # (4, 4) mesh local → prototype root local (root's own xform excluded)
 
 
+# Purpose as USD computes it on an instance proxy: what a prototype's prims inherit from
+# the instance root (or the prim above a prototype root). A prototype is shared by instances
+# whose roots may inherit different purposes, so its parts are cached per context.
+Purpose: TypeAlias = UsdGeom.Imageable.PurposeInfo
+_RENDERED = (UsdGeom.Tokens.default_, UsdGeom.Tokens.render)
+
+
 class PrototypeCache:
-    """Reads each prototype's meshes once per bake time."""
+    """Reads each prototype's meshes once per bake time (and purpose context)."""
 
     def __init__(self, time: Usd.TimeCode):
         self.time = time
-        self._parts: dict[str, tuple[PrototypePart, ...]] = {}
-        self._xforms = UsdGeom.XformCache(time)
+        self._parts: dict[tuple, tuple[PrototypePart, ...]] = {}
+        self._xforms = CheckedXformCache(time)
         # (mesh path, reason, whether it only has no points now) for every mesh left out
         self.unread: list[tuple[str, str, bool]] = []
-        self._hollow: set[str] = set()  # roots that lack a mesh only because it is empty now
+        self._hollow: set[tuple] = set()  # keys that lack a mesh only because it is empty now
+        self._depth = 0
 
-    def empty_now(self, root: Usd.Prim) -> bool:
+    def empty_now(self, root: Usd.Prim, above: Purpose | None = None) -> bool:
         """Whether ``root``'s parts lack a mesh that merely has no points at this time (a
         cache that starts empty): under ``--frames`` the root is sky-only at this time."""
-        if root.IsInstance():
-            root = root.GetPrototype()
-        self.parts(root)
-        return str(root.GetPath()) in self._hollow
+        self.parts(root, above)
+        return self._key(root, above)[0] in self._hollow
 
-    def parts(self, root: Usd.Prim) -> tuple[PrototypePart, ...]:
-        """The renderable meshes under ``root`` (a prototype, an instance or any prim).
+    def parts(self, root: Usd.Prim, above: Purpose | None = None) -> tuple[PrototypePart, ...]:
+        """The renderable meshes under ``root`` (an instance or any prim).
 
         For a native instance this is its prototype's content; for other prims the subtree,
         with nested instances flattened: a nested native instance contributes its prototype's
         meshes, a nested PointInstancer each shown instance of its prototypes (inner ×
         outer placement, SPEC §5 nesting; its prototypes are not also read as themselves).
         Transforms are relative to ``root``, excluding ``root``'s own transform
-        (PointInstancer and instance matrices carry that).
+        (PointInstancer and instance matrices carry that). A mesh is renderable by the
+        purpose USD computes on its instance proxy: ``above`` is the purpose of the prim
+        above ``root`` on that path (None: ``root`` is a prim of the stage, asked directly).
+        UnreadablePrimError when instances nest deeper than `MAX_NESTING`.
         """
-        if root.IsInstance():
-            return self.parts(root.GetPrototype())
-        key = str(root.GetPath())
+        key, start, info = self._key(root, above)
         if key not in self._parts:
-            self._parts[key] = tuple(self._collect(root))
+            if self._depth >= MAX_NESTING:
+                raise UnreadablePrimError(f"native instances nest more than {MAX_NESTING} levels "
+                                          f"deep (at {root.GetPath()}); usdprobe reads at most "
+                                          f"{MAX_NESTING}")
+            self._depth += 1
+            try:
+                self._parts[key] = tuple(self._collect(start, info, key))
+            finally:
+                self._depth -= 1
         return self._parts[key]
 
-    def _collect(self, root: Usd.Prim):
+    def _key(self, root: Usd.Prim, above: Purpose | None) -> tuple[tuple, Usd.Prim, Purpose]:
+        """(cache key, the prim whose subtree is read, the purpose its children inherit)."""
+        imageable = UsdGeom.Imageable(root)
+        info = imageable.ComputePurposeInfo() if above is None else imageable.ComputePurposeInfo(above)
+        start = root.GetPrototype() if root.IsInstance() else root
+        return (str(start.GetPath()), str(info.purpose), info.isInheritable), start, info
+
+    def _shown(self, prim: Usd.Prim, info: Purpose) -> bool:
+        """Purpose default or render (as computed on the proxy path), and visible now."""
+        return info.purpose in _RENDERED and \
+            UsdGeom.Imageable(prim).ComputeVisibility(self.time) != UsdGeom.Tokens.invisible
+
+    def _collect(self, root: Usd.Prim, info: Purpose, key: tuple):
+        infos = {root.GetPath(): info}  # purpose per visited prim, parents before children
+
+        def purpose(prim: Usd.Prim) -> Purpose:
+            chain = []  # prims between the nearest known ancestor and ``prim`` (pruned ones)
+            while prim.GetPath() not in infos and not prim.IsPseudoRoot():
+                chain.append(prim)
+                prim = prim.GetParent()
+            found = infos.get(prim.GetPath(), Purpose())  # above the root prims: nothing
+            for p in reversed(chain):
+                found = infos[p.GetPath()] = UsdGeom.Imageable(p).ComputePurposeInfo(found)
+            return found
+
         if root.IsA(UsdGeom.PointInstancer):  # a prototype that is itself an instancer
-            if is_rendered(root, self.time):
-                yield from self._nested_instancer(root, root)
+            if self._shown(root, info):
+                yield from self._nested_instancer(root, root, key, purpose)
             return
         # Prototypes of PointInstancers in this subtree are placed through their instancer.
         instanced = [Sdf.Path(t) for prim in Usd.PrimRange(root, Usd.PrimDefaultPredicate)
                      if prim != root and prim.IsA(UsdGeom.PointInstancer)
                      for t in UsdGeom.PointInstancer(prim).GetPrototypesRel().GetForwardedTargets()]
         it = iter(Usd.PrimRange(root, Usd.PrimDefaultPredicate))
-        for prim in it:
+        for prim in it:  # (``root`` itself may be a mesh: a PointInstancer's prototype)
             if instanced and any(prim.GetPath().HasPrefix(t) for t in instanced):
                 it.PruneChildren()
                 continue
-            if prim != root and prim.IsA(UsdGeom.PointInstancer):
-                it.PruneChildren()
-                if is_rendered(prim, self.time):
-                    yield from self._nested_instancer(prim, root)
-                continue
             if prim != root and prim.IsInstance():
                 it.PruneChildren()
-                if not is_rendered(prim, self.time):
+                # Its meshes' purposes are its prototype's, under what this prim inherits:
+                # a render mesh below a guide instance root still draws.
+                if UsdGeom.Imageable(prim).ComputeVisibility(self.time) == UsdGeom.Tokens.invisible:
                     continue
-                to_root = self._relative(prim, root)
-                for part in self.parts(prim):
+                above = purpose(prim.GetParent())
+                try:
+                    to_root = self._relative(prim, root)
+                except UnreadablePrimError as exc:  # its xformOps: its meshes are left out
+                    self.unread.append((str(prim.GetPath()), str(exc), False))
+                    continue
+                for part in self.parts(prim, above):
                     yield PrototypePart(part.points, part.triangles, part.to_root @ to_root)
-                if self.empty_now(prim):
-                    self._hollow.add(str(root.GetPath()))
+                if self.empty_now(prim, above):
+                    self._hollow.add(key)
                 continue
-            if not prim.IsA(UsdGeom.Mesh) or not is_rendered(prim, self.time):
+            mine = purpose(prim)
+            if prim.IsA(UsdGeom.PointInstancer):
+                it.PruneChildren()
+                if self._shown(prim, mine):
+                    yield from self._nested_instancer(prim, root, key, purpose)
+                continue
+            if not prim.IsA(UsdGeom.Mesh) or not self._shown(prim, mine):
                 continue
             try:
                 points, triangles = read_local_mesh(prim, self.time)
+                to_root = self._relative(prim, root)
             except UnreadablePrimError as exc:
                 empty = isinstance(exc, EmptyPoints)
                 self.unread.append((str(prim.GetPath()), str(exc), empty))
                 if empty:
-                    self._hollow.add(str(root.GetPath()))
+                    self._hollow.add(key)
                 continue
-            yield PrototypePart(points, triangles, self._relative(prim, root))
+            yield PrototypePart(points, triangles, to_root)
 
-    def _nested_instancer(self, prim: Usd.Prim, root: Usd.Prim):
+    def _nested_instancer(self, prim: Usd.Prim, root: Usd.Prim, key: tuple, purpose):
         """The parts of every shown instance of a PointInstancer below ``root``, each placed
-        by its instance matrix (prototype xform included) × the instancer's place in root."""
+        by its instance matrix (prototype xform included) × the instancer's place in root;
+        ``purpose(prim)`` is a prim's purpose on the proxy path."""
         try:
             matrices, proto_indices, shown, targets = checked_placements(
                 prim, self.time, self._relative(prim, root))
@@ -118,11 +169,13 @@ class PrototypeCache:
             self.unread.append((str(prim.GetPath()), str(exc), False))
             return
         stage = prim.GetStage()
-        protos = [self.parts(stage.GetPrimAtPath(t)) for t in targets]
-        if any(self.empty_now(stage.GetPrimAtPath(t)) for t in targets):
-            self._hollow.add(str(root.GetPath()))
+        protos = [stage.GetPrimAtPath(t) for t in targets]
+        aboves = [purpose(p.GetParent()) for p in protos]
+        parts = [self.parts(p, above) for p, above in zip(protos, aboves, strict=True)]
+        if any(self.empty_now(p, above) for p, above in zip(protos, aboves, strict=True)):
+            self._hollow.add(key)
         for i in np.flatnonzero(shown[:len(proto_indices)]):
-            for part in protos[proto_indices[i]]:
+            for part in parts[proto_indices[i]]:
                 yield PrototypePart(part.points, part.triangles, part.to_root @ matrices[i])
 
     def _relative(self, prim: Usd.Prim, root: Usd.Prim) -> np.ndarray:
@@ -168,8 +221,12 @@ def instance_matrices(instancer: UsdGeom.PointInstancer, time: Usd.TimeCode,
         samples = instancer.GetPositionsAttr().GetTimeSamples()
         time = Usd.TimeCode(samples[0]) if samples else Usd.TimeCode.Default()
     # IgnoreMask keeps one matrix per instance, so rows line up with protoIndices.
-    local = instancer.ComputeInstanceTransformsAtTime(
-        time, time, UsdGeom.PointInstancer.IncludeProtoXform, UsdGeom.PointInstancer.IgnoreMask)
+    try:
+        local = instancer.ComputeInstanceTransformsAtTime(
+            time, time, UsdGeom.PointInstancer.IncludeProtoXform, UsdGeom.PointInstancer.IgnoreMask)
+    except Tf.ErrorException as exc:  # a prototype root's xformOps, say: one line
+        raise UnreadablePrimError(f"its instance transforms cannot be computed "
+                                  f"({usd_message(exc)})") from None
     matrices = np.array(local, dtype=np.float64).reshape(-1, 4, 4) @ world
     proto_indices = np.asarray(instancer.GetProtoIndicesAttr().Get(time) or [], dtype=np.int64)
     mask = np.asarray(instancer.ComputeMaskAtTime(time), dtype=bool)
@@ -196,14 +253,19 @@ def checked_placements(prim: Usd.Prim, time: Usd.TimeCode, to_parent: np.ndarray
         raise UnreadablePrimError(f"{' and '.join(missing)} not authored: a PointInstancer needs "
                                   "positions, protoIndices and prototypes")
     positions = len(instancer.GetPositionsAttr().Get(time))
-    indices = len(instancer.GetProtoIndicesAttr().Get(time))
-    if positions != indices:
-        raise UnreadablePrimError(f"positions has {positions} entries and protoIndices {indices}; "
-                                  "a PointInstancer needs one of each per instance")
+    authored = np.asarray(instancer.GetProtoIndicesAttr().Get(time), dtype=np.int64)
+    if positions != len(authored):
+        raise UnreadablePrimError(f"positions has {positions} entries and protoIndices "
+                                  f"{len(authored)}; a PointInstancer needs one of each per instance")
+    # Before USD computes the matrices (it warns about each bad index, over several lines).
+    outside = np.flatnonzero((authored < 0) | (authored >= len(targets)))
+    if len(outside):
+        i = int(outside[0])
+        more = f" (and {len(outside) - 1} more)" if len(outside) > 1 else ""
+        raise UnreadablePrimError(f"protoIndices[{i}] is {int(authored[i])}{more}, but the instancer "
+                                  f"has {len(targets)} prototype(s): every index must be in "
+                                  f"0 … {len(targets) - 1}")
     matrices, proto_indices, shown = instance_matrices(instancer, time, to_parent)
-    if len(proto_indices) and (proto_indices.min() < 0 or proto_indices.max() >= len(targets)):
-        raise UnreadablePrimError(f"protoIndices holds {int(proto_indices.max())}, but the "
-                                  f"instancer has {len(targets)} prototype(s)")
     return matrices, proto_indices, shown, targets
 
 
@@ -247,7 +309,9 @@ def _composed_bake_item(prototype: Usd.Prim, baked: set) -> str | None:
     """Why a prim below ``prototype`` (nested instances' prototypes included) would carry a
     binding of its own: a bake item whose opinions (same layer stack as the stage's root)
     compose into it, or a binding it already holds; else None."""
-    for prim in Usd.PrimRange(prototype, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)):
+    # (Not below MAX_NESTING nested instances, which are not read: a prim's index also grows
+    # with its depth, to a million nodes for a chain of internal references a thousand deep.)
+    for prim in proxy_prims(prototype):
         if prim == prototype:
             continue  # the instance root's own binding is authored on the instance
         if BINDING_API in prim.GetPrimTypeInfo().GetAppliedAPISchemas():

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from typing import assert_never
 
 import numpy as np
-from pxr import Usd, UsdGeom
+from pxr import Usd, UsdGeom, UsdUtils
 
 from ..core.selection import ProbeSet
 from ..core.surface import Surface
@@ -22,6 +22,7 @@ from .instances import PrototypeCache, PrototypePart, instancer_placements, plac
 from .kinds import BakeItem, ItemKind
 from .meshes import EmptyPoints, MeshArrays, point_count, read_mesh_surface
 from .probes import read_probes
+from .transforms import CheckedXformCache, one_line
 
 
 @dataclass
@@ -39,7 +40,7 @@ class Frame:
 def read_frame(stage: Usd.Stage, code: Usd.TimeCode, rotation: str,
                scale: str = "honor") -> Frame:
     """The probes and caches of ``stage`` at ``code`` (probe issues kept for the report)."""
-    xforms = UsdGeom.XformCache(code)
+    xforms = CheckedXformCache(code)
     probes, issues = read_probes(stage, code, rotation, xforms, scale)
     return Frame(code, xforms, probes, PrototypeCache(code), tuple(issues))
 
@@ -84,7 +85,26 @@ def _part_inputs(parts: Sequence[PrototypePart]) -> list[np.ndarray]:
 
 def read_item(item: BakeItem, frame: Frame, uv: str | None = None) -> ItemGeometry:
     """``item`` at ``frame``; UnreadablePrimError says why it cannot be read. ``uv`` (texture
-    mode) adds that UV primvar to a mesh's inputs, since the texels depend on it."""
+    mode) adds that UV primvar to a mesh's inputs, since the texels depend on it.
+
+    USD's own warnings while reading (UsdSkel's about joint influences, say: several lines
+    each on stderr) are held; when the item cannot be read they end its reason, on one line.
+    """
+    held = UsdUtils.CoalescingDiagnosticDelegate()
+    try:
+        return _read_item(item, frame, uv)
+    except UnreadablePrimError as exc:
+        said = "; ".join(dict.fromkeys(one_line(d.commentary)
+                                       for d in held.TakeUncoalescedDiagnostics()))
+        if said:
+            raise type(exc)(f"{exc} (USD: {said})") from None
+        raise
+    finally:
+        held.TakeUncoalescedDiagnostics()
+        del held
+
+
+def _read_item(item: BakeItem, frame: Frame, uv: str | None) -> ItemGeometry:
     prim, path = item.prim, item.path
     match item.kind:
         case ItemKind.MESH | ItemKind.SKINNED_MESH:

@@ -182,7 +182,7 @@ def read_mesh_surface(prim: Usd.Prim, time: Usd.TimeCode, xform_cache: UsdGeom.X
     path = path or str(prim.GetPath())
     if skin is not None:
         check_finite(arrays.points)
-        world = skin.world_points(np.asarray(arrays.points, dtype=np.float64), time)
+        world = skin.world_points(np.asarray(arrays.points, dtype=np.float64), time, xform_cache)
         return Surface(path, world, make_triangles=arrays.triangles,
                        make_columns=arrays.fan_columns), arrays, None
     gf = xform_cache.GetLocalToWorldTransform(prim)
@@ -191,9 +191,11 @@ def read_mesh_surface(prim: Usd.Prim, time: Usd.TimeCode, xform_cache: UsdGeom.X
     world = transform_points(arrays.points, None if gf == _GF_IDENTITY else matrix)
     surface = Surface(path, world, make_triangles=arrays.triangles, make_columns=arrays.fan_columns)
     # The bounds are NaN or infinite when a point is (min/max propagate NaN), or when a
-    # finite point overflowed the transform, which the check on the stored points tells.
+    # finite point overflowed the transform (the matrix itself is finite: the cache checks).
     if not (np.isfinite(surface.lo).all() and np.isfinite(surface.hi).all()):
         check_finite(arrays.points)
+        raise UnreadablePrimError("its world points are not finite: its transform takes finite "
+                                  "points beyond the float range")
     return surface, arrays, matrix
 
 

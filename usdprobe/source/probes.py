@@ -14,6 +14,8 @@ from ..core.volumes import VolumeIssue, probe_volumes
 from ..errors import UnreadablePrimError
 from ..tokens import BLEND_DISTANCE, BOX_OFFSET, BOX_SIZE, FALLBACKS, IMPORTANCE, PROBE_API
 from .probe_values import ProbeValues, probe_fields, read_probe_values, sphere_problem, value_problems
+from .transforms import CheckedXformCache
+from .walk import proxy_prims
 
 
 def has_probe_api(prim: Usd.Prim) -> bool:
@@ -40,13 +42,17 @@ def authored_names(prim: Usd.Prim, path: str, clips: dict[str, bool]) -> set[str
 
 
 def _under_clips(stage: Usd.Stage, path: str, memo: dict[str, bool]) -> bool:
-    """Whether the prim at ``path`` or one of its ancestors has value clips."""
-    if not path:  # above the root prims
-        return False
-    if path not in memo:
-        memo[path] = stage.GetPrimAtPath(path).HasAuthoredMetadata("clips") or \
-            _under_clips(stage, path[:path.rfind("/")], memo)
-    return memo[path]
+    """Whether the prim at ``path`` or one of its ancestors has value clips (a loop, not a
+    recursion: prims nest deeper than Python's stack)."""
+    unknown = []  # the ancestors not in the memo yet, nearest first
+    while path and path not in memo:
+        unknown.append(path)
+        path = path[:path.rfind("/")]
+    found = memo[path] if path else False  # "" is above the root prims
+    for ancestor in reversed(unknown):  # from the top down, as the recursion filled it
+        found = found or stage.GetPrimAtPath(ancestor).HasAuthoredMetadata("clips")
+        memo[ancestor] = found
+    return found
 
 
 def _number(prim: Usd.Prim, name: str, time: Usd.TimeCode, shape: tuple[int, ...],
@@ -70,8 +76,7 @@ _FAST = ((int, float), (Gf.Vec3f, Gf.Vec3d))
 
 def probe_prims(stage: Usd.Stage) -> Iterator[Usd.Prim]:
     """Active, loaded, defined prims with ReflectionProbeAPI, inside instances too."""
-    predicate = Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)
-    for prim in Usd.PrimRange.Stage(stage, predicate):
+    for prim in proxy_prims(stage):  # (not below `MAX_NESTING` nested instances)
         if has_probe_api(prim):
             yield prim
 
@@ -85,7 +90,7 @@ def read_probes(stage: Usd.Stage, time: Usd.TimeCode, rotation: str,
     that are not Xformable, have unreadable values or degenerate boxes are reported.
     Values are read probe by probe; the volumes are computed for all at once.
     """
-    cache = xform_cache or UsdGeom.XformCache(time)
+    cache = xform_cache or CheckedXformCache(time)
     chunks: list[list[VolumeIssue]] = []  # per probe prim, its issues in order
     taken: list[int] = []  # the chunk of each probe with a volume to compute
     clips: dict[str, bool] = {}
@@ -123,10 +128,15 @@ def read_probes(stage: Usd.Stage, time: Usd.TimeCode, rotation: str,
         if problem := sphere_problem(values):
             issues.append(VolumeIssue(path, problem, True))
             continue
+        try:  # an xformOp USD cannot evaluate, or inf/NaN: no place for the box
+            matrix = cache.GetLocalToWorldTransform(prim)
+        except UnreadablePrimError as exc:
+            issues.append(VolumeIssue(path, str(exc), True))
+            continue
         issues.extend(VolumeIssue(path, why, False) for why in value_problems(values))
         taken.append(len(chunks) - 1)
         paths.append(path)
-        matrices.append(cache.GetLocalToWorldTransform(prim))
+        matrices.append(matrix)
         sizes.append(size)
         offsets.append(offset)
         importances.append(int(importance))

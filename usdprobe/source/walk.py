@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
 from pxr import Usd, UsdGeom, UsdSkel
@@ -22,6 +22,34 @@ class SkippedPrim:
     reason: str
 
 
+# Native instances nested deeper than this are neither traversed nor read: USD's own
+# traversal of instance proxies grows with the square of the nesting (a thousand levels take
+# a minute), and reading them recurses (`usdprobe.source.instances.PrototypeCache.parts`).
+MAX_NESTING = 100
+
+
+def proxy_prims(root: Usd.Prim | Usd.Stage) -> Iterator[Usd.Prim]:
+    """Active, loaded, defined prims of a stage or under a prim, instance proxies included,
+    down to `MAX_NESTING` nested native instances (below that, nothing is yielded)."""
+    predicate = Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)
+    it = iter(Usd.PrimRange.Stage(root, predicate) if isinstance(root, Usd.Stage)
+              else Usd.PrimRange(root, predicate))
+    for prim in it:
+        if prim.IsInstance() and prim.IsInstanceProxy() and _nesting(prim) > MAX_NESTING:
+            it.PruneChildren()
+            continue
+        yield prim
+
+
+def _nesting(prim: Usd.Prim) -> int:
+    """How many native instances ``prim`` is, or is inside (itself included)."""
+    count = 0
+    while prim and not prim.IsPseudoRoot():
+        count += prim.IsInstance()
+        prim = prim.GetParent()
+    return count
+
+
 def bake_time(time: float | None) -> Usd.TimeCode:
     """The time code a bake evaluates at: ``time`` or the stage's earliest time."""
     return Usd.TimeCode.EarliestTime() if time is None else Usd.TimeCode(time)
@@ -38,7 +66,7 @@ def _not_rendered_reason(prim: Usd.Prim, time: Usd.TimeCode,
                          later: Sequence[Usd.TimeCode] = ()) -> str | None:
     imageable = UsdGeom.Imageable(prim)
     purpose = imageable.ComputePurpose()
-    if purpose not in _RENDERED_PURPOSES:
+    if purpose not in _RENDERED_PURPOSES and not (prim.IsInstance() and _renders_inside(prim)):
         return f"purpose is {purpose}: only default and render geometry is baked"
     if imageable.ComputeVisibility(time) == UsdGeom.Tokens.invisible:
         # Rare, so the other bake times are asked only here: a prim shown at any is baked.
@@ -48,6 +76,15 @@ def _not_rendered_reason(prim: Usd.Prim, time: Usd.TimeCode,
     return None
 
 
+def _renders_inside(instance: Usd.Prim) -> bool:
+    """Whether a mesh or PointInstancer inside a native instance has purpose default or
+    render, as USD computes it on the instance proxy: a descendant's own purpose beats the
+    one it would inherit, so a guide (or proxy) instance root may hold render geometry."""
+    return any((p.IsA(UsdGeom.Mesh) or p.IsA(UsdGeom.PointInstancer))
+               and UsdGeom.Imageable(p).ComputePurpose() in _RENDERED_PURPOSES
+               for p in proxy_prims(instance))
+
+
 def renderable_prims(stage: Usd.Stage, time: Usd.TimeCode,
                      later: Sequence[Usd.TimeCode] = ()) -> tuple[list[BakeItem], list[SkippedPrim]]:
     """The prims a bake binds (SPEC §5) and the prims it deliberately leaves out.
@@ -55,8 +92,9 @@ def renderable_prims(stage: Usd.Stage, time: Usd.TimeCode,
     Walks the composed stage (references, loaded payloads, selected variants). Meshes are
     bound per point; native instance roots and PointInstancers as wholes (their prototypes
     are read through them, never authored). Guide and proxy purposes and invisible prims
-    are skipped with their reason; with ``later`` bake times, a prim invisible at ``time``
-    but shown at one of those is baked.
+    are skipped with their reason (a native instance root by its descendants' purposes on
+    the proxy paths: a guide root with render meshes inside is baked); with ``later`` bake
+    times, a prim invisible at ``time`` but shown at one of those is baked.
     """
     items: list[BakeItem] = []
     skipped: list[SkippedPrim] = []

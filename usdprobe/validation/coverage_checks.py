@@ -46,18 +46,22 @@ def mesh_covered_by_a_probe(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue
                                 "it should reflect the room")
 
 
-@check("RP015", "UnreadableMesh", ERROR, "mesh", stage_wide=True)
+@check("RP015", "UnreadableMesh", ERROR, "item", stage_wide=True)
 def mesh_readable_by_the_bake(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
-    """Renderable mesh the bake cannot read and would skip.
+    """Renderable mesh (or native instance, or PointInstancer) the bake cannot read and would
+    skip.
 
     The bake reads each mesh's points and faces at the bake time and skips the mesh when
-    points are missing, empty or not finite, a face index is out of range, or the face counts
-    do not add up to the indices; it would never get a binding. The message is the bake
-    report's reason.
-    Fix: author finite ``points`` and a ``faceVertexCounts`` / ``faceVertexIndices`` pair that
-    match them.
+    points are missing, empty, not finite or not an array of 3-vectors, a face index is out
+    of range, or the face counts do not add up to the indices; and any bake item whose
+    transform (or a parent's) cannot be evaluated or is not finite, whose skinning holds inf
+    or NaN, a PointInstancer with an index outside its prototypes, or instances nested too
+    deep. It would never get a binding. The message is the bake report's reason.
+    Fix: author finite ``points`` (point3f[]) and a ``faceVertexCounts`` /
+    ``faceVertexIndices`` pair that match them, finite xformOps of their own type, finite
+    joint weights and transforms, and protoIndices within the prototypes.
     """
-    item = facts.meshes.get(str(prim.GetPath()))
+    item = facts.items.get(str(prim.GetPath()))
     if item is None:
         return
     reason = facts.unreadable_reason(item)  # the bake's own reader: the bake report's text

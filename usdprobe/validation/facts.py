@@ -59,6 +59,7 @@ class StageFacts:
     cubemaps: dict = field(default_factory=dict)  # prim path -> CubemapInfo | CubemapError | None
     _xforms: UsdGeom.XformCache | None = None
     _probes: object = None
+    _items: dict | None = None
     _meshes: dict | None = None
     _fresh: dict | None = None
     _scoped: dict | None = None
@@ -79,8 +80,9 @@ class StageFacts:
         """Probe, binding and schema (either API) prims, found in one traversal."""
         if self._scoped is None:
             found: dict[str, list[Usd.Prim]] = {"probe": [], "binding": [], "schema": []}
-            predicate = Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)
-            for prim in Usd.PrimRange.Stage(self.stage, predicate):
+            from ..source.walk import proxy_prims
+
+            for prim in proxy_prims(self.stage):
                 applied = prim.GetPrimTypeInfo().GetAppliedAPISchemas()
                 probe, binding = PROBE_API in applied, BINDING_API in applied
                 if probe:
@@ -95,7 +97,9 @@ class StageFacts:
     @property
     def xforms(self) -> UsdGeom.XformCache:
         if self._xforms is None:
-            self._xforms = UsdGeom.XformCache(self.time)
+            from ..source.transforms import CheckedXformCache
+
+            self._xforms = CheckedXformCache(self.time)
         return self._xforms
 
     @property
@@ -109,13 +113,20 @@ class StageFacts:
         return self._probes
 
     @property
+    def items(self) -> dict:
+        """Every bake item (SPEC §5: meshes, skinned meshes, native instance roots,
+        PointInstancers): prim path -> the bake's BakeItem."""
+        if self._items is None:
+            from ..source.walk import renderable_prims
+
+            self._items = {i.path: i for i in renderable_prims(self.stage, self.time)[0]}
+        return self._items
+
+    @property
     def meshes(self) -> dict:
         """Renderable meshes (SPEC §5; skinned ones too): prim path -> the bake's BakeItem."""
         if self._meshes is None:
-            from ..source.walk import renderable_prims
-
-            items = renderable_prims(self.stage, self.time)[0]
-            self._meshes = {i.path: i for i in items if i.kind.per_point}
+            self._meshes = {path: i for path, i in self.items.items() if i.kind.per_point}
         return self._meshes
 
     def geometry(self, item):
@@ -142,8 +153,25 @@ class StageFacts:
             self.geometry(item)
         return self._unreadable[item.path]
 
-    def matrix(self, prim: Usd.Prim) -> np.ndarray:
-        return np.array(self.xforms.GetLocalToWorldTransform(prim))
+    def matrix(self, prim: Usd.Prim) -> np.ndarray | None:
+        """The prim's local-to-world matrix, or None when the bake could not use it (its or
+        a parent's xformOps do not evaluate, or it is not finite: `transform_problem`)."""
+        from ..errors import UnreadablePrimError
+
+        try:
+            return np.array(self.xforms.GetLocalToWorldTransform(prim))
+        except UnreadablePrimError:
+            return None
+
+    def transform_problem(self, prim: Usd.Prim) -> str | None:
+        """Why the bake cannot place ``prim`` (the reader's reason), or None."""
+        from ..errors import UnreadablePrimError
+
+        try:
+            self.xforms.GetLocalToWorldTransform(prim)
+        except UnreadablePrimError as exc:
+            return str(exc)
+        return None
 
     def cubemap(self, prim: Usd.Prim):
         """(CubemapAsset | None, CubemapInfo | CubemapError | None) of a probe, read once."""

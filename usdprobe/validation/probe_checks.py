@@ -45,7 +45,10 @@ def box_size_positive(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
                       "part in a bake; every side must be > 0, e.g. "
                       f"{format_values(np.where(size > 0, size, np.abs(size) + (size == 0)))}")
         return
-    world = world_scale(facts, prim) * size
+    scale = world_scale(facts, prim)
+    if scale is None:
+        return  # RP008: the transform is unusable
+    world = scale * size
     flat = [a for a, v in zip("xyz", world, strict=True) if not v > 0]
     if flat:
         yield str(prim.GetPath()), (f"the prim's transform scales boxSize {format_values(size)} to a world "
@@ -90,7 +93,10 @@ def blend_distance_reaches_full_weight(prim: Usd.Prim, facts: StageFacts) -> Ite
     if size is None or blend is None or not 0 <= float(blend) < np.inf or not np.all(size > 0):
         return  # RP001 / RP002 / RP009 report these
     # --scale ignore: boxSize is in world units already (as Unity takes it).
-    world = size if facts.options.scale == "ignore" else world_scale(facts, prim) * size
+    scale = np.ones(3) if facts.options.scale == "ignore" else world_scale(facts, prim)
+    if scale is None:
+        return  # RP008
+    world = scale * size
     if not np.all(world > 0):
         return
     half = float(world.min()) / 2
@@ -176,17 +182,26 @@ def cubemap_layout(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
 
 @check("RP008", "ProbeNotXformable", ERROR, "probe")
 def probe_is_xformable(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
-    """``ReflectionProbeAPI`` on a prim that is not Xformable.
+    """``ReflectionProbeAPI`` on a prim that is not Xformable, or whose transform the bake
+    cannot use.
 
     A probe is placed by its transform; ``ApplyAPI`` does not enforce the schema's
-    ``apiSchemaCanOnlyApplyTo = ["Xformable"]``, so this check does.
-    Fix: apply the API to an ``Xform`` (``def Xform "Probe" (prepend apiSchemas = ["ReflectionProbeAPI"])``).
+    ``apiSchemaCanOnlyApplyTo = ["Xformable"]``, so this check does. An xformOp of the probe
+    or a parent that USD cannot evaluate (an unknown op, a value of the wrong type) or that
+    holds inf or NaN leaves it without a usable transform too: the bake excludes it.
+    Fix: apply the API to an ``Xform`` (``def Xform "Probe" (prepend apiSchemas = ["ReflectionProbeAPI"])``);
+    author finite ``xformOp:translate`` / ``rotateXYZ`` / ``scale`` values of the op's type.
     """
     if not prim.IsA(UsdGeom.Xformable):
         kind = prim.GetTypeName() or "typeless"
         yield str(prim.GetPath()), (f"ReflectionProbeAPI is applied to a {kind} prim, which is not "
                                     "Xformable: the probe has no transform and takes no part in a "
                                     "bake; apply it to an Xform (or another Xformable prim)")
+        return
+    problem = facts.transform_problem(prim)
+    if problem is not None:  # the bake's reason (the report's "probes excluded")
+        yield str(prim.GetPath()), (f"{problem}: the probe takes no part in a bake; fix the "
+                                    "xformOps of the probe and its parents")
 
 
 @check("RP009", "WrongPropertyType", ERROR, "schema")
@@ -265,7 +280,10 @@ def probe_rotation_honoured(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue
     if facts.rule.honours_rotation:  # SPEC §9: the rule fixes the frame; some drop the scale
         yield from _scale_ignored(prim, facts)
         return
-    rows = facts.matrix(prim)[:3, :3]
+    matrix = facts.matrix(prim)
+    if matrix is None:
+        return  # RP008
+    rows = matrix[:3, :3]
     scale = np.linalg.norm(rows, axis=1)
     if not np.all(scale > 0):
         return
@@ -311,7 +329,10 @@ def _scale_ignored(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
     that ignores the scale (SPEC §3's scale warning, as ``hdrp``)."""
     if not facts.rule.ignores_scale:
         return
-    scale = np.linalg.norm(facts.matrix(prim)[:3, :3], axis=1)
+    matrix = facts.matrix(prim)
+    if matrix is None:
+        return  # RP008
+    scale = np.linalg.norm(matrix[:3, :3], axis=1)
     if np.abs(scale - 1).max() > _AXIS_TOLERANCE:
         yield str(prim.GetPath()), (f"the probe's world transform is scaled by "
                                     f"{format_values(scale)} but {facts.rule.name} ignores scale "

@@ -13,7 +13,9 @@ from pxr import Usd
 from .facts import CheckOptions, Issue, StageFacts
 from .findings import ERROR, INTERNAL_ERROR, Finding
 
-Scope = str  # "probe", "binding", "schema" (either API) or "mesh": which prims a check sees
+# Which prims a check sees: "probe", "binding", "schema" (either API), "mesh" (renderable
+# meshes) or "item" (every bake item: meshes, native instance roots, PointInstancers).
+Scope = str
 
 
 @dataclass(frozen=True, slots=True)
@@ -54,6 +56,8 @@ def scope_prims(scope: Scope, facts: StageFacts) -> list[Usd.Prim]:
     loaded, defined, instance proxies included)."""
     if scope == "mesh":
         return [item.prim for item in facts.meshes.values()]
+    if scope == "item":
+        return [item.prim for item in facts.items.values()]
     return facts.scoped()[scope]
 
 

@@ -34,7 +34,7 @@ INTERNAL_ERROR_NAME = "InternalError"
 _PROBE_TYPE = "UsdProbeReflectionProbeAPI"
 _BINDING_TYPE = "UsdProbeReflectionProbeBindingAPI"
 _SCHEMA_TYPES = {"probe": [_PROBE_TYPE], "binding": [_BINDING_TYPE],
-                 "schema": [_PROBE_TYPE, _BINDING_TYPE], "mesh": []}
+                 "schema": [_PROBE_TYPE, _BINDING_TYPE], "mesh": [], "item": []}
 
 _TO_TYPE = {ERROR: UsdValidation.ValidationErrorType.Error,
             WARNING: UsdValidation.ValidationErrorType.Warn,

@@ -65,10 +65,12 @@ def format_values(values) -> str:
     return "(" + ", ".join(f"{float(v):g}" for v in values) + ")"
 
 
-def world_scale(facts: StageFacts, prim: Usd.Prim) -> np.ndarray:
+def world_scale(facts: StageFacts, prim: Usd.Prim) -> np.ndarray | None:
+    """The world scale of each local axis; None when the transform is unusable (RP008)."""
     if not prim.IsA(UsdGeom.Xformable):
         return np.ones(3)
-    return np.linalg.norm(facts.matrix(prim)[:3, :3], axis=1)
+    matrix = facts.matrix(prim)
+    return None if matrix is None else np.linalg.norm(matrix[:3, :3], axis=1)
 
 
 def self_and_ancestors(prim: Usd.Prim) -> list[Usd.Prim]:
