@@ -74,6 +74,23 @@ class ProbeVolume:
         return (self.axes @ (points.T - self.origin[:, None])).T
 
 
+def box_distance(volume: ProbeVolume, points: np.ndarray) -> float:
+    """The smallest distance from any of ``points`` (n, 3, world) to the probe's box, as
+    oriented as the volume is (0 when a point is inside or on it; inf without points)."""
+    if not len(points):
+        return float("inf")
+    local = volume.to_frame(np.asarray(points, dtype=np.float64))
+    outside = np.maximum(np.maximum(volume.lo - local, local - volume.hi), 0.0)
+    return float(np.sqrt(np.einsum("ij,ij->i", outside, outside).min()))
+
+
+def aabb_gap(volume: ProbeVolume, lo: np.ndarray, hi: np.ndarray) -> float:
+    """The distance between the box's world AABB and the AABB [lo, hi]: a lower bound of
+    `box_distance` for points inside [lo, hi] (the box lies inside its AABB)."""
+    gap = np.maximum(0.0, np.maximum(volume.world_lo - hi, lo - volume.world_hi))
+    return float(np.linalg.norm(gap))
+
+
 @dataclass(frozen=True, slots=True)
 class VolumeIssue:
     """Why a probe takes no part, or was taken differently than authored."""

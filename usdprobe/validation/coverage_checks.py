@@ -9,6 +9,7 @@ from collections.abc import Iterator
 import numpy as np
 from pxr import Usd
 
+from ..core.volumes import aabb_gap, box_distance
 from .facts import Issue, StageFacts
 from .findings import ERROR, INFO
 from .registry import check
@@ -36,14 +37,26 @@ def mesh_covered_by_a_probe(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue
     for i in probes.overlapping(surface.lo, surface.hi):
         if probe_weight(surface.points, probes.volumes[i]).max(initial=0.0) > 0:
             return
-    gaps = [float(np.linalg.norm(np.maximum(0.0, np.maximum(v.world_lo - surface.hi,
-                                                            surface.lo - v.world_hi))))
-            for v in probes.volumes]
-    nearest = int(np.argmin(gaps))
-    yield str(prim.GetPath()), (f"the mesh is outside every probe (nearest: "
-                                f"{probes.volumes[nearest].path}, {gaps[nearest]:.3g} away): it "
-                                "reflects only the sky; enlarge or add a probe box to cover it if "
-                                "it should reflect the room")
+    nearest, distance = _nearest_box(probes.volumes, surface)
+    yield str(prim.GetPath()), (f"the mesh is outside every probe (nearest: {nearest}, "
+                                f"{distance:.3g} away): it reflects only the sky; enlarge or add a "
+                                "probe box to cover it if it should reflect the room")
+
+
+def _nearest_box(volumes, surface) -> tuple[str, float]:
+    """(path, distance) of the probe box nearest to the surface's points — each box as the
+    bake places it (oriented under ``--rotation honor``), the distance from its nearest
+    point. Boxes are measured in order of the gap between AABBs (a lower bound), until the
+    next bound exceeds the best distance found."""
+    bounds = [aabb_gap(v, surface.lo, surface.hi) for v in volumes]
+    best, best_path = np.inf, volumes[0].path
+    for i in sorted(range(len(volumes)), key=lambda i: (bounds[i], volumes[i].path)):
+        if bounds[i] > best:
+            break
+        distance = box_distance(volumes[i], surface.points)
+        if distance < best or (distance == best and volumes[i].path < best_path):
+            best, best_path = distance, volumes[i].path
+    return best_path, float(best)
 
 
 @check("RP015", "UnreadableMesh", ERROR, "item", stage_wide=True)
