@@ -116,6 +116,10 @@ def test_invalid_xform_ops_on_a_mesh_a_parent_and_a_probe(tmp_path, capsys):
         }}
         def Mesh "Second"
         {{{TRI}
+        }}
+        def Xform "Probe" (prepend apiSchemas = ["ReflectionProbeAPI"])
+        {{
+            float3 reflectionProbe:boxSize = (4, 4, 4)
         }}"""
     body = "".join([
         _xformed("UnknownOp", "double3 xformOp:bogus = (1, 2, 3)", '"xformOp:bogus"'),
@@ -135,7 +139,8 @@ def test_invalid_xform_ops_on_a_mesh_a_parent_and_a_probe(tmp_path, capsys):
                              "combination of opType (TypeTranslate) and opVal (up)"),
         "/World/Parent/First": f"the xformOps of /World/Parent {unknown}",
         "/World/Parent/Second": f"the xformOps of /World/Parent {unknown}",
-    }, excluded={"/World/BadProbe": "the xformOps of /World/BadProbe cannot be evaluated"})
+    }, excluded={"/World/BadProbe": "the xformOps of /World/BadProbe cannot be evaluated",
+                 "/World/Parent/Probe": f"the xformOps of /World/Parent {unknown}"})
 
 
 # ------------------------------------------------------------------ NaN transforms, skinning

@@ -40,6 +40,7 @@ from .plan import bake_items
 from .recorded import OPTIONS_KEY, options_record
 from .report import BakedPrim, BakeReport, Note
 from .run import bake_stage
+from .write import block_composers
 
 
 @dataclass(frozen=True, slots=True)
@@ -117,8 +118,10 @@ def bake_tiled(input: str, output: str, options: BakeOptions, tile_size: float,
         report = _merged_report(reports, options)
         report.probes = probes
         report.skipped[:0] = walk_skipped
-        stitch(target, [j.layer for j in jobs], [b.path for b in report.baked], uninstanced)
+        stitch(target, {p["path"]: job.layer for job, r in zip(jobs, reports, strict=True)
+                        for p in r["prims"]}, uninstanced)
         report.notes.extend(shadow_notes)
+        report.notes.extend(block_composers(open_stage(target)))
         write_layer_data(target, {OPTIONS_KEY: options_record(options)})
         save_output(target, layer, output)
     finally:

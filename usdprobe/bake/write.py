@@ -6,8 +6,10 @@ from __future__ import annotations
 import time as _time
 from collections.abc import Sequence
 
-from pxr import Sdf
+from pxr import Sdf, Usd
 
+from ..sink.binding import block_bindings
+from ..source.composition import bound_in_layer, composers
 from ..source.instances import prototype_problems
 from .fingerprints import Fingerprints, item_print, options_digest, probe_prints
 from .plan import BakePlan
@@ -38,10 +40,29 @@ def write(plan: BakePlan, results: Sequence[Outcome]) -> None:
     report.timings["write"] += _time.perf_counter() - t0
 
 
+def block_composers(stage: Usd.Stage) -> list[str]:
+    """Block the binding on every prim that composes a bound prim's opinions without being
+    bound itself (SPEC §2: an internal reference, inherit or specialize in the root layer
+    stack carries the edit target's opinions on one prim to another); the report's notes.
+    The bound prims are those the edit target's layer binds (this bake's, and bindings
+    carried over by an incremental or live bake)."""
+    target = stage.GetEditTarget()
+    if not target.GetMapFunction().isIdentityPathMapping:  # bakes write the root or session layer
+        return []
+    found = composers(stage, bound_in_layer(target.GetLayer()))
+    block_bindings(stage, [str(prim.GetPath()) for prim, _ in found])
+    return [f"{prim.GetPath()}: composes the binding baked on {source} (an internal reference, "
+            "inherit or specialize in the root layer stack): its binding is blocked there"
+            for prim, source in found]
+
+
 def finish(plan: BakePlan, extra_problems: Sequence[tuple[str, str]] = ()) -> BakeReport:
     """The plan's report, complete: prototype problems met (here and in ``extra_problems``,
     a worker's), the fingerprints when the plan gathers them, the total time."""
     report = plan.report
+    t0 = _time.perf_counter()
+    report.notes.extend(block_composers(plan.stage))
+    report.timings["write"] += _time.perf_counter() - t0
     problems = dict.fromkeys([*extra_problems,
                               *prototype_problems([f.prototypes for f in plan.frames])])
     report.skipped.extend(Note(path, reason) for path, reason in problems)

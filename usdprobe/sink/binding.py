@@ -6,6 +6,7 @@ Writes go through the Sdf API on the stage's edit target, so callers can batch t
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -291,3 +292,53 @@ def author_binding(prim_spec: Sdf.PrimSpec, plan: BindingPlan, fresh: bool) -> N
             else Sdf.ValueTypeNames.FloatArray
         spec = _attribute_spec(prim_spec, name, type_name, fresh=fresh)
         spec.default = Sdf.ValueBlock()
+
+
+def block_bindings(stage: Usd.Stage, paths: Sequence[str]) -> None:
+    """Block every binding opinion on the prims at ``paths`` in the edit target (SPEC §2): for
+    prims that are not bound themselves but compose a bound prim's opinions (an internal
+    reference, inherit or specialize in the root layer stack), whatever their type.
+    ReflectionProbeBindingAPI is deleted from their apiSchemas, the relationship is made
+    explicitly empty and every other binding property they compose (any layout's, indexed
+    names included) gets a value block. The composed names are read first, then everything
+    is written in one ChangeBlock (the stage's view is stale inside it)."""
+    target = stage.GetEditTarget()
+    layer = target.GetLayer()
+    planned = []
+    for path in paths:
+        prim = stage.GetPrimAtPath(path)
+        names = _stale_names(prim.GetPrimStack(), None, True) if prim else set()
+        planned.append((target.MapToSpecPath(Sdf.Path(path)), names | set(BINDING_PROPERTIES)))
+    with Sdf.ChangeBlock():
+        for spec_path, names in planned:
+            prim_spec = layer.GetPrimAtPath(spec_path)
+            fresh = prim_spec is None
+            if fresh:
+                prim_spec = Sdf.CreatePrimInLayer(layer, spec_path)
+            _remove_binding_api(prim_spec)
+            rel = None if fresh else layer.GetRelationshipAtPath(spec_path.AppendProperty(PROBES_REL))
+            if rel is None:
+                rel = Sdf.RelationshipSpec(prim_spec, PROBES_REL, custom=False)
+            rel.targetPathList.ClearEditsAndMakeExplicit()
+            for name in sorted(names - {PROBES_REL}):
+                if name == RULE:
+                    spec = _attribute_spec(prim_spec, name, Sdf.ValueTypeNames.Token,
+                                           Sdf.VariabilityUniform, fresh=fresh)
+                else:
+                    type_name = Sdf.ValueTypeNames.Asset if name.startswith(WEIGHTS_TEXTURE) \
+                        else Sdf.ValueTypeNames.FloatArray
+                    spec = _attribute_spec(prim_spec, name, type_name, fresh=fresh)
+                spec.default = Sdf.ValueBlock()
+
+
+def _remove_binding_api(prim_spec: Sdf.PrimSpec) -> None:
+    """ReflectionProbeBindingAPI deleted from the spec's apiSchemas (over weaker opinions)."""
+    ops = prim_spec.GetInfo("apiSchemas")
+    if ops.isExplicit:
+        ops.explicitItems = [i for i in ops.explicitItems if i != BINDING_API]
+    else:
+        ops.prependedItems = [i for i in ops.prependedItems if i != BINDING_API]
+        ops.appendedItems = [i for i in ops.appendedItems if i != BINDING_API]
+        if BINDING_API not in ops.deletedItems:
+            ops.deletedItems = [*ops.deletedItems, BINDING_API]
+    prim_spec.SetInfo("apiSchemas", ops)

@@ -3,33 +3,25 @@ tiles) into one output layer."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 from pxr import Sdf
 
 
-def stitch(output: Sdf.Layer, tile_layers: list[str], baked: list[str],
-           uninstanced: Sequence[str] = ()) -> None:
-    """Copy every baked prim's opinions from the tile layers into ``output`` (parents before
-    children: a copy replaces a prim's whole spec, and the tiles hold disjoint prims), and
-    turn instancing off on the ``uninstanced`` prims, as every tile job did."""
-    where: dict[str, Sdf.Layer] = {}
-    for path in tile_layers:
-        layer = Sdf.Layer.FindOrOpen(path)
-        for prim_path in layer_prims(layer):
-            where.setdefault(prim_path, layer)
+def stitch(output: Sdf.Layer, baked: Mapping[str, str], uninstanced: Sequence[str] = ()) -> None:
+    """Copy every baked prim's opinions from the tile layer that baked it (``baked``: prim
+    path → tile layer file) into ``output`` (parents before children: a copy replaces a
+    prim's whole spec), and turn instancing off on the ``uninstanced`` prims, as every tile
+    job did. (A tile layer may also hold other prims' specs — blocks for the prims that
+    compose its bindings: the stitched layer gets its own, `usdprobe.bake.write`.)"""
+    layers = {path: Sdf.Layer.FindOrOpen(path) for path in set(baked.values())}
     with Sdf.ChangeBlock():
-        for prim_path in sorted(set(baked) & set(where), key=lambda p: Sdf.Path(p).pathElementCount):
-            source = where[prim_path]
+        for prim_path in sorted(baked, key=lambda p: Sdf.Path(p).pathElementCount):
+            source = layers[baked[prim_path]]
+            if source.GetPrimAtPath(prim_path) is None:
+                continue
             Sdf.CreatePrimInLayer(output, prim_path)
             Sdf.CopySpec(source, prim_path, output, prim_path)
         for prim_path in uninstanced:
             Sdf.CreatePrimInLayer(output, prim_path).instanceable = False
 
-
-def layer_prims(layer: Sdf.Layer) -> list[str]:
-    """Paths of every prim spec in ``layer``."""
-    found: list[str] = []
-    layer.Traverse(Sdf.Path.absoluteRootPath,
-                   lambda p: found.append(str(p)) if p.IsPrimPath() else None)
-    return found

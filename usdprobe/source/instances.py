@@ -18,6 +18,7 @@ from pxr import Sdf, Tf, Usd, UsdGeom
 from ..core.surface import Surface
 from ..errors import UnreadablePrimError
 from ..tokens import BINDING_API
+from .composition import same_stack_sources
 from .kinds import ItemKind
 from .meshes import EmptyPoints, read_local_mesh
 from .transforms import CheckedXformCache, usd_message
@@ -317,16 +318,8 @@ def _composed_bake_item(prototype: Usd.Prim, baked: set) -> str | None:
         if BINDING_API in prim.GetPrimTypeInfo().GetAppliedAPISchemas():
             name = prim.GetPath().MakeRelativePath(prototype.GetPath())
             return f"holds a binding already (on {name}, e.g. from a baked asset it references)"
-        index = prim.GetPrimIndex()
-        if not index.IsValid():
-            continue
-        root = index.rootNode
-        stack = [*root.children]
-        while stack:
-            node = stack.pop()
-            stack.extend(node.children)
-            source = node.path.StripAllVariantSelections()
-            if node.layerStack == root.layerStack and source in baked:
-                return (f"composes the binding baked on {source} (an internal reference or "
-                        "inherit in the same layer stack)")
+        source = next((s for s in same_stack_sources(prim) if s in baked), None)
+        if source is not None:
+            return (f"composes the binding baked on {source} (an internal reference or "
+                    "inherit in the same layer stack)")
     return None

@@ -116,10 +116,8 @@ def binding_well_formed(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
         else:
             rows = _rows(values, interpolation, k, n)
             if rows is None:
-                want: object = k if interpolation == UsdGeom.Tokens.constant else \
-                    (f"{n} points × {k} targets = {n * k}" if n is not None else "(constant only)")
-                yield weights_path, (f"{interpolation} weights have {len(values)} values; expected "
-                                     f"{want}")
+                yield weights_path, (f"{interpolation} weights have {len(values)} values; "
+                                     f"{_expected(prim, interpolation, k, n, targets=True)}")
         if len(values) and not np.all((values >= 0) & (values <= 1)):
             bad = int(np.flatnonzero(~((values >= 0) & (values <= 1)))[0])
             yield weights_path, (f"weights[{bad}] is {values[bad]:g}, outside [0, 1]; every weight "
@@ -137,8 +135,8 @@ def binding_well_formed(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
         values, interpolation, _ = sky
         sky_rows = _rows(values, interpolation, 1, n)
         if sky_rows is None:
-            want = 1 if interpolation == UsdGeom.Tokens.constant else n
-            yield sky_path, (f"{interpolation} skyWeight has {len(values)} values; expected {want}")
+            yield sky_path, (f"{interpolation} skyWeight has {len(values)} values; "
+                             f"{_expected(prim, interpolation, 1, n)}")
         elif not np.all((values >= 0) & (values <= 1)):
             bad = int(np.flatnonzero(~((values >= 0) & (values <= 1)))[0])
             yield sky_path, f"skyWeight[{bad}] is {values[bad]:g}, outside [0, 1]"
@@ -152,6 +150,22 @@ def binding_well_formed(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
             yield where, (f"at point {i} the weights {format_values(rows[i])} plus the sky sum to "
                           f"{total[i]:.6g} > 1 (+{SUM_TOLERANCE:g}); weights and sky together "
                           "must not exceed 1")
+
+
+def _expected(prim: Usd.Prim, interpolation: str, k: int, n: int | None,
+              targets: bool = False) -> str:
+    """What a primvar of ``k`` values a tuple (``targets``: one per target) should hold on
+    ``prim`` (``n`` elements, None when it has no points or instances to count), in words."""
+    tuples = "one value" if k == 1 else f"one tuple of {k}"
+    if interpolation == UsdGeom.Tokens.constant:
+        return f"expected {k} ({tuples} for the whole prim)"
+    if n is None:
+        what = ("its points are not an array of 3-vectors" if prim.IsA(UsdGeom.PointBased) else
+                f"a {prim.GetTypeName() or 'typeless'} prim has no points or instances")
+        return f"{what}, so a vertex binding has nothing to follow: expected constant, {k} value(s)"
+    per = "point" if not prim.IsA(UsdGeom.PointInstancer) else "instance"
+    count = f"{n} {per}s × {k} targets = {n * k}" if targets else f"{n} ({tuples} per {per})"
+    return f"expected {count}"
 
 
 def _has_slots(prim: Usd.Prim, time: Usd.TimeCode) -> bool:
@@ -195,9 +209,8 @@ def _slot_issues(prim: Usd.Prim, path: str, k: int, n: int | None, time: Usd.Tim
             return None
         column = _rows(values, interpolation, 1, n)
         if column is None:
-            want = 1 if interpolation == UsdGeom.Tokens.constant else n
             yield f"{path}.{name}", (f"{interpolation} {name.rsplit(':', 1)[1]} has {len(values)} "
-                                     f"values; expected {want}")
+                                     f"values; {_expected(prim, interpolation, 1, n)}")
             return None
         if not np.all((values >= 0) & (values <= 1)):
             bad = int(np.flatnonzero(~((values >= 0) & (values <= 1)))[0])
