@@ -16,7 +16,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from pxr import Sdf, Usd
+from pxr import Sdf, Usd, UsdGeom
 
 from usdprobe.bake.options import BakeOptions
 from usdprobe.bake.run import bake_stage
@@ -174,3 +174,31 @@ def test_a_prim_composing_an_unbaked_prim_is_left_alone(scene):
     assert not any("composes the binding" in n for n in report.notes)
     assert layer.GetPrimAtPath("/World/Dots") is None or \
         not layer.GetPrimAtPath("/World/Dots").GetInfo("apiSchemas").deletedItems
+
+
+def test_a_blocked_prim_that_becomes_a_bake_item_is_bound_in_place(scene, tmp_path):
+    # In place twice: the first bake blocks /World/Holder; then Holder is made a Mesh (a bake
+    # item): the second bake binds it on the spec that held the block.
+    import shutil
+
+    path = tmp_path / "inplace.usda"
+    shutil.copy(scene, path)
+    assert main(["bake", str(path), "--in-place", "--quiet"]) == 0
+    layer = Sdf.Layer.FindOrOpen(str(path))  # held: its specs expire with it
+    assert "ReflectionProbeBindingAPI" in \
+        layer.GetPrimAtPath("/World/Holder").GetInfo("apiSchemas").deletedItems
+    del layer
+    stage = Usd.Stage.Open(str(path))
+    stage.GetPrimAtPath("/World/Holder").SetTypeName("Mesh")
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/World/Holder"))
+    mesh.CreatePointsAttr([(1, 0, 1), (2, 0, 1), (1, 0, 2)])
+    mesh.CreateFaceVertexCountsAttr([3])
+    mesh.CreateFaceVertexIndicesAttr([0, 1, 2])
+    stage.Save()
+    del stage, mesh
+    assert main(["bake", str(path), "--in-place", "--quiet"]) == 0
+    stage = Usd.Stage.Open(str(path))
+    holder = stage.GetPrimAtPath("/World/Holder")
+    assert holder.IsA(UsdGeom.Mesh) and holder.HasAPI("ReflectionProbeBindingAPI")
+    assert [str(t) for t in holder.GetRelationship("reflectionProbe:probes").GetTargets()] == \
+        ["/World/P"]

@@ -82,6 +82,8 @@ def _apply_binding_api(prim_spec: Sdf.PrimSpec) -> None:
     ops = prim_spec.GetInfo("apiSchemas")
     if BINDING_API in ops.GetAddedOrExplicitItems():
         return
+    if BINDING_API in ops.deletedItems:  # blocked by an earlier bake (`block_bindings`)
+        ops.deletedItems = [i for i in ops.deletedItems if i != BINDING_API]
     if ops.isExplicit:
         ops.explicitItems = list(ops.explicitItems) + [BINDING_API]
     else:

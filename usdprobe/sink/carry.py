@@ -37,6 +37,8 @@ def copy_binding(source: Sdf.Layer, source_path: Sdf.Path, target: Sdf.Layer, ta
     _remove_binding_properties(prim_spec)
     ops = prim_spec.GetInfo("apiSchemas")
     if BINDING_API not in ops.GetAddedOrExplicitItems():
+        if BINDING_API in ops.deletedItems:  # blocked there before (`binding.block_bindings`)
+            ops.deletedItems = [i for i in ops.deletedItems if i != BINDING_API]
         if ops.isExplicit:
             ops.explicitItems = list(ops.explicitItems) + [BINDING_API]
         else:
