@@ -75,6 +75,10 @@ def _check(tmp_path: Path, capsys, path: Path, skipped: dict[str, str],
     left_out = {n["path"]: n["reason"] for n in report["probes"]["excluded"]}
     for where, text in excluded.items():
         assert text in left_out.get(where, ""), (where, left_out)
+    # A tiled bake places its items by USD's BBoxCache, which raises on the same xformOps.
+    tiled = _json(capsys, "bake", str(path), "-o", str(tmp_path / "tiled.usda"), "--tile", "5")
+    assert {s["path"]: s["reason"] for s in tiled["skipped"]} == reasons
+    assert {p["path"] for p in tiled["prims"]} == set(baked)
     findings = _json(capsys, "validate", str(path))["findings"]
     assert not any(f["code"] == "internal-error" for f in findings), findings
     by_path = {(f["code"], f["path"]): f["message"] for f in findings}

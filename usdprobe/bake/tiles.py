@@ -18,9 +18,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pxr import Sdf, Usd, UsdGeom
+from pxr import Gf, Sdf, Tf, Usd, UsdGeom
 
-from ..errors import UsageError
+from ..errors import UnreadablePrimError, UsageError
 from ..runtime import cleanup
 from ..sink.layers import (
     check_output_path,
@@ -31,6 +31,7 @@ from ..sink.layers import (
     write_layer_data,
 )
 from ..sink.stitch import stitch
+from ..source.instances import checked_instancer
 from ..source.items import read_frames
 from ..source.kinds import ItemKind
 from ..source.walk import composition_problems, renderable_prims
@@ -68,8 +69,15 @@ def plan_tiles(stage: Usd.Stage, options: BakeOptions, size: float,
     groups: dict[tuple[int, int], list[str]] = {}
     up = str(UsdGeom.GetStageUpAxis(stage))
     for item in items:
-        box = cache.ComputeWorldBound(item.prim).ComputeAlignedRange()
+        try:
+            if item.kind is ItemKind.POINT_INSTANCER:  # (USD would warn about a bad index)
+                checked_instancer(UsdGeom.PointInstancer(item.prim), codes[0])
+            box = cache.ComputeWorldBound(item.prim).ComputeAlignedRange()
+        except (Tf.ErrorException, UnreadablePrimError):  # the item's tile job says why
+            box = Gf.Range3d()
         centre = np.zeros(3) if box.IsEmpty() else (np.array(box.GetMin()) + np.array(box.GetMax())) / 2
+        if not np.isfinite(centre).all():  # inf or NaN in a transform: skipped by its tile job
+            centre = np.zeros(3)
         groups.setdefault(tile_of(centre, size, up), []).append(item.path)
     jobs = [TileJob(key, tuple(paths), str(folder / f"tile_{key[0]}_{key[1]}.usdc"))
             for key, paths in sorted(groups.items())]

@@ -245,6 +245,15 @@ def checked_placements(prim: Usd.Prim, time: Usd.TimeCode, to_parent: np.ndarray
     transform, or its place in an outer prototype); UnreadablePrimError when the instancer
     cannot be drawn as authored (checked before USD warns about it)."""
     instancer = UsdGeom.PointInstancer(prim)
+    targets = checked_instancer(instancer, time)
+    matrices, proto_indices, shown = instance_matrices(instancer, time, to_parent)
+    return matrices, proto_indices, shown, targets
+
+
+def checked_instancer(instancer: UsdGeom.PointInstancer, time: Usd.TimeCode) -> list[Sdf.Path]:
+    """The prototypes of a PointInstancer that can be drawn as authored at ``time``, else
+    UnreadablePrimError: what `checked_placements` checks before any matrix (and before USD
+    warns, in ComputeInstanceTransformsAtTime or a BBoxCache, about each bad index)."""
     targets = instancer.GetPrototypesRel().GetForwardedTargets()
     missing = [a.GetBaseName() for a in (instancer.GetPositionsAttr(), instancer.GetProtoIndicesAttr())
                if a.Get(time) is None]
@@ -266,8 +275,7 @@ def checked_placements(prim: Usd.Prim, time: Usd.TimeCode, to_parent: np.ndarray
         raise UnreadablePrimError(f"protoIndices[{i}] is {int(authored[i])}{more}, but the instancer "
                                   f"has {len(targets)} prototype(s): every index must be in "
                                   f"0 … {len(targets) - 1}")
-    matrices, proto_indices, shown = instance_matrices(instancer, time, to_parent)
-    return matrices, proto_indices, shown, targets
+    return targets
 
 
 def instancer_placements(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.XformCache,
