@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom
 
+from ..source.meshes import point_count
 from ..tokens import FALLBACKS, PROBE_API
 
 if TYPE_CHECKING:  # facts reads values through these helpers too
@@ -64,10 +65,12 @@ def format_values(values) -> str:
     return "(" + ", ".join(f"{float(v):g}" for v in values) + ")"
 
 
-def world_scale(facts: StageFacts, prim: Usd.Prim) -> np.ndarray:
+def world_scale(facts: StageFacts, prim: Usd.Prim) -> np.ndarray | None:
+    """The world scale of each local axis; None when the transform is unusable (RP008)."""
     if not prim.IsA(UsdGeom.Xformable):
         return np.ones(3)
-    return np.linalg.norm(facts.matrix(prim)[:3, :3], axis=1)
+    matrix = facts.matrix(prim)
+    return None if matrix is None else np.linalg.norm(matrix[:3, :3], axis=1)
 
 
 def self_and_ancestors(prim: Usd.Prim) -> list[Usd.Prim]:
@@ -84,9 +87,8 @@ def element_count(prim: Usd.Prim, time: Usd.TimeCode) -> int | None:
     if prim.IsA(UsdGeom.PointInstancer):
         ids = UsdGeom.PointInstancer(prim).GetProtoIndicesAttr().Get(time)
         return len(ids) if ids is not None else 0
-    if prim.IsA(UsdGeom.PointBased):
-        points = UsdGeom.PointBased(prim).GetPointsAttr().Get(time)
-        return len(points) if points is not None else 0
+    if prim.IsA(UsdGeom.PointBased):  # None when points is not an array of 3-vectors
+        return point_count(prim, time)
     return None
 
 
