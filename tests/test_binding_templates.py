@@ -83,9 +83,10 @@ def test_templates_return_the_interpolation_written(monkeypatch):
     stage.DefinePrim("/B", "Mesh")
     writer = sink.BindingWriter()
     w = np.array([[0.5, 0.5], [0.25, 0.75]])
-    assert writer.write(stage, BindingValues("/A", PROBES, "urp", ((None, w, np.zeros(2)),))) == "vertex"
+    assert writer.write(stage, BindingValues("/A", PROBES, "urp",
+                                             ((None, w, np.zeros(2)),))).interpolation == "vertex"
     assert writer.write(stage, BindingValues("/B", (), "urp", ((None, np.zeros((2, 0)),
-                                                                np.ones(2)),))) == "none"
+                                                                np.ones(2)),))).interpolation == "none"
     assert stage.GetPrimAtPath("/A").GetAttribute(
         "primvars:reflectionProbe:weights").Get() == pytest.approx(w.reshape(-1))
 
@@ -153,8 +154,8 @@ def test_the_interpolation_returned_is_the_one_in_the_layer_for_every_copy():
         weights = constant * (1 + i % 3) / 4 if i % 2 else rng.random((4, 2)) / 2
         sky = np.full(4, 0.25) if i % 2 else rng.random(4) / 4
         for layout in ("packed",) if i < 6 else ("slots",):
-            returned[path] = writer.write(stage, BindingValues(path, PROBES, "urp", ((None, weights, sky),),
-                                                                layout=layout))
+            returned[path] = writer.write(stage, BindingValues(
+                path, PROBES, "urp", ((None, weights, sky),), layout=layout)).interpolation
     assert writer._templates  # copies were made
     for path, interpolation in returned.items():
         prim = stage.GetPrimAtPath(path)

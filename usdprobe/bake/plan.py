@@ -60,9 +60,11 @@ class BakePlan:
     fingerprints: bool = False
     layer_time: Callable[[float], float] = field(default=lambda t: t)
     started: float = field(default_factory=_time.perf_counter)
-    # What writing keeps across batches: the binding templates, the fingerprints gathered.
+    # What writing keeps across batches: the binding templates, the fingerprints gathered
+    # (the items' and the digests of the bindings written).
     bindings: BindingWriter = field(default_factory=BindingWriter)
     prints: dict[str, ItemPrint] = field(default_factory=dict)
+    binding_digests: dict[str, str] = field(default_factory=dict)
 
 
 def plan_bake(stage: Usd.Stage, options: BakeOptions, *, paths: Collection[str] | None = None,

@@ -29,13 +29,15 @@ def write(plan: BakePlan, results: Sequence[Outcome]) -> None:
             if result.fingerprint is not None:
                 plan.prints[result.binding.path] = result.fingerprint
             binding = result.binding
-            interpolation = plan.bindings.write(plan.stage, binding)
+            written = plan.bindings.write(plan.stage, binding)
+            if plan.fingerprints:  # what an incremental bake checks before it reuses it
+                plan.binding_digests[binding.path] = written.digest()
             if isinstance(result.texture, PerPointFallback):
                 report.notes.append(f"{binding.path}: texture mode: {result.texture.reason}; "
                                     "per-point weights instead")
             report.baked.append(BakedPrim(binding.path, result.kind,
                                           max(len(v[2]) for v in binding.values), binding.probes,
-                                          interpolation,
+                                          written.interpolation,
                                           None if result.texture is None else result.texture.entry()))
     report.timings["write"] += _time.perf_counter() - t0
 

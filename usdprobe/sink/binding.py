@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from pxr import Sdf, Usd, Vt
 
+from ..core.binding_digest import binding_digest
 from ..tokens import (
     BINDING_API,
     PRIMVAR_LAYOUTS,
@@ -116,6 +117,15 @@ class BindingPlan:
     blocked: tuple[str, ...]
     interpolation: str
 
+    def digest(self) -> str:
+        """`usdprobe.core.binding_digest` of what this plan writes (the reader's
+        `usdprobe.source.binding_reader.stored_digest` gives the same from the specs)."""
+        b = self.binding
+        return binding_digest(b.probes, b.rule,
+                              [(p.name, p.interpolation, p.element_size, p.samples) for p in self.primvars],
+                              [(weights_texture(i), asset) for i, asset in enumerate(b.textures)],
+                              self.blocked)
+
     @property
     def shape(self) -> tuple:
         """What two bindings must share to be authored from one template: every spec and
@@ -205,7 +215,7 @@ class BindingWriter:
         self._templates: dict[tuple, Sdf.Path] = {}
         self._seen: set[tuple] = set()  # shapes written once, directly
 
-    def write(self, stage: Usd.Stage, binding: BindingValues) -> str:
+    def write(self, stage: Usd.Stage, binding: BindingValues) -> BindingPlan:
         """Author the binding (SPEC §2): targets, rule, the layout's primvars and a block for
         every binding property it does not use — ``weights`` and ``weightsTexture`` always, and
         any other binding primvar the prim composes now (another layout's, more slots or
@@ -213,8 +223,8 @@ class BindingWriter:
         references this one in the same layer stack, and a weaker layer's or a referenced
         prim's values must not show through. A prim no probe affects gets an empty
         relationship, blocked weights and a constant sky weight of 1. Uses only the Sdf API,
-        so it is safe inside a ChangeBlock. Returns the interpolation written for weights
-        (``none`` when there are no probes)."""
+        so it is safe inside a ChangeBlock. Returns what was written (its ``interpolation``
+        of the weights, ``none`` when there are no probes, and its ``digest``)."""
         target = stage.GetEditTarget()
         layer = target.GetLayer()
         spec_path = target.MapToSpecPath(Sdf.Path(binding.path))
@@ -229,7 +239,7 @@ class BindingWriter:
             self._copy_or_author(layer, spec_path, plan)
         else:
             author_binding(prim_spec or Sdf.CreatePrimInLayer(layer, spec_path), plan, fresh)
-        return plan.interpolation
+        return plan
 
     def _copy_or_author(self, layer: Sdf.Layer, spec_path: Sdf.Path, plan: BindingPlan) -> None:
         shape = plan.shape
