@@ -23,6 +23,7 @@ from usdprobe.sink.texture_file import (
     RAW_COLOR_SPACE,
     pack_channels,
     read_channel_map,
+    read_weights_texture,
     texture_asset_path,
     texture_file_name,
     texture_path,
@@ -394,12 +395,14 @@ def test_texture_result_is_a_frozen_record(tmp_path):
         result.size = 8
 
 
-def test_channels_pack_four_to_a_file_in_list_order():
-    # SPEC §5 v2 examples: urp → one RGB file; 5 slots → RGBA w0–w3, then RG w4, sky
+def test_channels_pack_four_to_a_file_in_list_order_and_pad_to_rgb():
+    # SPEC §5 v3: urp → one RGB file; 5 slots → RGBA w0–w3, then RGB w4, sky, zero padding
     assert pack_channels(channel_names(2)) == [(0, ("w0", "w1", "sky"))]
-    assert pack_channels(channel_names(5)) == [(0, ("w0", "w1", "w2", "w3")), (4, ("w4", "sky"))]
+    assert pack_channels(channel_names(1)) == [(0, ("w0", "sky", "-"))]
+    assert pack_channels(channel_names(5)) == [(0, ("w0", "w1", "w2", "w3")), (4, ("w4", "sky", "-"))]
     assert pack_channels(channel_names(3)) == [(0, ("w0", "w1", "w2", "sky"))]
-    assert pack_channels(channel_names(4)) == [(0, ("w0", "w1", "w2", "w3")), (4, ("sky",))]
+    assert pack_channels(channel_names(4)) == [(0, ("w0", "w1", "w2", "w3")), (4, ("sky", "-", "-"))]
+    assert pack_channels(channel_names(6)) == [(0, ("w0", "w1", "w2", "w3")), (4, ("w4", "w5", "sky"))]
 
 
 def test_texture_files_hold_their_slice_and_a_rebake_with_fewer_removes_the_rest(tmp_path):
@@ -413,14 +416,52 @@ def test_texture_files_hold_their_slice_and_a_rebake_with_fewer_removes_the_rest
     assert assets == ["./out.textures/World_Floor.exr", "./out.textures/World_Floor.1.exr"]
     first, second = texture_path(layer, "/World/Floor"), texture_path(layer, "/World/Floor", 1)
     assert read_channel_map(first) == ("w0", "w1", "w2", "w3")
-    assert read_channel_map(second) == ("w4", "sky")
+    assert read_channel_map(second) == ("w4", "sky", "-")
     spec, pixels = read_exr(second)
-    assert spec.channelnames == ("R", "G")
+    assert spec.channelnames == ("R", "G", "B")  # SPEC §5 v3: never fewer than three
     np.testing.assert_allclose(pixels[..., 0], 0.05, atol=5e-4)
     np.testing.assert_allclose(pixels[..., 1], 0.85, atol=5e-4)
+    np.testing.assert_array_equal(pixels[..., 2], 0.0)  # the padding is zero
+    held = read_weights_texture(second)  # by name, the padding skipped
+    assert sorted(held) == ["sky", "w4"]
+    np.testing.assert_allclose(held["sky"], 0.85, atol=5e-4)
     assert write_weights_textures(layer, "/World/Floor", values[..., [0, 1, 5]],
                                   channel_names(2)) == ["./out.textures/World_Floor.exr"]
     assert sorted(p.name for p in first.parent.iterdir()) == ["World_Floor.exr"]
+
+
+def test_one_probe_and_four_probe_files_are_padded_with_zeros_to_rgb(tmp_path):
+    layer = tmp_path / "out.usda"
+    values = np.zeros((2, 2, 2), np.float32)
+    values[..., 0], values[..., 1] = 0.25, 0.75  # w0, sky
+    (asset,) = write_weights_textures(layer, "/World/One", values, channel_names(1))
+    spec, pixels = read_exr(texture_path(layer, "/World/One"))
+    assert spec.channelnames == ("R", "G", "B") and spec.nchannels == 3
+    assert spec.get_string_attribute("usdprobe:channels") == "w0,sky,-"
+    np.testing.assert_array_equal(pixels[..., 0], 0.25)
+    np.testing.assert_array_equal(pixels[..., 1], 0.75)
+    np.testing.assert_array_equal(pixels[..., 2], 0.0)
+    four = np.zeros((2, 2, 5), np.float32)
+    four[..., :4], four[..., 4] = 0.125, 0.5  # w0 … w3, sky
+    write_weights_textures(layer, "/World/Four", four, channel_names(4))
+    spec, pixels = read_exr(texture_path(layer, "/World/Four", 1))
+    assert spec.channelnames == ("R", "G", "B")
+    assert spec.get_string_attribute("usdprobe:channels") == "sky,-,-"
+    np.testing.assert_array_equal(pixels[..., 0], 0.5)
+    np.testing.assert_array_equal(pixels[..., 1:], 0.0)
+    assert list(read_weights_texture(texture_path(layer, "/World/Four", 1))) == ["sky"]
+
+
+def test_a_texture_bake_digest_changes_with_the_texture_format(monkeypatch):
+    from usdprobe.bake import fingerprints
+    from usdprobe.bake.options import BakeOptions
+    from usdprobe.sink import texture_file
+
+    texture, vertex = BakeOptions(mode="texture"), BakeOptions()
+    before = fingerprints.options_digest(texture), fingerprints.options_digest(vertex)
+    monkeypatch.setattr(texture_file, "TEXTURE_FORMAT", texture_file.TEXTURE_FORMAT + 1)
+    assert fingerprints.options_digest(texture) != before[0]  # old files are re-made
+    assert fingerprints.options_digest(vertex) == before[1]  # vertex bakes keep theirs
 
 
 @pytest.mark.parametrize("type_name", ["TexCoord2dArray", "TexCoord2hArray", "Double2Array"])

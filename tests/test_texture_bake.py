@@ -39,7 +39,12 @@ def read_exr(path):
     image.close()
     held = spec.get_string_attribute("usdprobe:channels").split(",")
     assert list(spec.channelnames) == ["R", "G", "B", "A"][:len(held)]
-    return spec, {name: pixels[:, :, i] for i, name in enumerate(held)}
+    assert len(held) >= 3  # SPEC §5 v3: padded to RGB
+    for i, name in enumerate(held):
+        if name == "-":  # padding: zeros, after every used channel
+            assert set(held[i:]) == {"-"}
+            np.testing.assert_array_equal(pixels[:, :, i], 0.0)
+    return spec, {name: pixels[:, :, i] for i, name in enumerate(held) if name != "-"}
 
 
 def test_every_texel_holds_the_weight_at_its_surface_point(plane, tmp_path, capsys):
@@ -64,7 +69,8 @@ def test_every_texel_holds_the_weight_at_its_surface_point(plane, tmp_path, caps
     assert asset.resolvedPath == os.path.normpath(out.parent / baked["texture"]["asset"])
     spec, channels = read_exr(asset.resolvedPath)
     assert (spec.width, spec.height) == (n, n) and spec.format == oiio.HALF
-    assert list(spec.channelnames) == ["R", "G"] and sorted(channels) == ["sky", "w0"]
+    assert list(spec.channelnames) == ["R", "G", "B"] and sorted(channels) == ["sky", "w0"]
+    assert spec.get_string_attribute("usdprobe:channels") == "w0,sky,-"  # SPEC §5 v3
     # Texel (col, row) ↔ st = ((col + .5)/n, 1 - (row + .5)/n) ↔ world (10 s, 0, 10 t).
     col, row = np.meshgrid(np.arange(n), np.arange(n))
     x, z = 10 * (col + 0.5) / n, 10 * (1 - (row + 0.5) / n)
@@ -119,7 +125,7 @@ def test_more_than_ten_forward_plus_slots_each_channel_where_the_map_says(tmp_pa
     report = json.loads(capsys.readouterr().out)
     (baked,) = report["prims"]
     assert baked["texture"]["channels"] == [["w0", "w1", "w2", "w3"], ["w4", "w5", "w6", "w7"],
-                                            ["w8", "w9", "w10", "w11"], ["sky"]]
+                                            ["w8", "w9", "w10", "w11"], ["sky", "-", "-"]]
     baked_stage = Usd.Stage.Open(str(out))
     prim = baked_stage.GetPrimAtPath("/World/Floor")
     targets, weights, sky = weights_of(prim)

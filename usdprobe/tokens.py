@@ -58,6 +58,8 @@ BINDING_SCHEMA_PROPERTIES = (PROBES_REL, RULE, WEIGHTS, SKY_WEIGHT, WEIGHTS_TEXT
 WEIGHT_SLOT_PREFIX = "primvars:reflectionProbe:weight"  # + slot index: weight0, weight1, …
 PRIMVAR_LAYOUTS = ("packed", "slots", "both")  # --primvars; packed = WEIGHTS with elementSize
 TEXTURE_CHANNELS_ATTRIBUTE = "usdprobe:channels"  # EXR header: what each file's R, G, B, A hold
+# SPEC §5 v3: the name of a zero channel that pads a file to RGB ("w0,sky,-"); readers skip it.
+TEXTURE_PADDING = "-"
 
 
 def weight_slot(slot: int) -> str:

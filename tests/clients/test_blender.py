@@ -7,10 +7,11 @@ import numpy as np
 import OpenImageIO as oiio
 import pytest
 from client_runs import asset, blender, need, per_point, run
-from conftest import SAMPLES
+from conftest import ROOT, SAMPLES
 from pxr import Usd
 from scenes import add_probe, add_texel_grid, new_stage, texel_of_points, weights_of, wrap_with_probes
 
+README = ROOT / "README.md"
 SLOT = "primvars:reflectionProbe:weight{}"
 SKY = "primvars:reflectionProbe:skyWeight"
 SCENES = {  # name: (entry, bake options) — a room, a skinned asset, an uninstanced instancer
@@ -100,7 +101,8 @@ def _texture_scene(tmp_path, probes: int):
     return tmp_path / "grid.usda", mesh.GetPointsAttr().Get(), n
 
 
-@pytest.mark.parametrize("rule, probes, files", [("urp", 2, 1), ("urp-forward-plus", 5, 2)])
+@pytest.mark.parametrize("rule, probes, files", [("urp", 1, 1), ("urp", 2, 1),
+                                                 ("urp-forward-plus", 5, 2)])
 def test_blender_and_openimageio_read_the_texture_channels_by_position(tmp_path, rule, probes, files):
     need("bpy", "Blender (bpy)")
     source, points, n = _texture_scene(tmp_path, probes)
@@ -125,9 +127,47 @@ def test_blender_and_openimageio_read_the_texture_channels_by_position(tmp_path,
         image.close()
         assert spec.get_string_attribute("usdprobe:channels") == ",".join(held)
         for position, what in enumerate(held):
-            want = (sky if what == "sky" else weights[:, int(what[1:])])[inner]
+            want = np.zeros(inner.sum()) if what == "-" else \
+                (sky if what == "sky" else weights[:, int(what[1:])])[inner]
             by_name = pixels[..., spec.channelindex("RGBA"[position])]
             np.testing.assert_array_equal(by_name, pixels[..., position])
             np.testing.assert_allclose(pixels[rows, cols, position], want, atol=5e-4, err_msg=what)
             np.testing.assert_allclose(seen[exr][rows, cols, position], want, atol=5e-4,
                                        err_msg=f"Blender {exr} {what}")
+        assert int(seen[f"{exr}|#channels"][0]) >= 3  # SPEC §5 v3: never two channels
+
+
+# (rule, probes): every file layout — urp with one probe (w0, sky, -) and two (w0, w1, sky);
+# Forward+ with 3 (RGBA), 5 (RGBA + w4, sky, -) and 12 (three RGBA files + sky, -, -).
+RECIPE_BAKES = [("urp", 1), ("urp", 2), ("urp-forward-plus", 3), ("urp-forward-plus", 5),
+                ("urp-forward-plus", 12)]
+
+
+@pytest.mark.parametrize("rule, probes", RECIPE_BAKES)
+def test_the_readme_blender_recipe_renders_the_vertex_weights_in_cycles(tmp_path, rule, probes):
+    """Every texture file of the bake, read through the README's own node recipe
+    (``weight_sockets``: Image Texture, Separate Color, the Alpha output) and rendered by
+    Cycles, gives at each vertex that sits on a texel centre the layer's vertex weights."""
+    need("bpy", "Blender (bpy)")
+    source, points, n = _texture_scene(tmp_path, probes)
+    out = tmp_path / "grid.probes.usda"
+    report = run("bake", str(source), "-o", str(out), "--rule", rule, "--mode", "texture",
+                 "--texture-size", str(n))
+    (entry,) = report["prims"]
+    stage = Usd.Stage.Open(str(out))
+    prim = stage.GetPrimAtPath("/World/Floor")
+    targets, weights, sky = weights_of(prim)
+    assert len(targets) == probes
+    files = [prim.GetAttribute("primvars:reflectionProbe:weightsTexture" + (str(i) if i else ""))
+             .Get().resolvedPath for i in range(len(entry["texture"]["assets"]))]
+    assert len(files) == probes // 4 + 1
+    seen = blender(tmp_path / "recipe.npz", "recipe", README, out, "/World/Floor", n, probes, *files)
+    assert sorted(seen) == sorted([*(f"w{i}" for i in range(probes)), "sky"])
+    inner, rows, cols = texel_of_points(points, n)
+    assert inner.sum() == n * n  # a vertex at every texel centre
+    for name, rendered in seen.items():
+        want = (sky if name == "sky" else weights[:, int(name[1:])])[inner]
+        # half floats (within one half-ulp, 4.9e-4 below 1: `to_half` may round a channel
+        # down to keep Σ ≤ 1) and Cycles' linear lookup within 0.005 px of the texel centre
+        # (≤ 1e-4 here: 6.5e-5 measured)
+        np.testing.assert_allclose(rendered[rows, cols], want, atol=4.9e-4 + 1e-4, err_msg=name)

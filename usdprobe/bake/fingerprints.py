@@ -149,10 +149,15 @@ def _vt(values) -> Vt.DoubleArray:
 
 
 def options_digest(options: BakeOptions) -> str:
-    """Digest of every bake option that shapes a binding (`recorded_fields`), and of
-    usdprobe's version (a new version may weigh differently, so its bakes never reuse an
-    older one's)."""
-    text = repr((__version__, *(getattr(options, name) for name, _ in recorded_fields())))
+    """Digest of every bake option that shapes a binding (`recorded_fields`), of usdprobe's
+    version (a new version may weigh differently, so its bakes never reuse an older one's)
+    and, in texture mode, of the texture file format (SPEC §5 v3 pads files to RGB: files of
+    an earlier format are re-made)."""
+    from ..sink.texture_file import TEXTURE_FORMAT
+
+    texture = (TEXTURE_FORMAT,) if options.mode == "texture" else ()
+    text = repr((__version__, *(getattr(options, name) for name, _ in recorded_fields()),
+                 *texture))
     return hashlib.blake2b(text.encode(), digest_size=16).hexdigest()
 
 

@@ -5,9 +5,12 @@ path; the layer references them with a path relative to itself. A CLI bake write
 fresh hidden folder there (`staging_name`) that becomes ``<digest>/`` when its layer is saved
 (`usdprobe.sink.layers.commit`); what no layer points at is removed. A prim's channel list
 ``[w0 … w{k-1}, sky]`` is packed four to a file, in order, into channels named ``R``, ``G``,
-``B``, ``A`` (the only names Blender and OpenUSD's Hio read by position); each file's header
-string ``usdprobe:channels`` says what they hold. Files are half float, tagged as non-colour
-data so that no reader applies a colour transform, and written atomically.
+``B``, ``A`` (the only names Blender and OpenUSD's Hio read by position); a file with one or
+two used channels is padded with zero channels to RGB (SPEC §5 v3: Cycles reads a
+two-channel EXR as R, R, R and EEVEE puts garbage in B), named ``-``. Each file's header
+string ``usdprobe:channels`` says what its channels hold (``"w0,sky,-"``). Files are half
+float, tagged as non-colour data so that no reader applies a colour transform, and written
+atomically.
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..tokens import TEXTURE_CHANNELS_ATTRIBUTE
+from ..tokens import TEXTURE_CHANNELS_ATTRIBUTE, TEXTURE_PADDING
 
 
 class _OpenImageIO:
@@ -51,6 +54,9 @@ _RESERVED = {"CON", "PRN", "AUX", "NUL", *(f"COM{i}" for i in range(10)),
              *(f"LPT{i}" for i in range(10))}
 _MAX_STEM = 180  # bytes: leaves room under the usual 255-byte file-name limit
 FILE_CHANNELS = ("R", "G", "B", "A")  # SPEC §5 v2: a file's channels, in this order
+# SPEC §5's texture file format: a bake never reuses (--incremental) files of another one.
+TEXTURE_FORMAT = 3
+MIN_FILE_CHANNELS = 3  # SPEC §5 v3: no file has fewer (RGB), padded with TEXTURE_PADDING
 
 
 def texture_folder(output_layer: str | os.PathLike) -> Path:
@@ -144,10 +150,20 @@ def _alive(pid: int) -> bool:
 
 
 def pack_channels(names: Sequence[str]) -> list[tuple[int, tuple[str, ...]]]:
-    """The files of a channel list: (first channel, the names it holds) per file, four a file
-    (SPEC §5: ``w0, w1, sky`` → one file; ``w0 … w4, sky`` → ``w0–w3`` and ``w4, sky``)."""
+    """The files of a channel list: (first channel, what its channels hold) per file, four a
+    file, a file of one or two padded to three with ``-`` (SPEC §5 v3: ``w0, w1, sky`` → one
+    file; ``w0, sky`` → ``w0, sky, -``; ``w0 … w4, sky`` → ``w0–w3`` and ``w4, sky, -``)."""
     step = len(FILE_CHANNELS)
-    return [(first, tuple(names[first:first + step])) for first in range(0, len(names), step)]
+    files = []
+    for first in range(0, len(names), step):
+        held = tuple(names[first:first + step])
+        files.append((first, held + (TEXTURE_PADDING,) * (MIN_FILE_CHANNELS - len(held))))
+    return files
+
+
+def used_channels(held: Sequence[str]) -> int:
+    """How many of a file's channels hold values: those before its padding."""
+    return sum(1 for name in held if name != TEXTURE_PADDING)
 
 
 def write_weights_textures(output_layer: str | os.PathLike, prim_path: str, channels: np.ndarray,
@@ -161,8 +177,12 @@ def write_weights_textures(output_layer: str | os.PathLike, prim_path: str, chan
     files = pack_channels(names)
     half = to_half(channels)  # over the whole list: Σ weights + sky ≤ 1 across the files
     for index, (first, held) in enumerate(files):
-        write_weights_exr(texture_path(output_layer, prim_path, index, folder),
-                          half[:, :, first:first + len(held)], held)
+        used = used_channels(held)
+        values = half[:, :, first:first + used]
+        if used < len(held):  # zeros beside the used channels: padding to RGB
+            values = np.concatenate(
+                [values, np.zeros((*values.shape[:2], len(held) - used), np.float16)], axis=2)
+        write_weights_exr(texture_path(output_layer, prim_path, index, folder), values, held)
         assets.append(texture_asset_path(output_layer, prim_path, index, folder))
     index = len(files)
     while (extra := texture_path(output_layer, prim_path, index, folder)).exists():
@@ -173,7 +193,8 @@ def write_weights_textures(output_layer: str | os.PathLike, prim_path: str, chan
 
 def read_channel_map(path: str | os.PathLike) -> tuple[str, ...]:
     """What each channel of a weights texture holds (its ``usdprobe:channels`` header), in
-    channel order; InputError when the file or the attribute cannot be read."""
+    channel order, padding channels as ``-`` (position matters: skip them, never drop them
+    before indexing); InputError when the file or the attribute cannot be read."""
     image = oiio.ImageInput.open(str(path))
     if image is None:
         raise InputError(f"{path}: OpenImageIO cannot read it: {oiio.geterror()}")
@@ -185,6 +206,30 @@ def read_channel_map(path: str | os.PathLike) -> tuple[str, ...]:
         raise InputError(f"{path}: no '{TEXTURE_CHANNELS_ATTRIBUTE}' header attribute (a usdprobe "
                          "v1 texture, or not a usdprobe weights texture)")
     return tuple(text.split(","))
+
+
+def read_weights_texture(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """{what a channel holds (``w0``, …, ``sky``): its (N, M) float32 texels, row 0 the top} of
+    one weights texture, by its ``usdprobe:channels`` map, padding skipped; InputError when
+    the file, its map, or its pixels cannot be read or do not agree."""
+    image = oiio.ImageInput.open(str(path))
+    if image is None:
+        raise InputError(f"{path}: OpenImageIO cannot read it: {oiio.geterror()}")
+    try:
+        spec = image.spec()
+        text = spec.get_string_attribute(TEXTURE_CHANNELS_ATTRIBUTE)
+        pixels = image.read_image(oiio.FLOAT)
+        error = image.geterror()
+    finally:
+        image.close()
+    held = tuple(text.split(",")) if text else ()
+    if pixels is None:
+        raise InputError(f"{path}: the pixels cannot be read: {error}")
+    if len(held) != spec.nchannels:
+        raise InputError(f"{path}: '{TEXTURE_CHANNELS_ATTRIBUTE}' names {len(held)} channels "
+                         f"({text!r}) but the file has {spec.nchannels}")
+    pixels = np.asarray(pixels, np.float32).reshape(spec.height, spec.width, spec.nchannels)
+    return {name: pixels[:, :, i] for i, name in enumerate(held) if name != TEXTURE_PADDING}
 
 
 def _channel_sums(values: np.ndarray) -> np.ndarray:
