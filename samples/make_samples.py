@@ -112,8 +112,10 @@ def grid(origin, du, dv, nu, nv, triangulate=False):
 def box(center, size, step=None):
     """An outward-facing box (quads), each face a grid of about ``step`` spacing.
 
-    Coincident points of neighbouring faces are welded. Returns points, counts, indices
-    and faceVarying st (each face mapped to the unit square).
+    Coincident points of neighbouring faces are welded. Returns points, counts, indices,
+    faceVarying st (each face mapped to the unit square: the six faces overlap in UV until
+    `atlas` lays them out) and, per face-vertex, its face's chart (0–5) and the face's
+    world size (along st's u, v).
     """
     c = np.asarray(center, dtype=np.float64)
     h = np.asarray(size, dtype=np.float64) / 2.0
@@ -131,15 +133,17 @@ def box(center, size, step=None):
         (c + h * (-1, -1, +1), +X, Y, 0, 1),  # +Z
         (c + h * (+1, -1, -1), -X, Y, 0, 1),  # -Z
     ]
-    all_pts, counts, idx, fv_st = [], [], [], []
+    all_pts, counts, idx, fv_st, chart, extent = [], [], [], [], [], []
     base = 0
-    for o, du, dv, ku, kv in faces:
+    for face, (o, du, dv, ku, kv) in enumerate(faces):
         nu, nv = n[ku] + 1, n[kv] + 1
         p, cn, ix, st = grid(o, du * (2 * h[ku] / n[ku]), dv * (2 * h[kv] / n[kv]), nu, nv)
         all_pts.append(p)
         counts += cn
         idx += [base + k for k in ix]
         fv_st += [st[k] for k in ix]
+        chart += [face] * len(ix)
+        extent += [(2 * h[ku], 2 * h[kv])] * len(ix)
         base += len(p)
     pts = np.concatenate(all_pts)
     # weld coincident points (deterministic: np.unique sorts)
@@ -148,20 +152,59 @@ def box(center, size, step=None):
     inverse = inverse.ravel()
     pts = pts[first]
     idx = [int(inverse[k]) for k in idx]
-    return pts, counts, idx, np.asarray(fv_st)
+    return pts, counts, idx, np.asarray(fv_st), np.asarray(chart), np.asarray(extent)
 
 
 def merge(*meshes):
-    """Concatenate several (points, counts, indices, fv_st) meshes into one."""
-    pts, counts, idx, st = [], [], [], []
-    base = 0
-    for p, c, i, s in meshes:
+    """Concatenate several `box` meshes into one (charts numbered on: mesh 1's six faces
+    are charts 6–11, …)."""
+    pts, counts, idx, st, charts, extents = [], [], [], [], [], []
+    base = first_chart = 0
+    for p, c, i, s, chart, extent in meshes:
         pts.append(p)
         counts += c
         idx += [base + k for k in i]
         st.append(s)
+        charts.append(chart + first_chart)
+        extents.append(extent)
         base += len(p)
-    return np.concatenate(pts), counts, idx, np.concatenate(st)
+        first_chart += int(chart.max()) + 1
+    return (np.concatenate(pts), counts, idx, np.concatenate(st), np.concatenate(charts),
+            np.concatenate(extents))
+
+
+def _shelves(sizes, scale, gutter):
+    """Origins of rectangles ``sizes`` × ``scale`` packed in rows (tallest first) of width 1,
+    ``gutter`` around each; None when they do not fit in the unit square."""
+    order = sorted(range(len(sizes)), key=lambda i: (-sizes[i][1], i))
+    origins = [None] * len(sizes)
+    x = y = row = 0.0
+    for i in order:
+        w, h = sizes[i][0] * scale + 2 * gutter, sizes[i][1] * scale + 2 * gutter
+        if x + w > 1.0:
+            x, y, row = 0.0, y + row, 0.0
+        if x + w > 1.0 or y + h > 1.0:
+            return None
+        origins[i] = (x + gutter, y + gutter)
+        x, row = x + w, max(row, h)
+    return origins
+
+
+def atlas(st, chart, extent, gutter=1 / 64):
+    """A unique unwrap: the unit-square charts laid side by side in rows, each scaled to its
+    world size (one scale for all: equal texel density), with ``gutter`` around each (a
+    texel at 64², 8 at 512²: bilinear filtering and `--padding` stay in their own chart), so
+    that no two overlap in UV (a texture bake needs that: RP020). The scale is the largest
+    that fits (bisection)."""
+    count = int(chart.max()) + 1
+    sizes = [tuple(extent[chart == c][0]) for c in range(count)]
+    lo, hi = 0.0, 1.0 / max(max(s) for s in sizes)
+    for _ in range(50):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if _shelves(sizes, mid, gutter) else (lo, mid)
+    origins = np.asarray(_shelves(sizes, lo, gutter))
+    scaled = np.asarray(sizes) * lo
+    return origins[chart] + np.asarray(st) * scaled[chart]
 
 
 def uv_sphere(radius, rings=13, segments=16):
@@ -226,7 +269,8 @@ def define_mesh(stage_or_layer_stage, path, pts, counts, idx, st=None, st_interp
 
 
 def table_geom(top_w, top_d, height=0.78, top_t=0.06, leg=0.06):
-    """Table top slab (subdivided every 0.1) + four legs, one mesh, bottom at y = 0."""
+    """Table top slab (subdivided every 0.1) + four legs, one mesh, bottom at y = 0; its 30
+    box faces (charts) overlap in st until `atlas` lays them out."""
     top = box((0, height - top_t / 2, 0), (top_w, top_t, top_d), step=0.1)
     legs = []
     lx, lz = top_w / 2 - leg, top_d / 2 - leg
@@ -254,20 +298,23 @@ def write_props(path: Path):
         vset.AddVariant(name)
         vset.SetVariantSelection(name)
         with vset.GetVariantEditContext():
-            pts, counts, idx, st = table_geom(w, d)
-            define_mesh(stage, "/Props/Table/Geom", pts, counts, idx, st, UsdGeom.Tokens.faceVarying)
+            pts, counts, idx, st, chart, extent = table_geom(w, d)
+            define_mesh(stage, "/Props/Table/Geom", pts, counts, idx, atlas(st, chart, extent),
+                        UsdGeom.Tokens.faceVarying)
     vset.SetVariantSelection("small")
 
-    # Cabinet: tall box subdivided every 0.15 (bottom at y = 0); faceVarying st.
+    # Cabinet: tall box subdivided every 0.15 (bottom at y = 0); faceVarying st, its six
+    # faces side by side (no overlap).
     UsdGeom.Xform.Define(stage, "/Props/Cabinet")
-    pts, counts, idx, st = box((0, 0.9, 0), (0.9, 1.8, 0.45), step=0.15)
-    define_mesh(stage, "/Props/Cabinet/Geom", pts, counts, idx, st, UsdGeom.Tokens.faceVarying)
+    pts, counts, idx, st, chart, extent = box((0, 0.9, 0), (0.9, 1.8, 0.45), step=0.15)
+    define_mesh(stage, "/Props/Cabinet/Geom", pts, counts, idx, atlas(st, chart, extent),
+                UsdGeom.Tokens.faceVarying)
 
     # Sofa: seat + backrest (back on +Z), no st.
     UsdGeom.Xform.Define(stage, "/Props/Sofa")
     seat = box((0, 0.225, -0.1), (2.2, 0.45, 0.7), step=0.25)
     back = box((0, 0.475, 0.35), (2.2, 0.95, 0.2), step=0.25)
-    pts, counts, idx, _ = merge(seat, back)
+    pts, counts, idx, *_ = merge(seat, back)
     define_mesh(stage, "/Props/Sofa/Geom", pts, counts, idx)
 
     # Ball: UV sphere radius 0.4, centre 0.4 above the origin; faceVarying st (with seam).

@@ -243,8 +243,9 @@ def test_uvs_outside_overlapping_and_degenerate_are_counted(tmp_path):
     assert (result.outside, result.degenerate) == (2, 2)
     assert result.texels == n * n and result.overlapping == n * n
     assert result.report == {"uv": "st", "size": 8, "texels": 64, "paddedTexels": 0,
-                             "overlappingTexels": 64, "uvOutsideTriangles": 2,
-                             "degenerateUvTriangles": 2}
+                             "overlappingTexels": 64, "overlappingShare": 1.0,
+                             "uvOutsideTriangles": 2, "degenerateUvTriangles": 2}
+    assert result.overlap_share == 1.0 and result.overlaps  # above 1 %: the bake warns
     # Face 2 (quad 3, 4, 7, 6: x ∈ [0, 3], z ∈ [3, 10]) wins: x = 3u, z = 3 + 7v.
     u, v = texel_centres(n)
     p = np.stack([np.broadcast_to(3 * u[None, :], (n, n)), np.zeros((n, n)),

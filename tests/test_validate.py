@@ -36,12 +36,13 @@ EXPECTED = {
     "RP017": {"/World/Probe.reflectionProbe:boxOffset"},
     "RP018": {"/World/Probe.reflectionProbe:falloff"},
     "RP019": {"/World/Probe.reflectionProbe:shape"},
+    "RP020": {"/World/Card"},
     "RP021": {"/World/P127"},
 }
 RULE_OF = {"RP017": "eevee", "RP021": "eevee"}  # validated with --rule (the others: the default, urp)
 SEVERITY = {"RP003": "warning", "RP004": "warning", "RP010": "warning", "RP011": "warning",
             "RP014": "info", "RP016": "warning", "RP017": "warning", "RP018": "info",
-            "RP021": "warning"}
+            "RP020": "warning", "RP021": "warning"}
 
 
 def bad_sample(code: str):
@@ -61,7 +62,7 @@ CODES = [pytest.param(c, marks=MISSING_ASSET) if c == "RP005" else c for c in so
 
 
 def test_every_code_has_one_bad_sample_and_one_check():
-    assert sorted(CHECKS) == sorted(EXPECTED) == [f"RP{i:03d}" for i in (*range(1, 20), 21)]
+    assert sorted(CHECKS) == sorted(EXPECTED) == [f"RP{i:03d}" for i in range(1, 22)]
     for code in EXPECTED:
         bad_sample(code)
         assert CHECKS[code].severity == SEVERITY.get(code, "error")

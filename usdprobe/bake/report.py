@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..core.texels import OVERLAP_WARNING_SHARE
 from ..source.kinds import ItemKind
 
 
@@ -36,6 +37,7 @@ class BakeReport:
     probes: list[str] = field(default_factory=list)  # probes that took part
     probes_excluded: list[Note] = field(default_factory=list)
     probe_warnings: list[Note] = field(default_factory=list)
+    warnings: list[Note] = field(default_factory=list)  # prims baked, but not as they should be
     timings: dict[str, float] = field(default_factory=dict)
     input: str | None = None
     output: str | None = None
@@ -79,6 +81,7 @@ class BakeReport:
                 for p in self.baked
             ],
             "notes": list(self.notes),
+            "warnings": [{"path": n.path, "reason": n.reason} for n in self.warnings],
             "skipped": [{"path": n.path, "reason": n.reason} for n in self.skipped],
             "probes": {
                 "used": self.probes_used,
@@ -89,12 +92,32 @@ class BakeReport:
             **({"incremental": self.incremental} if self.incremental is not None else {}),
         }
 
+    def texture_counts(self) -> tuple[int, int, int] | None:
+        """Texture mode: (prims textured, prims that fell back to per-point weights, prims
+        whose UVs overlap above the warning share); None for a bake that made no texture
+        entry (vertex mode)."""
+        entries = [p.texture for p in self.baked if p.texture]
+        if not entries:
+            return None
+        fallbacks = sum(1 for e in entries if "perPoint" in e)
+        overlapping = sum(1 for e in entries
+                          if e.get("overlappingShare", 0.0) > OVERLAP_WARNING_SHARE)
+        return len(entries) - fallbacks, fallbacks, overlapping
+
     def summary(self) -> str:
-        """One line for people."""
+        """One line for people: what was baked, skipped and, in texture mode, how many prims
+        fell back to per-point weights and how many have overlapping UVs."""
         where = f" → {self.output}" if self.output else ""
         if self.incremental is not None:
             where += (f" (incremental: {self.incremental['rebaked']} re-baked, "
                       f"{self.incremental['reused']} reused)")
+        textures = ""
+        counts = self.texture_counts()
+        if counts is not None:
+            textured, fallbacks, overlapping = counts
+            textures = (f", textures for {textured} prim(s) ({fallbacks} fell back to per-point "
+                        f"weights, {overlapping} with overlapping UVs)")
         return (f"baked {len(self.baked)} prim(s) with rule {self.rule} (rotation {self.rotation}), "
                 f"{len(self.probes_used)} of {len(self.probes)} probe(s) used, "
-                f"{len(self.skipped)} prim(s) skipped in {self.timings.get('total', 0.0):.2f} s{where}")
+                f"{len(self.skipped)} prim(s) skipped{textures} in "
+                f"{self.timings.get('total', 0.0):.2f} s{where}")

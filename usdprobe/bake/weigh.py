@@ -48,6 +48,7 @@ class TextureFiles:
     assets: tuple[str, ...]
     channels: tuple[tuple[str, ...], ...]
     found: dict
+    overlap_share: float = 0.0  # of the covered texels under more than one UV triangle
 
     def entry(self) -> dict:
         """The prim's ``texture`` entry of the ``--json`` report."""
@@ -206,7 +207,7 @@ def _write_textures(place: TexturePlace, path: str, result: TextureResult) -> Te
 
     assets = write_weights_textures(place.layer, path, result.channels, result.names, place.folder)
     return TextureFiles(tuple(assets), tuple(held for _, held in pack_channels(result.names)),
-                        result.report)
+                        result.report, result.overlap_share)
 
 
 def _union_slots(entries: Sequence[tuple[tuple[str, ...], np.ndarray]]

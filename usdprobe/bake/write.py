@@ -8,13 +8,14 @@ from collections.abc import Sequence
 
 from pxr import Sdf, Usd
 
+from ..core.texels import OVERLAP_WARNING_SHARE
 from ..sink.binding import block_bindings
 from ..source.composition import bound_in_layer, composers
 from ..source.instances import prototype_problems
 from .fingerprints import Fingerprints, item_print, options_digest, probe_prints
 from .plan import BakePlan
 from .report import BakedPrim, BakeReport, Note
-from .weigh import Outcome, PerPointFallback
+from .weigh import Outcome, PerPointFallback, TextureFiles
 
 
 def write(plan: BakePlan, results: Sequence[Outcome]) -> None:
@@ -33,6 +34,9 @@ def write(plan: BakePlan, results: Sequence[Outcome]) -> None:
             if isinstance(result.texture, PerPointFallback):
                 report.notes.append(f"{binding.path}: texture mode: {result.texture.reason}; "
                                     "per-point weights instead")
+            elif isinstance(result.texture, TextureFiles) and \
+                    result.texture.overlap_share > OVERLAP_WARNING_SHARE:
+                report.warnings.append(Note(binding.path, overlap_warning(result.texture.found)))
             report.baked.append(BakedPrim(binding.path, result.kind,
                                           max(len(v[2]) for v in binding.values), binding.probes,
                                           interpolation,
@@ -54,6 +58,15 @@ def block_composers(stage: Usd.Stage) -> list[str]:
     return [f"{prim.GetPath()}: composes the binding baked on {source} (an internal reference, "
             "inherit or specialize in the root layer stack): its binding is blocked there"
             for prim, source in found]
+
+
+def overlap_warning(found: dict) -> str:
+    """The report's warning for a texture whose UVs overlap (its ``texture`` entry ``found``)."""
+    return (f"texture mode: UV set '{found['uv']}' overlaps: {found['overlappingTexels']:,} of "
+            f"its {found['texels']:,} covered texels ({found['overlappingShare']:.1%}, above "
+            f"{OVERLAP_WARNING_SHARE:.0%}) lie under more than one UV triangle, and each holds the "
+            "weights of one of those surface points only (the later triangle's): give the prim "
+            "UVs that do not overlap, or bake it in vertex mode (validate: RP020)")
 
 
 def finish(plan: BakePlan, extra_problems: Sequence[tuple[str, str]] = ()) -> BakeReport:

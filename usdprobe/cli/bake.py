@@ -120,5 +120,7 @@ def print_report(report, args: argparse.Namespace) -> int:
             print(f"skipped {note.path}: {note.reason}", file=sys.stderr)
         for note in report.probes_excluded + report.probe_warnings:
             print(f"probe {note.path}: {note.reason}", file=sys.stderr)
+        for note in report.warnings:
+            print(f"warning {note.path}: {note.reason}", file=sys.stderr)
         print(report.summary())
     return EXIT_OK

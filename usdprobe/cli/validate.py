@@ -32,6 +32,9 @@ def add_parser(commands, selection) -> None:
                                "RP010, RP013)")
     validate.add_argument("--scale", default=None, metavar="MODE",
                           help="the scale mode the bake uses (RP010, RP011, RP013): " + SCALE_HELP)
+    validate.add_argument("--uv", default=None, metavar="NAME",
+                          help="check the UV set NAME for a texture bake (RP020: overlapping UVs); "
+                               "default: only on a stage whose recorded bake is a texture bake")
     validate.set_defaults(run=run)
 
 
@@ -44,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
         get_rule(args.rule)
     rotation, scale = frame_modes(args)
     result = validate_files(args.inputs, strict=args.strict, check_bake=args.check_bake,
-                            rotation=rotation, scale=scale, rule=args.rule)
+                            rotation=rotation, scale=scale, rule=args.rule, uv=args.uv)
     for _file, why in result.unopened:
         print(f"usdprobe: error: {why}", file=sys.stderr)
     if args.json:

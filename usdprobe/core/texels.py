@@ -24,6 +24,13 @@ from .topology import UniformFans
 _WEIGH_CHUNK = 1 << 14
 DEFAULT_PADDING = 4
 FACE_VARYING = "faceVarying"
+# Share of a prim's covered texels that more than one UV triangle covers above which a
+# texture bake warns and validation reports RP020. A clean unwrap scores exactly 0 (the
+# rasteriser's fill rule gives every centre of a closed island to one triangle), so any
+# overlap is real; 1 % lets through a few stacked texels (a tiny fold, a mirrored trim
+# sliver) whose error no one sees, and flags every layout that stacks whole faces — the
+# usual case (box-mapped props, mirrored halves) is 50–100 %.
+OVERLAP_WARNING_SHARE = 0.01
 
 # World points of texel centres (t, 3) -> (weights (t, k), sky (t,)) of the prim's probes.
 TexelWeigher = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
@@ -99,11 +106,53 @@ class TextureResult:
     degenerate: int  # triangles ignored: zero UV area
 
     @property
+    def overlap_share(self) -> float:
+        """The share of the covered texels that more than one UV triangle covers (0 … 1)."""
+        return self.overlapping / self.texels if self.texels else 0.0
+
+    @property
+    def overlaps(self) -> bool:
+        """Whether the overlap is above `OVERLAP_WARNING_SHARE` (the bake warns, RP020)."""
+        return self.overlap_share > OVERLAP_WARNING_SHARE
+
+    @property
     def report(self) -> dict:
         """The prim's texture entry for the ``--json`` report."""
         return {"uv": self.uv, "size": self.size, "texels": self.texels,
                 "paddedTexels": self.padded, "overlappingTexels": self.overlapping,
+                "overlappingShare": round(self.overlap_share, 6),
                 "uvOutsideTriangles": self.outside, "degenerateUvTriangles": self.degenerate}
+
+
+@dataclass(frozen=True, slots=True)
+class UVOverlap:
+    """How a UV set covers an N × N texture: texels covered, and how many of them more than
+    one UV triangle covers (what `texture_weights` would count, without weighing)."""
+
+    uv: str
+    size: int
+    texels: int
+    overlapping: int
+
+    @property
+    def share(self) -> float:
+        return self.overlapping / self.texels if self.texels else 0.0
+
+    @property
+    def overlaps(self) -> bool:
+        return self.share > OVERLAP_WARNING_SHARE
+
+
+def uv_overlap(uv: UVSet, corners: np.ndarray | UniformFans | Callable[[], np.ndarray | UniformFans],
+               triangles: np.ndarray | UniformFans, point_count: int, size: int) -> UVOverlap:
+    """The overlap of a mesh's UV set at texture size ``size`` (the rasterisation of
+    `texture_weights`, nothing weighed); arguments as there. UnreadablePrimError when the UV
+    set does not fit the mesh."""
+    lookup = (corners() if callable(corners) else corners) if uv.interpolation == FACE_VARYING \
+        else None
+    raster = rasterise(indexed_triangle_uvs(uv, lookup, triangles, point_count), size,
+                       barycentric=False)
+    return UVOverlap(uv.name, size, raster.texels, raster.overlapping)
 
 
 def texel_points(uv_triangles: np.ndarray | IndexedUVs, world_points: np.ndarray, triangles: np.ndarray,

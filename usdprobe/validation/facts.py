@@ -28,12 +28,16 @@ class CheckOptions:
     check_bake: bool = False
     rule: str | None = None  # None: the rule a bake recorded on the stage, else urp (SPEC §9)
     scale: str = "honor"
+    uv: str | None = None  # RP020 on this UV set (validate --uv); None: only if a bake asks
 
     def __post_init__(self) -> None:
         from ..errors import check_choice
+        from ..source.uv import check_uv_name
 
         check_choice("rotation mode", self.rotation, ROTATION_MODES)
         check_choice("scale mode", self.scale, SCALE_MODES)
+        if self.uv is not None:
+            check_uv_name(self.uv)
 
 
 def _recorded_rule(bindings: list[Usd.Prim]) -> str | None:
@@ -152,6 +156,21 @@ class StageFacts:
         if item.path not in self._unreadable:
             self.geometry(item)
         return self._unreadable[item.path]
+
+    def texture_uv(self) -> tuple[str, int] | None:
+        """(UV set, texture size) RP020 measures: ``validate --uv``'s, else the UV set of the
+        texture bake the stage records; the recorded ``--texture-size``, else the bake's
+        default. None when neither asks for texture output."""
+        from ..bake.options import BakeOptions
+        from ..bake.recorded import stage_recorded_options
+        from ..source.uv import check_uv_name
+
+        recorded = stage_recorded_options(self.stage)
+        texture = recorded if recorded is not None and recorded.mode == "texture" else None
+        size = texture.texture_size if texture is not None else BakeOptions().texture_size
+        if self.options.uv is not None:
+            return check_uv_name(self.options.uv), size
+        return (check_uv_name(texture.uv), size) if texture is not None else None
 
     def matrix(self, prim: Usd.Prim) -> np.ndarray | None:
         """The prim's local-to-world matrix, or None when the bake could not use it (its or

@@ -75,12 +75,14 @@ class ValidationResult:
 
 def validate_files(paths: Sequence[str], strict: bool = False, check_bake: bool = False,
                    rotation: str = "ignore", scale: str = "honor",
-                   rule: str | None = None) -> ValidationResult:
+                   rule: str | None = None, uv: str | None = None) -> ValidationResult:
     """Validate every file in ``paths``; see `ValidationResult.exit_code` (``strict`` is kept
-    for the caller's exit code only)."""
+    for the caller's exit code only). ``uv`` checks that UV set for texture mode (RP020) on
+    every file, whether or not a texture bake is recorded."""
     from ..sink.layers import open_layer, open_stage
 
-    options = CheckOptions(rotation=rotation, check_bake=check_bake, scale=scale, rule=rule)
+    options = CheckOptions(rotation=rotation, check_bake=check_bake, scale=scale, rule=rule,
+                           uv=uv)
     result = ValidationResult(files=list(paths))
     for path in paths:
         try:
