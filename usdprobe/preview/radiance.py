@@ -10,6 +10,9 @@ The preview shows ``E / π``: the radiance a white Lambertian surface would send
 constant cubemap of value L shows as L (times the probe's intensity). Values are linear;
 images in an encoded space (an sRGB PNG) are decoded before they are integrated and the
 primaries converted to the stage's rendering space afterwards (colour-science).
+
+Images of more than `PREVIEW_LIMIT_PIXELS` are refused from their header, before a pixel is
+decoded (the projection holds about 100 bytes a pixel).
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ import numpy as np
 import OpenImageIO as oiio
 
 from ..core.surface import BLOCK_POINTS
-from ..source.cubemap import CubemapError, classify_layout
+from ..source.cubemap import CUBE_FILE, CubemapError, read_header
 from .colourspaces import convert_rgb, decode_to_linear
 from .cubefaces import texel_directions
 
@@ -33,6 +36,12 @@ _Y1 = np.sqrt(3.0 / (4.0 * np.pi))
 _Y2 = 0.5 * np.sqrt(15.0 / np.pi)
 _Y20 = 0.25 * np.sqrt(5.0 / np.pi)
 _Y22 = 0.25 * np.sqrt(15.0 / np.pi)
+
+# The largest environment image (pixels, all subimages) the radiance preview reads: 4096 ×
+# 4096, e.g. a 4096 × 2048 lat-long or a cross of 1024-pixel faces. Bigger ones are refused
+# with one line (the sky shows instead); the projection holds ~100 bytes a pixel (1.7 GB
+# at the limit, of pixels, directions and solid angles), and SH9 needs far fewer texels.
+PREVIEW_LIMIT_PIXELS = 1 << 24
 
 
 def sh9_basis(directions: np.ndarray) -> np.ndarray:
@@ -104,33 +113,40 @@ def project_environment(pixels: np.ndarray, directions: np.ndarray, solid_angles
         rgb = np.repeat(rgb[:, :1], 3, axis=1)
     rgb, linear_space = decode_to_linear(rgb, colour_space)
     weights = solid_angles.reshape(-1)
-    used = weights > 0
-    basis = sh9_basis(directions.reshape(-1, 3)[used])
-    coefficients = basis.T @ (rgb[used] * weights[used, None])
+    directions = directions.reshape(-1, 3)
+    coefficients = np.zeros((9, 3))
+    for start in range(0, len(weights), BLOCK_POINTS):  # the (n, 9) basis a block at a time
+        block = slice(start, start + BLOCK_POINTS)
+        used = weights[block] > 0
+        basis = sh9_basis(directions[block][used])
+        coefficients += basis.T @ (rgb[block][used] * weights[block][used, None])
     return Environment(convert_rgb(coefficients, linear_space, target_space), target_space)
 
 
-def read_pixels(path: str) -> tuple[np.ndarray, str, int]:
-    """(float pixels (h, w, c) — six faces stacked as a 1:6 strip for a cube file —,
-    layout, face size) of an image file, read with OpenImageIO."""
+def read_pixels(path: str, limit: int = PREVIEW_LIMIT_PIXELS,
+                reader: str = "the radiance preview") -> tuple[np.ndarray, str, int]:
+    """(float32 pixels (h, w, c) — six faces stacked as a 1:6 strip for a cube file —,
+    layout, face size) of an image file, read with OpenImageIO. The header is judged first
+    (layout; size: CubemapError("size") above ``limit`` pixels, naming ``reader``), so no
+    pixel of a refused image is decoded."""
     image = oiio.ImageInput.open(path)
     if image is None:
         raise CubemapError("unreadable", f"{path}: {oiio.geterror() or 'no image reader accepts it'}")
     try:
-        spec = image.spec()
+        header = read_header(image, path, path)
+        header.check_size(limit, reader)
+        layout, face = header.layout()
         subimages: list = []
-        while image.seek_subimage(len(subimages), 0):
-            pixels = image.read_image(oiio.FLOAT)
+        for index in range(len(header.subimage_sizes) if layout == CUBE_FILE else 1):
+            pixels = image.read_image(index, 0, 0, header.channels, oiio.FLOAT) \
+                if image.seek_subimage(index, 0) else None
             if pixels is None:
                 raise CubemapError("unreadable", f"{path}: {image.geterror()}")
-            subimages.append(np.asarray(pixels, dtype=np.float64).reshape(
-                image.spec().height, image.spec().width, -1))
+            width, height = header.subimage_sizes[index]
+            subimages.append(np.asarray(pixels, dtype=np.float32).reshape(height, width, -1))
     finally:
         image.close()
-    sizes = tuple((s.shape[1], s.shape[0]) for s in subimages) if len(subimages) > 1 else ()
-    layout, face = classify_layout(spec.width, spec.height, sizes,
-                                   spec.get_string_attribute("textureformat"))
-    pixels = np.concatenate(subimages, axis=0) if len(subimages) == 6 else subimages[0]
+    pixels = np.concatenate(subimages, axis=0) if len(subimages) > 1 else subimages[0]
     return pixels, layout, face
 
 

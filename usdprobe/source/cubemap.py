@@ -6,6 +6,10 @@ package-relative paths (``pkg.usdz[cubemaps/room.exr]``) are read through
 ``ArResolver.OpenAsset``, because OpenImageIO cannot look inside a usdz package. The layout is a
 pure function of the image's shape (`classify_layout`), the colour space a pure function of the
 three sources SPEC §6 ranks (`cubemap_colour_space`).
+
+Size and layout come from the header (`read_header`); pixels are decoded only up to
+`DECODE_LIMIT_PIXELS`, so a header that claims 60000 × 30000 pixels in 140 bytes is judged
+without allocating gigabytes (issue 25).
 """
 
 from __future__ import annotations
@@ -49,6 +53,16 @@ _COLOUR_ALIASES = {
 }
 _FLOAT_TYPES = (oiio.HALF, oiio.FLOAT, oiio.DOUBLE)
 
+# `read_cubemap` decodes every pixel (all subimages) of an image up to this many, so that a
+# truncated file fails: an 8192 × 4096 lat-long at most (decoding holds the image once, in
+# its own pixel type: 400 MB for float RGB). A larger image is judged from its header.
+DECODE_LIMIT_PIXELS = 1 << 25
+# Above the limit, a file of fewer bytes than its claimed pixels / this cannot hold them:
+# OpenEXR stores at least 16 bytes (offset, chunk header) per block of at most 256 rows,
+# deflate (PNG, TIFF, EXR zip) packs at most 1032 : 1, JPEG and RLE less; so no image a
+# reader could use stores a megapixel in under a byte.
+MAX_PIXELS_PER_BYTE = 1 << 20
+
 
 class CubemapError(UsdProbeError):
     """The file cannot be read (``kind`` "unreadable") or is not a cubemap ("layout")."""
@@ -80,12 +94,15 @@ class CubemapInfo:
     colour_space: str
     colour_source: str  # "metadata", "file" or "default"
     pixel_type: str
+    decoded: bool = True  # False: over DECODE_LIMIT_PIXELS, judged from the header only
 
     def describe(self) -> str:
         kind = f"{self.subimages} faces" if self.subimages > 1 else f"{self.width}×{self.height}"
         faces = "cube faces" if self.layout == LAT_LONG else "faces"
+        unread = "" if self.decoded else (f"; pixels not decoded (over "
+                                          f"{DECODE_LIMIT_PIXELS:,}): judged from the header")
         return (f"{self.layout}, {kind}, {faces} {self.face_size} px, {self.pixel_type}, "
-                f"{self.colour_space} (from {self.colour_source})")
+                f"{self.colour_space} (from {self.colour_source}){unread}")
 
 
 def cubemap_asset(prim: Usd.Prim, time: Usd.TimeCode | None = None) -> CubemapAsset | None:
@@ -156,14 +173,95 @@ def cubemap_colour_space(metadata: str, file_tag: str, is_float: bool) -> tuple[
     return ("lin_rec709" if is_float else "srgb_rec709"), "default"
 
 
-def read_cubemap(asset: CubemapAsset) -> CubemapInfo:
-    """Read the resolved cubemap with OpenImageIO (every pixel, so truncated files fail too)."""
+@dataclass(frozen=True, slots=True)
+class ImageHeader:
+    """What an image file's header says, nothing decoded: the first subimage's size,
+    channels and pixel type, every subimage's (width, height), OIIO's "textureformat" and
+    colour tag, and the file's size in bytes."""
+
+    width: int
+    height: int
+    channels: int
+    pixel_type: oiio.TypeDesc
+    subimage_sizes: tuple[tuple[int, int], ...]
+    texture_format: str
+    colour_tag: str
+    file_bytes: int
+
+    @property
+    def pixels(self) -> int:
+        """Pixels of every subimage together."""
+        return sum(w * h for w, h in self.subimage_sizes)
+
+    @property
+    def shown(self) -> str:
+        """The size as people read it: ``60000×30000`` or ``6 faces of 512×512``."""
+        if len(self.subimage_sizes) > 1:
+            w, h = self.subimage_sizes[0]
+            return f"{len(self.subimage_sizes)} subimages of {w}×{h}"
+        return f"{self.width}×{self.height}"
+
+    def layout(self) -> tuple[str, int]:
+        """(layout, face size) from the header (`classify_layout`); CubemapError("layout")."""
+        sizes = self.subimage_sizes if len(self.subimage_sizes) > 1 else ()
+        return classify_layout(self.width, self.height, sizes, self.texture_format)
+
+    def check_size(self, limit: int, what: str) -> None:
+        """CubemapError("size") when the image has more than ``limit`` pixels, ``what`` being
+        the reader that refuses it (e.g. "the radiance preview")."""
+        if self.pixels > limit:
+            raise CubemapError("size", f"is {self.shown} ({self.pixels:,} pixels), more than "
+                                       f"{what} reads ({limit:,} pixels, e.g. "
+                                       f"{_example_size(limit)})")
+
+
+def _example_size(limit: int) -> str:
+    """A 2:1 image of ``limit`` pixels or fewer, as an example: 8192×4096 for 2^25."""
+    height = 1
+    while 2 * (2 * height) * (2 * height) <= limit:
+        height *= 2
+    return f"{2 * height}×{height}"
+
+
+def read_header(image, path: str, shown: str) -> ImageHeader:
+    """The `ImageHeader` of an open OpenImageIO ``image`` (the file ``path``, named ``shown``
+    in messages); walks the subimages' headers, decodes nothing."""
+    spec = image.spec()
+    sizes: list[tuple[int, int]] = []
+    while image.seek_subimage(len(sizes), 0):
+        sub = image.spec()
+        sizes.append((sub.width, sub.height))
+    image.seek_subimage(0, 0)
+    try:
+        size = os.path.getsize(path)
+    except OSError as exc:
+        raise CubemapError("unreadable", f"{shown}: {exc.strerror}") from None
+    return ImageHeader(spec.width, spec.height, spec.nchannels, spec.format, tuple(sizes),
+                       spec.get_string_attribute("textureformat"),
+                       spec.get_string_attribute("oiio:ColorSpace"), size)
+
+
+def check_plausible(header: ImageHeader, shown: str) -> None:
+    """CubemapError("unreadable") when the file is too small to hold the pixels its header
+    claims (`MAX_PIXELS_PER_BYTE`): a truncated file, or a forged header."""
+    if header.file_bytes * MAX_PIXELS_PER_BYTE < header.pixels:
+        raise CubemapError(
+            "unreadable", f"{shown}: the header claims {header.shown} pixels "
+                          f"({header.pixels:,}) in a file of {header.file_bytes:,} bytes, which "
+                          f"cannot hold them (at least {header.pixels // MAX_PIXELS_PER_BYTE:,} "
+                          "bytes): the file is truncated or its header is wrong")
+
+
+def read_cubemap(asset: CubemapAsset, decode_limit: int = DECODE_LIMIT_PIXELS) -> CubemapInfo:
+    """Read the resolved cubemap with OpenImageIO: its header, and every pixel (so truncated
+    files fail too) when the image has at most ``decode_limit`` pixels; a larger one is
+    judged from its header (layout, face size, colour) and its file size (`check_plausible`)."""
     if Ar.IsPackageRelativePath(asset.resolved):
-        return _read_packaged(asset)
-    return _read_file(asset.resolved, asset)
+        return _read_packaged(asset, decode_limit)
+    return _read_file(asset.resolved, asset, decode_limit)
 
 
-def _read_packaged(asset: CubemapAsset) -> CubemapInfo:
+def _read_packaged(asset: CubemapAsset, decode_limit: int) -> CubemapInfo:
     ar_asset = Ar.GetResolver().OpenAsset(Ar.ResolvedPath(asset.resolved))
     if ar_asset is None:
         raise CubemapError("unreadable", f"{asset.resolved} cannot be opened inside its package")
@@ -173,36 +271,34 @@ def _read_packaged(asset: CubemapAsset) -> CubemapInfo:
     try:
         with os.fdopen(fd, "wb") as out:
             out.write(bytes(ar_asset.GetBuffer()))
-        return _read_file(tmp, asset)
+        return _read_file(tmp, asset, decode_limit)
     finally:
         os.unlink(tmp)
 
 
-def _read_file(path: str, asset: CubemapAsset) -> CubemapInfo:
+def _read_file(path: str, asset: CubemapAsset, decode_limit: int) -> CubemapInfo:
+    shown = asset.resolved
     image = oiio.ImageInput.open(path)
     if image is None:
         reason = oiio.geterror() or "no image reader accepts it"
-        raise CubemapError("unreadable", f"{asset.resolved}: {_short(reason, path, asset.resolved)}")
+        raise CubemapError("unreadable", f"{shown}: {_short(reason, path, shown)}")
     try:
-        spec = image.spec()
-        sizes = []
-        index = 0
-        while image.seek_subimage(index, 0):
-            sub = image.spec()
-            if image.read_image() is None:
-                reason = image.geterror() or "the pixels cannot be read"
-                raise CubemapError("unreadable", f"{asset.resolved}: {_short(reason, path, asset.resolved)}")
-            sizes.append((sub.width, sub.height))
-            index += 1
+        header = read_header(image, path, shown)
+        if header.pixels <= decode_limit:
+            for index in range(len(header.subimage_sizes)):
+                if not image.seek_subimage(index, 0) or image.read_image() is None:
+                    reason = image.geterror() or "the pixels cannot be read"
+                    raise CubemapError("unreadable", f"{shown}: {_short(reason, path, shown)}")
+        else:  # too many pixels to decode here: the header and the file's size decide
+            check_plausible(header, shown)
     finally:
         image.close()
-    layout, face = classify_layout(spec.width, spec.height, tuple(sizes) if len(sizes) > 1 else (),
-                                   spec.get_string_attribute("textureformat"))
-    is_float = spec.format.basetype in _FLOAT_TYPES
-    colour, source = cubemap_colour_space(asset.colour_metadata,
-                                          spec.get_string_attribute("oiio:ColorSpace"), is_float)
-    return CubemapInfo(layout, face, spec.width, spec.height, max(1, len(sizes)), colour, source,
-                       str(spec.format))
+    layout, face = header.layout()
+    is_float = header.pixel_type.basetype in _FLOAT_TYPES
+    colour, source = cubemap_colour_space(asset.colour_metadata, header.colour_tag, is_float)
+    return CubemapInfo(layout, face, header.width, header.height,
+                       max(1, len(header.subimage_sizes)), colour, source, str(header.pixel_type),
+                       decoded=header.pixels <= decode_limit)
 
 
 def _short(reason: str, path: str, shown: str) -> str:

@@ -152,7 +152,9 @@ def cubemap_readable(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
     """Cubemap cannot be read by OpenImageIO.
 
     The file resolves but is not an image OpenImageIO can read (wrong format, truncated,
-    or a different file type with an image extension).
+    or a different file type with an image extension). An image of more than 33,554,432
+    pixels is not decoded: it is judged from its header, and is unreadable when the file is
+    too small to hold the pixels the header claims.
     Fix: re-export the cubemap as OpenEXR (float) or PNG (8-bit).
     """
     from ..source.cubemap import CubemapError
