@@ -1,11 +1,17 @@
 """Run by the client tests as ``python blender_dump.py OUT.npz meshes FILE PATH...``,
 ``python blender_dump.py OUT.npz images EXR...`` or ``python blender_dump.py OUT.npz recipe
-README FILE PATH SIZE PROBES EXR...``: what Blender (the ``bpy`` module) reads.
+README FILE PATH SIZE PROBES EXR...``, ``… environment README Y_UP EXR X,Y,Z...`` or ``…
+points FILE PATH``: what Blender (the ``bpy`` module) reads.
 
 A separate process: bpy carries its own USD libraries, kept apart from the tests' pxr.
 ``meshes`` imports FILE once per prim path (``prim_path_mask``, so the one mesh object is
 that prim's) and saves every per-point float and colour attribute as ``PATH|NAME``;
 ``images`` loads each EXR as non-colour data and saves its pixels top row first as ``EXR``.
+``environment`` builds the README's lat-long recipe (``probe_environment``) in the world
+with Texture Coordinate ▸ Generated (the view direction) as its vector, and renders with
+Cycles one 4 × 4 image through a camera of 0.001 rad looking along each Blender direction
+X,Y,Z; saves the mean colour per direction and what the image loaded as. ``points`` saves
+the world positions of PATH's mesh vertices as Blender imports FILE (its axis conversion).
 ``recipe`` imports the prim PATH of FILE, builds the README's own texture recipe
 (``weight_sockets``, the Python block of the README's Blender section, run as written) over
 the prim's texture files EXR... for PROBES probes, and renders each socket it returns with
@@ -61,40 +67,28 @@ def _images(files: list[str]) -> dict:
     return out
 
 
-def readme_recipe(readme: str) -> dict:
-    """The README's Blender texture recipe: the ```python block that defines
-    ``weight_sockets``, run as written."""
+def readme_recipe(readme: str, name: str):
+    """The README's Blender recipe ``name``: the ```python block that defines it, run as
+    written; the function."""
     blocks = re.findall(r"```python\n(.*?)```", open(readme, encoding="utf-8").read(), re.S)
-    (code,) = [b for b in blocks if "def weight_sockets(" in b]
+    (code,) = [b for b in blocks if f"def {name}(" in b]
     namespace: dict = {}
     exec(compile(code, readme, "exec"), namespace)
-    return namespace
+    return namespace[name]
 
 
 def _recipe(readme: str, usd_file: str, path: str, size: str, probes: str, files: list[str],
             folder: str) -> dict:
     from mathutils import Matrix
 
-    weight_sockets = readme_recipe(readme)["weight_sockets"]
+    weight_sockets = readme_recipe(readme, "weight_sockets")
     bpy.ops.wm.read_factory_settings(use_empty=True)
     bpy.ops.wm.usd_import(filepath=usd_file, prim_path_mask=path)
     (mesh,) = [o for o in bpy.data.objects if o.type == "MESH"]
     mesh.parent = None
     mesh.matrix_world = Matrix.Identity(4)  # the prim's own points: no up-axis turn
     n = int(size)
-    scene = bpy.context.scene
-    scene.render.engine = "CYCLES"
-    scene.cycles.device = "CPU"
-    scene.cycles.samples = 1
-    scene.cycles.use_denoising = False
-    scene.cycles.use_adaptive_sampling = False
-    scene.cycles.pixel_filter_type = "BOX"
-    scene.cycles.filter_width = 0.01  # Cycles' narrowest: each pixel samples its centre
-    scene.render.resolution_x = scene.render.resolution_y = n
-    scene.render.resolution_percentage = 100
-    scene.view_settings.view_transform = "Standard"
-    settings = scene.render.image_settings
-    settings.file_format, settings.color_depth, settings.color_mode = "OPEN_EXR", "32", "RGB"
+    scene = _cycles_scene(n)
     camera = bpy.data.cameras.new("Top")
     camera.type, camera.ortho_scale = "ORTHO", 10.0
     eye = bpy.data.objects.new("Top", camera)
@@ -112,14 +106,76 @@ def _recipe(readme: str, usd_file: str, path: str, size: str, probes: str, files
     out = {}
     for name, socket in sockets.items():
         material.node_tree.links.new(socket, emission.inputs["Color"])
-        scene.render.filepath = f"{folder}/{name}.exr"
-        bpy.ops.render.render(write_still=True)
-        image = bpy.data.images.load(scene.render.filepath)
-        image.colorspace_settings.name = "Non-Color"
-        pixels = np.empty(n * n * 4, np.float32)
-        image.pixels.foreach_get(pixels)
-        out[name] = pixels.reshape(n, n, 4)[::-1, :, 0]  # grey: R; bottom row first in Blender
+        out[name] = _render(scene, f"{folder}/{name}.exr", n)[:, :, 0]  # grey: R
     return out
+
+
+def _cycles_scene(size: int):
+    scene = bpy.context.scene
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = 1
+    scene.cycles.use_denoising = False
+    scene.cycles.use_adaptive_sampling = False
+    scene.cycles.pixel_filter_type = "BOX"
+    scene.cycles.filter_width = 0.01  # Cycles' narrowest: each pixel samples its centre
+    scene.render.resolution_x = scene.render.resolution_y = size
+    scene.render.resolution_percentage = 100
+    scene.view_settings.view_transform = "Standard"
+    settings = scene.render.image_settings
+    settings.file_format, settings.color_depth, settings.color_mode = "OPEN_EXR", "32", "RGB"
+    return scene
+
+
+def _render(scene, file: str, size: int) -> np.ndarray:
+    """Render to ``file``; its pixels (size, size, 4), top row first."""
+    scene.render.filepath = file
+    bpy.ops.render.render(write_still=True)
+    image = bpy.data.images.load(file)
+    image.colorspace_settings.name = "Non-Color"
+    pixels = np.empty(size * size * 4, np.float32)
+    image.pixels.foreach_get(pixels)
+    return pixels.reshape(size, size, 4)[::-1]
+
+
+def _environment(readme: str, y_up: str, exr: str, directions: list[str], folder: str) -> dict:
+    from mathutils import Vector
+
+    probe_environment = readme_recipe(readme, "probe_environment")
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = _cycles_scene(4)
+    world = bpy.data.worlds.new("Probe")
+    world.cycles.sampling_method = "NONE"  # no importance map: 3 s a render less, same colour
+    scene.world = world
+    tree = world.node_tree
+    tree.nodes.clear()
+    coordinates = tree.nodes.new("ShaderNodeTexCoord")
+    colour = probe_environment(tree, exr, coordinates.outputs["Generated"], y_up=y_up == "1")
+    background = tree.nodes.new("ShaderNodeBackground")
+    output = tree.nodes.new("ShaderNodeOutputWorld")
+    tree.links.new(colour, background.inputs["Color"])
+    tree.links.new(background.outputs["Background"], output.inputs["Surface"])
+    camera = bpy.data.cameras.new("Probe")
+    camera.angle = 0.001
+    eye = bpy.data.objects.new("Probe", camera)
+    scene.collection.objects.link(eye)
+    scene.camera = eye
+    eye.rotation_mode = "QUATERNION"
+    seen = []
+    for i, text in enumerate(directions):
+        b = Vector(tuple(map(float, text.split(","))))
+        eye.rotation_quaternion = b.to_track_quat("-Z", "Y" if abs(b.z) < 0.9 * b.length else "X")
+        seen.append(_render(scene, f"{folder}/{i}.exr", 4)[..., :3].reshape(-1, 3).mean(axis=0))
+    (image,) = [i for i in bpy.data.images if i.filepath == exr]
+    return {"colours": np.array(seen), "size": np.array(image.size[:]),
+            "colorspace": np.array(image.colorspace_settings.name)}
+
+
+def _points(usd_file: str, path: str) -> dict:
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.wm.usd_import(filepath=usd_file, prim_path_mask=path)
+    (mesh,) = [o for o in bpy.data.objects if o.type == "MESH"]
+    return {"points": np.array([tuple(mesh.matrix_world @ v.co) for v in mesh.data.vertices])}
 
 
 if __name__ == "__main__":
@@ -129,6 +185,11 @@ if __name__ == "__main__":
     elif mode == "recipe":
         readme, usd_file, path, size, probes, *files = rest
         result = _recipe(readme, usd_file, path, size, probes, files, target + ".renders")
+    elif mode == "environment":
+        readme, y_up, exr, *directions = rest
+        result = _environment(readme, y_up, exr, directions, target + ".renders")
+    elif mode == "points":
+        result = _points(*rest)
     else:
         result = _images(rest)
     np.savez(target, **result)

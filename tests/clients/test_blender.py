@@ -171,3 +171,62 @@ def test_the_readme_blender_recipe_renders_the_vertex_weights_in_cycles(tmp_path
         # down to keep Σ ≤ 1) and Cycles' linear lookup within 0.005 px of the texel centre
         # (≤ 1e-4 here: 6.5e-5 measured)
         np.testing.assert_allclose(rendered[rows, cols], want, atol=4.9e-4 + 1e-4, err_msg=name)
+
+
+def test_blender_imports_a_y_up_stage_with_its_y_axis_as_blender_z(tmp_path):
+    """What the lat-long recipe's Y-up turn relies on: USD (x, y, z) arrives as Blender
+    (x, −z, y)."""
+    need("bpy", "Blender (bpy)")
+    from scenes import add_mesh
+
+    stage = new_stage(tmp_path / "yup.usda")
+    add_mesh(stage, "/World/Mesh", [(1, 2, 3), (0, 0, 0), (1, 0, 0)], [3], [0, 1, 2])
+    stage.Save()
+    seen = blender(tmp_path / "points.npz", "points", tmp_path / "yup.usda", "/World/Mesh")
+    np.testing.assert_allclose(seen["points"][0], (1, -3, 2), atol=1e-6)
+
+
+# Texels (col, row) of a 128 × 64 lat-long looked up: near the equator around ±X, ±Z, near
+# both poles, and elsewhere.
+LATLONG_TEXELS = [(31, 31), (32, 32), (63, 31), (96, 32), (0, 31), (127, 32), (31, 0),
+                  (31, 63), (100, 50), (10, 5)]
+CUBEMAP_PROBES = ["Room", "Left", "Right", "Table", "Cabinet", "SofaRig_Sofa"]
+
+
+@pytest.mark.parametrize("probe, y_up", [*((p, True) for p in CUBEMAP_PROBES), ("Room", False)])
+def test_blender_environment_texture_reads_the_latlong_cubemaps_along_the_stage_axes(
+        tmp_path, probe, y_up):
+    """Each sample cubemap written by ``usdprobe cubemaps --latlong`` loads in an Environment
+    Texture node through the README's ``probe_environment`` recipe; looked up along a Blender
+    direction b, it shows the file's texel whose centre looks along the stage direction u of
+    b (Y-up stage: b = (u_x, −u_z, u_y), the importer's turn; Z-up: b = u)."""
+    need("bpy", "Blender (bpy)")
+    folder = tmp_path / "latlong"
+    report = run("cubemaps", str(SAMPLES / "room.usda"), "--latlong", "-o", str(folder))
+    (entry,) = [c for c in report["cubemaps"] if c["file"].endswith(f"World_Probes_{probe}.exr")]
+    assert entry["size"] == [128, 64]
+    image = oiio.ImageInput.open(entry["file"])
+    pixels = image.read_image(oiio.FLOAT)
+    image.close()
+    width, height = 128, 64
+    cols, rows = np.array(LATLONG_TEXELS).T
+    lon = np.pi * (1 - 2 * (cols + 0.5) / width)  # OpenEXR LatLongMap
+    lat = np.pi * (0.5 - (rows + 0.5) / height)
+    u = np.stack([np.sin(lon) * np.cos(lat), np.sin(lat), np.cos(lon) * np.cos(lat)], axis=1)
+    b = np.stack([u[:, 0], -u[:, 2], u[:, 1]], axis=1) if y_up else u
+    seen = blender(tmp_path / "environment.npz", "environment", README, "1" if y_up else "0",
+                   entry["file"], *(",".join(f"{c:.17g}" for c in d) for d in b))
+    assert list(seen["size"]) == [width, height]
+    assert str(seen["colorspace"]) == "Linear Rec.709"  # the file's lin_rec709 tag
+    want = pixels[rows, cols, :3]
+    # Blender's linear lookup over the camera's 0.001 rad (2 % of a 0.049 rad texel) mixes
+    # at most 2 % of a neighbour in: the texel's 8 neighbours, wrapping in longitude and, as
+    # Blender's lookup does, in latitude too (the top row blends with the bottom one).
+    near = np.stack([pixels[(rows + dr) % height, (cols + dc) % width, :3]
+                     for dr in (-1, 0, 1) for dc in (-1, 0, 1)])
+    spread = np.abs(near - want).max(axis=0)
+    error = np.abs(seen["colours"] - want)
+    bad = error > 0.02 * spread + 1e-4
+    assert not bad.any(), [(LATLONG_TEXELS[i], error[i].tolist(), spread[i].tolist(), want[i].tolist())
+                           for i in np.flatnonzero(bad.any(axis=1))]
+    assert np.abs(seen["colours"] - want).max() < 0.05 * np.abs(want).max()

@@ -14,8 +14,10 @@ without allocating gigabytes (issue 25).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import OpenImageIO as oiio
@@ -262,16 +264,27 @@ def read_cubemap(asset: CubemapAsset, decode_limit: int = DECODE_LIMIT_PIXELS) -
 
 
 def _read_packaged(asset: CubemapAsset, decode_limit: int) -> CubemapInfo:
-    ar_asset = Ar.GetResolver().OpenAsset(Ar.ResolvedPath(asset.resolved))
+    with local_image(asset.resolved) as tmp:
+        return _read_file(tmp, asset, decode_limit)
+
+
+@contextlib.contextmanager
+def local_image(resolved: str) -> Iterator[str]:
+    """A file OpenImageIO can open for an Ar-resolved image: the file itself, or for a
+    package-relative asset (inside a usdz) a temporary copy, removed afterwards."""
+    if not Ar.IsPackageRelativePath(resolved):
+        yield resolved
+        return
+    ar_asset = Ar.GetResolver().OpenAsset(Ar.ResolvedPath(resolved))
     if ar_asset is None:
-        raise CubemapError("unreadable", f"{asset.resolved} cannot be opened inside its package")
-    inner = Ar.SplitPackageRelativePathInner(asset.resolved)[1]
+        raise CubemapError("unreadable", f"{resolved} cannot be opened inside its package")
+    inner = Ar.SplitPackageRelativePathInner(resolved)[1]
     suffix = os.path.splitext(inner)[1]
     fd, tmp = tempfile.mkstemp(prefix="usdprobe-cubemap-", suffix=suffix)
     try:
         with os.fdopen(fd, "wb") as out:
             out.write(bytes(ar_asset.GetBuffer()))
-        return _read_file(tmp, asset, decode_limit)
+        yield tmp
     finally:
         os.unlink(tmp)
 
