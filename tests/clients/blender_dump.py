@@ -1,7 +1,8 @@
 """Run by the client tests as ``python blender_dump.py OUT.npz meshes FILE PATH...``,
 ``python blender_dump.py OUT.npz images EXR...`` or ``python blender_dump.py OUT.npz recipe
-README FILE PATH SIZE PROBES EXR...``, ``… environment README Y_UP EXR X,Y,Z...`` or ``…
-points FILE PATH``: what Blender (the ``bpy`` module) reads.
+README FILE PATH SIZE PROBES EXR...``, ``… environment README Y_UP EXR X,Y,Z...``, ``…
+points FILE PATH`` or ``… instancer README FILE OBJECT [ATTRIBUTE...]``: what Blender (the
+``bpy`` module) reads.
 
 A separate process: bpy carries its own USD libraries, kept apart from the tests' pxr.
 ``meshes`` imports FILE once per prim path (``prim_path_mask``, so the one mesh object is
@@ -12,6 +13,11 @@ with Texture Coordinate ▸ Generated (the view direction) as its vector, and re
 Cycles one 4 × 4 image through a camera of 0.001 rad looking along each Blender direction
 X,Y,Z; saves the mean colour per direction and what the image loaded as. ``points`` saves
 the world positions of PATH's mesh vertices as Blender imports FILE (its axis conversion).
+``instancer`` imports FILE and saves the attributes of the point cloud object OBJECT (a
+PointInstancer) as Blender made them (``#attributes``); when it has a ``ProbeWeights`` child
+it runs the README's ``copy_instance_weights`` on it, then renders each ATTRIBUTE read by an
+Attribute node of type Instancer as emission on every mesh, seen from above (an
+orthographic camera over Blender's x, y ∈ [−5, 5], 100 × 100 pixels, top row first).
 ``recipe`` imports the prim PATH of FILE, builds the README's own texture recipe
 (``weight_sockets``, the Python block of the README's Blender section, run as written) over
 the prim's texture files EXR... for PROBES probes, and renders each socket it returns with
@@ -171,6 +177,40 @@ def _environment(readme: str, y_up: str, exr: str, directions: list[str], folder
             "colorspace": np.array(image.colorspace_settings.name)}
 
 
+def _instancer(readme: str, usd_file: str, name: str, attributes: list[str], folder: str) -> dict:
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.wm.usd_import(filepath=usd_file)
+    instancer = bpy.data.objects[name]
+    out = {"#attributes": np.array([a.name for a in instancer.data.attributes])}
+    if not any(c.name.startswith("ProbeWeights") for c in instancer.children):
+        return out
+    readme_recipe(readme, "copy_instance_weights")(instancer)
+    scene = _cycles_scene(100)
+    camera = bpy.data.cameras.new("Top")
+    camera.type, camera.ortho_scale = "ORTHO", 10.0
+    eye = bpy.data.objects.new("Top", camera)
+    scene.collection.objects.link(eye)
+    eye.location = (0.0, 0.0, 20.0)  # looks down −z
+    scene.camera = eye
+    material = bpy.data.materials.new("Instancer")
+    tree = material.node_tree
+    tree.nodes.clear()
+    attribute = tree.nodes.new("ShaderNodeAttribute")
+    attribute.attribute_type = "INSTANCER"
+    emission = tree.nodes.new("ShaderNodeEmission")
+    output = tree.nodes.new("ShaderNodeOutputMaterial")
+    tree.links.new(emission.outputs["Emission"], output.inputs["Surface"])
+    for mesh in [o for o in bpy.data.objects if o.type == "MESH"]:
+        mesh.data.materials.clear()
+        mesh.data.materials.append(material)
+    for i, wanted in enumerate(attributes):
+        attribute.attribute_name = wanted
+        colour = instancer.data.attributes[wanted].data_type == "FLOAT_COLOR"
+        tree.links.new(attribute.outputs["Color" if colour else "Factor"], emission.inputs["Color"])
+        out[wanted] = _render(scene, f"{folder}/{i}.exr", 100)[..., :3]
+    return out
+
+
 def _points(usd_file: str, path: str) -> dict:
     bpy.ops.wm.read_factory_settings(use_empty=True)
     bpy.ops.wm.usd_import(filepath=usd_file, prim_path_mask=path)
@@ -190,6 +230,9 @@ if __name__ == "__main__":
         result = _environment(readme, y_up, exr, directions, target + ".renders")
     elif mode == "points":
         result = _points(*rest)
+    elif mode == "instancer":
+        readme, usd_file, name, *attributes = rest
+        result = _instancer(readme, usd_file, name, attributes, target + ".renders")
     else:
         result = _images(rest)
     np.savez(target, **result)

@@ -8,6 +8,7 @@ import importlib.util
 import io
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -70,3 +71,13 @@ def per_point(prim: Usd.Prim, name: str, time=EARLIEST) -> np.ndarray:
     if primvar.GetInterpolation() == UsdGeom.Tokens.constant and len(values):
         values = np.broadcast_to(values, (n, *values.shape[1:]))
     return values
+
+
+def readme_function(readme: Path, name: str):
+    """The README's Python recipe ``name`` (the ```python block that defines it), run as
+    written in this process; the function."""
+    blocks = re.findall(r"```python\n(.*?)```", readme.read_text(encoding="utf-8"), re.S)
+    (code,) = [b for b in blocks if f"def {name}(" in b]
+    namespace: dict = {}
+    exec(compile(code, str(readme), "exec"), namespace)
+    return namespace[name]

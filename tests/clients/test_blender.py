@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import OpenImageIO as oiio
 import pytest
-from client_runs import asset, blender, need, per_point, run
+from client_runs import asset, blender, need, per_point, readme_function, run
 from conftest import ROOT, SAMPLES
 from pxr import Usd
 from scenes import add_probe, add_texel_grid, new_stage, texel_of_points, weights_of, wrap_with_probes
@@ -230,3 +230,79 @@ def test_blender_environment_texture_reads_the_latlong_cubemaps_along_the_stage_
     assert not bad.any(), [(LATLONG_TEXELS[i], error[i].tolist(), spread[i].tolist(), want[i].tolist())
                            for i in np.flatnonzero(bad.any(axis=1))]
     assert np.abs(seen["colours"] - want).max() < 0.05 * np.abs(want).max()
+
+
+# What Blender 5.0 makes of a PointInstancer: these point attributes and nothing else.
+INSTANCER_ATTRIBUTES = {"position", "scale", "orientation", "proto_index", "mask"}
+
+
+@pytest.mark.parametrize("layout", ["slots", "packed"])
+def test_blender_drops_every_per_instance_weight_of_a_point_instancer(tmp_path, layout):
+    need("bpy", "Blender (bpy)")
+    out = tmp_path / "engines.probes.usda"
+    run("bake", str(SAMPLES / "engines.usda"), "-o", str(out), "--primvars", layout)
+    preview = tmp_path / "engines.preview.usda"
+    run("preview", str(out), "-o", str(preview))
+    for layer in (out, preview):
+        seen = blender(tmp_path / "attributes.npz", "instancer", README, layer, "Scatter")
+        assert set(seen["#attributes"].tolist()) == INSTANCER_ATTRIBUTES, layer.name
+
+
+def test_the_readme_point_instancer_workaround_gets_each_instance_its_weights(tmp_path):
+    """The README's two scripts: ``add_instance_weight_points`` (pxr) on the Blender bake and
+    on its preview layer, ``copy_instance_weights`` (bpy) after the import; Cycles renders
+    each instance of /World/Scatter with its own weight slots, sky weight and colour."""
+    need("bpy", "Blender (bpy)")
+    out = tmp_path / "engines.blender.usda"
+    run("bake", str(SAMPLES / "engines.usda"), "-o", str(out), "--primvars", "slots")
+    preview = tmp_path / "engines.preview.usda"
+    run("preview", str(out), "-o", str(preview))
+    stage = Usd.Stage.Open(str(preview))
+    instancer = stage.GetPrimAtPath("/World/Scatter")
+    slots = len(instancer.GetRelationship("reflectionProbe:probes").GetTargets())
+    names = [*(f"reflectionProbe:weight{i}" for i in range(slots)), "reflectionProbe:skyWeight",
+             "displayColor"]
+    values = {name: per_point_instancer(instancer, f"primvars:{name}") for name in names}
+    assert slots == 2 and len(values["displayColor"]) == 3  # three instances
+    positions = np.array(instancer.GetAttribute("positions").Get(), float)
+    del stage
+    readme_function(README, "add_instance_weight_points")(str(preview))
+    seen = blender(tmp_path / "instancer.npz", "instancer", README, preview, "Scatter", *names)
+    assert set(seen["#attributes"].tolist()) == INSTANCER_ATTRIBUTES  # before the copy
+    # Blender's Y-up import: USD (x, y, z) → (x, −z, y); pixel (col, row) of the top view
+    # sees x = −5 + (col + ½)/10, y = 5 − (row + ½)/10; each cube is 0.4 wide.
+    cols = np.floor((positions[:, 0] + 5) * 10).astype(int)
+    rows = np.floor((5 + positions[:, 2]) * 10).astype(int)
+    for name in names:
+        want = values[name] if name == "displayColor" else np.repeat(values[name][:, None], 3, 1)
+        np.testing.assert_allclose(seen[name][rows, cols], want, atol=1e-6, err_msg=name)
+
+
+def per_point_instancer(prim, name: str) -> np.ndarray:
+    """A PointInstancer's per-instance primvar as pxr flattens it."""
+    from pxr import UsdGeom
+
+    return np.array(UsdGeom.PrimvarsAPI(prim).GetPrimvar(name).ComputeFlattened(), float)
+
+
+def test_blender_reads_packed_weights_as_one_float_per_point_as_the_readme_says(tmp_path):
+    """Blender ignores elementSize: a per-point prim's packed weights arrive as zeros, a
+    constant prim's as w0 repeated; with --primvars both the slots beside them are right."""
+    need("bpy", "Blender (bpy)")
+    out = tmp_path / "engines.both.usda"
+    run("bake", str(SAMPLES / "engines.usda"), "-o", str(out), "--primvars", "both",
+        "--instancing", "uninstance")
+    stage = Usd.Stage.Open(str(out))
+    floor, crate = stage.GetPrimAtPath("/World/Floor"), stage.GetPrimAtPath("/World/Crates/A/Geom")
+    assert floor.GetAttribute("primvars:reflectionProbe:weights").GetMetadata("interpolation") == "vertex"
+    assert crate.GetAttribute("primvars:reflectionProbe:weights").GetMetadata("interpolation") == "constant"
+    seen = blender(tmp_path / "packed.npz", "meshes", out, "/World/Floor", "/World/Crates/A/Geom")
+    np.testing.assert_array_equal(seen["/World/Floor|reflectionProbe:weights"], 0.0)
+    assert np.count_nonzero(per_point(floor, SLOT.format(0)))  # the layer's are not all zero
+    w0 = float(crate.GetAttribute("primvars:reflectionProbe:weights").Get()[0])
+    np.testing.assert_array_equal(seen["/World/Crates/A/Geom|reflectionProbe:weights"], w0)
+    for path in ("/World/Floor", "/World/Crates/A/Geom"):
+        prim = stage.GetPrimAtPath(path)
+        for slot in range(2):
+            np.testing.assert_allclose(seen[f"{path}|reflectionProbe:weight{slot}"],
+                                       per_point(prim, SLOT.format(slot)), atol=1e-6)
