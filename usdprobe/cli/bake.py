@@ -38,7 +38,7 @@ def add_parser(commands, selection) -> None:
     bake.add_argument("--mode", default="vertex", metavar="MODE",
                       help="vertex (default: one weight tuple per point) or texture (half-float "
                            "EXRs per mesh under OUTPUT-stem.textures/: w0 … w{k-1}, sky in channels "
-                           "R, G, B, A, four a file)")
+                           "R, G, B, A, four a file, never fewer than three: zero padding)")
     bake.add_argument("--texture-size", type=positive_int, default=512, metavar="N",
                       help="texture mode: N × N texels per mesh (default 512)")
     bake.add_argument("--uv", default="st", metavar="NAME",
