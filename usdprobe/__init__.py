@@ -22,9 +22,10 @@ Architecture: folders are the pipeline's stages, and imports run downward only
   ``instances`` the geometry, ``uv`` the UV sets, ``cubemap`` the probes' images,
   ``binding_reader`` what a bake wrote.
 * ``sink/``: the only code that writes: ``binding`` (ReflectionProbeBindingAPI opinions),
-  ``texture_file`` (OpenEXR), ``layers`` (output layers, atomic saves, layer data),
-  ``instancing`` (instancing turned off), ``preview`` (display colours and guides),
-  ``carry`` and ``stitch`` (bindings copied by incremental and tiled bakes).
+  ``texture_file`` (OpenEXR weights), ``cubemap_file`` (lat-long cubemaps), ``layers``
+  (output layers, atomic saves, layer data), ``instancing`` (instancing turned off),
+  ``preview`` (display colours and guides), ``carry`` and ``stitch`` (bindings copied by
+  incremental and tiled bakes).
 * ``bake/``: the three stages ``plan`` (`plan_bake`), ``weigh`` and ``write``; ``run``
   (`bake_stage`, with an executor from ``executors``: this process, local processes, dask);
   ``options`` (`BakeOptions`, `RunOptions`), ``files`` (`bake_file`: what ``usdprobe bake``
@@ -34,7 +35,8 @@ Architecture: folders are the pipeline's stages, and imports run downward only
   function), ``files`` (validating files), ``usd_registry`` (the same checks as
   UsdValidation validators).
 * ``preview/``: ``explain`` (``usdprobe inspect``), ``layer`` (the preview layer) with ``palette``,
-  ``picture``, ``radiance``, ``cubefaces`` and ``colourspaces``.
+  ``picture``, ``radiance``, ``cubefaces`` and ``colourspaces``; ``latlong`` (``usdprobe
+  cubemaps``: the probes' cubemaps as lat-long images).
 * ``live/``: ``engine`` (`LiveBake`, notice-driven re-bakes) and ``session`` (what the usdview
   plugin in `usdprobe.usdview_plugin` calls). ``cli/``: the usdprobe command, one module per
   command.
