@@ -28,8 +28,8 @@ FACE_VARYING = "faceVarying"
 # texture bake warns and validation reports RP020. A clean unwrap scores exactly 0 (the
 # rasteriser's fill rule gives every centre of a closed island to one triangle), so any
 # overlap is real; 1 % lets through a few stacked texels (a tiny fold, a mirrored trim
-# sliver) whose error no one sees, and flags every layout that stacks whole faces — the
-# usual case (box-mapped props, mirrored halves) is 50–100 %.
+# sliver) whose error no one sees, and flags any layout that stacks whole faces (two of a
+# box's six faces on one square: 20 %; mirrored halves or box-mapped props: 100 %).
 OVERLAP_WARNING_SHARE = 0.01
 
 # World points of texel centres (t, 3) -> (weights (t, k), sky (t,)) of the prim's probes.
