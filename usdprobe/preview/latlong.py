@@ -114,7 +114,7 @@ def latlong_cubemaps(stage: Usd.Stage, folder: str, width: int | None = None,
                                          f"(looked for {asset.identifier})"))
             continue
         try:
-            info = read_cubemap(asset)
+            info = read_cubemap(asset, decode_limit=0)  # the header: read_pixels decodes
             with local_image(asset.resolved) as file:
                 pixels, layout, face = read_pixels(file, DECODE_LIMIT_PIXELS, "usdprobe cubemaps")
             rgb_colourspace(info.colour_space)  # one this usdprobe can decode
