@@ -109,7 +109,12 @@ def test_probe_digests_hash_each_volumes_arrays_time_by_time(rule_name):
                 continue
             h.add(np.array([v.importance, v.blend_distance, float(v.aligned)]), v.origin,
                   v.axes, v.lo, v.hi)
-            h.add(v.fields.digest_values())
+            values = v.fields.digest_values()
+            # What the rule does not read does not count: urp reads neither the per-face
+            # blends (22–27) nor weight (31), falloff (32) and intensity (33); hdrp the last two.
+            for cells in {"urp": (slice(22, 28), 31, 32, 33), "hdrp": (32, 33)}[rule_name]:
+                values[cells] = 0.0
+            h.add(values)
         assert found.digest == h.hexdigest(), path
     assert prints["/World/Probes/Lamp"].keys[1] is None and prints["/World/Probes/Room"].keys[1] is not None
     assert prints["/World/Probes/Room"].digest != probe_prints(frames[:1], rule)["/World/Probes/Room"].digest

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import struct
-from collections.abc import Iterable, Sequence
+from collections.abc import Collection, Container, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -24,29 +24,35 @@ import xxhash
 from pxr import Sdf, Usd, Vt
 
 from .. import __version__
-from ..core.rules import Rule, get_rule
+from ..core.rules import RULE_PROPERTIES, Rule, get_rule
 from ..core.volumes import ProbeVolume
 from ..errors import UnreadablePrimError
 from ..source.items import Frame, ItemGeometry, read_frames, read_item
 from ..source.kinds import BakeItem
+from ..source.layer_prints import LayerPrint
 from ..source.walk import renderable_prims
+from ..tokens import BLEND_NEGATIVE, BLEND_POSITIVE, FALLOFF, INTENSITY, WEIGHT
 from .options import BakeOptions, recorded_fields
 
 CUSTOM_DATA_KEY = "usdprobe:fingerprints"
 # 2: digests of the item reader's inputs (source.items); 3: items as arrays; 4: packed headers;
-# 5: each rule's own order keys (urp's, the engines' float32 ones, SPEC §9 v3)
-FORMAT_VERSION = 5
+# 5: each rule's own order keys (urp's, the engines' float32 ones, SPEC §9 v3); 6: the input's
+# layers (content and prim-spec digests) and each binding's digest as written
+FORMAT_VERSION = 6
 _EMPTY_LO, _EMPTY_HI = np.full(3, np.inf), np.full(3, -np.inf)
 
 
 @dataclass(frozen=True, slots=True)
 class ItemPrint:
-    """One bake item's inputs: kind, digest, and world bounds (the union over the bake times)."""
+    """One bake item's inputs: kind, digest, and world bounds (the union over the bake times);
+    ``binding``: the digest of the binding the bake wrote for it (`core.binding_digest`),
+    empty when it wrote none (the item was skipped)."""
 
     kind: str
     digest: str
     lo: np.ndarray
     hi: np.ndarray
+    binding: str = ""
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,6 +75,7 @@ class Fingerprints:
     options: str
     items: dict[str, ItemPrint] = field(default_factory=dict)
     probes: dict[str, ProbePrint] = field(default_factory=dict)
+    layers: dict[str, LayerPrint] = field(default_factory=dict)  # the input's, by identifier
 
     def to_dict(self) -> dict:
         """The customLayerData form: strings, arrays and small dictionaries only. Items are
@@ -85,9 +92,21 @@ class Fingerprints:
             "options": self.options,
             "items": {"paths": _lines(paths), "digests": _lines([i.digest for i in prints]),
                       "kinds": _lines([i.kind for i in prints]),
+                      "bindings": _lines([i.binding for i in prints]),
                       "bounds": _vt(bounds)},
             "probes": self._probe_table(),
+            "layers": self._layer_table(),
         }
+
+    def _layer_table(self) -> dict:
+        """The input's layers as columns too: identifiers and content digests, then every
+        prim spec's path and digest, with the index of its layer."""
+        layers = list(self.layers.values())
+        return {"identifiers": _lines([lp.identifier for lp in layers]),
+                "digests": _lines([lp.digest for lp in layers]),
+                "specLayer": Vt.IntArray([i for i, lp in enumerate(layers) for _ in lp.specs]),
+                "specPaths": _lines([p for lp in layers for p in lp.specs]),
+                "specDigests": _lines([d for lp in layers for d in lp.specs.values()])}
 
     def _probe_table(self) -> dict:
         """Probes as parallel arrays too: per probe its digest, bounds and, per bake time,
@@ -113,12 +132,15 @@ class Fingerprints:
         if not isinstance(data, dict) or data.get("version") != FORMAT_VERSION:
             raise ValueError(f"not usdprobe fingerprints of format {FORMAT_VERSION}")
         table = dict(data.get("items", {}))
-        paths, digests, kinds = (_split_lines(table.get(k, "")) for k in ("paths", "digests", "kinds"))
+        paths, digests, kinds, bindings = (_split_lines(table.get(k, ""))
+                                           for k in ("paths", "digests", "kinds", "bindings"))
         bounds = np.asarray(table.get("bounds", ()), dtype=np.float64).reshape(-1, 6)
         if not len(paths) == len(digests) == len(kinds) == len(bounds):
             raise ValueError("fingerprint item arrays of different lengths")
-        items = {str(path): ItemPrint(str(kind), str(digest), box[:3].copy(), box[3:].copy())
-                 for path, digest, kind, box in zip(paths, digests, kinds, bounds, strict=True)}
+        bindings = bindings if len(bindings) == len(paths) else [""] * len(paths)
+        items = {str(path): ItemPrint(str(kind), str(digest), box[:3].copy(), box[3:].copy(), binding)
+                 for path, digest, kind, box, binding in zip(paths, digests, kinds, bounds, bindings,
+                                                             strict=True)}
         table = dict(data.get("probes", {}))
         paths, digests = (list(table.get(k, ())) for k in ("paths", "digests"))
         width, frames = int(table.get("keyWidth", 2)), int(table.get("frames", 0))
@@ -130,7 +152,19 @@ class Fingerprints:
                                         tuple(None if np.isnan(k[0]) else tuple(map(float, k))
                                               for k in rows))
                   for path, digest, box, rows in zip(paths, digests, boxes, keys, strict=True)}
-        return cls(str(data["options"]), items, probes)
+        return cls(str(data["options"]), items, probes, _layers_from(dict(data.get("layers", {}))))
+
+
+def _layers_from(table: dict) -> dict[str, LayerPrint]:
+    identifiers, digests = _split_lines(table.get("identifiers", "")), _split_lines(table.get("digests", ""))
+    owners = list(table.get("specLayer", ()))
+    paths, specs = _split_lines(table.get("specPaths", "")), _split_lines(table.get("specDigests", ""))
+    if len(identifiers) != len(digests) or not len(owners) == len(paths) == len(specs):
+        raise ValueError("fingerprint layer arrays of different lengths")
+    tables: list[dict[str, str]] = [{} for _ in identifiers]
+    for owner, path, digest in zip(owners, paths, specs, strict=True):
+        tables[int(owner)][path] = digest
+    return {i: LayerPrint(i, d, t) for i, d, t in zip(identifiers, digests, tables, strict=True)}
 
 
 def _lines(values: Sequence[str]) -> str:
@@ -234,7 +268,7 @@ def probe_prints(frames: Sequence[Frame], rule: Rule) -> dict[str, ProbePrint]:
     """Fingerprints of every probe taking part at any bake time; their bounds reach what the
     probe can weigh under ``rule`` and their keys are the rule's order keys (a bake's
     fingerprints are only compared with those of a bake of the same options)."""
-    segments = [_probe_segments(frame.probes.volumes) for frame in frames]
+    segments = [_probe_segments(frame.probes.volumes, rule.reads) for frame in frames]
     per_probe: dict[str, list[int | None]] = {}
     for f, frame in enumerate(frames):
         for i, volume in enumerate(frame.probes.volumes):
@@ -266,9 +300,11 @@ def _header(*shapes: tuple[int, ...]) -> np.ndarray:
 _VOLUME_HEADER, _FIELDS_HEADER = _header((3,), (3,), (3, 3), (3,), (3,)), _header((34,))
 
 
-def _probe_segments(volumes: Sequence[ProbeVolume]) -> list[bytes]:
+def _probe_segments(volumes: Sequence[ProbeVolume], reads: Collection[str] = RULE_PROPERTIES) -> list[bytes]:
     """What `_Hasher.add` feeds for each volume at one time (its values, then the §9 fields
-    when it has them: two calls), stacked over all volumes in one numpy pass."""
+    when it has them: two calls), stacked over all volumes in one numpy pass. The properties
+    only some rules read count only when ``reads`` (the rule's) holds them: an edit of a
+    probe's intensity under ``urp`` changes no fingerprint, and re-bakes nothing."""
     out = [b"".join(_segment(arrays) for arrays in _volume_values(v)) if v.fields is None else b""
            for v in volumes]
     stacked = [i for i, v in enumerate(volumes) if v.fields is not None]
@@ -289,6 +325,13 @@ def _probe_segments(volumes: Sequence[ProbeVolume]) -> list[bytes]:
                              rows([f.box_offset for f in fs], 3),
                              rows([f.blend_positive for f in fs], 3),
                              rows([f.blend_negative for f in fs], 3), fields_scalars], axis=1)
+    # The columns of `ProbeFields.digest_values`: matrix 0–15, boxSize 16–18, boxOffset 19–21,
+    # per-face blends 22–24 and 25–27, then blend, sphere, radius, weight, falloff, intensity.
+    unread = [(slice(22, 25), BLEND_POSITIVE), (slice(25, 28), BLEND_NEGATIVE),
+              (slice(31, 32), WEIGHT), (slice(32, 33), FALLOFF), (slice(33, 34), INTENSITY)]
+    for cells, name in unread:
+        if name not in reads:
+            digest[:, cells] = 0.0
     columns = [np.broadcast_to(_VOLUME_HEADER, (p, len(_VOLUME_HEADER))), scalars,
                rows([v.origin for v in vs], 3), rows([v.axes for v in vs], 9),
                rows([v.lo for v in vs], 3), rows([v.hi for v in vs], 3),
@@ -315,15 +358,25 @@ def _segment(arrays: Sequence[np.ndarray]) -> bytes:
 
 
 def fingerprint_items(stage: Usd.Stage, options: BakeOptions, items: Iterable[BakeItem] | None = None,
-                      frames: Sequence[Frame] | None = None) -> Fingerprints:
+                      frames: Sequence[Frame] | None = None,
+                      known: Mapping[str, ItemPrint] | None = None,
+                      read: Container[str] | None = None) -> Fingerprints:
     """Fingerprints of ``items`` (default: every bake item) and of every probe of ``stage``
-    (a bake gathers the same in its own pass: `bake_stage` with ``fingerprints``)."""
+    (a bake gathers the same in its own pass: `bake_stage` with ``fingerprints``). With
+    ``known`` prints (a previous bake's) and the paths to ``read``, an item in ``known`` but
+    not in ``read`` keeps its known print unread: nothing it composes changed."""
     codes = options.time_codes()
     frames = read_frames(stage, codes, options.rotation, options.scale) if frames is None else frames
     if items is None:
         items, _ = renderable_prims(stage, codes[0], codes[1:])
     uv = options.uv if options.mode == "texture" else None
-    prints = {i.path: read_item_print(i, frames, uv) for i in items}
+    kept = known if known is not None and read is not None else {}
+    unread = read if read is not None else ()
+    prints: dict[str, ItemPrint] = {}
+    for item in items:
+        before = kept.get(item.path)
+        prints[item.path] = before if before is not None and item.path not in unread else \
+            read_item_print(item, frames, uv)
     return Fingerprints(options_digest(options), prints, probe_prints(frames, get_rule(options.rule)))
 
 

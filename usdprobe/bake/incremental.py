@@ -27,7 +27,8 @@ unreadable is skipped and its binding removed, as a full bake would not write on
 from __future__ import annotations
 
 import time as _time
-from dataclasses import dataclass
+from collections import Counter
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -37,9 +38,13 @@ from ..core.rules import Rule, get_rule
 from ..errors import InputError
 from ..sink.carry import copy_binding
 from ..sink.layers import open_layer, write_layer_data
+from ..sink.texture_file import intact
 from ..source.binding_reader import read_binding
+from ..source.binding_specs import stored_digest, texture_assets
+from ..source.changes import affected_items, changed_prims
 from ..source.items import element_count
 from ..source.kinds import BakeItem
+from ..source.layer_prints import input_layers, layer_prints, own_layers
 from ..tokens import WEIGHTS_TEXTURE
 from .executors import Executor, in_process
 from .fingerprints import Fingerprints, fingerprint_entries, fingerprint_items, read_fingerprints
@@ -174,17 +179,36 @@ def incremental_bake(stage: Usd.Stage, previous: str | Sdf.Layer, options: BakeO
     bindings from it; the result equals a full bake. Stores the new fingerprints (and the
     ``layer_data`` entries).
 
-    ``report.incremental`` counts the items re-baked (by reason) and reused. A ``previous``
-    without fingerprints (an older usdprobe's output) re-bakes everything, with a note.
+    Only the items that a changed prim spec of the input's layers can reach are read again
+    (`usdprobe.source.changes`); the others keep their fingerprints. A binding is copied only
+    when it is, digest for digest, the one the previous bake wrote (and its texture files
+    exist); otherwise it is re-baked (reason ``binding``). ``report.incremental`` counts the
+    items read, re-baked (by reason) and reused. A ``previous`` without fingerprints (an older
+    usdprobe's output) re-bakes everything, with a note.
     """
     options = options or BakeOptions()
     rule = get_rule(options.rule)
     started = _time.perf_counter()
     previous_layer, previous_file = _previous_layer(previous)
-    items, skipped, _ = bake_items(stage, options)
-    new = fingerprint_items(stage, options, items)
     old = read_fingerprints(previous_layer)
+    items, skipped, _ = bake_items(stage, options)  # may turn instancing off: before the diff
+    layers = layer_prints(input_layers(stage, own_layers(stage)), old.layers if old else None)
+    changed = changed_prims(stage, old.layers, layers) if old and old.layers else None
+    read = None if changed is None else affected_items(stage, items, changed)
+    new = replace(fingerprint_items(stage, options, items, known=old.items if old else None,
+                                    read=read), layers=layers)
     dirty = compute_dirty(old, new, rule)
+    reasons = dict(dirty.reasons)
+    if old is not None:
+        folders: dict[Path, bool] = {}
+        for path in new.items:
+            if path in reasons:
+                continue
+            recorded = old.items[path].binding
+            if not recorded:  # skipped then, unchanged since: skipped again, with its reason
+                reasons[path] = "unbound"
+            elif not _proven(previous_layer, previous_file, path, recorded, options, folders):
+                reasons[path] = "binding"
     fingerprinted = _time.perf_counter() - started
 
     target = stage.GetEditTarget()
@@ -193,38 +217,71 @@ def incremental_bake(stage: Usd.Stage, previous: str | Sdf.Layer, options: BakeO
     if options.mode == "texture" and previous_file:
         texture_layers = (previous_file, textures.layer if textures else layer.realPath,
                           textures.folder if textures else None)
-    reused, missing = [], []
+    reused = [p for p in new.items if p not in reasons]
     if previous_layer is not layer:
         with Sdf.ChangeBlock():
-            for path in new.items:
-                if path in dirty.reasons:
-                    continue
-                spec_path = target.MapToSpecPath(Sdf.Path(path))
-                if copy_binding(previous_layer, Sdf.Path(path), layer, spec_path, texture_layers):
-                    reused.append(path)
-                else:  # skipped by the previous bake: bake again for its reason
-                    missing.append(path)
-    else:
-        reused = [p for p in new.items if p not in dirty.reasons]
-    report = bake_stage(stage, options, progress, paths=set(dirty.reasons) | set(missing),
-                        executor=executor, textures=textures)
+            for path in reused:
+                copy_binding(previous_layer, Sdf.Path(path), layer,
+                             target.MapToSpecPath(Sdf.Path(path)), texture_layers)
+    report = bake_stage(stage, options, progress, paths=set(reasons), executor=executor,
+                        textures=textures, fingerprints=True)
     baked = {b.path: b for b in report.baked}
     kinds = {i.path: i for i in items}
     report.baked = [baked[p] if p in baked else _reused_prim(kinds[p], options)
                     for p in new.items if p in baked or p in reused]
     reported = {n.path for n in report.skipped}
     report.skipped.extend(Note(s.path, s.reason) for s in skipped if s.path not in reported)
-    write_layer_data(layer, {**fingerprint_entries(new), **(layer_data or {})})
+    write_layer_data(layer, {**fingerprint_entries(_merged(new, old, report.fingerprints, reused)),
+                             **(layer_data or {})})
+    report.fingerprints = None
+    counts = dict(Counter(r.split(" ", 1)[0] for r in reasons.values()))
     report.incremental = {
         "previous": previous_file or previous_layer.identifier,
+        "read": len(new.items) if read is None or old is None else
+        len(read | (set(new.items) - set(old.items))),
         "rebaked": len(baked), "reused": len(reused), "removed": len(dirty.removed),
-        "reasons": dirty.counts(), "probesChanged": list(dirty.probes),
+        "reasons": counts, "probesChanged": list(dirty.probes),
     }
     if old is None:
         report.notes.append("the previous output holds no usdprobe fingerprints: everything was re-baked")
     report.timings["fingerprint"] = fingerprinted
     report.timings["total"] = _time.perf_counter() - started
     return report
+
+
+def _proven(layer: Sdf.Layer, layer_file: str | None, path: str, recorded: str,
+            options: BakeOptions, folders: dict[Path, bool]) -> bool:
+    """Whether the binding of ``path`` in the previous output ``layer`` is the one its bake
+    recorded: the same digest (`usdprobe.source.binding_specs`), and every texture file it
+    names on disk, in a folder that still holds what was written (``folders`` remembers each
+    folder's verdict)."""
+    spec_path = Sdf.Path(path)
+    if stored_digest(layer, spec_path) != recorded:
+        return False
+    if options.mode != "texture":
+        return True
+    base = Path(layer_file).parent if layer_file else Path.cwd()
+    for asset in texture_assets(layer, spec_path):
+        file = base / asset
+        folder = file.parent
+        if folder not in folders:
+            folders[folder] = intact(folder)
+        if not (folders[folder] and file.is_file()):
+            return False
+    return True
+
+
+def _merged(new: Fingerprints, old: Fingerprints | None, baked: Fingerprints | None,
+            reused: list[str]) -> Fingerprints:
+    """The fingerprints to store: the re-baked items' from their bake (with the digests of the
+    bindings it wrote), the reused ones' with the digest of the binding copied."""
+    items = dict(new.items)
+    if baked is not None:
+        items.update((p, print_) for p, print_ in baked.items.items() if p in items)
+    if old is not None:
+        for path in reused:
+            items[path] = replace(items[path], binding=old.items[path].binding)
+    return replace(new, items=items)
 
 
 def _previous_layer(previous: str | Sdf.Layer) -> tuple[Sdf.Layer, str | None]:

@@ -3,6 +3,7 @@ plan's report; `finish` closes the report (prototype problems, fingerprints, tim
 
 from __future__ import annotations
 
+import dataclasses
 import time as _time
 from collections.abc import Sequence
 
@@ -12,6 +13,7 @@ from ..core.texels import OVERLAP_WARNING_SHARE
 from ..sink.binding import block_bindings
 from ..source.composition import bound_in_layer, composers
 from ..source.instances import prototype_problems
+from ..source.layer_prints import input_layers, layer_prints, own_layers
 from .fingerprints import Fingerprints, item_print, options_digest, probe_prints
 from .plan import BakePlan
 from .report import BakedPrim, BakeReport, Note
@@ -86,7 +88,10 @@ def finish(plan: BakePlan, extra_problems: Sequence[tuple[str, str]] = ()) -> Ba
         for item in plan.items:  # an unreadable item's print is that of its reason
             if item.path not in plan.prints and item.path in skipped:
                 plan.prints[item.path] = item_print(item, [skipped[item.path]] * len(plan.frames))
-        report.fingerprints = Fingerprints(options_digest(plan.options), dict(plan.prints),
-                                           probe_prints(plan.frames, plan.rule))
+        prints = {path: dataclasses.replace(p, binding=plan.binding_digests.get(path, ""))
+                  for path, p in plan.prints.items()}
+        report.fingerprints = Fingerprints(options_digest(plan.options), prints,
+                                           probe_prints(plan.frames, plan.rule),
+                                           layer_prints(input_layers(plan.stage, own_layers(plan.stage))))
     report.timings["total"] = _time.perf_counter() - plan.started
     return report

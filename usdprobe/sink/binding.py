@@ -119,7 +119,7 @@ class BindingPlan:
 
     def digest(self) -> str:
         """`usdprobe.core.binding_digest` of what this plan writes (the reader's
-        `usdprobe.source.binding_reader.stored_digest` gives the same from the specs)."""
+        `usdprobe.source.binding_specs.stored_digest` gives the same from the specs)."""
         b = self.binding
         return binding_digest(b.probes, b.rule,
                               [(p.name, p.interpolation, p.element_size, p.samples) for p in self.primvars],

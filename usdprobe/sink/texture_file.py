@@ -119,6 +119,18 @@ def folder_digest(folder: Path) -> str:
     return digest.hexdigest()[:12]
 
 
+_COMMITTED = re.compile(r"^[0-9a-f]{12}$")  # `folder_digest`'s names
+
+
+def intact(folder: Path) -> bool:
+    """Whether a texture folder still holds what its bake wrote: a committed one
+    (`usdprobe.sink.layers.commit` names it for the digest of its files) must match its
+    name, byte for byte; another (a library bake's, written in place) only has to exist."""
+    if not folder.is_dir():
+        return False
+    return not _COMMITTED.match(folder.name) or folder_digest(folder) == folder.name
+
+
 def remove_unreferenced(folder: Path, referenced: set[Path]) -> None:
     """Remove from a texture folder what no file of ``referenced`` lies in or is, except the
     folders of bakes still running; the folder itself goes once empty."""

@@ -1,21 +1,16 @@
-"""What changed in a stage's layers since a bake: each used layer's content digest, a digest
-of each of its prim specs, and which composed prims depend on the specs that changed.
-
-An incremental bake compares these with the ones the previous bake stored
-(`usdprobe.bake.incremental`): a layer whose content digest is unchanged changed nothing; in a
-changed layer, only the prim specs whose digest differs (added or removed ones included)
-changed, and USD's own dependency tracking (the stage's Pcp cache) says which composed prims
-compose them — through references, inherits, payloads or instancing, as the bake reads them.
+"""What a stage's layers held at a bake: each used layer's content digest and a digest of
+each of its prim specs, so that a later bake can tell which specs changed
+(`usdprobe.source.changes` turns those into the composed prims and the bake items they reach).
 Nothing here authors.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 
 import xxhash
-from pxr import Pcp, Sdf, Usd
+from pxr import Sdf, Usd
 
 from ..tokens import is_binding_property
 
@@ -39,26 +34,36 @@ def input_layers(stage: Usd.Stage, exclude: Iterable[Sdf.Layer] = ()) -> list[Sd
     return sorted(layers, key=lambda layer: layer.identifier)
 
 
-def content_digest(layer: Sdf.Layer) -> str:
-    """A digest of what the layer holds: its file's bytes when it is saved and unchanged in
-    memory (a read of the file, at memory speed), else its text."""
+def own_layers(stage: Usd.Stage) -> list[Sdf.Layer]:
+    """The layer a bake writes when it is its own (an anonymous output layer over the input),
+    for `input_layers` to leave out; an input baked in place is the input."""
+    layer = stage.GetEditTarget().GetLayer()
+    return [layer] if layer.anonymous else []
+
+
+def file_digest(layer: Sdf.Layer) -> str | None:
+    """A digest of the layer's file when it is saved and unchanged in memory (a read of the
+    file, at memory speed), else None (its prim specs tell what it holds)."""
     path = layer.realPath
-    if path and not layer.dirty and not layer.anonymous:
-        h = xxhash.xxh3_128()
-        with open(path, "rb") as file:
-            while chunk := file.read(1 << 24):
-                h.update(chunk)
-        return "file:" + h.hexdigest()
-    return "text:" + xxhash.xxh3_128(layer.ExportToString().encode()).hexdigest()
+    if not path or layer.dirty or layer.anonymous:
+        return None
+    h = xxhash.xxh3_128()
+    with open(path, "rb") as file:
+        while chunk := file.read(1 << 24):
+            h.update(chunk)
+    return "file:" + h.hexdigest()
 
 
-def _value_bytes(value: object) -> bytes:
-    """The bytes a value hashes by: Vt arrays hash their contents in C++ (``hash``), anything
-    else its repr (small: tokens, matrices, list ops)."""
+def _value_bytes(value: object) -> bytes | memoryview:
+    """The bytes a value hashes by: numeric Vt arrays and Gf values their buffer (no copy),
+    anything else its text (small: tokens, strings, list ops). Never Python's ``hash`` (salted
+    per process for strings) nor a repr that names an address (list ops'): the digests must
+    agree between runs."""
     try:
-        return hash(value).to_bytes(8, "little", signed=True)
+        return memoryview(value)  # type: ignore[arg-type]
     except TypeError:
-        return repr(value).encode()
+        text = repr(value)
+        return (str(value) if " at 0x" in text else text).encode()
 
 
 _PRIM_FIELDS_SKIPPED = frozenset({"properties", "primChildren", "variantSetNames"})
@@ -69,10 +74,10 @@ def spec_digests(layer: Sdf.Layer, skip: Callable[[str], bool] = is_binding_prop
     """Per prim spec of ``layer`` (variants included): a digest of its fields and of each of
     its properties (values, time samples, the metadata the bake reads) but for the properties
     ``skip`` names (the bake's own: an in-place input holds them)."""
-    out: dict[str, str] = {}
+    out: dict[str, str] = {"/": _layer_fields(layer)}
     prims: list[Sdf.Path] = []
     layer.Traverse(Sdf.Path.absoluteRootPath,
-                   lambda p: prims.append(p) if p.IsPrimOrPrimVariantSelectionPath() else None)
+                   lambda p: prims.append(p) if p.IsPrimPath() or p.IsPrimVariantSelectionPath() else None)
     get_prim, get_property = layer.GetPrimAtPath, layer.GetPropertyAtPath
     samples, list_samples = layer.GetNumTimeSamplesForPath, layer.ListTimeSamplesForPath
     for path in prims:
@@ -101,45 +106,55 @@ def spec_digests(layer: Sdf.Layer, skip: Callable[[str], bool] = is_binding_prop
                         h.update(repr(time).encode())
                         h.update(_value_bytes(layer.QueryTimeSample(prop_path, time)))
             elif prop is not None:  # a relationship: its targets
-                h.update(repr(prop.targetPathList).encode())
+                h.update(_value_bytes(prop.GetInfo("targetPaths")))
         out[str(path)] = h.hexdigest()
     return out
 
 
-def layer_prints(layers: Iterable[Sdf.Layer], previous: dict[str, LayerPrint] | None = None,
+def _layer_fields(layer: Sdf.Layer) -> str:
+    """A digest of the layer's own fields (stage metadata, sublayers and their offsets) but
+    for the bake's record in customLayerData."""
+    root = layer.pseudoRoot
+    h = xxhash.xxh3_128()
+    for key in root.ListInfoKeys():
+        if key not in ("customLayerData", "primChildren", "subLayers", "subLayerOffsets"):
+            h.update(key.encode())
+            h.update(_value_bytes(root.GetInfo(key)))
+    h.update(repr(list(layer.subLayerPaths)).encode())
+    h.update(repr([(o.offset, o.scale) for o in layer.subLayerOffsets]).encode())
+    return h.hexdigest()
+
+
+def layer_prints(layers: Iterable[Sdf.Layer], previous: Mapping[str, LayerPrint] | None = None,
                  skip: Callable[[str], bool] = is_binding_property) -> dict[str, LayerPrint]:
-    """The prints of ``layers``; a layer whose content digest equals its ``previous`` print's
-    keeps that print's spec digests (they cannot have changed)."""
+    """The prints of ``layers``; a layer whose file digest equals its ``previous`` print's
+    (or one this process made: an incremental bake prints the input before and after it
+    bakes) keeps that print's spec digests, which cannot have changed. A layer without a file
+    digest (anonymous, or edited in memory) is known by its spec digests alone."""
     previous = previous or {}
     out = {}
     for layer in layers:
-        digest = content_digest(layer)
-        before = previous.get(layer.identifier)
-        specs = before.specs if before is not None and before.digest == digest else \
-            spec_digests(layer, skip)
-        out[layer.identifier] = LayerPrint(layer.identifier, digest, specs)
+        digest = file_digest(layer)
+        before = previous.get(layer.identifier) or _recent.get(layer.identifier)
+        if digest is not None and before is not None and before.digest == digest:
+            specs = before.specs
+        else:
+            specs = spec_digests(layer, skip)
+            if digest is None:
+                digest = "specs:" + xxhash.xxh3_128(repr(sorted(specs.items())).encode()).hexdigest()
+        out[layer.identifier] = print_ = LayerPrint(layer.identifier, digest, specs)
+        if digest.startswith("file:") and skip is is_binding_property:
+            _recent[layer.identifier] = print_
+            while len(_recent) > _RECENT:
+                del _recent[next(iter(_recent))]
     return out
+
+
+_RECENT = 256  # layers whose last print is kept (spec tables: ~100 bytes per prim spec)
+_recent: dict[str, LayerPrint] = {}
 
 
 def changed_specs(old: LayerPrint, new: LayerPrint) -> list[Sdf.Path]:
     """The prim specs added, removed or changed between two prints of one layer."""
     paths = set(old.specs) | set(new.specs)
     return [Sdf.Path(p) for p in sorted(paths) if old.specs.get(p) != new.specs.get(p)]
-
-
-def dependent_prims(stage: Usd.Stage, layer: Sdf.Layer, specs: Iterable[Sdf.Path]) -> set[Sdf.Path]:
-    """The composed prims (prototype paths included) whose opinions come from ``specs`` of
-    ``layer``, or from their descendants, as the stage's composition caches record it.
-
-    `Usd.Stage._GetPcpCache` is the one USD API that answers this (usdview's own change
-    processing asks it too); it is private to USD's Python bindings, and only here.
-    """
-    cache = stage._GetPcpCache()
-    found: set[Sdf.Path] = set()
-    for spec in specs:
-        site = spec.StripAllVariantSelections()
-        for dependency in cache.FindSiteDependencies(layer, site, Pcp.DependencyTypeAnyIncludingVirtual,
-                                                     True, True, True):
-            found.add(dependency.indexPath)
-        found.add(site)  # a spec no prim index holds yet (a new prim) still names its path
-    return found
