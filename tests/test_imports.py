@@ -2,7 +2,7 @@
 
 ``runtime`` (process plumbing) stands alone; ``core`` is pure numpy (no pxr); ``source`` (the
 only stage readers) and ``sink`` (the only writers) sit on it; ``bake`` ties them together;
-``validation`` and ``preview`` use the bake; ``live`` uses all of those; ``cli`` and the
+``validation`` and ``preview`` use the bake; ``live`` and ``view`` use all of those; ``cli`` and the
 usdview plugin are the thin edges on top. Every import counts, function-level ones too.
 """
 
@@ -21,7 +21,7 @@ LAYERS = {
     "plugin": 2, "source": 2, "sink": 2,
     "bake": 3,
     "validation": 4, "preview": 4,
-    "live": 5,
+    "live": 5, "view": 5,
     "cli": 6, "usdview_plugin": 6, "schema_gen": 6,
     "__init__": 7, "__main__": 7,  # the package root re-exports the library API
 }

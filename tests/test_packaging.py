@@ -151,6 +151,13 @@ def test_wheel_contents(wheel: Path) -> None:
         "usdprobe/usdview_plugin/plugInfo.json",
         "usdprobe/usdview_plugin/__init__.py",
         "usdprobe/usdview_plugin/commands.py",
+        # usdprobe view: the page template and the three.js it inlines, with its licence
+        "usdprobe/view/page.html",
+        "usdprobe/view/page.js",
+        "usdprobe/view/vendor/three.core.min.js",
+        "usdprobe/view/vendor/three.module.min.js",
+        "usdprobe/view/vendor/OrbitControls.js",
+        "usdprobe/view/vendor/LICENSE",
     ):
         assert member in names, f"{member} missing from {wheel.name}"
     assert not any(n.startswith(("tests/", "schema/", "plugInfo/")) for n in names)

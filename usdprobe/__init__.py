@@ -5,7 +5,7 @@ Architecture: folders are the pipeline's stages, and imports run downward only
 
     Usd.Stage ─> source/ ─> core/ ─> sink/ ─> layer (and EXR files)
                  readers    numpy    writers
-                     └──────── bake/ ───────┘   validation/  preview/  live/  cli/
+                     └──────── bake/ ───────┘   validation/  preview/  live/  view/  cli/
                   (plan ─> weigh ─> write)
 
 * ``core/`` (pure numpy, never pxr): the rule registry ``rules`` (a `Rule` is one object:
@@ -20,12 +20,12 @@ Architecture: folders are the pipeline's stages, and imports run downward only
   fingerprints, inspect, preview and validation all read items through it); ``walk`` finds
   the items, ``probes`` and ``probe_values`` read the probes, ``meshes``, ``skinning`` and
   ``instances`` the geometry, ``uv`` the UV sets, ``cubemap`` the probes' images,
-  ``binding_reader`` what a bake wrote.
+  ``binding_reader`` what a bake wrote, ``weights_texture`` its texture-mode files.
 * ``sink/``: the only code that writes: ``binding`` (ReflectionProbeBindingAPI opinions),
   ``texture_file`` (OpenEXR weights), ``cubemap_file`` (lat-long cubemaps), ``layers``
   (output layers, atomic saves, layer data), ``instancing`` (instancing turned off),
   ``preview`` (display colours and guides), ``carry`` and ``stitch`` (bindings copied by
-  incremental and tiled bakes).
+  incremental and tiled bakes), ``page_file`` (the view's HTML page).
 * ``bake/``: the three stages ``plan`` (`plan_bake`), ``weigh`` and ``write``; ``run``
   (`bake_stage`, with an executor from ``executors``: this process, local processes, dask);
   ``options`` (`BakeOptions`, `RunOptions`), ``files`` (`bake_file`: what ``usdprobe bake``
@@ -40,6 +40,9 @@ Architecture: folders are the pipeline's stages, and imports run downward only
 * ``live/``: ``engine`` (`LiveBake`, notice-driven re-bakes) and ``session`` (what the usdview
   plugin in `usdprobe.usdview_plugin` calls). ``cli/``: the usdprobe command, one module per
   command.
+* ``view/``: ``usdprobe view``, one offline HTML page: ``scene`` gathers what it shows,
+  ``decimate`` fits it to the budget, ``page`` renders the template (``page.html``,
+  ``page.js``) with three.js from ``vendor/`` inlined.
 * ``runtime/``: process plumbing — ``signals``, ``cleanup`` of temporaries, worker ``pools``,
   the ``allocator``.
 * At the top: ``errors`` (one root, `UsdProbeError`; only `UnreadablePrimError` skips a prim),

@@ -1,6 +1,6 @@
 """The ``usdprobe`` command: one module per command (``bake``, ``validate``, ``inspect``,
-``preview``, ``cubemaps``, ``plugin-path``) over the shared parser of `parsing`; this module builds the
-parser, runs the command and maps errors to exits.
+``preview``, ``cubemaps``, ``view``, ``plugin-path``) over the shared parser of `parsing`; this
+module builds the parser, runs the command and maps errors to exits.
 
 Exit codes: 0 done; 2 a usage error or a file that cannot be opened or written (one
 message on stderr, no traceback); 1 a worker that failed (one line: which and why) or an
@@ -18,10 +18,10 @@ import sys
 from .. import __version__
 from ..errors import UsdProbeError, WorkerError
 from ..runtime import signals
-from . import bake, cubemaps, inspect, plugin_path, preview, validate
+from . import bake, cubemaps, inspect, plugin_path, preview, validate, view
 from .parsing import EXIT_INTERNAL, EXIT_USAGE, Parser, selection_parser
 
-COMMANDS = (bake, validate, inspect, preview, cubemaps, plugin_path)  # --help lists them in this order
+COMMANDS = (bake, validate, inspect, preview, cubemaps, view, plugin_path)  # --help lists them in this order
 
 
 def build_parser() -> argparse.ArgumentParser:

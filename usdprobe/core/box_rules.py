@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .engines.mapping import CORNER_BITS, box_edges
 from .order import KeyOrder, Keys
 from .selection import ProbeSet
 from .volumes import ProbeVolume, VolumeIssue, overlaps_aabb
@@ -27,6 +28,16 @@ class BoxProbes:
 
     def guide(self, index: int) -> np.ndarray | None:
         return None  # the ProbeVolume's box is what the rule weighs
+
+    def inner(self, index: int) -> np.ndarray | None:
+        """The box shrunk by the blend distance on every side: a = 1 where min(dᵢ) ≥ blend
+        (blend 0: the whole box, faces included, SPEC §4); None when the blend meets in the
+        middle (RP003: the probe never reaches 100 %)."""
+        v = self.volumes[index]
+        blend = max(v.blend_distance, 0.0)
+        if blend > 0 and not np.all(v.hi - v.lo > 2 * blend):
+            return None
+        return box_edges(v.origin + (v.lo + blend + CORNER_BITS * (v.hi - v.lo - 2 * blend)) @ v.axes)
 
     def meet(self, a: int, b: int) -> bool:
         va, vb = self.volumes[a], self.volumes[b]

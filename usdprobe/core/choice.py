@@ -49,6 +49,12 @@ class RuleProbes(Protocol):
         """World segments (m, 2, 3) drawing probe ``index`` as the rule weighs it (None: the
         ProbeVolume's own box, or a probe the rule leaves out)."""
 
+    def inner(self, index: int) -> np.ndarray | None:
+        """World segments (m, 2, 3) drawing the part of probe ``index``'s volume where its own
+        blend is full (before the rule combines probes, and before a weight factor), so that
+        the blend band is what lies between it and `guide`; None where the blend is full
+        nowhere (it never reaches 1), or for a probe the rule leaves out."""
+
     def meet(self, a: int, b: int) -> bool:
         """Whether the volumes of probes ``a`` and ``b``, as the rule weighs them, overlap (so
         that a prim can be a candidate of both: RP010)."""

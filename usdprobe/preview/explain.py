@@ -134,13 +134,21 @@ def explain_prim(stage: Usd.Stage, prim_path: str, options: BakeOptions | None =
     options = options or BakeOptions()
     frame = read_frame(stage, bake_time(options.time), options.rotation, options.scale)
     surface, kind = _prim_surface(stage, prim_path, frame)
+    return explain_read_surface(prim_path, kind, surface, frame, options)
+
+
+def explain_read_surface(prim_path: str, kind: str, surface: Surface, frame: Frame,
+                         options: BakeOptions, time: str | float | None = None) -> Explanation:
+    """The `Explanation` of a surface already read at ``frame`` (``kind`` in words; ``time``
+    what the explanation says it is at, default the options' time)."""
     candidates, notes = explain_surface(surface, frame.probes, options.rule, options.max_probes)
     notes += tuple(f"probe {i.path} {'excluded' if i.excluded else 'warning'}: {i.reason}"
                    for i in frame.issues)
     area = float(column_areas(surface.corner_columns).sum()) if len(surface.triangles) else 0.0
+    if time is None:
+        time = "earliest" if options.time is None else options.time
     return Explanation(prim_path, kind, options.rule, options.rotation_for(get_rule(options.rule)),
-                       "earliest" if options.time is None else options.time, area, candidates, notes,
-                       options.scale)
+                       time, area, candidates, notes, options.scale)
 
 
 def _prim_surface(stage: Usd.Stage, prim_path: str, frame: Frame) -> tuple[Surface, str]:

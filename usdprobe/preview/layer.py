@@ -99,6 +99,20 @@ def has_bindings(stage: Usd.Stage) -> bool:
                for p in proxy_prims(stage))
 
 
+def bake_on_the_fly(stage: Usd.Stage, options: BakeOptions) -> bool:
+    """Bake ``stage`` into its session layer (in memory, never saved) when it holds no
+    binding; returns whether it did."""
+    if has_bindings(stage):
+        return False
+    target = stage.GetEditTarget()
+    stage.SetEditTarget(Usd.EditTarget(stage.GetSessionLayer()))
+    try:
+        bake_stage(stage, options)
+    finally:
+        stage.SetEditTarget(target)
+    return True
+
+
 def rendering_space(prim: Usd.Prim) -> str:
     """The prim's colour space by UsdColorSpaceAPI (inherited), else lin_rec709_scene."""
     name = str(Usd.ColorSpaceAPI.ComputeColorSpaceName(prim, None) or "")
@@ -116,6 +130,12 @@ def volume_segments(probes: ProbeSet, index: int, rule: Rule) -> np.ndarray:
     the bake's box (its 12 edges), or an engine rule's own volume, spheres as rings (SPEC §9)."""
     segments = rule.probes(probes).guide(index)
     return box_edges(box_corners(probes.volumes[index])) if segments is None else segments
+
+
+def inner_segments(probes: ProbeSet, index: int, rule: Rule) -> np.ndarray | None:
+    """World line segments (m, 2, 3) outlining where probe ``index``'s own blend is full under
+    ``rule`` (its volume less the blend band); None where it is full nowhere."""
+    return rule.probes(probes).inner(index)
 
 
 def vertex_normals(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
@@ -269,14 +289,7 @@ def preview_stage(stage: Usd.Stage, options: PreviewOptions | None = None) -> Pr
     options = options or PreviewOptions()
     rule = get_rule(options.bake.rule)
     report = PreviewReport(mode="radiance" if options.radiance else "weights")
-    target = stage.GetEditTarget()
-    if not has_bindings(stage):
-        stage.SetEditTarget(Usd.EditTarget(stage.GetSessionLayer()))
-        try:
-            bake_stage(stage, options.bake)
-        finally:
-            stage.SetEditTarget(target)
-        report.baked_on_the_fly = True
+    report.baked_on_the_fly = bake_on_the_fly(stage, options.bake)
     code = bake_time(options.bake.time)
     frame = read_frame(stage, code, options.bake.rotation, options.bake.scale)
     probes, xforms = frame.probes, frame.xforms

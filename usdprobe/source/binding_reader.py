@@ -48,6 +48,18 @@ def binding_targets(prim: Usd.Prim) -> tuple[str, ...]:
     return tuple(str(t) for t in rel.GetTargets()) if rel else ()
 
 
+def binding_times(prim: Usd.Prim) -> tuple[float, ...]:
+    """The time samples of the binding's primvars (a ``--frames`` bake), sorted; empty when
+    every value is a default."""
+    times: set[float] = set()
+    k = len(binding_targets(prim))
+    for name in (SKY_WEIGHT, WEIGHTS, *(weight_slot(i) for i in range(k))):
+        attr = prim.GetAttribute(name)
+        if attr:
+            times.update(attr.GetTimeSamples())
+    return tuple(sorted(times))
+
+
 def layouts_present(prim: Usd.Prim, k: int, time: Usd.TimeCode) -> tuple[str, ...]:
     """The layouts holding values on ``prim`` for ``k`` targets: ``packed`` (``weights``),
     ``slots`` (``weight0`` … ``weight{k-1}``, all of them), in that order."""

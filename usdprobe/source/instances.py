@@ -209,6 +209,28 @@ def place(parts: tuple[PrototypePart, ...], path: str, matrix: np.ndarray) -> Su
     return Surface(path, np.concatenate(points), np.concatenate(triangles))
 
 
+def place_all(parts: Sequence[PrototypePart], matrices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The points and triangles of many instances of one prototype at once, as `place` gives
+    each: points (I·n, 3) instance after instance (n: the parts' points together), triangles
+    (I·m, 3) into them. ``matrices`` (I, 4, 4) are the instances' placements."""
+    matrices = np.asarray(matrices, dtype=np.float64).reshape(-1, 4, 4)
+    count = len(matrices)
+    if not parts or not count:
+        return np.zeros((0, 3)), np.zeros((0, 3), np.int64)
+    per_part = []
+    for part in parts:
+        m = part.to_root @ matrices  # (I, 4, 4)
+        per_part.append(np.einsum("nj,ijk->ink", np.asarray(part.points, dtype=np.float64),
+                                  m[:, :3, :3]) + m[:, None, 3, :3])
+    points = np.concatenate(per_part, axis=1)  # (I, n, 3): each instance's parts in order
+    n = points.shape[1]
+    offsets = np.cumsum([0] + [len(p.points) for p in parts[:-1]])
+    triangles = np.concatenate([np.asarray(p.triangles, dtype=np.int64) + o
+                                for p, o in zip(parts, offsets, strict=True)])
+    every = (triangles[None] + (np.arange(count) * n)[:, None, None]).reshape(-1, 3)
+    return points.reshape(-1, 3), every
+
+
 def instance_matrices(instancer: UsdGeom.PointInstancer, time: Usd.TimeCode,
                       world: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(world matrices (i, 4, 4), prototype index per instance, shown mask) at ``time``.

@@ -158,6 +158,29 @@ def element_count(item: BakeItem, code: Usd.TimeCode) -> int:
             assert_never(item.kind)
 
 
+def surface_point_count(item: BakeItem, frame: Frame) -> int:
+    """How many points the item's surfaces hold together at ``frame`` (a mesh's points, an
+    instance's prototype meshes, every shown instance's of a PointInstancer), counted
+    without placing them; 0 when it cannot be read."""
+    prim = item.prim
+    try:
+        match item.kind:
+            case ItemKind.MESH | ItemKind.SKINNED_MESH:
+                return len(UsdGeom.Mesh(prim).GetPointsAttr().Get(frame.code) or [])
+            case ItemKind.INSTANCE:
+                return sum(len(p.points) for p in frame.prototypes.parts(prim))
+            case ItemKind.POINT_INSTANCER:
+                _, proto_indices, shown, parts = instancer_placements(
+                    prim, frame.code, frame.xforms, frame.prototypes)
+                sizes = np.array([sum(len(p.points) for p in proto) for proto in parts], dtype=np.int64)
+                shown = np.asarray(shown[:len(proto_indices)], dtype=bool)
+                return int(sizes[proto_indices[shown]].sum()) if len(sizes) else 0
+            case _:
+                assert_never(item.kind)
+    except UnreadablePrimError:
+        return 0
+
+
 def uv_inputs(prim: Usd.Prim, uv: str, code: Usd.TimeCode) -> list[np.ndarray]:
     """A UV primvar's values, indices and interpolation as arrays (for fingerprints)."""
     primvar = UsdGeom.PrimvarsAPI(prim).GetPrimvar(uv)

@@ -23,6 +23,7 @@ from .mapping import (
     EngineProbe,
     EngineRule,
     box_reach,
+    full_region,
     local_coordinates,
     min3,
     per_axis,
@@ -49,8 +50,9 @@ def map_probe(volume: ProbeVolume, f: ProbeFields) -> tuple[EngineProbe | None, 
     falloff = np.full(3, f.falloff) if f.falloff is not None else f.blend_distance / size
     params = {"inv_size": 1.0 / size, "inv_ramp": 1.0 / (2.0 * np.maximum(falloff, MIN_FALLOFF))}
     reach = box_reach(frame.axes, size / 2)
+    core = size * (0.5 - np.maximum(falloff, MIN_FALLOFF))  # w = 1 while |vᵢ| ≤ 1/2 − fᵢ
     return EngineProbe(volume.path, frame.translation, frame.axes, reach, (), params,
-                       size / 2), issues
+                       size / 2, full=full_region(frame.translation, frame.axes, -core, core)), issues
 
 
 def raw_weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> np.ndarray:

@@ -24,6 +24,7 @@ from .mapping import (
     box_reach,
     ellipsoid_reach,
     f32_product,
+    full_region,
     local_coordinates,
     max3,
     norm3,
@@ -64,8 +65,9 @@ def map_probe(volume: ProbeVolume, f: ProbeFields) -> tuple[EngineProbe | None, 
     # eevee_lightprobe_sphere.cc set_view: volume then location x, y, z, as float compares
     # (`a->volume != b->volume`); the volume is |det| of the scaled object matrix, h₀h₁h₂.
     keys = (f32_product(*half), *(float(F32(c)) for c in centre))
-    return EngineProbe(volume.path, centre, frame.axes, reach, keys, params, half, f.sphere), \
-        offset_ignored(volume, f, NAME)
+    core = half * (1.0 - max(MIN_FALLOFF, falloff))  # s = 1 while g ≤ 1 − falloff
+    return EngineProbe(volume.path, centre, frame.axes, reach, keys, params, half, f.sphere,
+                       full_region(centre, frame.axes, -core, core)), offset_ignored(volume, f, NAME)
 
 
 def scores(points: np.ndarray, probes: Sequence[EngineProbe]) -> np.ndarray:

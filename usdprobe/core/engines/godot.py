@@ -23,6 +23,7 @@ from .mapping import (
     EngineRule,
     box_reach,
     f32_length,
+    full_region,
     local_coordinates,
     per_axis,
     probe_frame,
@@ -52,8 +53,10 @@ def map_probe(volume: ProbeVolume, f: ProbeFields) -> tuple[EngineProbe | None, 
     # light_storage.cpp: probe_size = extents.length() in float (real_t), sorted exactly.
     keys = (f32_length(*(F32(v) / F32(2) for v in f.urp_box_size())),)
     reach = box_reach(frame.axes, frame.scale * extents)
+    # b = 1 while every |lᵢ| ≤ eᵢ − dᵢ (dᵢ = min(blend, eᵢ); blend 0: the whole box).
+    core = frame.scale * (extents - np.minimum(max(f.blend_distance, 0.0), extents))
     return EngineProbe(volume.path, centre, frame.axes, reach, keys, params,
-                       frame.scale * extents), issues
+                       frame.scale * extents, full=full_region(centre, frame.axes, -core, core)), issues
 
 
 def blends(points: np.ndarray, probes: Sequence[EngineProbe]) -> np.ndarray:

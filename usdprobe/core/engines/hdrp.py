@@ -23,6 +23,7 @@ from .mapping import (
     EngineRule,
     box_reach,
     f32_product,
+    full_region,
     local_coordinates,
     min3,
     norm3,
@@ -73,7 +74,14 @@ def map_probe(volume: ProbeVolume, f: ProbeFields) -> tuple[EngineProbe | None, 
     # Order: importance ↓ (as −importance ascending), volume ↑, Sphere (0) before Box (1).
     keys = (-importance, size, 0.0 if f.sphere else 1.0)
     half = np.full(3, radius) if f.sphere else np.asarray(params["half"])  # typed for numpy 1.26 too
-    return EngineProbe(volume.path, centre, frame.axes, reach, keys, params, half, f.sphere), []
+    if f.sphere:  # α = 1 while |q| ≤ r − b
+        core = np.full(3, radius - max(f.blend_distance, 0.0))
+        full = full_region(centre, frame.axes, -core, core)
+    else:  # α = 1 while every face is at least its own blend away
+        full = full_region(centre, frame.axes, -half + np.maximum(MIN_EXTENT, f.blend_negative),
+                           half - np.maximum(MIN_EXTENT, f.blend_positive))
+    return EngineProbe(volume.path, centre, frame.axes, reach, keys, params, half, f.sphere,
+                       full), []
 
 
 def raw_weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> np.ndarray:

@@ -67,6 +67,9 @@ class EngineProbe:
     params: dict = field(default_factory=dict)
     half: np.ndarray | None = None  # (3,) world half-extents (box) or semi-axes, for guides
     round: bool = False  # a sphere or ellipsoid (``half`` its semi-axes)
+    # Where the engine's own blend is full: (centre (3,) world, half-extents or semi-axes (3,)
+    # along ``axes``), the same shape as the volume; None: full nowhere (see `full_region`).
+    full: tuple[np.ndarray, np.ndarray] | None = None
 
     @property
     def world_lo(self) -> np.ndarray:
@@ -201,6 +204,13 @@ class EngineSet:
         record = self.records[index]
         return None if record is None else guide_segments(record)
 
+    def inner(self, index: int) -> np.ndarray | None:
+        record = self.records[index]
+        if record is None or record.full is None:
+            return None
+        centre, half = record.full
+        return region_segments(centre, record.axes, half, record.round)
+
     def meet(self, a: int, b: int) -> bool:
         ra, rb = self.records[a], self.records[b]
         return ra is not None and rb is not None and bool(
@@ -333,12 +343,31 @@ def guide_segments(probe: EngineProbe) -> np.ndarray:
     """World line segments (m, 2, 3) that draw the volume: a box's 12 edges, or an
     ellipsoid's three principal rings."""
     half = probe.half if probe.half is not None else probe.reach
-    if not probe.round:
-        return box_edges(probe.centre + ((2 * CORNER_BITS - 1) * half) @ probe.axes)
+    return region_segments(probe.centre, probe.axes, half, probe.round)
+
+
+def region_segments(centre: np.ndarray, axes: np.ndarray, half: np.ndarray,
+                    round: bool) -> np.ndarray:
+    """World line segments (m, 2, 3) of a box (12 edges) or an ellipsoid (three principal
+    rings) with ``half``-extents or semi-axes along the unit rows of ``axes``."""
+    half = np.asarray(half, dtype=np.float64)
+    if not round:
+        return box_edges(centre + ((2 * CORNER_BITS - 1) * half) @ axes)
     theta = np.linspace(0, 2 * np.pi, GUIDE_RING_SEGMENTS + 1)
     rings = []
     for u, v in ((0, 1), (1, 2), (0, 2)):
-        ring = (probe.centre + np.outer(np.cos(theta) * half[u], probe.axes[u])
-                + np.outer(np.sin(theta) * half[v], probe.axes[v]))
+        ring = (centre + np.outer(np.cos(theta) * half[u], axes[u])
+                + np.outer(np.sin(theta) * half[v], axes[v]))
         rings.append(np.stack([ring[:-1], ring[1:]], axis=1))
     return np.concatenate(rings)
+
+
+def full_region(centre: np.ndarray, axes: np.ndarray, lo: np.ndarray,
+                hi: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The region [lo, hi] (local coordinates along ``axes`` about ``centre``) as (world
+    centre, half-extents); None when it is empty or flat on an axis (full nowhere, or on a
+    plane only: nothing to draw)."""
+    lo, hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
+    if not np.all(hi > lo):
+        return None
+    return centre + ((lo + hi) / 2) @ axes, (hi - lo) / 2
