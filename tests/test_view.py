@@ -16,11 +16,15 @@ import OpenImageIO as oiio
 import pytest
 from pxr import Usd, UsdGeom
 
-from tests.conftest import SAMPLES
+from tests.conftest import SAMPLES, SHARED
+from tests.scenes import wrap_with_probes
+from usdprobe.bake.options import BakeOptions
 from usdprobe.cli.app import main
 from usdprobe.sink.layers import open_layer, open_stage
 from usdprobe.source.binding_reader import read_binding
+from usdprobe.source.items import read_frame, read_item
 from usdprobe.source.kinds import ItemKind
+from usdprobe.source.walk import renderable_prims
 from usdprobe.view import page as page_module
 from usdprobe.view.decimate import cluster
 from usdprobe.view.page import THREE_VERSION, VENDOR, render_page
@@ -187,6 +191,24 @@ def test_instances_and_point_instancers_are_bound_per_instance(baked):
     for i, centre in enumerate(positions):
         mine = frame.positions[frame.vertex_rows == i]
         assert (mine.min(axis=0) + mine.max(axis=0)) / 2 == pytest.approx(centre, abs=1e-5)
+
+
+def test_skinned_meshes_are_shown_at_their_posed_points(tmp_path):
+    lbs = SHARED / "assets/openusd/testUsdSkelBakeSkinning/lbs.usda"
+    if not lbs.exists():
+        pytest.skip(f"{lbs} is not in ../shared/assets")
+    # baked on the fly at time 15, where the skeleton bends the mesh away from its rest pose
+    stage, scene = scene_of(wrap_with_probes(lbs, tmp_path / "lbs.wrap.usda"), bake=BakeOptions(time=15))
+    skinned = {p.path: p for p in scene.prims if p.kind is ItemKind.SKINNED_MESH}
+    assert skinned and scene.baked_on_the_fly and scene.times == ["15"]
+    code = Usd.TimeCode(15)
+    items, _ = renderable_prims(stage, code)
+    frame = read_frame(stage, code, "ignore")
+    for item in (i for i in items if i.path in skinned):
+        posed = np.asarray(read_item(item, frame).surfaces[0].points)
+        shown = skinned[item.path].frames[0]
+        assert shown.positions == pytest.approx(posed[shown_rows(shown)], abs=1e-5)
+        assert not np.allclose(posed, world_points(stage, item.path, code), atol=1e-3)  # not at rest
 
 
 def test_clustering_keeps_the_first_point_of_each_cell():

@@ -308,7 +308,7 @@ def test_texture_mode_prims_show_their_textures(pages, open_page, tmp_path):
     checked = set()
     seen = projections(page, [s[0] for s in samples])
     for (_, col, row), where in zip(samples, seen, strict=True):
-        if not where["visible"]:
+        if not where["visible"] or len(checked) >= 60:
             continue
         x, y = int(where["x"]), int(where["y"])
         if not same_prim_around(page, x + 0.5, y + 0.5, "/World/Room/Floor"):

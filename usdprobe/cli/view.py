@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from .parsing import EXIT_OK, number
@@ -35,6 +36,7 @@ def add_parser(commands, selection) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..core.rules import DEFAULT_RULE
     from ..errors import UsageError
     from ..sink.layers import open_layer, open_stage
     from ..sink.page_file import check_page_path, write_page
@@ -50,6 +52,14 @@ def run(args: argparse.Namespace) -> int:
     stage = open_stage(open_layer(args.input))
     scene = gather_scene(stage, args.input, options)
     path = write_page(output, render_page(scene))
+    given = [f"--{name.replace('_', '-')}" for name in ("rotation", "scale", "time", "max_probes")
+             if getattr(args, name, None) is not None]
+    if args.rule != DEFAULT_RULE:
+        given.insert(0, "--rule")
+    if given and not scene.baked_on_the_fly:
+        print(f"note: {args.input} holds bindings, shown as baked (rule {scene.options.rule}); "
+              f"{', '.join(given)} appl{'y' if len(given) > 1 else 'ies'} only to a stage without bindings",
+              file=sys.stderr)
     size = path.stat().st_size
     baked = "baked on the fly" if scene.baked_on_the_fly else "from the stage's bindings"
     shown = (f"{scene.shown:,} of {scene.points:,} points (decimated to the budget)"

@@ -931,7 +931,11 @@
       $('mode').addEventListener('change', (e) => this.setMode(e.target.value));
       $('probe-choice').addEventListener('change', (e) => this.setMode('weight', Number(e.target.value)));
       $('time').addEventListener('input', (e) => this.setFrame(Number(e.target.value)));
-      $('cull').addEventListener('change', (e) => { this.setCulling(e.target.checked); this.render(); });
+      $('cull').addEventListener('change', (e) => {
+        this.setCulling(e.target.checked);
+        $('cull-note').hidden = !e.target.checked || !hook.hiddenBackFaces.length;
+        this.render();
+      });
       $('shade').addEventListener('change', (e) => { this.setShading(e.target.checked); this.setFrame(this.frame); });
       for (const id of ['show-volumes', 'show-inner', 'show-labels']) $(id).addEventListener('change', () => { this.updateProbes(); this.render(); });
       let down = null;

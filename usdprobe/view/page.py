@@ -24,6 +24,7 @@ import numpy as np
 import xxhash
 
 from .. import __version__
+from ..core.rules import get_rule
 from ..source.kinds import ItemKind
 from .scene import PrimFrame, ShownPrim, ViewScene
 
@@ -103,7 +104,8 @@ def scene_record(scene: ViewScene, buffers: Buffers) -> dict:
         "generator": f"usdprobe {__version__}, three.js {THREE_VERSION}",
         "source": scene.source,
         "bakedOnTheFly": scene.baked_on_the_fly,
-        "options": {"rule": o.rule, "rotation": o.rotation, "scale": o.scale, "mode": o.mode,
+        "options": {"rule": o.rule, "rotation": o.rotation_for(get_rule(o.rule)), "scale": o.scale,
+                    "mode": o.mode,
                     "time": "earliest" if o.time is None else o.time,
                     "maxProbes": o.max_probes, "frames": list(o.frames) if o.frames else None},
         "upAxis": scene.up_axis,
