@@ -94,6 +94,8 @@ _LAZY = {
     # inspect and preview
     "explain_prim": "preview.explain", "preview_stage": "preview.layer",
     "PreviewOptions": "preview.layer",
+    # view
+    "gather_scene": "view.scene", "render_page": "view.page", "ViewOptions": "view.scene",
     # rules
     "Rule": "core.rules", "RULES": "core.rules", "get_rule": "core.rules",
 }
