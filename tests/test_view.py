@@ -17,9 +17,11 @@ import pytest
 from pxr import Usd, UsdGeom
 
 from tests.conftest import SAMPLES, SHARED
-from tests.scenes import wrap_with_probes
+from tests.scenes import add_grid, add_probe, new_stage, wrap_with_probes
 from usdprobe.bake.options import BakeOptions
 from usdprobe.cli.app import main
+from usdprobe.preview.layer import preview_stage
+from usdprobe.preview.palette import probe_palette
 from usdprobe.sink.layers import open_layer, open_stage
 from usdprobe.source.binding_reader import read_binding
 from usdprobe.source.items import read_frame, read_item
@@ -28,7 +30,7 @@ from usdprobe.source.walk import renderable_prims
 from usdprobe.view import page as page_module
 from usdprobe.view.decimate import cluster
 from usdprobe.view.page import THREE_VERSION, VENDOR, render_page
-from usdprobe.view.scene import ViewOptions, gather_scene
+from usdprobe.view.scene import LEFT_OUT_GREY, ViewOptions, gather_scene
 
 ROOM = SAMPLES / "room.usda"
 ENGINES = SAMPLES / "engines.usda"
@@ -106,6 +108,27 @@ def test_probes_carry_their_rules_volumes_and_findings_link_to_prims(baked):
     assert inner_lo - outer_lo == pytest.approx(np.full(3, table.blend_distance))
     assert scene.findings and all(f["prim"] and f["path"].startswith(f["prim"]) for f in scene.findings)
     assert {f["code"] for f in scene.findings} >= {"RP010"}
+
+
+def test_probe_colours_are_the_previews_and_left_out_probes_are_listed(baked, tmp_path):
+    _, scene = scene_of(baked["room"])
+    stage = Usd.Stage.Open(str(baked["room"]))
+    stage.SetEditTarget(Usd.EditTarget(stage.GetSessionLayer()))
+    palette = preview_stage(stage).palette
+    assert {p.path: pytest.approx(tuple(p.colour)) for p in scene.probes} == palette
+    # a probe with no volume (RP001) takes no part: listed with why, after the others
+    path = tmp_path / "flat.usda"
+    flat = new_stage(path)
+    add_grid(flat, "/World/Floor")
+    add_probe(flat, "/World/Good", (0, -1, 0), (10, 1, 10))
+    add_probe(flat, "/World/Flat", (0, -1, 0), (0, 1, 10))
+    flat.Save()
+    _, scene = scene_of(path)
+    assert [p.path for p in scene.probes] == ["/World/Good", "/World/Flat"]
+    left_out = scene.probes[1]
+    assert left_out.frames[0].outer is None and "size" in left_out.frames[0].reason
+    assert tuple(left_out.colour) == LEFT_OUT_GREY
+    assert tuple(scene.probes[0].colour) == pytest.approx(tuple(probe_palette(1)[0]))
 
 
 def test_a_stage_without_bindings_is_baked_on_the_fly_and_left_alone(baked):

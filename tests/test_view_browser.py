@@ -216,6 +216,50 @@ def test_pixels_at_known_points_have_the_legend_colour_of_their_dominant_probe(p
     assert len(checked) >= 4 and "sky" in checked, sorted(checked)
 
 
+def test_sky_and_probe_weight_modes_colour_by_the_ramp(pages, open_page, tmp_path):
+    """Weight 1 is the ramp's top (viridis #fde725), weight 0 its bottom (#440154)."""
+    layer, html = pages["room"]
+    stage = Usd.Stage.Open(str(layer))
+    page = open_page(html)
+    page.evaluate("window.usdprobeView.showGuides(false)")
+    top, bottom = np.array([0xfd, 0xe7, 0x25]), np.array([0x44, 0x01, 0x54])
+    for mode, probe in (("sky", None), ("weight", "/World/Probes/Table")):
+        page.evaluate(f"window.usdprobeView.setMode({json.dumps(mode)}, {json.dumps(probe)})")
+        assert page.evaluate("window.usdprobeView.legend().mode") == mode
+        pixels = page.screenshot(tmp_path / f"{mode}.png")
+        seen = set()
+        for prim in bound_meshes(stage):
+            path = str(prim.GetPath())
+            points, triangles = mesh_surface(stage, path)
+            stored = read_binding(prim, EARLIEST, len(points))
+            if mode == "sky":
+                value = stored.sky
+            elif probe in stored.targets:
+                value = stored.weights[:, list(stored.targets).index(probe)]
+            else:
+                value = np.zeros(len(points))
+            for v, where in enumerate(projections(page, points)):
+                around = np.unique(triangles[(triangles == v).any(axis=1)])
+                if not len(around) or not where["visible"] or value[v] not in (0.0, 1.0) or \
+                        not (value[around] == value[v]).all():
+                    continue
+                x, y = int(where["x"]), int(where["y"])
+                if not same_prim_around(page, x + 0.5, y + 0.5, path):
+                    continue
+                expected = top if value[v] == 1 else bottom
+                assert np.abs(pixels[y, x].astype(int) - expected).max() <= TOLERANCE, (mode, path, v)
+                seen.add(float(value[v]))
+        assert seen == {0.0, 1.0}, (mode, seen)
+
+
+def test_a_finding_links_to_its_prim(pages, open_page):
+    page = open_page(pages["room"][1])
+    prim = page.evaluate("document.querySelector('#findings .finding').dataset.prim")
+    page.evaluate("document.querySelector('#findings .finding button.link').click()")
+    assert page.evaluate("document.querySelector('#pick h3').textContent") == prim
+    assert prim.startswith("/World/Probes/")  # the room's findings are RP010 on its probes
+
+
 def test_a_click_shows_the_points_stored_weights(pages, open_page):
     layer, html = pages["room"]
     stage = Usd.Stage.Open(str(layer))

@@ -47,6 +47,7 @@ from ..validation.files import prim_of, validate_stage
 from . import DEFAULT_BUDGET
 from .decimate import Decimated, all_points, cluster
 
+LEFT_OUT_GREY = (0.05, 0.05, 0.05)  # linear: a probe that takes part at no frame (no weights)
 TEXELS_PER_POINT = 4  # the texel budget of texture-mode prims, per point of the budget
 # Explanations (``inspect``'s) computed per page: each costs an exact clipping of the
 # prim's triangles against its candidates' boxes; beyond, the page names the command.
@@ -212,16 +213,23 @@ def _time_codes(stage: Usd.Stage, bake: BakeOptions) -> tuple[list[Usd.TimeCode]
 
 
 def _probes(frames: list[Frame], items: list[BakeItem], rule) -> tuple[list[ShownProbe], dict[str, int]]:
-    """Every probe of any frame, then any other a binding names; each frame's volumes."""
+    """Every probe that takes part at any frame, then any other a binding names (the order,
+    and so the colours, of `usdprobe preview`'s palette), then the probes left out at every
+    frame (listed with why, in a dark grey); each frame's volumes."""
     order: list[str] = []
     for frame in frames:
         order += [v.path for v in frame.probes.volumes if v.path not in order]
-        order += [i.path for i in frame.issues if i.excluded and i.path not in order]
-    on_stage = len(order)
+    taking_part = set(order)
     for item in items:
         order += [t for t in binding_targets(item.prim) if t not in order]
-    palette = probe_palette(len(order), DEFAULT_RENDERING_SPACE)
-    shown = [ShownProbe(path, palette[i], on_stage=i < on_stage) for i, path in enumerate(order)]
+    palette = list(probe_palette(len(order), DEFAULT_RENDERING_SPACE))
+    for frame in frames:
+        left_out = [i.path for i in frame.issues if i.excluded and i.path not in order]
+        order += left_out
+        palette += [LEFT_OUT_GREY] * len(left_out)
+    excluded = {i.path for frame in frames for i in frame.issues if i.excluded}
+    shown = [ShownProbe(path, np.asarray(palette[i]), on_stage=path in taking_part or path in excluded)
+             for i, path in enumerate(order)]
     index = {path: i for i, path in enumerate(order)}
     for frame in frames:
         at = {v.path: i for i, v in enumerate(frame.probes.volumes)}
