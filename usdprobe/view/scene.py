@@ -227,8 +227,8 @@ def _probes(frames: list[Frame], items: list[BakeItem], rule) -> tuple[list[Show
         left_out = [i.path for i in frame.issues if i.excluded and i.path not in order]
         order += left_out
         palette += [LEFT_OUT_GREY] * len(left_out)
-    excluded = {i.path for frame in frames for i in frame.issues if i.excluded}
-    shown = [ShownProbe(path, np.asarray(palette[i]), on_stage=path in taking_part or path in excluded)
+    on_stage = taking_part | {i.path for frame in frames for i in frame.issues if i.excluded}
+    shown = [ShownProbe(path, np.asarray(palette[i]), on_stage=path in on_stage)
              for i, path in enumerate(order)]
     index = {path: i for i, path in enumerate(order)}
     for frame in frames:
