@@ -216,6 +216,19 @@ def test_instances_and_point_instancers_are_bound_per_instance(baked):
         assert (mine.min(axis=0) + mine.max(axis=0)) / 2 == pytest.approx(centre, abs=1e-5)
 
 
+def test_a_budget_too_small_for_the_prototypes_draws_instances_as_points(baked):
+    stage, scene = scene_of(baked["engines"], budget=40)
+    scatter = next(p for p in scene.prims if p.path == "/World/Scatter")
+    frame = scatter.frames[0]
+    assert len(frame.triangles) == 0 and frame.loose.tolist() == [0, 1, 2]
+    assert any("drawn as points" in n for n in scatter.notes)
+    instancer = UsdGeom.PointInstancer(stage.GetPrimAtPath("/World/Scatter"))
+    assert frame.positions == pytest.approx(np.array(instancer.GetPositionsAttr().Get(EARLIEST)))
+    assert frame.vertex_rows.tolist() == [0, 1, 2]
+    _, whole = scene_of(baked["engines"])
+    assert all(f.loose is None for p in whole.prims for f in p.frames)  # nothing decimated
+
+
 def test_skinned_meshes_are_shown_at_their_posed_points(tmp_path):
     lbs = SHARED / "assets/openusd/testUsdSkelBakeSkinning/lbs.usda"
     if not lbs.exists():

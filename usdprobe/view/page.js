@@ -197,9 +197,25 @@
 
     // A prim's frame is stored quantised over its bounds: world = origin + stored · scale.
     placeFrame(prim, fr) {
-      prim.mesh.position.set(fr.origin[0], fr.origin[1], fr.origin[2]);
-      prim.mesh.scale.set(fr.scale[0], fr.scale[1], fr.scale[2]);
-      prim.mesh.updateMatrixWorld(true);
+      for (const object of [prim.mesh, prim.dots]) {
+        object.position.set(fr.origin[0], fr.origin[1], fr.origin[2]);
+        object.scale.set(fr.scale[0], fr.scale[1], fr.scale[2]);
+        object.updateMatrixWorld(true);
+      }
+    }
+
+    dotsOf(prim, f) {
+      const fr = prim.record.frames[f];
+      if (!fr || fr.loose === null) return null;
+      if (!prim.dotGeometries[f]) {
+        const g = this.geometryOf(prim, f), d = new this.THREE.BufferGeometry();
+        d.setAttribute('position', g.getAttribute('position'));
+        d.setAttribute('color', g.getAttribute('color'));
+        d.setIndex(this.attribute(fr.loose, 1));
+        d.computeBoundingSphere();
+        prim.dotGeometries[f] = d;
+      }
+      return prim.dotGeometries[f];
     }
 
     worldBox(fr) {
@@ -247,7 +263,13 @@
         mesh.userData.prim = index;
         mesh.visible = false;
         this.scene.add(mesh);
-        const prim = { record, index, mesh, material, geometries: [], colouredAs: [], texture: null };
+        // Vertices no triangle uses after decimation (instances as points): drawn as dots.
+        const dots = new THREE.Points(new THREE.BufferGeometry(), new THREE.PointsMaterial({
+          vertexColors: !record.texture, color: record.texture ? 0x999999 : 0xffffff, size: 4, sizeAttenuation: false }));
+        dots.userData.prim = index;
+        dots.visible = false;
+        this.scene.add(dots);
+        const prim = { record, index, mesh, dots, material, geometries: [], dotGeometries: [], colouredAs: [], texture: null };
         if (record.texture) prim.texture = this.buildTexture(record.texture);
         return prim;
       });
@@ -460,8 +482,11 @@
       for (const prim of this.prims) {
         const g = this.geometryOf(prim, f);
         prim.mesh.visible = !!g;
-        if (!g) continue;
+        if (!g) { prim.dots.visible = false; continue; }
         prim.mesh.geometry = g;
+        const dots = this.dotsOf(prim, f);
+        prim.dots.visible = !!dots;
+        if (dots) prim.dots.geometry = dots;
         this.placeFrame(prim, prim.record.frames[f]);
         prim.material.map = prim.texture ? prim.texture.texture : null;
         prim.material.needsUpdate = true;
@@ -572,8 +597,13 @@
       const rect = this.canvas.getBoundingClientRect();
       const ndc = new THREE.Vector2(((clientX - rect.left) / rect.width) * 2 - 1, -((clientY - rect.top) / rect.height) * 2 + 1);
       this.raycaster.setFromCamera(ndc, this.camera);
-      const meshes = this.prims.filter((p) => p.mesh.visible).map((p) => p.mesh);
-      const hits = this.raycaster.intersectObjects(meshes, false);
+      this.raycaster.params.Points.threshold = (this.sceneSize || 1) / 400;
+      const objects = [];
+      for (const p of this.prims) {
+        if (p.mesh.visible) objects.push(p.mesh);
+        if (p.dots.visible) objects.push(p.dots);
+      }
+      const hits = this.raycaster.intersectObjects(objects, false);
       return hits.length ? hits[0] : null;
     }
 
@@ -582,8 +612,8 @@
       if (!hit) { this.selected = null; this.marker.visible = false; this.showSelection(); this.render(); return null; }
       const prim = this.prims[hit.object.userData.prim];
       const fr = prim.record.frames[this.frame];
-      let vertex = hit.face.a, best = Infinity;
-      for (const v of [hit.face.a, hit.face.b, hit.face.c]) {
+      let vertex = hit.object.isPoints ? hit.index : hit.face.a, best = Infinity;
+      for (const v of hit.object.isPoints ? [] : [hit.face.a, hit.face.b, hit.face.c]) {
         const d = this.vertexPosition(prim, this.frame, v).distanceToSquared(hit.point);
         if (d < best) { best = d; vertex = v; }
       }
@@ -648,8 +678,9 @@
       $('title').textContent = meta.source;
       const o = meta.options;
       const parts = [`rule ${o.rule}`, `rotation ${o.rotation}`, `scale ${o.scale}`, `${o.mode} bake`,
-        `${meta.prims.length} prims`, `${meta.probes.length} probes`, `${meta.points.toLocaleString('en')} points`];
-      if (meta.times.length > 1) parts.push(`${meta.times.length} frames`); else parts.push(`time ${meta.times[0]}`);
+        `${meta.prims.length} prims`, `${meta.probes.length} probes`];
+      if (meta.times.length > 1) parts.push(`${meta.points.toLocaleString('en')} points over ${meta.times.length} frames`);
+      else parts.push(`${meta.points.toLocaleString('en')} points`, `time ${meta.times[0]}`);
       $('summary').textContent = parts.join(' · ') + (meta.bakedOnTheFly ? ' · baked on the fly' : '');
       for (const note of meta.notes) {
         const p = document.createElement('p');

@@ -174,6 +174,7 @@ def _frame_record(frame: PrimFrame, buffers: Buffers) -> dict:
         "vertexRows": buffers.indices(frame.vertex_rows, rows),
         "rowElements": buffers.add(frame.row_elements, "uint32"),
         "uv": buffers.add(frame.uv, "float32"),
+        "loose": buffers.indices(frame.loose, vertices),
         "explanations": {str(k): v for k, v in frame.explanations.items()},
     }
 

@@ -104,6 +104,7 @@ class PrimFrame:
     row_elements: np.ndarray | None = None
     uv: np.ndarray | None = None  # (v, 2) float32: texture mode
     explanations: dict[int, dict] = field(default_factory=dict)  # element → inspect's JSON
+    loose: np.ndarray | None = None  # vertices no triangle uses after decimation: drawn as points
 
 
 @dataclass
@@ -362,7 +363,8 @@ class _Builder:
             row_elements=None if identity else elements,
             uv=None if uv is None else uv[decimated.keep],
             explanations=_only(0, self._explain(item.path, item.kind.label, surface, frame, shown,
-                                                label)))
+                                                label)),
+            loose=self._loose(decimated.count, decimated.triangles))
         return built, (vertices, triangles, decimated)
 
     def _texture(self, item: BakeItem, frame: Frame, geometry, shown: ShownPrim):
@@ -400,7 +402,8 @@ class _Builder:
             shown.explain_missing = True
         return PrimFrame(points.astype(np.float32), triangles, binding.weights[:1].astype(np.float32),
                          binding.sky[:1].astype(np.float32), np.zeros(len(points), np.int64),
-                         np.zeros(1, np.int64), explanations=_only(0, explanation))
+                         np.zeros(1, np.int64), explanations=_only(0, explanation),
+                         loose=self._loose(len(points), triangles))
 
     def _instancer(self, item: BakeItem, frame: Frame, shown: ShownPrim) -> PrimFrame:
         label = self.labels[len(shown.frames)]
@@ -415,7 +418,15 @@ class _Builder:
             instances = np.flatnonzero(visible & (proto_indices == k))
             if not len(instances) or not proto:
                 continue
-            points, triangles = place_all(self._decimated(proto), matrices[instances])
+            decimated = self._decimated(proto)
+            if not any(len(p.triangles) for p in decimated):
+                # Too many instances for the budget to draw their prototype: each instance
+                # a point where it is placed (the page draws a frame without triangles so).
+                decimated = (PrototypePart(np.zeros((1, 3)), np.zeros((0, 3), np.int64), np.eye(4)),)
+                if not any("drawn as points" in n for n in shown.notes):
+                    shown.notes.append("instances drawn as points: the budget leaves too few points "
+                                       "to draw their prototypes")
+            points, triangles = place_all(decimated, matrices[instances])
             per_instance = len(points) // len(instances)
             all_positions.append(points)
             all_triangles.append(triangles + offset)
@@ -439,10 +450,20 @@ class _Builder:
                 break
             explanations[i] = explanation
         rows = np.concatenate(all_rows) if all_rows else np.zeros(0, np.int64)
-        return PrimFrame(positions.astype(np.float32),
-                         np.concatenate(all_triangles) if all_triangles else np.zeros((0, 3), np.int64),
-                         binding.weights.astype(np.float32), binding.sky.astype(np.float32), rows,
-                         explanations=explanations)
+        triangles = np.concatenate(all_triangles) if all_triangles else np.zeros((0, 3), np.int64)
+        return PrimFrame(positions.astype(np.float32), triangles, binding.weights.astype(np.float32),
+                         binding.sky.astype(np.float32), rows, explanations=explanations,
+                         loose=self._loose(len(positions), triangles))
+
+    def _loose(self, vertices: int, triangles: np.ndarray) -> np.ndarray | None:
+        """The vertices no triangle uses, when the budget decimated (a mesh down to a point or
+        two, instances as points): the page draws them as points; None when there are none."""
+        if self.ratio >= 1:
+            return None
+        used = np.zeros(vertices, dtype=bool)
+        used[np.asarray(triangles, dtype=np.int64).reshape(-1)] = True
+        loose = np.flatnonzero(~used)
+        return loose if len(loose) else None
 
     def _decimated(self, parts) -> tuple[PrototypePart, ...]:
         """The prototype's parts with their points decimated to the budget's share, each
