@@ -194,6 +194,20 @@ def test_texture_prims_carry_their_weights_files(baked):
     assert np.array_equal(table.weights, stored.weights[shown_rows(table)].astype(np.float32))
 
 
+def test_a_padded_texture_is_read_by_its_channel_names(tmp_path):
+    """One probe: the file holds w0, sky and a padding channel ('-', SPEC §5 v3)."""
+    out = tmp_path / "one.probes.usda"
+    assert main(["bake", str(ROOM), "-o", str(out), "--mode", "texture", "--texture-size", "32",
+                 "--max-probes", "1", "--quiet"]) == 0
+    _, scene = scene_of(out)
+    floor = next(p for p in scene.prims if p.path == "/World/Room/Floor")
+    image = oiio.ImageBuf(floor.texture.files[0])
+    assert image.spec().get_string_attribute("usdprobe:channels") == "w0,sky,-"
+    pixels = np.asarray(image.get_pixels(oiio.FLOAT))
+    assert floor.texture.values.shape == (32, 32, 2)
+    assert np.array_equal(floor.texture.values, pixels[:, :, :2])
+
+
 def test_instances_and_point_instancers_are_bound_per_instance(baked):
     stage, scene = scene_of(baked["engines"])
     kinds = {p.path: p.kind for p in scene.prims}

@@ -7,7 +7,7 @@ _NAMES = {
     "ItemKind": "kinds", "BakeItem": "kinds", "renderable_prims": "walk", "read_item": "items",
     "read_frame": "items", "read_frames": "items", "Frame": "items", "read_probes": "probes",
     "read_binding": "binding_reader", "read_uv_primvar": "uv", "read_cubemap": "cubemap",
-    "read_weights_texture": "weights_texture",
+    "read_prim_texture": "weights_texture",
 }
 __getattr__ = lazy(__name__, _NAMES)
 __all__ = list(_NAMES)

@@ -1,5 +1,7 @@
 """Reads a texture-mode binding's weights files back (SPEC §5): the EXRs a prim's
-``weightsTexture`` primvars point at, as one (N, N, k + 1) array ``[w0 … w{k-1}, sky]``.
+``weightsTexture`` primvars point at, as one (N, N, k + 1) array ``[w0 … w{k-1}, sky]``
+(`usdprobe.sink.texture_file.read_weights_texture` reads one file for the texture sink's own
+checks; this reader starts from the prim and its asset paths, as a consumer of a bake does).
 
 Each file says what its channels hold in its ``usdprobe:channels`` header (``w0,w1,sky``;
 ``-`` for padding); a v1 file named the channels themselves. Files are read whole with
@@ -53,7 +55,7 @@ def channel_names(spec) -> list[str]:
     return text.split(",") if text else list(spec.channelnames)
 
 
-def read_weights_texture(prim: Usd.Prim, time: Usd.TimeCode, slots: int) -> WeightsTexture | None:
+def read_prim_texture(prim: Usd.Prim, time: Usd.TimeCode, slots: int) -> WeightsTexture | None:
     """The weights texture of a prim bound to ``slots`` probes, or None when it has none;
     UnreadablePrimError says why a file cannot be used (unresolved, unreadable, not square,
     files of different sizes, a slot or the sky missing)."""

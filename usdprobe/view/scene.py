@@ -40,7 +40,7 @@ from ..source.kinds import BakeItem, ItemKind
 from ..source.meshes import is_left_handed
 from ..source.uv import read_uv_primvar
 from ..source.walk import bake_time, renderable_prims
-from ..source.weights_texture import WeightsTexture, read_weights_texture
+from ..source.weights_texture import WeightsTexture, read_prim_texture
 from ..tokens import BINDING_API, RULE
 from ..validation.facts import CheckOptions
 from ..validation.files import prim_of, validate_stage
@@ -370,7 +370,7 @@ class _Builder:
     def _texture(self, item: BakeItem, frame: Frame, geometry, shown: ShownPrim):
         """(uv (v, 2), point of each vertex (v,), triangles into the vertices) of a texture
         prim: a vertex per distinct (point, UV) pair; the prim's weights texture is read."""
-        texture = read_weights_texture(item.prim, frame.code, len(shown.targets))
+        texture = read_prim_texture(item.prim, frame.code, len(shown.targets))
         arrays = geometry.arrays
         if texture is None or arrays is None:
             raise _NoTexture()
