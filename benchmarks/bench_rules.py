@@ -61,8 +61,7 @@ def main() -> None:
             t0 = time.perf_counter()
             slots = 0
             for surface in surfaces:
-                rule.select(surface, probes, None)  # selects and weighs
-                slots += len(chosen)
+                slots += len(rule.select(surface, probes, None).chosen)  # selects and weighs
             runs.append(time.perf_counter() - t0)
         t = min(runs)
         base = base or t
