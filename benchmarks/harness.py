@@ -49,9 +49,10 @@ WORK = HERE / "_work"
 
 
 def generate(path: Path, meshes: int, points: int, probes: int, seed: int = 7,
-             layout: str = "random") -> None:
+             layout: str = "random", group: int = 1000) -> None:
     """N grid meshes scattered in a square of side ~2√N, P boxes over them: random sizes, or
-    (``layout="grid"``) identical overlapping boxes on a regular grid (side × side × 3)."""
+    (``layout="grid"``) identical overlapping boxes on a regular grid (side × side × 3); the
+    meshes sit in Xform groups of ``group``."""
     from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 
     import usdprobe  # noqa: F401  registers the schemas
@@ -75,7 +76,7 @@ def generate(path: Path, meshes: int, points: int, probes: int, seed: int = 7,
     op_order = Vt.TokenArray(["xformOp:transform"])
     with Sdf.ChangeBlock():  # Sdf specs: 100k meshes in seconds, not minutes
         for k in range(meshes):
-            spec = Sdf.CreatePrimInLayer(layer, f"/World/Geo/g{k // 1000}/m{k}")
+            spec = Sdf.CreatePrimInLayer(layer, f"/World/Geo/g{k // group}/m{k}")
             spec.specifier = Sdf.SpecifierDef
             spec.typeName = "Mesh"
             # Jittered points under a rotated, translated transform: every point's weights
@@ -94,10 +95,10 @@ def generate(path: Path, meshes: int, points: int, probes: int, seed: int = 7,
                 Sdf.AttributeSpec(spec, name, type_name).default = value
             Sdf.AttributeSpec(spec, "xformOpOrder", Sdf.ValueTypeNames.TokenArray,
                               Sdf.VariabilityUniform).default = op_order
-        for path in ("/World/Geo", *(f"/World/Geo/g{g}" for g in range((meshes + 999) // 1000))):
-            group = layer.GetPrimAtPath(path)
-            group.specifier = Sdf.SpecifierDef
-            group.typeName = "Xform"
+        for path in ("/World/Geo", *(f"/World/Geo/g{g}" for g in range(-(-meshes // group)))):
+            parent = layer.GetPrimAtPath(path)
+            parent.specifier = Sdf.SpecifierDef
+            parent.typeName = "Xform"
     # Probe boxes scale with the scene so that each mesh meets a few of them.
     scale = extent / max(np.sqrt(probes), 1.0)
     if layout in ("grid", "grid-distinct"):  # side × side × 3 boxes reaching into their neighbours

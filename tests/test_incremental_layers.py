@@ -252,11 +252,18 @@ def test_a_flipped_bit_in_a_previous_texture_file_rebakes_its_folder(baked, tmp_
 
 
 def test_digests_agree_between_processes(baked, tmp_path, capsys):
-    """The layer and binding digests are no process's own (no salted hashes, no addresses)."""
+    """The layer and binding digests are no process's own (no salted hashes, no addresses, no
+    field order of one run): bakes in processes with other hash seeds record the same."""
+    import os
     import subprocess
     import sys
 
-    subprocess.run([sys.executable, "-m", "usdprobe", "bake", str(baked), "-o", str(tmp_path / "p.usda")],
-                   check=True, capture_output=True)
-    report = _bake(capsys, baked, tmp_path / "q.usda", "--incremental", tmp_path / "p.usda")
+    for name, seed in (("p", "1"), ("q", "2")):
+        subprocess.run([sys.executable, "-m", "usdprobe", "bake", str(baked), "-o",
+                        str(tmp_path / f"{name}.usda")], check=True, capture_output=True,
+                       env={**os.environ, "PYTHONHASHSEED": seed})
+    p, q = (read_fingerprints(Sdf.Layer.FindOrOpen(str(tmp_path / f"{n}.usda"))) for n in "pq")
+    assert {k: v.specs for k, v in p.layers.items()} == {k: v.specs for k, v in q.layers.items()}
+    assert {k: v.binding for k, v in p.items.items()} == {k: v.binding for k, v in q.items.items()}
+    report = _bake(capsys, baked, tmp_path / "r.usda", "--incremental", tmp_path / "p.usda")
     assert (report["incremental"]["read"], report["incremental"]["rebaked"]) == (0, 0)

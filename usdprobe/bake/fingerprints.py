@@ -46,13 +46,15 @@ _EMPTY_LO, _EMPTY_HI = np.full(3, np.inf), np.full(3, -np.inf)
 class ItemPrint:
     """One bake item's inputs: kind, digest, and world bounds (the union over the bake times);
     ``binding``: the digest of the binding the bake wrote for it (`core.binding_digest`),
-    empty when it wrote none (the item was skipped)."""
+    empty when it wrote none (the item was skipped); ``elements``: its binding's tuples
+    (points, 1 or instances; the most over the bake times), as the report counts them."""
 
     kind: str
     digest: str
     lo: np.ndarray
     hi: np.ndarray
     binding: str = ""
+    elements: int = 0
 
 
 @dataclass(frozen=True, slots=True)
@@ -93,6 +95,7 @@ class Fingerprints:
             "items": {"paths": _lines(paths), "digests": _lines([i.digest for i in prints]),
                       "kinds": _lines([i.kind for i in prints]),
                       "bindings": _lines([i.binding for i in prints]),
+                      "elements": Vt.IntArray([i.elements for i in prints]),
                       "bounds": _vt(bounds)},
             "probes": self._probe_table(),
             "layers": self._layer_table(),
@@ -137,10 +140,13 @@ class Fingerprints:
         bounds = np.asarray(table.get("bounds", ()), dtype=np.float64).reshape(-1, 6)
         if not len(paths) == len(digests) == len(kinds) == len(bounds):
             raise ValueError("fingerprint item arrays of different lengths")
-        bindings = bindings if len(bindings) == len(paths) else [""] * len(paths)
-        items = {str(path): ItemPrint(str(kind), str(digest), box[:3].copy(), box[3:].copy(), binding)
-                 for path, digest, kind, box, binding in zip(paths, digests, kinds, bounds, bindings,
-                                                             strict=True)}
+        elements = list(table.get("elements", ()))
+        if not len(bindings) == len(elements) == len(paths):
+            raise ValueError("fingerprint item arrays of different lengths")
+        items = {str(path): ItemPrint(str(kind), str(digest), box[:3].copy(), box[3:].copy(),
+                                      binding, int(count))
+                 for path, digest, kind, box, binding, count in zip(paths, digests, kinds, bounds,
+                                                                    bindings, elements, strict=True)}
         table = dict(data.get("probes", {}))
         paths, digests = (list(table.get(k, ())) for k in ("paths", "digests"))
         width, frames = int(table.get("keyWidth", 2)), int(table.get("frames", 0))
@@ -225,8 +231,9 @@ def item_print(item: BakeItem, geometries: Sequence[ItemGeometry | str]) -> Item
     if len(geometries) == 1 and not isinstance(geometries[0], str):  # one frame: its bounds
         h.add(*geometries[0].inputs)
         lo, hi = geometries[0].bounds
-        return ItemPrint(kind, h.hexdigest(), lo, hi)
+        return ItemPrint(kind, h.hexdigest(), lo, hi, elements=_elements(geometries[0]))
     lo, hi = _EMPTY_LO.copy(), _EMPTY_HI.copy()
+    elements = 0
     for geometry in geometries:
         if isinstance(geometry, str):
             h.text(f"unreadable: {geometry}")
@@ -234,7 +241,16 @@ def item_print(item: BakeItem, geometries: Sequence[ItemGeometry | str]) -> Item
         h.add(*geometry.inputs)
         g_lo, g_hi = geometry.bounds
         lo, hi = np.minimum(lo, g_lo), np.maximum(hi, g_hi)
-    return ItemPrint(kind, h.hexdigest(), lo, hi)
+        elements = max(elements, _elements(geometry))
+    return ItemPrint(kind, h.hexdigest(), lo, hi, elements=elements)
+
+
+def _elements(geometry: ItemGeometry) -> int:
+    """The binding's tuples at one time: the points of a per-point kind, else its surfaces."""
+    surfaces = geometry.surfaces
+    if geometry.item.kind.per_point and surfaces[0] is not None:
+        return len(surfaces[0].points)
+    return len(surfaces)
 
 
 def _array_header(flat: Sequence[np.ndarray]) -> bytes:

@@ -39,15 +39,18 @@ from ..errors import InputError
 from ..sink.carry import copy_binding
 from ..sink.layers import open_layer, write_layer_data
 from ..sink.texture_file import intact
-from ..source.binding_reader import read_binding
-from ..source.binding_specs import stored_digest, texture_assets
+from ..source.binding_specs import StoredSpec, stored_binding
 from ..source.changes import affected_items, changed_prims
-from ..source.items import element_count
 from ..source.kinds import BakeItem
 from ..source.layer_prints import input_layers, layer_prints, own_layers
-from ..tokens import WEIGHTS_TEXTURE
 from .executors import Executor, in_process
-from .fingerprints import Fingerprints, fingerprint_entries, fingerprint_items, read_fingerprints
+from .fingerprints import (
+    Fingerprints,
+    ItemPrint,
+    fingerprint_entries,
+    fingerprint_items,
+    read_fingerprints,
+)
 from .options import BakeOptions
 from .plan import Progress, TexturePlace, bake_items
 from .report import BakedPrim, BakeReport, Note
@@ -164,8 +167,9 @@ def bake_with_fingerprints(stage: Usd.Stage, options: BakeOptions | None = None,
     # The bake gathers the fingerprints in its own pass over the items (no second read).
     report = bake_stage(stage, options, progress, executor=executor, textures=textures,
                         fingerprints=True)
+    prints = replace(report.fingerprints, layers=layer_prints(input_layers(stage, own_layers(stage))))
     write_layer_data(stage.GetEditTarget().GetLayer(),
-                     {**fingerprint_entries(report.fingerprints), **(layer_data or {})})
+                     {**fingerprint_entries(prints), **(layer_data or {})})
     report.fingerprints = None
     return report
 
@@ -199,16 +203,19 @@ def incremental_bake(stage: Usd.Stage, previous: str | Sdf.Layer, options: BakeO
                                     read=read), layers=layers)
     dirty = compute_dirty(old, new, rule)
     reasons = dict(dirty.reasons)
+    stored: dict[str, StoredSpec] = {}
     if old is not None:
         folders: dict[Path, bool] = {}
         for path in new.items:
             if path in reasons:
                 continue
             recorded = old.items[path].binding
-            if not recorded:  # skipped then, unchanged since: skipped again, with its reason
-                reasons[path] = "unbound"
-            elif not _proven(previous_layer, previous_file, path, recorded, options, folders):
-                reasons[path] = "binding"
+            found = _proven(previous_layer, previous_file, path, recorded, options, folders) \
+                if recorded else None
+            if found is not None:
+                stored[path] = found
+            else:  # skipped then and unchanged since (skipped again, with its reason), or edited
+                reasons[path] = "binding" if recorded else "unbound"
     fingerprinted = _time.perf_counter() - started
 
     target = stage.GetEditTarget()
@@ -227,7 +234,7 @@ def incremental_bake(stage: Usd.Stage, previous: str | Sdf.Layer, options: BakeO
                         textures=textures, fingerprints=True)
     baked = {b.path: b for b in report.baked}
     kinds = {i.path: i for i in items}
-    report.baked = [baked[p] if p in baked else _reused_prim(kinds[p], options)
+    report.baked = [baked[p] if p in baked else _reused_prim(kinds[p], new.items[p], stored[p])
                     for p in new.items if p in baked or p in reused]
     reported = {n.path for n in report.skipped}
     report.skipped.extend(Note(s.path, s.reason) for s in skipped if s.path not in reported)
@@ -250,25 +257,23 @@ def incremental_bake(stage: Usd.Stage, previous: str | Sdf.Layer, options: BakeO
 
 
 def _proven(layer: Sdf.Layer, layer_file: str | None, path: str, recorded: str,
-            options: BakeOptions, folders: dict[Path, bool]) -> bool:
-    """Whether the binding of ``path`` in the previous output ``layer`` is the one its bake
+            options: BakeOptions, folders: dict[Path, bool]) -> StoredSpec | None:
+    """The binding of ``path`` in the previous output ``layer`` when it is the one its bake
     recorded: the same digest (`usdprobe.source.binding_specs`), and every texture file it
     names on disk, in a folder that still holds what was written (``folders`` remembers each
-    folder's verdict)."""
-    spec_path = Sdf.Path(path)
-    if stored_digest(layer, spec_path) != recorded:
-        return False
-    if options.mode != "texture":
-        return True
-    base = Path(layer_file).parent if layer_file else Path.cwd()
-    for asset in texture_assets(layer, spec_path):
-        file = base / asset
-        folder = file.parent
-        if folder not in folders:
-            folders[folder] = intact(folder)
-        if not (folders[folder] and file.is_file()):
-            return False
-    return True
+    folder's verdict); else None."""
+    stored = stored_binding(layer, Sdf.Path(path))
+    if stored is None or stored.digest != recorded:
+        return None
+    if options.mode == "texture":
+        base = Path(layer_file).parent if layer_file else Path.cwd()
+        for asset in stored.textures:
+            file = base / asset
+            if file.parent not in folders:
+                folders[file.parent] = intact(file.parent)
+            if not (folders[file.parent] and file.is_file()):
+                return None
+    return stored
 
 
 def _merged(new: Fingerprints, old: Fingerprints | None, baked: Fingerprints | None,
@@ -294,15 +299,8 @@ def _previous_layer(previous: str | Sdf.Layer) -> tuple[Sdf.Layer, str | None]:
     return layer, str(Path(previous).resolve())
 
 
-def _reused_prim(item: BakeItem, options: BakeOptions) -> BakedPrim:
+def _reused_prim(item: BakeItem, print_: ItemPrint, stored: StoredSpec) -> BakedPrim:
     """The report entry of a binding copied from the previous output (as the bake reports it)."""
-    prim = item.prim
-    code = options.time_codes()[0]
-    stored = read_binding(prim, code)  # any primvar layout
-    probes = stored.targets if stored else ()
-    interpolation = stored.interpolation if stored and probes else "none"
-    texture = None
-    asset = prim.GetAttribute(WEIGHTS_TEXTURE)
-    if asset and asset.HasAuthoredValue():
-        texture = {"asset": asset.Get().path, "reused": True}
-    return BakedPrim(item.path, item.kind, element_count(item, code), probes, interpolation, texture)
+    texture = {"asset": stored.textures[0], "reused": True} if stored.textures else None
+    return BakedPrim(item.path, item.kind, print_.elements, stored.targets, stored.interpolation,
+                     texture)

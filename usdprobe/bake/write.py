@@ -13,7 +13,6 @@ from ..core.texels import OVERLAP_WARNING_SHARE
 from ..sink.binding import block_bindings
 from ..source.composition import bound_in_layer, composers
 from ..source.instances import prototype_problems
-from ..source.layer_prints import input_layers, layer_prints, own_layers
 from .fingerprints import Fingerprints, item_print, options_digest, probe_prints
 from .plan import BakePlan
 from .report import BakedPrim, BakeReport, Note
@@ -91,7 +90,6 @@ def finish(plan: BakePlan, extra_problems: Sequence[tuple[str, str]] = ()) -> Ba
         prints = {path: dataclasses.replace(p, binding=plan.binding_digests.get(path, ""))
                   for path, p in plan.prints.items()}
         report.fingerprints = Fingerprints(options_digest(plan.options), prints,
-                                           probe_prints(plan.frames, plan.rule),
-                                           layer_prints(input_layers(plan.stage, own_layers(plan.stage))))
+                                           probe_prints(plan.frames, plan.rule))
     report.timings["total"] = _time.perf_counter() - plan.started
     return report

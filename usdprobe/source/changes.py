@@ -23,7 +23,7 @@ from typing import assert_never
 from pxr import Pcp, Sdf, Usd, UsdGeom
 
 from .kinds import BakeItem, ItemKind
-from .layer_prints import LayerPrint, changed_specs
+from .layer_prints import LayerPrint, changed_specs, layer_key
 
 _ROOT = "/"  # a layer print's entry for the layer's own fields (`layer_prints.spec_digests`)
 
@@ -35,6 +35,7 @@ def changed_prims(stage: Usd.Stage, old: Mapping[str, LayerPrint],
     (see the module docstring): every item must be read again."""
     if set(old) - set(new):
         return None
+    used = {layer_key(layer): layer for layer in stage.GetUsedLayers(includeClipLayers=True)}
     found: set[Sdf.Path] = set()
     for identifier, now in new.items():
         before = old.get(identifier)
@@ -45,7 +46,7 @@ def changed_prims(stage: Usd.Stage, old: Mapping[str, LayerPrint],
         specs = changed_specs(before, now)
         if Sdf.Path(_ROOT) in specs:
             return None
-        layer = Sdf.Layer.Find(identifier)
+        layer = used.get(identifier)
         removed = {Sdf.Path(p) for p in set(before.specs) - set(now.specs)}
         prims = dependent_prims(stage, layer, specs, removed) if layer is not None else None
         if prims is None:

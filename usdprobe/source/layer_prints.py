@@ -17,8 +17,9 @@ from ..tokens import is_binding_property
 
 @dataclass(frozen=True, slots=True)
 class LayerPrint:
-    """One used layer: its content ``digest`` and, per prim spec path, a digest of that spec's
-    own fields and properties (its children are specs of their own)."""
+    """One used layer (``identifier``: its `layer_key`): its content ``digest`` and, per prim
+    spec path, a digest of that spec's own fields and properties (its children are specs of
+    their own)."""
 
     identifier: str
     digest: str
@@ -31,7 +32,15 @@ def input_layers(stage: Usd.Stage, exclude: Iterable[Sdf.Layer] = ()) -> list[Sd
     skip = {layer.identifier for layer in (*exclude, stage.GetSessionLayer())}
     layers = [layer for layer in stage.GetUsedLayers(includeClipLayers=True)
               if layer.identifier not in skip]
-    return sorted(layers, key=lambda layer: layer.identifier)
+    return sorted(layers, key=layer_key)
+
+
+def layer_key(layer: Sdf.Layer) -> str:
+    """What names a layer between runs: its real path (a root layer opened as ``in.usdc`` and
+    as ``/abs/in.usdc`` is one file), its identifier when it has no file or carries file format
+    arguments (one file read two ways is two layers)."""
+    identifier = layer.identifier
+    return identifier if ":SDF_FORMAT_ARGS:" in identifier or not layer.realPath else layer.realPath
 
 
 def own_layers(stage: Usd.Stage) -> list[Sdf.Layer]:
@@ -85,7 +94,7 @@ def spec_digests(layer: Sdf.Layer, skip: Callable[[str], bool] = is_binding_prop
         if spec is None:
             continue
         h = xxhash.xxh3_128()
-        for key in spec.ListInfoKeys():
+        for key in sorted(spec.ListInfoKeys()):  # its order differs between runs
             if key not in _PRIM_FIELDS_SKIPPED:
                 h.update(key.encode())
                 h.update(_value_bytes(spec.GetInfo(key)))
@@ -116,7 +125,7 @@ def _layer_fields(layer: Sdf.Layer) -> str:
     for the bake's record in customLayerData."""
     root = layer.pseudoRoot
     h = xxhash.xxh3_128()
-    for key in root.ListInfoKeys():
+    for key in sorted(root.ListInfoKeys()):
         if key not in ("customLayerData", "primChildren", "subLayers", "subLayerOffsets"):
             h.update(key.encode())
             h.update(_value_bytes(root.GetInfo(key)))
@@ -135,16 +144,17 @@ def layer_prints(layers: Iterable[Sdf.Layer], previous: Mapping[str, LayerPrint]
     out = {}
     for layer in layers:
         digest = file_digest(layer)
-        before = previous.get(layer.identifier) or _recent.get(layer.identifier)
+        key = layer_key(layer)
+        before = previous.get(key) or _recent.get(key)
         if digest is not None and before is not None and before.digest == digest:
             specs = before.specs
         else:
             specs = spec_digests(layer, skip)
             if digest is None:
                 digest = "specs:" + xxhash.xxh3_128(repr(sorted(specs.items())).encode()).hexdigest()
-        out[layer.identifier] = print_ = LayerPrint(layer.identifier, digest, specs)
+        out[key] = print_ = LayerPrint(key, digest, specs)
         if digest.startswith("file:") and skip is is_binding_property:
-            _recent[layer.identifier] = print_
+            _recent[key] = print_
             while len(_recent) > _RECENT:
                 del _recent[next(iter(_recent))]
     return out
