@@ -60,6 +60,9 @@ PRIMVAR_LAYOUTS = ("packed", "slots", "both")  # --primvars; packed = WEIGHTS wi
 TEXTURE_CHANNELS_ATTRIBUTE = "usdprobe:channels"  # EXR header: what each file's R, G, B, A hold
 # SPEC §5 v3: the name of a zero channel that pads a file to RGB ("w0,sky,-"); readers skip it.
 TEXTURE_PADDING = "-"
+# UsdGeomPrimvar's indices attribute of primvar P is P + this; a bake never writes one, but
+# blocks any it finds (a DCC exporter's indexed primvars would index the bake's arrays).
+INDICES_SUFFIX = ":indices"
 
 
 def weight_slot(slot: int) -> str:
@@ -79,7 +82,11 @@ def slot_index(name: str) -> int | None:
 
 
 def is_binding_property(name: str) -> bool:
-    """Whether a bake owns the property ``name`` (every layout's names, indexed ones included)."""
+    """Whether a bake owns the property ``name``: every layout's names, indexed ones included,
+    and the ``:indices`` of each binding primvar."""
+    primvar = name.removesuffix(INDICES_SUFFIX)
+    if primvar != name:
+        return primvar.startswith("primvars:") and is_binding_property(primvar)
     if name in BINDING_SCHEMA_PROPERTIES:
         return True
     if slot_index(name) is not None:

@@ -13,7 +13,9 @@ from pxr import Sdf
 from ..errors import UsageError
 from ..runtime import cleanup
 from ..sink.layers import (
+    check_in_place,
     check_output_path,
+    check_writes,
     in_place_path,
     new_staging_folder,
     open_layer,
@@ -56,6 +58,10 @@ def bake_file(input: str, output: str | None = None, *, in_place: bool = False,
     if output:
         check_output_path(output, input)
     layer = open_layer(input)
+    if output is None:
+        check_in_place(layer, input)
+    # Held until the bake ends: the layers the check opened are the ones the stage composes.
+    used = check_writes(layer, input, output)
     target = layer if output is None else output_layer(layer, output)
     staging, textures = None, None
     if options.mode == "texture":
@@ -73,6 +79,7 @@ def bake_file(input: str, output: str | None = None, *, in_place: bool = False,
     except BaseException:
         cleanup.discard()
         raise
+    del used
     if staging is not None:  # the report names the files as the committed layer does
         committed = texture_assets(target)
         for baked in report.baked:

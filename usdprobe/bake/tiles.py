@@ -24,6 +24,7 @@ from ..errors import UnreadablePrimError, UsageError
 from ..runtime import cleanup
 from ..sink.layers import (
     check_output_path,
+    check_writes,
     open_layer,
     open_stage,
     output_layer,
@@ -111,12 +112,13 @@ def bake_tiled(input: str, output: str, options: BakeOptions, tile_size: float,
     check_output_path(output, input)
     folder = Path(output).resolve().with_name(Path(output).stem + ".tiles")
     layer = open_layer(input)
+    used = check_writes(layer, input, output, folders=[(folder, "the tiled bake's folder")])
     stage = open_stage(layer)
     uninstanced, shadow_notes = _uninstance_shadowed(stage, options)
     jobs, walk_skipped = plan_tiles(stage, options, tile_size, folder)
     frames = read_frames(stage, options.time_codes(), options.rotation, options.scale)
     probes = list(dict.fromkeys(v.path for f in frames for v in f.probes.volumes))
-    del stage, frames
+    del stage, frames, used
     folder.mkdir(exist_ok=True)
     cleanup.remove_unless_finished(folder)  # a signal mid-bake leaves no tile layers behind
     try:

@@ -31,17 +31,20 @@ def add_parser(commands, selection) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..preview.layer import PreviewOptions, open_preview_stage, preview_stage
-    from ..sink.layers import check_output_path, open_layer, output_layer, save_output
+    from ..sink.layers import check_output_path, check_writes, open_layer, output_layer, save_output
     from .parsing import bake_options
 
     options = PreviewOptions(bake_options(args), radiance=args.radiance, png=args.png)
     check_output_path(args.output, args.input, in_place=False)
     layer = open_layer(args.input)
+    picture = [(args.png, f"--png {args.png}")] if args.png else []
+    used = check_writes(layer, args.input, args.output, files=picture)
     target = output_layer(layer, args.output)
     stage = open_preview_stage(target)
     report = preview_stage(stage, options)
     del stage  # the layer's sublayer is re-pointed next, without recomposing a stage
     save_output(target, layer, args.output)
+    del used
     if args.json:
         print(json.dumps(report.to_json(), indent=2, ensure_ascii=False))
     else:

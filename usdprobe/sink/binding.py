@@ -15,6 +15,7 @@ from pxr import Sdf, Usd, Vt
 from ..core.binding_digest import binding_digest
 from ..tokens import (
     BINDING_API,
+    INDICES_SUFFIX,
     PRIMVAR_LAYOUTS,
     PROBES_REL,
     RULE,
@@ -160,7 +161,8 @@ def plan_binding(binding: BindingValues, before: set[str]) -> BindingPlan:
     """What ``binding`` writes (SPEC §2): the layout's primvars (``packed``: ``weights`` with
     ``elementSize`` = targets; ``slots``: ``weight0 … weight{k-1}``, each with the
     interpolation of ``skyWeight``; or both), ``skyWeight``, and a block for every binding
-    property it does not write that the prim composes now (``before``) — ``weights`` and
+    property it does not write that the prim composes now (``before``: the ``:indices`` of a
+    primvar it writes included, which USD would apply to the new values) — ``weights`` and
     ``weightsTexture`` always."""
     if binding.layout not in PRIMVAR_LAYOUTS:
         raise ValueError(f"unknown primvar layout {binding.layout!r}; available: "
@@ -300,8 +302,9 @@ def author_binding(prim_spec: Sdf.PrimSpec, plan: BindingPlan, fresh: bool) -> N
         spec.default = Sdf.AssetPath(asset)
         spec.SetInfo("interpolation", "constant")
     for name in plan.blocked:
-        type_name = Sdf.ValueTypeNames.Asset if name.startswith(WEIGHTS_TEXTURE) \
-            else Sdf.ValueTypeNames.FloatArray
+        type_name = Sdf.ValueTypeNames.IntArray if name.endswith(INDICES_SUFFIX) else \
+            Sdf.ValueTypeNames.Asset if name.startswith(WEIGHTS_TEXTURE) else \
+            Sdf.ValueTypeNames.FloatArray
         spec = _attribute_spec(prim_spec, name, type_name, fresh=fresh)
         spec.default = Sdf.ValueBlock()
 

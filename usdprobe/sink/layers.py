@@ -15,13 +15,15 @@ import os
 import re
 import secrets
 import shutil
-from collections.abc import Iterator
+import stat
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from pxr import Sdf, Tf, Usd
 
 from ..errors import InputError, UsageError
 from ..runtime import cleanup
+from .protected import InputFiles, input_files, refuse_used, refuse_used_inside
 
 # Root-layer metadata that shapes how the stage reads (SPEC §5). timeCodesPerSecond must
 # match, or USD would rescale the sublayer's time samples.
@@ -43,6 +45,8 @@ def open_layer(path: str, anonymous: bool = False) -> Sdf.Layer:
         raise InputError(f"{path}: no such file")
     if p.is_dir():
         raise InputError(f"{path}: is a folder, not a USD file")
+    if not p.is_file():  # USD would block on a FIFO (or read a device) forever
+        raise InputError(f"{path}: is {_file_kind(p)}, not a regular file; give a USD file")
     if not Sdf.FileFormat.FindByExtension(p.suffix.lstrip(".") or "-"):
         raise InputError(f"{path}: not a USD file (expected .usda, .usdc, .usd or .usdz)")
     try:
@@ -52,6 +56,15 @@ def open_layer(path: str, anonymous: bool = False) -> Sdf.Layer:
     if layer is None:
         raise InputError(f"{path}: cannot be read as USD")
     return layer
+
+
+def _file_kind(path: Path) -> str:
+    mode = path.stat().st_mode
+    for test, kind in ((stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return kind
+    return "not a regular file"
 
 
 def _first_line(exc: Exception) -> str:
@@ -84,12 +97,84 @@ def check_output_path(output: str, input_path: str, in_place: bool = True) -> No
     out = Path(output)
     if out.suffix not in _WRITABLE:
         raise UsageError(f"output {output}: extension must be one of {', '.join(_WRITABLE)}")
-    if out.resolve() == Path(input_path).resolve():
+    control = _control_character(output)
+    if control:
+        raise UsageError(f"output {output!r}: the name holds the control character {control}, "
+                         "which USD asset paths cannot hold; choose another name")
+    control = _control_character(os.path.realpath(input_path))
+    if control:
+        raise UsageError(f"input {input_path!r}: the path holds the control character {control}, "
+                         "which USD asset paths cannot hold, so no output layer can sublayer it; "
+                         "rename the file" + (" or bake it --in-place" if in_place else ""))
+    if out.resolve() == Path(input_path).resolve() or _same_file(out, Path(input_path)):
         hint = ("use --in-place to bake into the input" if in_place
                 else "write it to a new file; the input is never modified")
         raise UsageError(f"output {output} is the input; {hint}")
+    if os.sep != "\\" and "\\" in str(out.resolve()):
+        raise UsageError(f"output {output}: its path holds a backslash, which USD reads as a "
+                         "folder separator when it resolves the output's relative paths (its "
+                         "sublayer of the input would not be found); choose a path without '\\'")
     if not out.resolve().parent.is_dir():
         raise InputError(f"output {output}: folder {out.resolve().parent} does not exist")
+
+
+def _control_character(text: str) -> str | None:
+    """The first control character of ``text``, as U+XXXX, or None."""
+    found = next((c for c in text if ord(c) < 32 or 127 <= ord(c) < 160), None)
+    return None if found is None else f"U+{ord(found):04X}"
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return a.exists() and b.exists() and os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def check_writes(layer: Sdf.Layer, name: str, output: str | None, *,
+                 files: Sequence[tuple[str, str]] = (),
+                 folders: Sequence[tuple[os.PathLike, str]] = ()) -> InputFiles:
+    """Refuse (UsageError, before any work) to write over anything the input ``layer``
+    (given as ``name``) composes or uses, resolved as USD resolves it
+    (`usdprobe.sink.protected`): the output layer (None: in place, into the input's own
+    file), the texture folder a save prunes beside it, and the ``files`` (path, role) and
+    ``folders`` (path, role) the command writes too. Returns the input's files, whose
+    layers stay open while the caller holds them (the stage composes them next)."""
+    from . import texture_file
+
+    used = input_files(layer, name)
+    spared: set[Path] = set()
+    if output is not None:
+        refuse_used(used, output, f"output {output}")
+        target = Path(output).resolve()
+    else:  # in place: the layer's own weights textures are what the bake replaces
+        target = Path(layer.realPath).resolve()
+        spared = _texture_assets(layer, target)
+    refuse_used_inside(used, texture_file.texture_folder(target),
+                       f"output {output or name}: its texture folder", spared)
+    for path, role in files:
+        refuse_used(used, path, role)
+    for folder, role in folders:
+        refuse_used_inside(used, folder, role)
+    return used
+
+
+def check_in_place(layer: Sdf.Layer, name: str) -> None:
+    """Refuse (UsageError, before any work) an in-place bake of a file it may not or cannot
+    rewrite faithfully: a read-only one, or one with other hard links (an atomic rename
+    gives the name a new inode; writing through the old one would let a reader see a
+    half-written file)."""
+    path = in_place_path(layer)
+    st = path.stat()
+    mode = stat.S_IMODE(st.st_mode)
+    if not os.access(path, os.W_OK) or not mode & 0o222:
+        raise UsageError(f"input {name} is read-only (mode {mode:04o}), so --in-place may not "
+                         "rewrite it; make it writable (chmod u+w) or bake to a new layer with -o")
+    if st.st_nlink > 1:
+        raise UsageError(f"input {name} has {st.st_nlink} hard links: --in-place replaces the "
+                         "file atomically, which would leave the other names with the old "
+                         "content (and writing through the shared inode is not atomic); bake "
+                         "to a new layer with -o, or give the file its own copy first")
 
 
 def output_layer(input_layer: Sdf.Layer, output: str) -> Sdf.Layer:
@@ -186,6 +271,7 @@ def commit(layer: Sdf.Layer, path: Path, args: dict | None = None,
                 raise InputError(f"{path}: could not be written")
         except Tf.ErrorException as exc:
             raise InputError(f"{path}: could not be written: {_write_error(exc, tmp)}") from None
+        _keep_mode(path, tmp)
         with _turn(path.parent), cleanup.signals_held():
             if staging is not None and final is not None and not final.is_dir():
                 # (else: the same textures are in place already)
@@ -210,6 +296,18 @@ def commit(layer: Sdf.Layer, path: Path, args: dict | None = None,
         if not cleanup.committed():
             cleanup.discard()
     return final
+
+
+def _keep_mode(path: Path, tmp: Path) -> None:
+    """Give ``tmp`` the permissions (and, where allowed, the owner and group) of the file
+    ``path`` it replaces, so that the rename changes the content only."""
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        return
+    os.chmod(tmp, stat.S_IMODE(st.st_mode))
+    with contextlib.suppress(OSError):  # only root may give a file away
+        os.chown(tmp, st.st_uid, st.st_gid)
 
 
 def _texture_prims(layer: Sdf.Layer) -> Iterator[Sdf.AttributeSpec]:

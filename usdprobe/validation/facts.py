@@ -235,7 +235,7 @@ class StageFacts:
 def _binding_arrays(prim: Usd.Prim, time: Usd.TimeCode):
     """(targets, weights (n, k), sky (n,)) as stored on ``prim`` in any layout, or None when
     malformed."""
-    stored = read_binding(prim, time, element_count(prim, time))
+    stored = read_binding(prim, time, element_count(prim, time), exact=True)
     if stored is None:
         return None
     return list(stored.targets), stored.weights, stored.sky
