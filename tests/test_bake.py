@@ -289,7 +289,7 @@ def test_frame_ranges(text, frames):
 @pytest.mark.parametrize("text,message", [
     ("1", "is not A:B or A:B:STEP"), ("a:b", "is not A:B or A:B:STEP"),
     ("3:1", "need A ≤ B and STEP > 0"), ("1:3:0", "need A ≤ B and STEP > 0"),
-    ("0:1e9", "at most 100000")])
+    ("0:1e9", "at most 10000 in one bake")])
 def test_bad_frame_ranges(text, message):
     with pytest.raises(UsageError, match=message):
         frame_range(text)

@@ -31,7 +31,7 @@ from .incremental import bake_with_fingerprints
 from .options import BakeOptions, RunOptions, stage_frames
 from .plan import Progress, TexturePlace
 from .recorded import OPTIONS_KEY, options_record
-from .report import BakeReport
+from .report import BakeReport, Note
 from .run import bake_stage
 
 
@@ -97,13 +97,21 @@ def _bake_layer(layer: Sdf.Layer, options: BakeOptions, frames_of: str | None, p
     """Bake a stage on ``layer``; the stage is gone on return, so the layer can be re-pointed
     (relative sublayer path) without USD recomposing it."""
     stage = open_stage(layer)
+    warnings = []
     if frames_of:
-        options = dataclasses.replace(options, frames=stage_frames(stage, frames_of))
+        frames, warning = stage_frames(stage, frames_of)
+        options = dataclasses.replace(options, frames=frames)
+        warnings += [Note(frames_of, warning)] if warning else []
     executor = executor_for(run)
     record = {OPTIONS_KEY: options_record(options)}
     if fingerprints:  # the options go into the same customLayerData set as the fingerprints
-        return bake_with_fingerprints(stage, options, progress=progress, previous=previous,
-                                      layer_data=record, executor=executor, textures=textures)
-    report = bake_stage(stage, options, progress=progress, executor=executor, textures=textures)
-    write_layer_data(layer, record)
+        report = bake_with_fingerprints(stage, options, progress=progress, previous=previous,
+                                        layer_data=record, executor=executor, textures=textures)
+    else:
+        report = bake_stage(stage, options, progress=progress, executor=executor,
+                            textures=textures)
+        write_layer_data(layer, record)
+    report.warnings[:0] = warnings
+    if run.note:
+        report.notes.append(run.note)
     return report

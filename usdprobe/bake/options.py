@@ -5,6 +5,8 @@ of ``--frames``."""
 from __future__ import annotations
 
 import dataclasses
+import os
+import urllib.parse
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -24,6 +26,12 @@ EXECUTORS = ("process", "dask")  # usdprobe.bake.executors.executor_for makes th
 DEFAULT_TEXTURE_SIZE = 512
 DEFAULT_TIMEOUT = 600.0  # seconds a bake waits for a helper's answer (--timeout)
 MAX_TEXTURE_SIZE = 16384
+# A bake reads every frame's probes, transforms and points up front (about 15 KB a frame on
+# a one-quad scene, and 0.4 ms): 10,000 frames is 7 minutes at 24 fps.
+MAX_FRAMES = 10_000
+MAX_JOBS = 4096  # beyond this a --jobs value is a typo, not a process count
+JOBS_PER_CORE = 4  # local processes beyond this many a core only compete for them
+SCHEDULER_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")  # dask.distributed's networked comms
 
 
 def _recorded(key: str, default):
@@ -98,52 +106,102 @@ class RunOptions:
     """How a bake runs, not what it computes: ``jobs`` processes weigh items, by the
     ``executor`` (``process``: this process and jobs − 1 local helpers; ``dask``: the
     workers of the scheduler at ``scheduler``); a helper that does not answer within
-    ``timeout`` seconds fails the bake."""
+    ``timeout`` seconds fails the bake. Local processes are capped at `JOBS_PER_CORE` × the
+    cores; ``note`` then says so."""
 
     jobs: int = 1
     executor: str = "process"
     scheduler: str | None = None
     timeout: float = DEFAULT_TIMEOUT
+    note: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
-        if self.jobs < 1:
-            raise UsageError(f"jobs {self.jobs} must be at least 1")
+        if not 1 <= self.jobs <= MAX_JOBS:
+            raise UsageError(f"--jobs {_shown(str(self.jobs))} must be a whole number from 1 to "
+                             f"{MAX_JOBS} (processes)")
         check_choice("executor", self.executor, EXECUTORS)
         if self.executor == "dask" and not self.scheduler:
             raise UsageError("the dask executor needs --scheduler ADDRESS (e.g. tcp://host:8786)")
         if not self.timeout > 0:
             raise UsageError(f"timeout {self.timeout:g} must be a number of seconds > 0")
+        if self.scheduler is not None:
+            check_scheduler(self.scheduler)
+        cores = os.cpu_count() or 1
+        if self.executor == "process" and self.jobs > JOBS_PER_CORE * cores:
+            cap = JOBS_PER_CORE * cores
+            object.__setattr__(self, "note", f"--jobs {self.jobs} capped at {cap} ({JOBS_PER_CORE} "
+                                             f"× {cores} core(s)): more processes than that only "
+                                             "compete for the cores")
+            object.__setattr__(self, "jobs", cap)
 
     @property
     def parallel(self) -> bool:
         return self.jobs > 1 or self.executor != "process"
 
 
+def check_scheduler(address: str) -> None:
+    """UsageError unless ``address`` is a dask scheduler's ``[SCHEME://]HOST:PORT``."""
+    url = address if "://" in address else f"tcp://{address}"
+    try:
+        parts = urllib.parse.urlsplit(url)
+        port = parts.port
+        why = None
+        if parts.scheme not in SCHEDULER_SCHEMES:
+            why = f"unknown scheme {parts.scheme!r} (available: {', '.join(SCHEDULER_SCHEMES)})"
+        elif not parts.hostname:
+            why = "no host"
+        elif port is None:
+            why = "no port"
+        elif parts.path not in ("", "/") or parts.query or parts.fragment:
+            why = "more than SCHEME://HOST:PORT"
+    except ValueError as exc:  # a bad port, an unclosed [IPv6 address
+        why = str(exc).lower()
+    if why:
+        raise UsageError(f"--scheduler {_shown(address)!r} is not a scheduler address ({why}); "
+                         "give SCHEME://HOST:PORT, e.g. tcp://10.0.0.5:8786 or tcp://[::1]:8786")
+
+
+def _shown(text: str, limit: int = 40) -> str:
+    """``text`` for a message, cut in the middle when longer than ``limit`` characters."""
+    return text if len(text) <= limit else f"{text[:limit // 2]}…{text[-limit // 4:]}"
+
+
 def frame_range(text: str) -> tuple[float, ...]:
-    """Time codes of ``A:B[:STEP]`` (A and B included, STEP default 1)."""
+    """Time codes of ``A:B[:STEP]`` (A and B included, STEP default 1), at most `MAX_FRAMES`."""
     parts = text.split(":")
     try:
         numbers = [float(p) for p in parts]
     except ValueError:
         numbers = []
+    shown = _shown(text)
     if len(numbers) not in (2, 3) or not np.isfinite(numbers).all():
-        raise UsageError(f"frames {text!r} is not A:B or A:B:STEP of finite numbers "
+        raise UsageError(f"frames {shown!r} is not A:B or A:B:STEP of finite numbers "
                          "(e.g. 1:48 or 1:48:2)")
     start, end = numbers[0], numbers[1]
     step = numbers[2] if len(numbers) == 3 else 1.0
     if not step > 0 or end < start:
-        raise UsageError(f"frames {text!r}: need A ≤ B and STEP > 0")
-    count = int(np.floor((end - start) / step + 1e-9)) + 1
-    if count > 100_000:
-        raise UsageError(f"frames {text!r} gives {count} frames; at most 100000")
+        raise UsageError(f"frames {shown!r}: need A ≤ B and STEP > 0")
+    span = (end - start) / step  # a float: 1:1e300 is no 300-digit count
+    if not span + 1 <= MAX_FRAMES:
+        count_text = f"{span + 1:.0f}" if span < 1e12 else f"{span + 1:.3g}"
+        raise UsageError(f"frames {shown!r} gives {count_text} frames; at most {MAX_FRAMES} "
+                         "in one bake (every frame is read up front): bake a shorter range, or "
+                         "a larger STEP")
+    count = int(np.floor(span + 1e-9)) + 1
     return tuple(float(start + i * step) for i in range(count))
 
 
-def stage_frames(stage: Usd.Stage, name: str | None = None) -> tuple[float, ...]:
-    """Every time code from the stage's start to its end (``--frames stage``)."""
+def stage_frames(stage: Usd.Stage, name: str | None = None) -> tuple[tuple[float, ...], str | None]:
+    """Every time code from the stage's start to its end (``--frames stage``), and a warning
+    when the stage's end comes before its start (then only the start is baked, as USD plays
+    such a stage: one frame)."""
+    name = name or stage.GetRootLayer().identifier
     if not stage.HasAuthoredTimeCodeRange():
-        raise UsageError(f"{name or stage.GetRootLayer().identifier} has no "
-                         "startTimeCode/endTimeCode; "
-                         "give the frames as A:B[:STEP]")
+        raise UsageError(f"{name} has no startTimeCode/endTimeCode; give the frames as A:B[:STEP]")
     start, end = stage.GetStartTimeCode(), stage.GetEndTimeCode()
-    return frame_range(f"{start!r}:{max(end, start)!r}")
+    warning = None
+    if end < start:
+        warning = (f"--frames stage: the endTimeCode {end:g} is before the startTimeCode "
+                   f"{start:g}, so only time {start:g} was baked; fix the stage's time range or "
+                   "give --frames A:B")
+    return frame_range(f"{start!r}:{max(end, start)!r}"), warning

@@ -22,7 +22,13 @@ from ..sink.instancing import turn_off_instancing
 from ..source.instances import PrototypeCache, shadowed_instances
 from ..source.items import Frame, read_frames
 from ..source.kinds import BakeItem, ItemKind
-from ..source.walk import SkippedPrim, composition_problems, items_at, renderable_prims
+from ..source.walk import (
+    SkippedPrim,
+    composition_problems,
+    items_at,
+    layer_stack_problems,
+    renderable_prims,
+)
 from .fingerprints import ItemPrint
 from .options import BakeOptions
 from .report import BakeReport, Note
@@ -100,6 +106,7 @@ def plan_bake(stage: Usd.Stage, options: BakeOptions, *, paths: Collection[str] 
             items = [i for i in items if i.path in wanted]
             skipped = [s for s in skipped if s.path in wanted]
         report.skipped.extend(Note(s.path, s.reason) for s in skipped + composition_problems(stage))
+        report.warnings.extend(Note(where, why) for where, why in layer_stack_problems(stage))
     if options.mode == "texture":
         textures = textures or TexturePlace(_edit_layer_file(stage))
         if any(not i.kind.per_point for i in items):

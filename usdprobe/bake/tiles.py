@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,7 +36,7 @@ from ..sink.stitch import stitch
 from ..source.instances import checked_instancer
 from ..source.items import read_frames
 from ..source.kinds import ItemKind
-from ..source.walk import composition_problems, renderable_prims
+from ..source.walk import composition_problems, layer_stack_problems, renderable_prims
 from .executors import run_calls
 from .options import BakeOptions, RunOptions
 from .plan import bake_items
@@ -69,6 +70,7 @@ def plan_tiles(stage: Usd.Stage, options: BakeOptions, size: float,
     cache = UsdGeom.BBoxCache(codes[0], [UsdGeom.Tokens.default_, UsdGeom.Tokens.render])
     groups: dict[tuple[int, int], list[str]] = {}
     up = str(UsdGeom.GetStageUpAxis(stage))
+    centres = []
     for item in items:
         try:
             if item.kind is ItemKind.POINT_INSTANCER:  # (USD would warn about a bad index)
@@ -79,10 +81,27 @@ def plan_tiles(stage: Usd.Stage, options: BakeOptions, size: float,
         centre = np.zeros(3) if box.IsEmpty() else (np.array(box.GetMin()) + np.array(box.GetMax())) / 2
         if not np.isfinite(centre).all():  # inf or NaN in a transform: skipped by its tile job
             centre = np.zeros(3)
+        centres.append(centre)
+    _check_tile_numbers(np.array(centres).reshape(-1, 3), size)
+    for item, centre in zip(items, centres, strict=True):
         groups.setdefault(tile_of(centre, size, up), []).append(item.path)
     jobs = [TileJob(key, tuple(paths), str(folder / f"tile_{key[0]}_{key[1]}.usdc"))
             for key, paths in sorted(groups.items())]
     return jobs, [Note(s.path, s.reason) for s in [*skipped, *composition_problems(stage)]]
+
+
+MAX_TILE_NUMBER = 2 ** 31  # tile numbers name the tile layers: short, and exact in any int
+
+
+def _check_tile_numbers(centres: np.ndarray, size: float) -> None:
+    """UsageError, before any job runs, when ``size`` is so small for these item centres that
+    tile numbers would run past ±`MAX_TILE_NUMBER` (``--tile 1e-300``: 300-digit names)."""
+    reach = float(np.abs(centres).max(initial=0.0))
+    if reach / size < MAX_TILE_NUMBER:
+        return
+    raise UsageError(f"--tile {size:.3g} is too small for this stage: its meshes lie up to "
+                     f"{reach:.3g} stage units from the origin, which makes more than 2³¹ tiles a "
+                     f"side; give a size of at least {reach / MAX_TILE_NUMBER:.3g}")
 
 
 def bake_tile(input: str, options: BakeOptions, job: TileJob) -> dict:
@@ -103,6 +122,7 @@ def bake_tiled(input: str, output: str, options: BakeOptions, tile_size: float,
     """Bake ``input`` into ``output`` tile by tile (``tile_size`` in stage units) by ``run``'s
     executor (local processes, or dask); the output equals a one-machine bake's (without
     fingerprints: a tiled output is not an ``--incremental`` PREVIOUS)."""
+    started = time.perf_counter()
     if not tile_size > 0 or not np.isfinite(tile_size):
         raise UsageError(f"tile size {tile_size} must be a finite number > 0 (stage units)")
     if options.mode == "texture":
@@ -114,6 +134,7 @@ def bake_tiled(input: str, output: str, options: BakeOptions, tile_size: float,
     layer = open_layer(input)
     used = check_writes(layer, input, output, folders=[(folder, "the tiled bake's folder")])
     stage = open_stage(layer)
+    stack_warnings = layer_stack_problems(stage)
     uninstanced, shadow_notes = _uninstance_shadowed(stage, options)
     jobs, walk_skipped = plan_tiles(stage, options, tile_size, folder)
     frames = read_frames(stage, options.time_codes(), options.rotation, options.scale)
@@ -132,11 +153,13 @@ def bake_tiled(input: str, output: str, options: BakeOptions, tile_size: float,
                         for p in r["prims"]}, uninstanced)
         report.notes.extend(shadow_notes)
         report.notes.extend(block_composers(open_stage(target)))
+        report.warnings.extend(Note(where, why) for where, why in stack_warnings)
         write_layer_data(target, {OPTIONS_KEY: options_record(options)})
         save_output(target, layer, output)
     finally:
         shutil.rmtree(folder, ignore_errors=True)
     report.input, report.output = input, output
+    report.timings["total"] = time.perf_counter() - started
     report.notes.append(f"baked in {len(jobs)} tile(s) of {tile_size:g} stage units by the "
                         f"{run.executor} executor (process {os.getpid()} stitched them)")
     return report

@@ -4,14 +4,16 @@ parser, runs the command and maps errors to exits.
 
 Exit codes: 0 done; 2 a usage error or a file that cannot be opened or written (one
 message on stderr, no traceback); 1 a worker that failed (one line: which and why) or an
-internal error (a bug: set USDPROBE_DEBUG=1 for the traceback); 128 + N ended by signal N
-(SIGINT 130, SIGTERM 143, SIGHUP 129: "usdprobe: interrupted", the temporaries removed, the
-old output as it was; `usdprobe.runtime.signals`).
+internal error (a bug: set USDPROBE_DEBUG=1 for the traceback); 141 stdout's reader went
+away (SIGPIPE's 128 + 13: ``| head``), quietly; 128 + N ended by signal N (SIGINT 130,
+SIGTERM 143, SIGHUP 129: "usdprobe: interrupted", the temporaries removed, the old output as
+it was; `usdprobe.runtime.signals`).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 
@@ -19,7 +21,7 @@ from .. import __version__
 from ..errors import UsdProbeError, WorkerError
 from ..runtime import signals
 from . import bake, cubemaps, inspect, plugin_path, preview, validate
-from .parsing import EXIT_INTERNAL, EXIT_USAGE, Parser, selection_parser
+from .parsing import EXIT_BROKEN_PIPE, EXIT_INTERNAL, EXIT_USAGE, Parser, selection_parser
 
 COMMANDS = (bake, validate, inspect, preview, cubemaps, plugin_path)  # --help lists them in this order
 
@@ -38,6 +40,16 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _reader_gone() -> int:
+    """Stdout's reader went away (``usdprobe inspect … | head``): stop quietly, as Unix tools
+    do on SIGPIPE, with nothing left for Python to flush into the closed pipe at exit."""
+    with contextlib.suppress(OSError, ValueError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    return EXIT_BROKEN_PIPE
+
+
 def main(argv: list[str] | None = None) -> int:
     with signals.installed():
         return _main(argv)
@@ -46,7 +58,11 @@ def main(argv: list[str] | None = None) -> int:
 def _main(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return args.run(args)
+        code = args.run(args)
+        sys.stdout.flush()  # here, so that a reader gone away is caught below, not at exit
+        return code
+    except BrokenPipeError:
+        return _reader_gone()
     except WorkerError as exc:  # the bake failed, not the user's input: exit 1, one line
         print(f"usdprobe: error: {exc}", file=sys.stderr)
         return EXIT_INTERNAL

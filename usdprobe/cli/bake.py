@@ -94,6 +94,8 @@ def run(args: argparse.Namespace) -> int:
                            primvars=args.primvars)
     run = RunOptions(jobs=args.jobs, executor=args.executor, scheduler=args.scheduler,
                      timeout=args.timeout)
+    if run.note and not args.quiet:
+        print(f"usdprobe: note: {run.note}", file=sys.stderr)
     if args.tile is not None:
         from ..bake.tiles import bake_tiled
 

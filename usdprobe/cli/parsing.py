@@ -5,11 +5,13 @@ from __future__ import annotations
 
 import argparse
 import math
+import signal
 
 from ..core.rules import DEFAULT_RULE
 from ..errors import UsageError
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE = 0, 1, 2
+EXIT_BROKEN_PIPE = 128 + signal.SIGPIPE  # what a shell reports for a Unix tool killed by SIGPIPE
 
 
 class Parser(argparse.ArgumentParser):

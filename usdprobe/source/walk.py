@@ -167,10 +167,28 @@ def _ancestors(prim: Usd.Prim):
 
 
 def composition_problems(stage: Usd.Stage) -> list[SkippedPrim]:
-    """Prims whose references or payloads could not be composed (their content is not baked)."""
-    problems = []
+    """Prims whose references or payloads could not be composed (their content is not baked).
+    Problems of the layer stack itself, which no prim owns, are `layer_stack_problems`."""
+    return [SkippedPrim(path, f"not composed, so not baked: {message}")
+            for path, message in _composition_errors(stage) if path != "/"]
+
+
+def layer_stack_problems(stage: Usd.Stage) -> list[tuple[str, str]]:
+    """(layer, message) of what is wrong with the stage's layer stack (a sublayer cycle, a
+    sublayer that cannot be opened), the layer being the input's (the first layer of the stack
+    that is a file): USD composes the rest, so the bake goes on, and the user is told."""
+    where = next((layer.identifier for layer in stage.GetLayerStack(includeSessionLayers=False)
+                  if not layer.anonymous), stage.GetRootLayer().identifier)
+    return [(where, f"{message} (USD composes each layer once and leaves out what it cannot "
+                    "open; fix the subLayers)")
+            for path, message in _composition_errors(stage) if path == "/"]
+
+
+def _composition_errors(stage: Usd.Stage) -> list[tuple[str, str]]:
+    """(prim path, "/" for the layer stack, USD's message) of each composition error."""
+    found = []
     for error in stage.GetCompositionErrors():
         site = getattr(error, "rootSite", None)
         path = str(site.path) if site is not None else "/"
-        problems.append(SkippedPrim(path, f"not composed, so not baked: {str(error).strip()}"))
-    return problems
+        found.append((path, " ".join(str(error).split())))
+    return found
