@@ -42,12 +42,18 @@ def run(args: argparse.Namespace) -> int:
     from ..core.rules import get_rule
     from ..validation.files import text_report, validate_files
     from .parsing import frame_modes
+    from .progress import ProgressBar
 
     if args.rule is not None:
         get_rule(args.rule)
     rotation, scale = frame_modes(args)
-    result = validate_files(args.inputs, strict=args.strict, check_bake=args.check_bake,
-                            rotation=rotation, scale=scale, rule=args.rule, uv=args.uv)
+    bar = ProgressBar("validating")
+    try:
+        result = validate_files(args.inputs, strict=args.strict, check_bake=args.check_bake,
+                                rotation=rotation, scale=scale, rule=args.rule, uv=args.uv,
+                                progress=bar)
+    finally:
+        bar.close()
     for _file, why in result.unopened:
         print(f"usdprobe: error: {why}", file=sys.stderr)
     if args.json:

@@ -9,7 +9,7 @@ from collections.abc import Iterator
 import numpy as np
 from pxr import Usd
 
-from ..core.volumes import aabb_gap, box_distance
+from ..core.volumes import box_distance
 from .facts import Issue, StageFacts
 from .findings import ERROR, INFO
 from .registry import check
@@ -37,20 +37,26 @@ def mesh_covered_by_a_probe(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue
     for i in probes.overlapping(surface.lo, surface.hi):
         if probe_weight(surface.points, probes.volumes[i]).max(initial=0.0) > 0:
             return
-    nearest, distance = _nearest_box(probes.volumes, surface)
+    nearest, distance = _nearest_box(probes, surface)
     yield str(prim.GetPath()), (f"the mesh is outside every probe (nearest: {nearest}, "
                                 f"{distance:.3g} away): it reflects only the sky; enlarge or add a "
                                 "probe box to cover it if it should reflect the room")
 
 
-def _nearest_box(volumes, surface) -> tuple[str, float]:
+def _nearest_box(probes, surface) -> tuple[str, float]:
     """(path, distance) of the probe box nearest to the surface's points — each box as the
     bake places it (oriented under ``--rotation honor``), the distance from its nearest
-    point. Boxes are measured in order of the gap between AABBs (a lower bound), until the
-    next bound exceeds the best distance found."""
-    bounds = [aabb_gap(v, surface.lo, surface.hi) for v in volumes]
+    point. Boxes are measured in order of the gap between AABBs (a lower bound, for every
+    probe in one numpy pass: `usdprobe.core.volumes.aabb_gap`'s), until the next bound
+    exceeds the best distance found."""
+    volumes = probes.volumes
+    lo, hi, path_rank = probes.derived("RP014 bounds", lambda ps: (
+        np.array([v.world_lo for v in ps.volumes]).reshape(-1, 3),
+        np.array([v.world_hi for v in ps.volumes]).reshape(-1, 3),
+        np.argsort(np.argsort([v.path for v in ps.volumes], kind="stable"))))
+    bounds = np.linalg.norm(np.maximum(0.0, np.maximum(lo - surface.hi, surface.lo - hi)), axis=1)
     best, best_path = np.inf, volumes[0].path
-    for i in sorted(range(len(volumes)), key=lambda i: (bounds[i], volumes[i].path)):
+    for i in np.lexsort((path_rank, bounds)).tolist():
         if bounds[i] > best:
             break
         distance = box_distance(volumes[i], surface.points)

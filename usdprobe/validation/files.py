@@ -10,7 +10,7 @@ problem is reported once.
 from __future__ import annotations
 
 import re
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 
 from pxr import Sdf, Usd, UsdValidation
@@ -73,12 +73,17 @@ class ValidationResult:
         return {"findings": [f.to_json() for f in self.findings], "summary": self.summary}
 
 
+Progress = Callable[[int, int], None]  # (prims checked, prims to check) of the current file
+
+
 def validate_files(paths: Sequence[str], strict: bool = False, check_bake: bool = False,
                    rotation: str = "ignore", scale: str = "honor",
-                   rule: str | None = None, uv: str | None = None) -> ValidationResult:
+                   rule: str | None = None, uv: str | None = None,
+                   progress: Progress | None = None) -> ValidationResult:
     """Validate every file in ``paths``; see `ValidationResult.exit_code` (``strict`` is kept
     for the caller's exit code only). ``uv`` checks that UV set for texture mode (RP020) on
-    every file, whether or not a texture bake is recorded."""
+    every file, whether or not a texture bake is recorded. ``progress`` is told how far each
+    file's checks are."""
     from ..sink.layers import open_layer, open_stage
 
     options = CheckOptions(rotation=rotation, check_bake=check_bake, scale=scale, rule=rule,
@@ -90,25 +95,32 @@ def validate_files(paths: Sequence[str], strict: bool = False, check_bake: bool 
         except UsdProbeError as exc:
             result.unopened.append((path, str(exc)))
             continue
-        findings, notes = validate_stage(stage, path, options)
+        findings, notes = validate_stage(stage, path, options, progress)
         result.findings.extend(findings)
         result.cubemaps.extend(notes)
     return result
 
 
-def validate_stage(stage: Usd.Stage, file: str = "",
-                   options: CheckOptions | None = None) -> tuple[list[Finding], list[CubemapNote]]:
+def validate_stage(stage: Usd.Stage, file: str = "", options: CheckOptions | None = None,
+                   progress: Progress | None = None) -> tuple[list[Finding], list[CubemapNote]]:
     """Findings of the RP checks and the stock validators on ``stage``, sorted by path."""
     facts = StageFacts(stage, options or CheckOptions())
     findings: list[Finding] = []
+    scoped = []
     for chk in active_checks(facts.options):
         try:
-            prims = scope_prims(chk.scope, facts)
+            scoped.append((chk, scope_prims(chk.scope, facts)))
         except Exception as exc:  # the stage itself trips the reader: one finding, go on
             findings.append(internal_error(file, chk, "/", exc))
-            continue
-        for prim in prims:
+    total, done = sum(len(prims) for _, prims in scoped), 0
+    for chk, prims in scoped:
+        for i, prim in enumerate(prims):
             findings.extend(run_check(chk, prim, facts, file))
+            if progress is not None and not i % 256:  # the bar redraws itself no faster
+                progress(done + i, total)
+        done += len(prims)
+        if progress is not None:
+            progress(done, total)
     findings.extend(_not_covered(stock_findings(stage, file), findings))
     findings.sort(key=lambda f: (prim_of(f.path), f.path, f.code))
     notes = [CubemapNote(file, f"{path}.reflectionProbe:cubemap", info.describe())
@@ -134,12 +146,16 @@ def stock_findings(stage: Usd.Stage, file: str) -> list[Finding]:
 
 def _not_covered(stock: Iterable[Finding], ours: list[Finding]) -> list[Finding]:
     """Stock findings minus those an RP finding already reports (same subject)."""
+    covering: dict[str, list[Finding]] = {}
+    for f in ours:
+        if f.code in _COVERED_BY.values():
+            covering.setdefault(f.code, []).append(f)
     kept = []
     for finding in stock:
         code = next((c for name, c in _COVERED_BY.items() if finding.code.startswith(name)), None)
         subjects = [a or b for a, b in _SUBJECT.findall(finding.message)]
-        if code and any(f.code == code and any(s in (f.path, f.message) or s in f.message
-                                               for s in subjects) for f in ours):
+        if code and any(any(s in (f.path, f.message) or s in f.message for s in subjects)
+                        for f in covering.get(code, ())):
             continue
         kept.append(finding)
     return kept
@@ -153,25 +169,29 @@ def prim_of(path: str) -> str:
 
 
 def text_report(result: ValidationResult) -> str:
-    """Findings grouped by file and prim, one line per finding, cubemap notes, a summary line."""
+    """Findings grouped by file and prim, one line per finding, cubemap notes, a summary line.
+    One pass over the findings (they come sorted by prim): as cheap as the JSON."""
+    by_file: dict[str, dict[str, list[str]]] = {file: {} for file in result.files}
+    for f in result.findings:
+        by_file.setdefault(f.file, {}).setdefault(prim_of(f.path), []).append(
+            f"    {f.code} {f.severity} {f.path}: {f.message}")
+    notes: dict[str, dict[str, list[str]]] = {}
+    for n in result.cubemaps:
+        notes.setdefault(n.file, {}).setdefault(prim_of(n.path), []).append(
+            f"    (note) {n.path}: {n.description}")
+    unopened = {u[0] for u in result.unopened}
     lines = []
     for file in result.files:
-        findings = [f for f in result.findings if f.file == file]
-        notes = {n.path: n for n in result.cubemaps if n.file == file}
-        if not findings and not notes:
-            if not any(u[0] == file for u in result.unopened):
+        findings, file_notes = by_file.get(file, {}), notes.get(file, {})
+        if not findings and not file_notes:
+            if file not in unopened:
                 lines.append(f"{file}: no findings")
             continue
         lines.append(file)
-        prims = sorted({prim_of(f.path) for f in findings} | {prim_of(p) for p in notes})
-        for prim in prims:
+        for prim in sorted(findings.keys() | file_notes.keys()):
             lines.append(f"  {prim}")
-            for f in findings:
-                if prim_of(f.path) == prim:
-                    lines.append(f"    {f.code} {f.severity} {f.path}: {f.message}")
-            for path, note in notes.items():
-                if prim_of(path) == prim:
-                    lines.append(f"    (note) {path}: {note.description}")
+            lines.extend(findings.get(prim, ()))
+            lines.extend(file_notes.get(prim, ()))
     counts = result.summary
     checked = len(result.files) - len(result.unopened)
     tail = f"; {len(result.unopened)} could not be opened" if result.unopened else ""

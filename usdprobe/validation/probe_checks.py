@@ -9,6 +9,7 @@ from collections.abc import Iterator
 import numpy as np
 from pxr import Usd, UsdGeom
 
+from ..core.order import RELATIVE_TIE
 from ..source.probes import has_probe_api
 from ..tokens import BINDING_API, BLEND_DISTANCE, BOX_SIZE, CUBEMAP, PROBE_API
 from .facts import Issue, StageFacts, has_binding_api
@@ -231,36 +232,75 @@ def probe_order_decided(prim: Usd.Prim, facts: StageFacts) -> Iterator[Issue]:
 
     Where both boxes cover a prim, which probe a prim binds first depends on how much of
     its surface lies in each box, and on the prim path when those tie too (``urp``); under
-    Forward+ and the SPEC §9 rules, only on the path.
+    Forward+ and the SPEC §9 rules, only on the path. One finding per probe names the probes
+    it ties with.
     Fix: give one probe a higher ``reflectionProbe:importance`` (or make the boxes differ in size).
     """
     rule = facts.rule
     if not rule.order.names:  # no order keys: the order only names slots (bevy's sum)
         return
-    view = rule.probes(facts.probes)
     path = str(prim.GetPath())
     volumes = facts.probes.volumes
     mine = next((i for i, v in enumerate(volumes) if v.path == path), None)
-    my_keys = None if mine is None else view.keys[mine]
-    if mine is None or my_keys is None:
+    if mine is None:
         return
-    for other, volume in enumerate(volumes):
-        keys = view.keys[other]
-        if other == mine or keys is None or not rule.order.ties(my_keys, keys):
-            continue
-        if not view.meet(mine, other):
-            continue
-        if not rule.stage_order:  # URP's CPU ranking: the area inside decides next
-            v = volumes[mine]
-            yield path, (f"overlaps {volume.path} with equal importance ({v.importance}) and equal "
-                         f"volume ({v.volume:g}): which one a prim in both binds first is decided "
-                         "only by the area inside and the prim path; give one a higher importance "
-                         "or a different box size")
-        else:
-            hint = " or give it a higher importance" if "importance" in rule.order.names else ""
-            yield path, (f"overlaps {volume.path} and ties with it on rule {rule.name}'s order "
-                         f"({rule.order.text}): which one comes first where both reach is decided "
-                         f"only by the prim path; make one smaller{hint}")
+    partners = _tie_partners(facts)[mine]
+    if not partners:
+        return
+    others = _listed([volumes[j].path for j in partners])
+    if not rule.stage_order:  # URP's CPU ranking: the area inside decides next
+        v = volumes[mine]
+        yield path, (f"overlaps {others} with equal importance ({v.importance}) and equal "
+                     f"volume ({v.volume:g}): which one a prim in both binds first is decided "
+                     "only by the area inside and the prim path; give one a higher importance "
+                     "or a different box size")
+    else:
+        hint = " or give it a higher importance" if "importance" in rule.order.names else ""
+        yield path, (f"overlaps {others} and ties with {'it' if len(partners) == 1 else 'them'} "
+                     f"on rule {rule.name}'s order ({rule.order.text}): which one comes first "
+                     f"where both reach is decided only by the prim path; make one smaller{hint}")
+
+
+def _listed(paths: list[str], shown: int = 3) -> str:
+    """``a``, ``a and b``, ``a, b, c and 4 more``."""
+    if len(paths) <= shown:
+        return " and ".join([", ".join(paths[:-1]), paths[-1]] if len(paths) > 1 else paths)
+    return f"{', '.join(paths[:shown])} and {len(paths) - shown} more"
+
+
+def _tie_partners(facts: StageFacts) -> dict[int, list[int]]:
+    """Per probe (index into the ProbeSet), the probes it ties with on every key of the
+    rule's order and whose volumes meet (RP010), found once for the stage: keys compared
+    with numpy against all probes at once, the rule's exact `meet` only for pairs whose
+    reach boxes overlap (each pair once)."""
+    rule = facts.rule
+    view = rule.probes(facts.probes)
+
+    def build(_probes) -> dict[int, list[int]]:
+        order = rule.order
+        valid = [i for i, k in enumerate(view.keys) if k is not None]
+        partners: dict[int, list[int]] = {i: [] for i in range(len(view.keys))}
+        if len(valid) < 2:
+            return partners
+        keys = np.array([view.keys[i] for i in valid], dtype=np.float64).reshape(len(valid), -1)
+        lo, hi = view.reach_lo[valid], view.reach_hi[valid]
+        with np.errstate(invalid="ignore"):
+            for a in range(len(valid) - 1):
+                rest = slice(a + 1, None)
+                tie = np.ones(len(valid) - a - 1, dtype=bool)
+                for level in range(keys.shape[1]):
+                    x, column = keys[a, level], keys[rest, level]
+                    tie &= (np.abs(column - x) <= RELATIVE_TIE * np.maximum(abs(x), np.abs(column))
+                            if order.tolerant[level] else column == x)
+                tie &= (lo[rest] <= hi[a]).all(axis=1) & (hi[rest] >= lo[a]).all(axis=1)
+                for b in (a + 1 + np.flatnonzero(tie)).tolist():
+                    i, j = valid[a], valid[b]
+                    if view.meet(i, j):
+                        partners[i].append(j)
+                        partners[j].append(i)
+        return {i: sorted(found) for i, found in partners.items()}
+
+    return facts.probes.derived(f"RP010 tie partners, {rule.name}", build)
 
 
 @check("RP011", "RotationIgnored", WARNING, "probe")
