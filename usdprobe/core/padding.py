@@ -75,12 +75,48 @@ def fill_in_place(values: np.ndarray, covered: np.ndarray, texels: int, backgrou
     """`pad` into ``values`` itself (C-contiguous (N, M, C)): only the uncovered texels are
     written, from covered ones, so no second texture exists. Returns the (N, M) bool of the
     texels that hold a value."""
+    reached = np.zeros(np.shape(covered), dtype=bool)
+    _fill_bands(values, covered, texels, background, reached)
+    return reached
+
+
+def fill_counted(values: np.ndarray, covered: np.ndarray, texels: int, background) -> int:
+    """`fill_in_place`, returning only how many texels hold a value (covered or padded): no
+    array the size of the texture beyond ``values`` and ``covered``."""
+    return _fill_bands(values, covered, texels, background, None)
+
+
+# Texels padded per pass (about 12 bytes a texel of temporaries): each pass finds the sources
+# of its rows in those rows and ``texels`` rows either side (a texel's source is at most
+# ``texels`` rings away, and so is every texel its rings pass through), so passes give
+# exactly the whole-texture result.
+BAND_TEXELS = 1 << 20
+
+
+def _fill_bands(values: np.ndarray, covered: np.ndarray, texels: int, background,
+                reached: np.ndarray | None) -> int:
     if not values.flags.c_contiguous:
         raise ValueError("fill_in_place needs a C-contiguous (N, M, C) array")
+    if texels < 0:
+        raise ValueError(f"padding {texels} must be ≥ 0 texels")
     h, w, c = values.shape
-    source = nearest_covered(covered, texels).reshape(-1)
+    covered = np.asarray(covered, dtype=bool)
     flat = values.reshape(h * w, c)  # a view: C-contiguous
-    padded = np.flatnonzero((source >= 0) & ~np.asarray(covered, dtype=bool).reshape(-1))
-    flat[padded] = flat[source[padded]]  # sources are covered texels: none is overwritten
-    flat[source < 0] = np.asarray(background, dtype=values.dtype).reshape(c)
-    return (source >= 0).reshape(h, w)
+    fill = np.asarray(background, dtype=values.dtype).reshape(c)
+    halo = min(texels, h)
+    rows = max(1, BAND_TEXELS // max(w, 1), 2 * halo)  # halos at most double the work
+    count = 0
+    for r0 in range(0, h, rows):
+        r1 = min(h, r0 + rows)
+        top, bottom = max(0, r0 - halo), min(h, r1 + halo)
+        local = nearest_covered(covered[top:bottom], texels)[r0 - top:r1 - top].reshape(-1)
+        found = local >= 0
+        band = flat[r0 * w:r1 * w]  # a view
+        padded = np.flatnonzero(found & ~covered[r0:r1].reshape(-1))
+        # Sources are covered texels (none is overwritten), found in the window's rows.
+        band[padded] = flat[local[padded].astype(np.int64) + top * w]
+        band[~found] = fill
+        count += int(np.count_nonzero(found))
+        if reached is not None:
+            reached[r0:r1] = found.reshape(r1 - r0, w)
+    return count

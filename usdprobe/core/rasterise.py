@@ -49,9 +49,9 @@ CHUNK_TRIANGLES = 1 << 14
 # 0 or 1 candidate); larger ones go through the span path below.
 SMALL_CANDIDATES = 16
 # Candidate texels (triangle × bounding-box texel) tested per numpy chunk on the span path:
-# bounds memory (about 200 bytes per candidate) while keeping the per-chunk Python
+# bounds memory (about 200 bytes per candidate: 50 MB) while keeping the per-chunk Python
 # overhead negligible.
-CHUNK_TEXELS = 1 << 20
+CHUNK_TEXELS = 1 << 18
 # Candidate ranges are widened by this many texels: far more than the rounding of the
 # range computation (≈ 1e-12 texels for UVs in [0, 1]), far less than a texel, so only
 # centres the exact edge test may accept are tested.
@@ -186,33 +186,118 @@ def rasterise(uv_triangles: np.ndarray | IndexedUVs, size: int, barycentric: boo
     Works on chunks of triangles with numpy (small triangles: one candidate centre per
     pass; large ones: chunks of (triangle, row) spans); see the module docstring for the
     texel convention, the fill rule and the degenerate cases. ``barycentric=False`` keeps
-    only the covering triangles (24 bytes a texel less; see `barycentrics`).
+    only the covering triangles (24 bytes a texel less; see `barycentrics`). `RowBands`
+    covers the same texture a band of rows at a time, bit for bit.
     """
     if size < 1:
         raise ValueError(f"texture size {size} must be at least 1")
     uv = _as_uvs(uv_triangles)
+    owner, bary, multi, outside, degenerate = _cover_rows(
+        uv, size, None, 0, size, barycentric)
     n = size
-    owner = np.full(n * n, -1, dtype=np.int64)
-    bary = np.zeros((n * n, 3), dtype=np.float64) if barycentric else None
-    multi = np.zeros(n * n, dtype=bool)
+    return Raster(size, owner.reshape(n, n), None if bary is None else bary.reshape(n, n, 3),
+                  int(np.count_nonzero(multi)), outside, degenerate)
+
+
+def _cover_rows(uv, n: int, ids: np.ndarray | None, r0: int, r1: int, barycentric: bool):
+    """Cover rows ``r0`` ≤ row < ``r1`` with the triangles ``ids`` of ``uv`` (None: all):
+    (owner, barycentrics or None, covered-more-than-once, both flat over the rows' texels;
+    triangles outside [0, 1], of zero area)."""
+    texels = (r1 - r0) * n
+    owner = np.full(texels, -1, dtype=np.int64)
+    bary = np.zeros((texels, 3), dtype=np.float64) if barycentric else None
+    multi = np.zeros(texels, dtype=bool)
     outside = degenerate = 0
     big = []
+    count_all = len(uv) if ids is None else len(ids)
     with np.errstate(invalid="ignore", over="ignore"):  # unusable triangles compute junk
-        for first in range(0, len(uv), CHUNK_TRIANGLES):
-            chunk = uv[first:first + CHUNK_TRIANGLES]
+        for first in range(0, count_all, CHUNK_TRIANGLES):
+            chunk_ids = np.arange(first, min(first + CHUNK_TRIANGLES, count_all)) \
+                if ids is None else ids[first:first + CHUNK_TRIANGLES]
+            chunk = uv[first:first + CHUNK_TRIANGLES] if ids is None else uv[chunk_ids]
             t, on_edge, in_unit, usable = _edge_terms(chunk, n)
             outside += len(chunk) - int(np.count_nonzero(in_unit))
             degenerate += int(np.count_nonzero(in_unit)) - int(np.count_nonzero(usable))
             count = t[_W] * t[_H]
             some = usable & (t[_W] >= 1.0) & (t[_H] >= 1.0)
             small = some & (count <= SMALL_CANDIDATES)
-            big.append(first + np.flatnonzero(some & ~small))
-            _cover_small(n, first, t, on_edge, small, owner, bary, multi)
+            big.append(chunk_ids[np.flatnonzero(some & ~small)])
+            _cover_small(n, chunk_ids, t, on_edge, small, owner, bary, multi, r0, r1)
     big_triangles = np.concatenate(big) if big else np.zeros(0, dtype=np.int64)
     if len(big_triangles):
-        _cover_big(n, uv, big_triangles, owner, bary, multi)
-    return Raster(size, owner.reshape(n, n), None if bary is None else bary.reshape(n, n, 3),
-                  int(np.count_nonzero(multi)), outside, degenerate)
+        _cover_big(n, uv, big_triangles, owner, bary, multi, r0, r1)
+    return owner, bary, multi, outside, degenerate
+
+
+# Texels per band of `RowBands`: a band's raster (owner and overlap flags, 9 bytes a texel)
+# and the span path's candidates (`CHUNK_TEXELS`) stay near 70 MB whatever the texture
+# size; a texture of at most this many texels (1448²) is one band.
+BAND_TEXELS = 1 << 21
+
+
+@dataclass(frozen=True, slots=True)
+class RowBands:
+    """A texture's UV triangles sorted into bands of ``rows`` texture rows, so that it can be
+    covered a band at a time (`cover`): the same owners and overlaps as `rasterise`, bit for
+    bit, without a raster of the whole texture. ``order`` holds triangle indices grouped by
+    band (ascending within each), ``starts`` where each band's begin; a triangle whose
+    candidate rows cross bands is in each of them."""
+
+    size: int
+    rows: int
+    order: np.ndarray
+    starts: np.ndarray
+    outside: int
+    degenerate: int
+
+    @classmethod
+    def of(cls, uv_triangles: np.ndarray | IndexedUVs, size: int,
+           texels: int = BAND_TEXELS) -> RowBands:
+        """The bands of about ``texels`` texels of an N × N texture (N = ``size``)."""
+        if size < 1:
+            raise ValueError(f"texture size {size} must be at least 1")
+        uv = _as_uvs(uv_triangles)
+        n = size
+        rows = max(1, min(n, texels // n))
+        bands = -(-n // rows)
+        ids, first_band, last_band = [], [], []
+        outside = degenerate = 0
+        with np.errstate(invalid="ignore", over="ignore"):
+            for first in range(0, len(uv), CHUNK_TRIANGLES):
+                t, _, in_unit, usable = _edge_terms(uv[first:first + CHUNK_TRIANGLES], n)
+                outside += len(in_unit) - int(np.count_nonzero(in_unit))
+                degenerate += int(np.count_nonzero(in_unit)) - int(np.count_nonzero(usable))
+                some = np.flatnonzero(usable & (t[_W] >= 1.0) & (t[_H] >= 1.0))
+                top = np.clip(t[_R0, some], 0, n - 1).astype(np.int64)
+                bottom = np.clip(t[_R0, some] + t[_H, some] - 1, 0, n - 1).astype(np.int64)
+                ids.append((first + some).astype(np.int64))
+                first_band.append(top // rows)
+                last_band.append(bottom // rows)
+        tri = np.concatenate(ids) if ids else np.zeros(0, dtype=np.int64)
+        lo = np.concatenate(first_band) if ids else np.zeros(0, dtype=np.int64)
+        spans = (np.concatenate(last_band) if ids else lo) - lo + 1
+        # One entry per (triangle, band) it reaches, grouped by band; stable: ascending ids.
+        band = np.repeat(lo, spans) + np.arange(int(spans.sum())) - np.repeat(np.cumsum(spans) - spans, spans)
+        tri = np.repeat(tri, spans)
+        by_band = np.argsort(band, kind="stable")
+        order, band = tri[by_band], band[by_band]
+        starts = np.searchsorted(band, np.arange(bands + 1))
+        return cls(size, rows, order, starts, outside, degenerate)
+
+    def __len__(self) -> int:
+        return len(self.starts) - 1
+
+    def band_rows(self, band: int) -> tuple[int, int]:
+        """(first row, row after the last) of band ``band``."""
+        return band * self.rows, min(self.size, (band + 1) * self.rows)
+
+    def cover(self, uv_triangles: np.ndarray | IndexedUVs, band: int) -> tuple[np.ndarray, int]:
+        """(owner (rows, N) int64: the covering triangle of each texel of band ``band``, −1
+        where none; how many of its texels more than one triangle covers)."""
+        r0, r1 = self.band_rows(band)
+        ids = self.order[self.starts[band]:self.starts[band + 1]]
+        owner, _, multi, _, _ = _cover_rows(_as_uvs(uv_triangles), self.size, ids, r0, r1, False)
+        return owner.reshape(r1 - r0, self.size), int(np.count_nonzero(multi))
 
 
 def _as_uvs(uv_triangles: np.ndarray | IndexedUVs) -> np.ndarray | IndexedUVs:
@@ -238,10 +323,13 @@ def barycentrics(uv_triangles: np.ndarray | IndexedUVs, size: int, triangle: np.
     return np.stack([f[0] / total, f[1] / total, f[2] / total], axis=1)
 
 
-def _cover_small(n, first, t, on_edge, small, owner, bary, multi):
-    """Test the bounding-box centres of the chunk's ``small`` triangles, one candidate
-    (column offset, row offset) per pass; the table is compressed to the triangles that
-    have the candidate when they are few."""
+def _cover_small(n, ids, t, on_edge, small, owner, bary, multi, r0=0, r1=None):
+    """Test the bounding-box centres of the chunk's ``small`` triangles (``ids``: their
+    indices in the input), one candidate (column offset, row offset) per pass, in rows
+    ``r0`` ≤ row < ``r1`` (texel indices count from row ``r0``); the table is compressed to
+    the triangles that have the candidate when they are few."""
+    r1 = n if r1 is None else r1
+    banded = r0 > 0 or r1 < n
     index = np.flatnonzero(small)
     if not len(index):
         return
@@ -267,22 +355,27 @@ def _cover_small(n, first, t, on_edge, small, owner, bary, multi):
                                 (1.0 - (row + 0.5) / n) * 2.0)
             if pick is not None:
                 inside &= pick
+            if banded:
+                inside &= (row >= r0) & (row < r1)
             hit = np.flatnonzero(inside)
             if not len(hit):
                 continue
-            source = first + (hit if sub_index is None else sub_index[hit])
-            texel = (row[hit] * n + col[hit]).astype(np.int64)
+            source = ids[hit if sub_index is None else sub_index[hit]]
+            texel = ((row[hit] - r0) * n + col[hit]).astype(np.int64)
             _record(texel, source, f[:, hit], owner, bary, multi)
 
 
-def _cover_big(n, uv, index, owner, bary, multi):
-    """The span path for the triangles ``index`` of ``uv`` whose bounds hold many centres."""
+def _cover_big(n, uv, index, owner, bary, multi, r0=0, r1=None):
+    """The span path for the triangles ``index`` of ``uv`` whose bounds hold many centres,
+    in rows ``r0`` ≤ row < ``r1`` (texel indices count from row ``r0``)."""
+    r1 = n if r1 is None else r1
     t, on_edge, _, _ = _edge_terms(uv[index], n)
     col0, row0 = t[_C0].astype(np.int64), t[_R0].astype(np.int64)
     col1 = col0 + t[_W].astype(np.int64) - 1
-    rows = t[_H].astype(np.int64)
+    top = np.maximum(row0, r0)
+    rows = np.maximum(np.minimum(row0 + t[_H].astype(np.int64), r1) - top, 0)
     span_tri = np.repeat(np.arange(len(index)), rows)
-    span_row = row0[span_tri] + np.arange(len(span_tri)) - np.repeat(np.cumsum(rows) - rows, rows)
+    span_row = top[span_tri] + np.arange(len(span_tri)) - np.repeat(np.cumsum(rows) - rows, rows)
     span_col0, span_col1 = _row_intervals(n, span_tri, span_row, t)
     span_col0 = np.maximum(span_col0, col0[span_tri])
     span_width = np.maximum(np.minimum(span_col1, col1[span_tri]) - span_col0 + 1, 0)
@@ -297,7 +390,7 @@ def _cover_big(n, uv, index, owner, bary, multi):
         if last > first:
             _cover_spans(n, span_tri[first:last], span_row[first:last],
                          span_col0[first:last], span_width[first:last],
-                         t, on_edge, index, owner, bary, multi)
+                         t, on_edge, index, owner, bary, multi, r0)
 
 
 def _row_intervals(n, tri, row, t):
@@ -321,7 +414,7 @@ def _row_intervals(n, tri, row, t):
     return first.astype(np.int64), last.astype(np.int64)
 
 
-def _cover_spans(n, tri, row, col0, width, t, on_edge, index, owner, bary, multi):
+def _cover_spans(n, tri, row, col0, width, t, on_edge, index, owner, bary, multi, r0=0):
     """Test one chunk of spans' texel centres and record the hits."""
     total = int(width.sum())
     col = np.repeat(col0 - (np.cumsum(width) - width), width) + np.arange(total)
@@ -341,7 +434,7 @@ def _cover_spans(n, tri, row, col0, width, t, on_edge, index, owner, bary, multi
     if not len(hit):
         return
     span = np.repeat(np.arange(len(tri)), width)[hit]
-    _record(row[span] * n + col[hit], index[tri[span]], f[:, hit], owner, bary, multi)
+    _record((row[span] - r0) * n + col[hit], index[tri[span]], f[:, hit], owner, bary, multi)
 
 
 def _record(texel, source, f, owner, bary, multi):

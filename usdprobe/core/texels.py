@@ -7,7 +7,6 @@ centre interpolated from its triangle and weighed with the rule's weigher, then 
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
@@ -15,8 +14,8 @@ from typing import Protocol
 import numpy as np
 
 from ..errors import UnreadablePrimError
-from .padding import fill_in_place
-from .rasterise import IndexedUVs, Raster, barycentrics, rasterise
+from .padding import fill_counted
+from .rasterise import IndexedUVs, Raster, RowBands, barycentrics, rasterise
 from .topology import UniformFans
 
 # Texels (whole rows of them) positioned and weighed per rule call: bounds the per-texel
@@ -160,19 +159,19 @@ def texel_points(uv_triangles: np.ndarray | IndexedUVs, world_points: np.ndarray
     """(raster, world positions (t, 3) of the covered texel centres in row-major order)."""
     raster = rasterise(uv_triangles, size, barycentric=False)
     covered = np.flatnonzero(raster.triangle.reshape(-1) >= 0)
-    return raster, _TexelPositions(uv_triangles, raster, world_points, triangles)(covered)
+    positions = _TexelPositions(uv_triangles, size, world_points, triangles)
+    return raster, positions(covered, raster.triangle.reshape(-1)[covered])
 
 
 class _TexelPositions:
     """World positions of texel centres, interpolated from their triangle's corners; called a
     chunk of texels at a time, with the barycentrics remade for the chunk
-    (`rasterise.barycentrics`), so that no per-texel array beside the raster's triangle
-    index (positions, barycentrics: 48 bytes a texel) exists whole."""
+    (`rasterise.barycentrics`), so that no per-texel array beside the texels' triangle
+    indices (positions, barycentrics: 48 bytes a texel) exists whole."""
 
-    def __init__(self, uv_triangles: np.ndarray | IndexedUVs, raster: Raster,
+    def __init__(self, uv_triangles: np.ndarray | IndexedUVs, size: int,
                  world_points: np.ndarray, triangles: np.ndarray | UniformFans):
-        self.uv, self.size = uv_triangles, raster.size
-        self.owner = raster.triangle.reshape(-1)
+        self.uv, self.size = uv_triangles, size
         self.triangles = triangles if isinstance(triangles, UniformFans) else \
             np.asarray(triangles).reshape(-1, 3)
         world = np.asarray(world_points)
@@ -180,9 +179,9 @@ class _TexelPositions:
         # layout the rules compute in, kept as stored (float32 points convert per chunk).
         self.columns = [np.ascontiguousarray(world[:, j]) for j in range(3)]
 
-    def __call__(self, texels: np.ndarray) -> np.ndarray:
-        """(len(texels), 3) positions of the flat texel indices ``texels`` (all covered)."""
-        tri = self.owner[texels]
+    def __call__(self, texels: np.ndarray, tri: np.ndarray) -> np.ndarray:
+        """(len(texels), 3) positions of the flat texel indices ``texels``, covered by the
+        triangles ``tri``."""
         weights = barycentrics(self.uv, self.size, tri, texels)
         rows = self.triangles[tri]
         out = np.empty((3, len(texels)))
@@ -210,22 +209,28 @@ def weigh_texels(uv_triangles: np.ndarray | IndexedUVs, raster: Raster, world_po
     triangles ``triangles`` (m, 3) over ``world_points`` (n, 3); ``weigh`` weighs positions
     with the ``probes`` (k) selected for the prim, in slot order.
     """
-    positions = _TexelPositions(uv_triangles, raster, world_points, triangles)
-    k, n = probes, raster.size
-    values = np.zeros((n, n, k + 1), dtype=np.float32)
-    flat = values.reshape(-1, k + 1)
-    # Rows at a time from positions to weights to the texture: per-texel temporaries (the
-    # covered texels' indices too) stay small.
-    rows = max(1, _WEIGH_CHUNK // n)
-    for row in range(0, n, rows):
-        chunk = np.flatnonzero(raster.triangle[row:row + rows].reshape(-1) >= 0) + row * n
-        if len(chunk):
-            w, sky = weigh(positions(chunk))
-            flat[chunk, :k] = w
-            flat[chunk, k] = sky
+    positions = _TexelPositions(uv_triangles, raster.size, world_points, triangles)
+    values = np.zeros((raster.size, raster.size, probes + 1), dtype=np.float32)
+    _weigh_rows(values, raster.triangle, 0, positions, weigh)
     return values
 
 
+def _weigh_rows(values: np.ndarray, owner: np.ndarray, r0: int, positions: _TexelPositions,
+                weigh: TexelWeigher) -> None:
+    """Weigh the covered texels of rows ``r0`` … of ``values`` (N, N, k + 1), whose covering
+    triangles ``owner`` (rows, N) holds (−1: uncovered), a few rows at a time: per-texel
+    temporaries (the covered texels' indices too) stay small."""
+    n, k = values.shape[1], values.shape[2] - 1
+    flat = values.reshape(-1, k + 1)
+    owners = owner.reshape(-1)
+    rows = max(1, _WEIGH_CHUNK // n)
+    for row in range(0, len(owner), rows):
+        local = np.flatnonzero(owners[row * n:(row + rows) * n] >= 0) + row * n
+        if len(local):
+            texels = local + r0 * n
+            w, sky = weigh(positions(texels, owners[local]))
+            flat[texels, :k] = w
+            flat[texels, k] = sky
 
 
 def texture_weights(uv: UVSet, corners: np.ndarray | UniformFans | Callable[[], np.ndarray | UniformFans],
@@ -248,19 +253,28 @@ def texture_weights(uv: UVSet, corners: np.ndarray | UniformFans | Callable[[], 
     name = uv.name
     uv_triangles = indexed_triangle_uvs(uv, lookup, triangles, len(world_points))
     del uv, lookup  # the UVs live on in ``uv_triangles`` alone (as stored: float32 mostly)
-    # The raster keeps only each texel's triangle; the weighing remakes the barycentrics a
-    # chunk at a time, and the raster goes before the padding: a million-texel mesh holds
-    # 8 bytes a texel of it, not 32.
-    raster = rasterise(uv_triangles, size, barycentric=False)
-    values = weigh_texels(uv_triangles, raster, world_points, triangles, probes, weigh)
-    covered = raster.covered
-    result = TextureResult(name, size, values, channel_names(probes), raster.texels, 0,
-                           raster.overlapping, raster.outside, raster.degenerate)
-    del raster, uv_triangles
-    if result.texels == 0:
+    # A band of rows at a time (`RowBands`): rasterised, then its texels positioned and
+    # weighed; only the result and a flag a texel (covered) exist whole, so a texture bake
+    # holds N² · ((k + 1) · 4 + 1) bytes and a band's temporaries (about 40 MB), whatever N.
+    bands = RowBands.of(uv_triangles, size)
+    values = np.zeros((size, size, probes + 1), dtype=np.float32)
+    covered = np.zeros((size, size), dtype=bool)
+    positions = _TexelPositions(uv_triangles, size, world_points, triangles)
+    overlapping = 0
+    for band in range(len(bands)):
+        owner, overlaps = bands.cover(uv_triangles, band)
+        overlapping += overlaps
+        r0, r1 = bands.band_rows(band)
+        np.greater_equal(owner, 0, out=covered[r0:r1])
+        _weigh_rows(values, owner, r0, positions, weigh)
+        del owner
+    del positions, uv_triangles
+    texels = int(np.count_nonzero(covered))
+    if texels == 0:
         raise UnreadablePrimError(
             f"no texel centre of the {size}×{size} texture falls inside a UV triangle of "
-            f"'{name}' ({len(triangles)} triangles: {result.outside} with UVs outside "
-            f"[0, 1], {result.degenerate} of zero UV area); a larger --texture-size may help")
-    reached = fill_in_place(values, covered, padding, [0.0] * probes + [1.0])  # ``values`` is the result's
-    return dataclasses.replace(result, padded=int(np.count_nonzero(reached)) - result.texels)
+            f"'{name}' ({len(triangles)} triangles: {bands.outside} with UVs outside "
+            f"[0, 1], {bands.degenerate} of zero UV area); a larger --texture-size may help")
+    reached = fill_counted(values, covered, padding, [0.0] * probes + [1.0])
+    return TextureResult(name, size, values, channel_names(probes), texels, reached - texels,
+                         overlapping, bands.outside, bands.degenerate)

@@ -71,11 +71,11 @@ def input_files(layer: Sdf.Layer, name: str | None = None) -> InputFiles:
                     continue
                 seen.add(resolved)
                 found = _layer_of(resolved)
-                if found is not None and found.identifier not in seen:
+                if found is None:
+                    files.setdefault(os.path.realpath(_file_of(resolved)), "asset")
+                elif found.identifier == resolved or found.identifier not in seen:
                     seen.add(found.identifier)
                     layers.append(found)
-                elif found is None:
-                    files.setdefault(os.path.realpath(_file_of(resolved)), "asset")
     inodes = {key: path for path in files if (key := _inode(path)) is not None}
     return InputFiles(name or layer.identifier, files, inodes, tuple(layers))
 

@@ -172,23 +172,34 @@ def write_weights_textures(output_layer: str | os.PathLike, prim_path: str, chan
     """Write one prim's (N, M, C) weights, named ``names``, as its texture files (`pack_channels`)
     in ``folder`` (default `texture_folder`); returns their layer-relative asset paths, file 0
     first. Files a previous bake wrote beyond these are removed, so the folder holds exactly
-    what the layer references."""
-    assets = []
+    what the layer references.
+
+    The files are written together, a band of scanlines at a time, each band rounded to half
+    over the whole channel list (Σ weights + sky ≤ 1 across the files, `to_half`): no
+    half-float copy of the whole texture exists beside ``channels``."""
     files = pack_channels(names)
-    half = to_half(channels)  # over the whole list: Σ weights + sky ≤ 1 across the files
-    for index, (first, held) in enumerate(files):
-        used = used_channels(held)
-        values = half[:, :, first:first + used]
-        if used < len(held):  # zeros beside the used channels: padding to RGB
-            values = np.concatenate(
-                [values, np.zeros((*values.shape[:2], len(held) - used), np.float16)], axis=2)
-        write_weights_exr(texture_path(output_layer, prim_path, index, folder), values, held)
-        assets.append(texture_asset_path(output_layer, prim_path, index, folder))
+    paths = [texture_path(output_layer, prim_path, index, folder) for index in range(len(files))]
+    values = np.asarray(channels)
+    height = values.shape[0]
+    with contextlib.ExitStack() as stack:
+        outputs = [stack.enter_context(_ExrFile(path, values.shape[1], height, held))
+                   for path, (_, held) in zip(paths, files, strict=True)]
+        for y0 in range(0, height, _SCANLINE_ROWS):
+            half = to_half(values[y0:y0 + _SCANLINE_ROWS])
+            for output, (first, held) in zip(outputs, files, strict=True):
+                used = used_channels(held)
+                band = half[:, :, first:first + used]
+                if used < len(held):  # zeros beside the used channels: padding to RGB
+                    band = np.concatenate(
+                        [band, np.zeros((*band.shape[:2], len(held) - used), np.float16)], axis=2)
+                output.write_rows(y0, band)
+        for output in outputs:
+            output.finish()
     index = len(files)
     while (extra := texture_path(output_layer, prim_path, index, folder)).exists():
         extra.unlink()
         index += 1
-    return assets
+    return [texture_asset_path(output_layer, prim_path, index, folder) for index in range(len(files))]
 
 
 def read_channel_map(path: str | os.PathLike) -> tuple[str, ...]:
@@ -275,6 +286,11 @@ def to_half(channels: np.ndarray) -> np.ndarray:
     return half
 
 
+# Scanlines rounded and written per pass: a multiple of the 16 a zip-compressed EXR block
+# holds; 256 rows of 16384 texels, 4 channels, is 16 MB of float32.
+_SCANLINE_ROWS = 256
+
+
 def write_weights_exr(path: str | os.PathLike, channels: np.ndarray,
                       names: Sequence[str]) -> None:
     """Write (N, M, C ≤ 4) weights as a half-float OpenEXR, atomically: channels ``R, G, B, A``
@@ -286,40 +302,75 @@ def write_weights_exr(path: str | os.PathLike, channels: np.ndarray,
     temporary file in the same folder (created if missing) and renamed over ``path``, so a
     failed write leaves no partial file. Raises InputError naming the file.
     """
-    path = Path(path)
     values = np.asarray(channels)
     if values.ndim != 3 or values.shape[2] != len(names) or len(names) > len(FILE_CHANNELS):
         raise ValueError(f"channels of shape {values.shape} do not match the {len(names)} "
                          f"names {list(names)} (at most {len(FILE_CHANNELS)} a file)")
-    height, width, count = values.shape
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"{path.parent}: cannot create the texture folder: {exc.strerror}") from None
-    spec = oiio.ImageSpec(width, height, count, oiio.HALF)
-    spec.channelnames = FILE_CHANNELS[:count]
-    spec.attribute(TEXTURE_CHANNELS_ATTRIBUTE, ",".join(names))
-    spec.attribute("oiio:ColorSpace", RAW_COLOR_SPACE)
-    # The EXR header field itself: OpenImageIO 3.0 (the one numpy < 2 gets, e.g. beside bpy)
-    # writes no colour tag for "data" on its own; 3.1+ write this field from the line above.
-    spec.attribute("colorInteropID", RAW_COLOR_SPACE)
-    spec.attribute("compression", "zip")
-    spec.attribute("DateTime", "")  # no time stamp: equal weights, equal bytes (folder_digest)
-    tmp = path.with_name(f".{os.getpid()}-{secrets.token_hex(3)}.tmp.exr")
-    try:
-        out = oiio.ImageOutput.create(str(tmp))
-        if out is None:
-            raise InputError(f"{path}: OpenImageIO cannot write EXR: {oiio.geterror()}")
-        # float16 is written as given: `write_weights_textures` rounded all files at once.
-        half = values if values.dtype == np.float16 else to_half(values)
-        ok = out.open(str(tmp), spec) and out.write_image(np.ascontiguousarray(half))
+    with _ExrFile(Path(path), values.shape[1], values.shape[0], names) as output:
+        for y0 in range(0, len(values), _SCANLINE_ROWS):
+            band = values[y0:y0 + _SCANLINE_ROWS]
+            output.write_rows(y0, band if band.dtype == np.float16 else to_half(band))
+        output.finish()
+
+
+class _ExrFile:
+    """One weights EXR being written, scanlines in order (`write_rows`), into a temporary file
+    beside ``path`` that `finish` renames over it; leaving the block without `finish` (an
+    error) removes the temporary. Errors are InputErrors naming the file."""
+
+    def __init__(self, path: Path, width: int, height: int, names: Sequence[str]):
+        self.path, self.names = path, tuple(names)
+        self.spec = oiio.ImageSpec(width, height, len(names), oiio.HALF)
+        self.spec.channelnames = FILE_CHANNELS[:len(names)]
+        self.spec.attribute(TEXTURE_CHANNELS_ATTRIBUTE, ",".join(names))
+        self.spec.attribute("oiio:ColorSpace", RAW_COLOR_SPACE)
+        # The EXR header field itself: OpenImageIO 3.0 (the one numpy < 2 gets, e.g. beside
+        # bpy) writes no colour tag for "data" on its own; 3.1+ write it from the line above.
+        self.spec.attribute("colorInteropID", RAW_COLOR_SPACE)
+        self.spec.attribute("compression", "zip")
+        self.spec.attribute("DateTime", "")  # no time stamp: equal weights, equal bytes (folder_digest)
+        self.tmp = path.with_name(f".{os.getpid()}-{secrets.token_hex(3)}.tmp.exr")
+        self.out = None
+
+    def __enter__(self) -> _ExrFile:
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InputError(f"{self.path.parent}: cannot create the texture folder: "
+                             f"{exc.strerror}") from None
+        self.out = oiio.ImageOutput.create(str(self.tmp))
+        if self.out is None:
+            raise InputError(f"{self.path}: OpenImageIO cannot write EXR: {oiio.geterror()}")
+        if not self.out.open(str(self.tmp), self.spec):
+            self._fail()
+        return self
+
+    def write_rows(self, y0: int, half: np.ndarray) -> None:
+        """Scanlines ``y0`` … of (rows, M, C) float16 values."""
+        assert self.out is not None
+        if not self.out.write_scanlines(y0, y0 + len(half), 0, np.ascontiguousarray(half)):
+            self._fail()
+
+    def finish(self) -> None:
+        """Close the file and rename it over ``path``."""
+        out, self.out = self.out, None
+        assert out is not None
         error = out.geterror()
-        ok = out.close() and ok
-        if not ok:
-            raise InputError(f"{path}: could not be written: {error or out.geterror()}")
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise InputError(f"{path}: could not be written: {exc.strerror}") from None
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+        if not out.close() or error:
+            raise InputError(f"{self.path}: could not be written: {error or out.geterror()}")
+        try:
+            os.replace(self.tmp, self.path)
+        except OSError as exc:
+            raise InputError(f"{self.path}: could not be written: {exc.strerror}") from None
+
+    def _fail(self) -> None:
+        assert self.out is not None
+        raise InputError(f"{self.path}: could not be written: {self.out.geterror() or oiio.geterror()}")
+
+    def __exit__(self, *exc) -> None:
+        if self.out is not None:
+            with contextlib.suppress(Exception):
+                self.out.close()
+            self.out = None
+        with contextlib.suppress(OSError):
+            self.tmp.unlink()

@@ -176,7 +176,11 @@ def examine_binding(prim: Usd.Prim, time: Usd.TimeCode | None = None, count: int
                 f"{weight_slot(k - 1)})")))
     else:
         values, interpolation, element_size = weights
-        if element_size != max(k, 1) or (k == 0 and len(values)):
+        if k == 0:
+            problems.append((weights_path, (
+                f"the binding has no targets but weights holds {len(values)} value(s); a "
+                "sky-only prim has no weights (a bake blocks them)")))
+        elif element_size != k:
             problems.append((weights_path, (
                 f"elementSize is {element_size} but the binding has {k} target(s); "
                 f"elementSize must equal the number of targets ({k})")))
