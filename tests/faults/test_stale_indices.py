@@ -91,8 +91,9 @@ def _indexed_output(tmp_path):
     assert main(["bake", str(stale), "-o", str(out), "--quiet"]) == 0
     layer = Sdf.Layer.FindOrOpen(str(out))
     for name in (WEIGHTS, SKY):
-        layer.GetPrimAtPath("/World/Q0").RemoveProperty(
-            layer.GetAttributeAtPath(f"/World/Q0.{name}:indices"))
+        block = layer.GetAttributeAtPath(f"/World/Q0.{name}:indices")
+        if block is not None:  # today's bake wrote none
+            layer.GetPrimAtPath("/World/Q0").RemoveProperty(block)
     layer.Save()
     return out
 
@@ -109,12 +110,12 @@ def test_rp012_reports_indexed_binding_primvars(tmp_path):
 
 
 def test_the_reader_refuses_an_indexed_binding(tmp_path):
-    from usdprobe.source.binding_reader import examine_binding
-
     out = _indexed_output(tmp_path)
     stage = Usd.Stage.Open(str(out))
     prim = stage.GetPrimAtPath("/World/Q0")
     assert read_binding(prim) is None
+    from usdprobe.source.binding_reader import examine_binding
+
     problems = examine_binding(prim, count=4, exact=True).problems
     assert {path for path, _ in problems} == {f"/World/Q0.{WEIGHTS}:indices",
                                               f"/World/Q0.{SKY}:indices"}

@@ -141,6 +141,8 @@ class RunOptions:
 
 def check_scheduler(address: str) -> None:
     """UsageError unless ``address`` is a dask scheduler's ``[SCHEME://]HOST:PORT``."""
+    if address.startswith("inproc://"):  # an in-process cluster's: no host and port
+        return
     url = address if "://" in address else f"tcp://{address}"
     try:
         parts = urllib.parse.urlsplit(url)
