@@ -9,9 +9,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import usdprobe.core.padding as padding_module
 import usdprobe.core.rasterise as rasterise_module
 from usdprobe.core.padding import fill_in_place, nearest_covered, pad
-from usdprobe.core.rasterise import rasterise, texel_centres
+from usdprobe.core.rasterise import RowBands, rasterise, texel_centres
 
 UNIT_SQUARE = np.array([[[0, 0], [1, 0], [1, 1]], [[0, 0], [1, 1], [0, 1]]], float)
 
@@ -317,3 +318,43 @@ def test_padding_in_place_writes_only_uncovered_texels_and_leaves_the_input_of_p
     np.testing.assert_array_equal(in_place[covered], before[covered])
     with pytest.raises(ValueError, match="C-contiguous"):
         fill_in_place(values.transpose(1, 0, 2), covered.T, 2, (0.0, 0.0, 1.0))
+
+
+def test_bands_of_rows_cover_bit_for_bit_as_the_whole_texture():
+    """`RowBands` (texture mode beyond 1448²) gives every texel the owner `rasterise` gives,
+    the same overlaps and the same ignored triangles, whatever the band height: triangles
+    crossing bands, big and small ones, outside [0, 1] and of zero area."""
+    rng = np.random.default_rng(1)
+    for trial in range(60):
+        n = int(rng.integers(1, 70))
+        tris = rng.uniform(-0.05, 1.05, (int(rng.integers(0, 200)), 3, 2))
+        if trial % 3 == 0:  # two big ones across every band, and one of zero area
+            tris = np.concatenate([tris, UNIT_SQUARE, [[[0, 0], [0.5, 0.5], [1, 1]]]])
+        whole = rasterise(tris, n, barycentric=False)
+        bands = RowBands.of(tris, n, texels=int(rng.integers(1, 6000)))
+        covers = [bands.cover(tris, b) for b in range(len(bands))]
+        assert np.array_equal(np.concatenate([c.owner for c in covers]), whole.triangle), trial
+        assert sum(c.overlapping for c in covers) == whole.overlapping
+        assert sum(c.outside for c in covers) == whole.outside
+        assert sum(c.degenerate for c in covers) == whole.degenerate
+
+
+def test_padding_a_band_at_a_time_is_the_whole_texture_s(monkeypatch):
+    """Each band finds its sources within ``texels`` rows of it: the same values and reach as
+    one pass over the whole texture (`nearest_covered`), for any band height."""
+    rng = np.random.default_rng(3)
+    for trial in range(40):
+        h, w = int(rng.integers(1, 60)), int(rng.integers(1, 60))
+        covered = rng.random((h, w)) < rng.uniform(0, 0.2)
+        values = rng.random((h, w, 3)).astype(np.float32)
+        texels = int(rng.integers(0, 8))
+        source = nearest_covered(covered, texels).reshape(-1)
+        expected = values.copy().reshape(-1, 3)
+        padded = np.flatnonzero((source >= 0) & ~covered.reshape(-1))
+        expected[padded] = expected[source[padded]]
+        expected[source < 0] = [0, 0, 1]
+        monkeypatch.setattr(padding_module, "BAND_TEXELS", int(rng.integers(1, 200)))
+        banded = values.copy()
+        reached = fill_in_place(banded, covered, texels, [0, 0, 1])
+        assert np.array_equal(banded.reshape(-1, 3), expected), trial
+        assert np.array_equal(reached.reshape(-1), source >= 0)

@@ -236,16 +236,31 @@ BAND_TEXELS = 1 << 21
 
 
 @dataclass(frozen=True, slots=True)
+class BandCover:
+    """One band of a texture covered (`RowBands.cover`): ``owner`` (rows, N) int64, the
+    covering triangle of each texel (−1 where none); how many of its texels more than one
+    triangle covers; and the triangles ignored for UVs outside [0, 1] or zero area, counted
+    once over all bands (in band 0)."""
+
+    first_row: int
+    owner: np.ndarray
+    overlapping: int
+    outside: int
+    degenerate: int
+
+
+@dataclass(frozen=True, slots=True)
 class RowBands:
     """A texture's UV triangles sorted into bands of ``rows`` texture rows, so that it can be
     covered a band at a time (`cover`): the same owners and overlaps as `rasterise`, bit for
     bit, without a raster of the whole texture. ``order`` holds triangle indices grouped by
     band (ascending within each), ``starts`` where each band's begin; a triangle whose
-    candidate rows cross bands is in each of them."""
+    candidate rows cross bands is in each of them. A texture of one band is not sorted
+    (``order`` None: every triangle, as `rasterise` takes them)."""
 
     size: int
     rows: int
-    order: np.ndarray
+    order: np.ndarray | None
     starts: np.ndarray
     outside: int
     degenerate: int
@@ -260,6 +275,8 @@ class RowBands:
         n = size
         rows = max(1, min(n, texels // n))
         bands = -(-n // rows)
+        if bands == 1:
+            return cls(size, n, None, np.array([0, len(uv)]), 0, 0)
         ids, first_band, last_band = [], [], []
         outside = degenerate = 0
         with np.errstate(invalid="ignore", over="ignore"):
@@ -291,13 +308,16 @@ class RowBands:
         """(first row, row after the last) of band ``band``."""
         return band * self.rows, min(self.size, (band + 1) * self.rows)
 
-    def cover(self, uv_triangles: np.ndarray | IndexedUVs, band: int) -> tuple[np.ndarray, int]:
-        """(owner (rows, N) int64: the covering triangle of each texel of band ``band``, −1
-        where none; how many of its texels more than one triangle covers)."""
+    def cover(self, uv_triangles: np.ndarray | IndexedUVs, band: int) -> BandCover:
+        """Band ``band`` covered by its triangles."""
         r0, r1 = self.band_rows(band)
-        ids = self.order[self.starts[band]:self.starts[band + 1]]
-        owner, _, multi, _, _ = _cover_rows(_as_uvs(uv_triangles), self.size, ids, r0, r1, False)
-        return owner.reshape(r1 - r0, self.size), int(np.count_nonzero(multi))
+        ids = None if self.order is None else self.order[self.starts[band]:self.starts[band + 1]]
+        owner, _, multi, outside, degenerate = _cover_rows(_as_uvs(uv_triangles), self.size, ids,
+                                                           r0, r1, False)
+        if self.order is not None:  # counted once, when the bands were made
+            outside, degenerate = (self.outside, self.degenerate) if band == 0 else (0, 0)
+        return BandCover(r0, owner.reshape(r1 - r0, self.size), int(np.count_nonzero(multi)),
+                         outside, degenerate)
 
 
 def _as_uvs(uv_triangles: np.ndarray | IndexedUVs) -> np.ndarray | IndexedUVs:

@@ -260,21 +260,22 @@ def texture_weights(uv: UVSet, corners: np.ndarray | UniformFans | Callable[[], 
     values = np.zeros((size, size, probes + 1), dtype=np.float32)
     covered = np.zeros((size, size), dtype=bool)
     positions = _TexelPositions(uv_triangles, size, world_points, triangles)
-    overlapping = 0
+    overlapping = outside = degenerate = 0
     for band in range(len(bands)):
-        owner, overlaps = bands.cover(uv_triangles, band)
-        overlapping += overlaps
-        r0, r1 = bands.band_rows(band)
-        np.greater_equal(owner, 0, out=covered[r0:r1])
-        _weigh_rows(values, owner, r0, positions, weigh)
-        del owner
+        cover = bands.cover(uv_triangles, band)
+        overlapping += cover.overlapping
+        outside += cover.outside
+        degenerate += cover.degenerate
+        np.greater_equal(cover.owner, 0, out=covered[cover.first_row:cover.first_row + len(cover.owner)])
+        _weigh_rows(values, cover.owner, cover.first_row, positions, weigh)
+        del cover
     del positions, uv_triangles
     texels = int(np.count_nonzero(covered))
     if texels == 0:
         raise UnreadablePrimError(
             f"no texel centre of the {size}×{size} texture falls inside a UV triangle of "
-            f"'{name}' ({len(triangles)} triangles: {bands.outside} with UVs outside "
-            f"[0, 1], {bands.degenerate} of zero UV area); a larger --texture-size may help")
+            f"'{name}' ({len(triangles)} triangles: {outside} with UVs outside "
+            f"[0, 1], {degenerate} of zero UV area); a larger --texture-size may help")
     reached = fill_counted(values, covered, padding, [0.0] * probes + [1.0])
     return TextureResult(name, size, values, channel_names(probes), texels, reached - texels,
-                         overlapping, bands.outside, bands.degenerate)
+                         overlapping, outside, degenerate)
