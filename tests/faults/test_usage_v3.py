@@ -117,9 +117,10 @@ def test_frames_stage_with_its_end_before_its_start_warns(scene, tmp_path, capsy
     report = json.loads(captured.out)
     assert report["frames"] == [10.0]
     (warning,) = report["warnings"]
-    assert "endTimeCode 1 is before its startTimeCode 10" in warning
+    assert warning["path"] == str(scene)
+    assert "endTimeCode 1 is before the startTimeCode 10" in warning["reason"]
     assert main(["bake", str(scene), "-o", str(out), "--frames", "stage"]) == 0
-    assert "warning: --frames stage:" in capsys.readouterr().err
+    assert f"warning {scene}: --frames stage:" in capsys.readouterr().err
 
 
 @pytest.mark.usd_diagnostics_expected  # USD warns about the cycle as it composes
@@ -132,7 +133,8 @@ def test_a_sublayer_cycle_is_a_warning_not_a_skipped_prim(tmp_path, capsys):
     report = json.loads(capsys.readouterr().out)
     assert [s for s in report["skipped"] if s["path"] == "/"] == []
     (warning,) = report["warnings"]
-    assert "has cycles" in warning and "fix the subLayers" in warning
+    assert warning["path"].endswith("a.usda")
+    assert "has cycles" in warning["reason"] and "fix the subLayers" in warning["reason"]
     snap.assert_unchanged()
 
 
