@@ -16,6 +16,7 @@ from scenes import add_grid, add_probe, new_stage
 from test_incremental import _cli_json, _file_bindings, assert_equal_bindings, translate
 
 from usdprobe.bake.fingerprints import read_fingerprints
+from usdprobe.core.rules import RULES
 from usdprobe.source.binding_specs import stored_digest
 
 GRIDS = [f"/World/Lit/G{i}" for i in range(8)]
@@ -267,3 +268,14 @@ def test_digests_agree_between_processes(baked, tmp_path, capsys):
     assert {k: v.binding for k, v in p.items.items()} == {k: v.binding for k, v in q.items.items()}
     report = _bake(capsys, baked, tmp_path / "r.usda", "--incremental", tmp_path / "p.usda")
     assert (report["incremental"]["read"], report["incremental"]["rebaked"]) == (0, 0)
+
+
+@pytest.mark.parametrize("rule", sorted(RULES))
+def test_every_rules_fingerprints_read_back(tmp_path, capsys, rule):
+    """Each rule's order keys (none for bevy's sum) survive the layer: nothing is re-baked."""
+    root = _scene(tmp_path)
+    _bake(capsys, root, tmp_path / "a.usda", "--rule", rule, "--frames", "1:2")
+    prints = read_fingerprints(Sdf.Layer.FindOrOpen(str(tmp_path / "a.usda")))
+    assert prints is not None and prints.probes
+    inc = _incremental_equals_full(capsys, tmp_path, root, "--rule", rule, "--frames", "1:2")
+    assert (inc["read"], inc["rebaked"]) == (0, 0)

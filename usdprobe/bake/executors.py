@@ -234,7 +234,8 @@ class PackedResults:
                 weights.append(w.reshape(-1))
                 sky.append(s.reshape(-1))
                 shapes.append((t, w.shape, s.shape))
-            fingerprint = None if f is None else (f.kind, f.digest, *map(float, f.lo), *map(float, f.hi))
+            fingerprint = None if f is None else (f.kind, f.digest, *map(float, f.lo), *map(float, f.hi),
+                                                  f.elements)
             rows.append((str(r.kind), b.path, b.probes, b.rule, b.layout, b.textures, tuple(shapes),
                          r.texture, fingerprint))
 
@@ -259,7 +260,8 @@ class PackedResults:
                                self.sky[s_at:s_at + s_size].reshape(s_shape)))
                 w_at, s_at = w_at + w_size, s_at + s_size
             item_print = None if fingerprint is None else ItemPrint(
-                fingerprint[0], fingerprint[1], np.array(fingerprint[2:5]), np.array(fingerprint[5:8]))
+                fingerprint[0], fingerprint[1], np.array(fingerprint[2:5]), np.array(fingerprint[5:8]),
+                elements=fingerprint[8])
             out.append(ItemResult(ItemKind(kind), BindingValues(path, probes, rule, tuple(values),
                                                                 textures, layout),
                                   texture, item_print))

@@ -13,7 +13,9 @@ from pxr import Sdf
 from ..errors import UsageError
 from ..runtime import cleanup
 from ..sink.layers import (
+    check_in_place,
     check_output_path,
+    check_writes,
     in_place_path,
     new_staging_folder,
     open_layer,
@@ -29,7 +31,7 @@ from .incremental import bake_with_fingerprints
 from .options import BakeOptions, RunOptions, stage_frames
 from .plan import Progress, TexturePlace
 from .recorded import OPTIONS_KEY, options_record
-from .report import BakeReport
+from .report import BakeReport, Note
 from .run import bake_stage
 
 
@@ -56,6 +58,10 @@ def bake_file(input: str, output: str | None = None, *, in_place: bool = False,
     if output:
         check_output_path(output, input)
     layer = open_layer(input)
+    if output is None:
+        check_in_place(layer, input)
+    # Held until the bake ends: the layers the check opened are the ones the stage composes.
+    used = check_writes(layer, input, output)
     target = layer if output is None else output_layer(layer, output)
     staging, textures = None, None
     if options.mode == "texture":
@@ -73,6 +79,7 @@ def bake_file(input: str, output: str | None = None, *, in_place: bool = False,
     except BaseException:
         cleanup.discard()
         raise
+    del used
     if staging is not None:  # the report names the files as the committed layer does
         committed = texture_assets(target)
         for baked in report.baked:
@@ -90,13 +97,21 @@ def _bake_layer(layer: Sdf.Layer, options: BakeOptions, frames_of: str | None, p
     """Bake a stage on ``layer``; the stage is gone on return, so the layer can be re-pointed
     (relative sublayer path) without USD recomposing it."""
     stage = open_stage(layer)
+    warnings = []
     if frames_of:
-        options = dataclasses.replace(options, frames=stage_frames(stage, frames_of))
+        frames, warning = stage_frames(stage, frames_of)
+        options = dataclasses.replace(options, frames=frames)
+        warnings += [Note(frames_of, warning)] if warning else []
     executor = executor_for(run)
     record = {OPTIONS_KEY: options_record(options)}
     if fingerprints:  # the options go into the same customLayerData set as the fingerprints
-        return bake_with_fingerprints(stage, options, progress=progress, previous=previous,
-                                      layer_data=record, executor=executor, textures=textures)
-    report = bake_stage(stage, options, progress=progress, executor=executor, textures=textures)
-    write_layer_data(layer, record)
+        report = bake_with_fingerprints(stage, options, progress=progress, previous=previous,
+                                        layer_data=record, executor=executor, textures=textures)
+    else:
+        report = bake_stage(stage, options, progress=progress, executor=executor,
+                            textures=textures)
+        write_layer_data(layer, record)
+    report.warnings[:0] = warnings
+    if run.note:
+        report.notes.append(run.note)
     return report

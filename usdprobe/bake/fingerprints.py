@@ -113,15 +113,16 @@ class Fingerprints:
 
     def _probe_table(self) -> dict:
         """Probes as parallel arrays too: per probe its digest, bounds and, per bake time,
-        its order keys (NaN where it takes no part), all of one width (one rule's keys)."""
+        whether it takes part (1, else NaN) and its order keys, all of one width (one rule's
+        keys; none for a rule without an order, as bevy's sum)."""
         prints = list(self.probes.values())
-        width = next((len(k) for v in prints for k in v.keys if k is not None), 2)
+        width = next((len(k) for v in prints for k in v.keys if k is not None), 0)
         frames = max((len(v.keys) for v in prints), default=0)
-        absent = (np.nan,) * width
+        absent = (np.nan,) * (width + 1)
 
         def at(v: ProbePrint, f: int) -> tuple[float, ...]:
             key = v.keys[f] if f < len(v.keys) else None
-            return absent if key is None else key
+            return absent if key is None else (1.0, *key)
 
         keys = [x for v in prints for f in range(frames) for x in at(v, f)]
         return {"paths": Vt.StringArray(list(self.probes)),
@@ -149,13 +150,14 @@ class Fingerprints:
                                                                     bindings, elements, strict=True)}
         table = dict(data.get("probes", {}))
         paths, digests = (list(table.get(k, ())) for k in ("paths", "digests"))
-        width, frames = int(table.get("keyWidth", 2)), int(table.get("frames", 0))
+        width, frames = int(table.get("keyWidth", 0)), int(table.get("frames", 0))
         boxes = np.asarray(table.get("bounds", ()), dtype=np.float64).reshape(-1, 6)
-        keys = np.asarray(table.get("keys", ()), dtype=np.float64).reshape(len(paths), frames, width)
+        keys = np.asarray(table.get("keys", ()), dtype=np.float64).reshape(len(paths), frames,
+                                                                           width + 1)
         if not len(paths) == len(digests) == len(boxes):
             raise ValueError("fingerprint probe arrays of different lengths")
         probes = {str(path): ProbePrint(str(digest), box[:3].copy(), box[3:].copy(),
-                                        tuple(None if np.isnan(k[0]) else tuple(map(float, k))
+                                        tuple(None if np.isnan(k[0]) else tuple(map(float, k[1:]))
                                               for k in rows))
                   for path, digest, box, rows in zip(paths, digests, boxes, keys, strict=True)}
         return cls(str(data["options"]), items, probes, _layers_from(dict(data.get("layers", {}))))
@@ -408,5 +410,5 @@ def read_fingerprints(layer: Sdf.Layer) -> Fingerprints | None:
         return None
     try:
         return Fingerprints.from_dict(dict(data))
-    except (KeyError, TypeError, ValueError):
+    except (KeyError, TypeError, ValueError, IndexError):
         return None
