@@ -7,13 +7,15 @@ usage: python benchmarks/bench_incremental.py [--meshes 2000] [--points 1024] [-
 The scene is harness.py's (N jittered grid meshes in Xform groups of ``--group``, P random
 probes), as usdc. For each edit — one mesh's points, one mesh's transform, the transform of
 one mesh's parent group, one mesh made invisible, one probe moved, one probe's intensity
-(which ``urp`` does not read) — the input file is restored, baked in full (PREVIOUS), edited
-and saved; then, alternating, ``bake INPUT -o INC --incremental PREVIOUS`` and ``bake INPUT
--o FULL`` of the edited input run, each two ways: as fresh ``usdprobe`` processes (the
-command a pipeline runs: Python, USD and usdprobe start-up of ~0.35 s included) and in this
-process through `usdprobe.bake.files.bake_file` (the bake's own work: read, diff, re-bake,
-write the output file). Medians of ``--repeat`` with [min–max]; each incremental output is
-checked equal to the full one (bindings compared value for value).
+(which ``urp`` does not read) — the input file is restored and baked (PREVIOUS: a full bake
+followed by an incremental one with nothing changed, a chain's steady state; with
+``--after-full`` the full bake itself), then edited and saved. Then, alternating, ``bake
+INPUT -o INC --incremental PREVIOUS`` and ``bake INPUT -o FULL`` of the edited input run,
+each two ways: as fresh ``usdprobe`` processes (the command a pipeline runs: Python, USD and
+usdprobe start-up of ~0.35 s included) and in this process through
+`usdprobe.bake.files.bake_file` (the bake's own work: read, diff, re-bake, write the output
+file). Medians of ``--repeat`` with [min–max]; each incremental output is checked equal to
+the full one (bindings compared value for value).
 """
 
 from __future__ import annotations
@@ -109,6 +111,9 @@ def main() -> None:
     ap.add_argument("--group", type=int, default=10)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--only", nargs="+", choices=EDITS, default=list(EDITS))
+    ap.add_argument("--after-full", action="store_true",
+                    help="PREVIOUS is a full bake (which records file digests only), not an "
+                         "incremental one")
     ap.add_argument("--json", type=Path, help="append one JSON line per edit to this file")
     a = ap.parse_args()
     byte_compile_usdprobe()
@@ -120,7 +125,8 @@ def main() -> None:
     source, previous = work / "in.usdc", work / "previous.usdc"
     inc_out, full_out = work / "inc.usdc", work / "full.usdc"
     print(f"scene: {a.meshes} meshes × {a.points} points in groups of {a.group}, {a.probes} probes, "
-          f"urp; medians of {a.repeat} [min–max]; load {os.getloadavg()[0]:.1f}")
+          f"urp; medians of {a.repeat} [min–max]; load {os.getloadavg()[0]:.1f}; PREVIOUS "
+          f"{'a full bake' if a.after_full else 'an incremental bake'}")
     print(f"{'edit':>10} | {'in process: incremental':>28} {'full':>26} {'ratio':>6} | "
           f"{'fresh process: incremental':>28} {'full':>26} {'ratio':>6} (CPU ratio) | read, re-baked")
     for kind in a.only:
@@ -129,7 +135,12 @@ def main() -> None:
         os.replace(work / "copy.usdc", source)
         layer = Sdf.Layer.FindOrOpen(str(source))
         layer.Reload()
-        _in_process(source, previous, None)  # PREVIOUS: a full bake of the input before the edit
+        # PREVIOUS: the input before the edit, baked in full then incrementally (nothing changed:
+        # the chain's steady state, spec digests taken), or with --after-full the full bake.
+        _in_process(source, previous, None)
+        if not a.after_full:
+            _in_process(source, work / "chain.usdc", previous)
+            os.replace(work / "chain.usdc", previous)
         edit(layer, kind)
         layer.Save()
         del layer

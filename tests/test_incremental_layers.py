@@ -80,8 +80,11 @@ def _incremental_equals_full(capsys, tmp_path, root, *extra) -> dict:
 
 @pytest.fixture
 def baked(tmp_path, capsys):
+    """A chain: a full bake (file digests only), then an incremental one with nothing
+    changed (it takes the spec digests): a.usda is PREVIOUS of the tests' bakes."""
     root = _scene(tmp_path)
-    _bake(capsys, root, tmp_path / "a.usda")
+    _bake(capsys, root, tmp_path / "a0.usda")
+    _bake(capsys, root, tmp_path / "a.usda", "--incremental", tmp_path / "a0.usda")
     return root
 
 
@@ -130,6 +133,25 @@ def test_a_referenced_asset_edit_reads_its_references_and_instances_only(baked, 
     assert inc["rebaked"] == len(REFS) + len(INSTANCES) and inc["reused"] == len(GRIDS + CHILDREN)
 
 
+def test_after_a_full_bake_a_changed_layer_counts_whole(tmp_path, capsys):
+    """A full bake records file digests only: the first incremental bake after it reads what
+    uses a changed layer — every item for the root layer stack, the asset's users for the
+    asset — and records every layer's spec digests, so that the next one reads only what
+    changed."""
+    root = _scene(tmp_path)
+    _bake(capsys, root, tmp_path / "a.usda")
+    _bake(capsys, root, tmp_path / "a2.usda")
+    _edit(tmp_path / "asset.usda", lambda stage: _move_points(stage, "/World/Body"))
+    inc = _incremental_equals_full(capsys, tmp_path, root)
+    assert inc["read"] == len(REFS + INSTANCES)
+    _edit(tmp_path / "base.usda", lambda stage: _move_points(stage, "/World/Lit/G3"))
+    after_full = _bake(capsys, root, tmp_path / "c.usda", "--incremental", tmp_path / "a2.usda")
+    assert after_full["incremental"]["read"] == len(ALL)
+    after_incremental = _bake(capsys, root, tmp_path / "d.usda", "--incremental", tmp_path / "b.usda")
+    assert after_incremental["incremental"]["read"] == 1
+    assert_equal_bindings(_file_bindings(tmp_path / "c.usda"), _file_bindings(tmp_path / "d.usda"))
+
+
 def test_an_instance_root_edit_reads_that_instance_only(baked, tmp_path, capsys):
     _edit(tmp_path / "root.usda", lambda stage: translate(stage, "/World/Inst/I1", (6, 0, 11)))
     inc = _incremental_equals_full(capsys, tmp_path, baked)
@@ -162,7 +184,8 @@ def test_a_deleted_sublayer_reads_everything(baked, tmp_path, capsys):
 @pytest.mark.parametrize("rule, rebakes", [("urp", False), ("godot", True)])
 def test_an_edit_the_rule_does_not_read_rebakes_nothing(tmp_path, capsys, rule, rebakes):
     root = _scene(tmp_path)
-    _bake(capsys, root, tmp_path / "a.usda", "--rule", rule)
+    _bake(capsys, root, tmp_path / "a0.usda", "--rule", rule)
+    _bake(capsys, root, tmp_path / "a.usda", "--rule", rule, "--incremental", tmp_path / "a0.usda")
 
     def change(stage):
         stage.GetPrimAtPath("/World/Probes/A").GetAttribute("reflectionProbe:intensity").Set(0.5)

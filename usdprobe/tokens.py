@@ -84,6 +84,8 @@ def slot_index(name: str) -> int | None:
 def is_binding_property(name: str) -> bool:
     """Whether a bake owns the property ``name``: every layout's names, indexed ones included,
     and the ``:indices`` of each binding primvar."""
+    if "reflectionProbe:" not in name:  # every one holds it: most names are a mesh's own
+        return False
     primvar = name.removesuffix(INDICES_SUFFIX)
     if primvar != name:
         return primvar.startswith("primvars:") and is_binding_property(primvar)

@@ -105,11 +105,13 @@ class Fingerprints:
         """The input's layers as columns too: identifiers and content digests, then every
         prim spec's path and digest, with the index of its layer."""
         layers = list(self.layers.values())
+        tables = [lp.specs or {} for lp in layers]
         return {"identifiers": _lines([lp.identifier for lp in layers]),
                 "digests": _lines([lp.digest for lp in layers]),
-                "specLayer": Vt.IntArray([i for i, lp in enumerate(layers) for _ in lp.specs]),
-                "specPaths": _lines([p for lp in layers for p in lp.specs]),
-                "specDigests": _lines([d for lp in layers for d in lp.specs.values()])}
+                "specsTaken": Vt.BoolArray([lp.specs is not None for lp in layers]),
+                "specLayer": Vt.IntArray([i for i, t in enumerate(tables) for _ in t]),
+                "specPaths": _lines([p for t in tables for p in t]),
+                "specDigests": _lines([d for t in tables for d in t.values()])}
 
     def _probe_table(self) -> dict:
         """Probes as parallel arrays too: per probe its digest, bounds and, per bake time,
@@ -165,14 +167,16 @@ class Fingerprints:
 
 def _layers_from(table: dict) -> dict[str, LayerPrint]:
     identifiers, digests = _split_lines(table.get("identifiers", "")), _split_lines(table.get("digests", ""))
+    taken = list(table.get("specsTaken", ()))
     owners = list(table.get("specLayer", ()))
     paths, specs = _split_lines(table.get("specPaths", "")), _split_lines(table.get("specDigests", ""))
-    if len(identifiers) != len(digests) or not len(owners) == len(paths) == len(specs):
+    if not len(identifiers) == len(digests) == len(taken) or not len(owners) == len(paths) == len(specs):
         raise ValueError("fingerprint layer arrays of different lengths")
     tables: list[dict[str, str]] = [{} for _ in identifiers]
     for owner, path, digest in zip(owners, paths, specs, strict=True):
         tables[int(owner)][path] = digest
-    return {i: LayerPrint(i, d, t) for i, d, t in zip(identifiers, digests, tables, strict=True)}
+    return {i: LayerPrint(i, d, t if k else None)
+            for i, d, t, k in zip(identifiers, digests, tables, taken, strict=True)}
 
 
 def _lines(values: Sequence[str]) -> str:

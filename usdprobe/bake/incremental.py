@@ -167,7 +167,9 @@ def bake_with_fingerprints(stage: Usd.Stage, options: BakeOptions | None = None,
     # The bake gathers the fingerprints in its own pass over the items (no second read).
     report = bake_stage(stage, options, progress, executor=executor, textures=textures,
                         fingerprints=True)
-    prints = replace(report.fingerprints, layers=layer_prints(input_layers(stage, own_layers(stage))))
+    # The layers' file digests only: a later incremental bake takes their spec digests.
+    prints = replace(report.fingerprints,
+                     layers=layer_prints(input_layers(stage, own_layers(stage)), specs=False))
     write_layer_data(stage.GetEditTarget().GetLayer(),
                      {**fingerprint_entries(prints), **(layer_data or {})})
     report.fingerprints = None
@@ -195,7 +197,8 @@ def incremental_bake(stage: Usd.Stage, previous: str | Sdf.Layer, options: BakeO
     started = _time.perf_counter()
     previous_layer, previous_file = _previous_layer(previous)
     old = read_fingerprints(previous_layer)
-    items, skipped, _ = bake_items(stage, options)  # may turn instancing off: before the diff
+    walked = bake_items(stage, options)  # may turn instancing off: before the diff
+    items, skipped, _ = walked
     layers = layer_prints(input_layers(stage, own_layers(stage)), old.layers if old else None)
     changed = changed_prims(stage, old.layers, layers) if old and old.layers else None
     read = None if changed is None else affected_items(stage, items, changed)
@@ -231,7 +234,7 @@ def incremental_bake(stage: Usd.Stage, previous: str | Sdf.Layer, options: BakeO
                 copy_binding(previous_layer, Sdf.Path(path), layer,
                              target.MapToSpecPath(Sdf.Path(path)), texture_layers)
     report = bake_stage(stage, options, progress, paths=set(reasons), executor=executor,
-                        textures=textures, fingerprints=True)
+                        textures=textures, fingerprints=True, walked=walked)
     baked = {b.path: b for b in report.baked}
     kinds = {i.path: i for i in items}
     report.baked = [baked[p] if p in baked else _reused_prim(kinds[p], new.items[p], stored[p])

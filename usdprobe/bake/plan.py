@@ -34,6 +34,7 @@ from .options import BakeOptions
 from .report import BakeReport, Note
 
 Progress = Callable[[int, int], None]
+Walked = tuple[list[BakeItem], list[SkippedPrim], list[str]]  # `bake_items`: items, skipped, notes
 
 
 @dataclass(frozen=True, slots=True)
@@ -75,15 +76,16 @@ class BakePlan:
 
 def plan_bake(stage: Usd.Stage, options: BakeOptions, *, paths: Collection[str] | None = None,
               known: Sequence[tuple[str, str]] | None = None, textures: TexturePlace | None = None,
-              fingerprints: bool = False) -> BakePlan:
+              fingerprints: bool = False, walked: Walked | None = None) -> BakePlan:
     """The plan of a bake of ``stage`` with ``options``.
 
     ``paths`` limits it to those bake items; ``known`` ((path, kind) pairs found by a process
     that walked the stage) takes them as they are, without a walk and without edits to the
     stage (a parallel worker). Otherwise the walk may turn instancing off in the stage's edit
     target (``--instancing uninstance``, or a native instance whose prototype would show
-    another binding than its root's). ``textures``: where a texture bake's files go (default:
-    beside the edit target's layer).
+    another binding than its root's). ``walked``: what `bake_items` gave a caller that
+    walked the stage already (an incremental bake), taken instead of a second walk.
+    ``textures``: where a texture bake's files go (default: beside the edit target's layer).
     """
     started = _time.perf_counter()
     rule = get_rule(options.rule)
@@ -99,7 +101,7 @@ def plan_bake(stage: Usd.Stage, options: BakeOptions, *, paths: Collection[str] 
     if known is not None:
         items = items_at(stage, known)
     else:
-        items, skipped, notes = bake_items(stage, options, frames[0].prototypes)
+        items, skipped, notes = walked or bake_items(stage, options, frames[0].prototypes)
         report.notes.extend(notes)
         if paths is not None:
             wanted = {str(p) for p in paths}
@@ -135,7 +137,7 @@ def _note_probe_issues(report: BakeReport, rule: Rule, frames: Sequence[Frame]) 
 
 
 def bake_items(stage: Usd.Stage, options: BakeOptions, prototypes: PrototypeCache | None = None
-               ) -> tuple[list[BakeItem], list[SkippedPrim], list[str]]:
+               ) -> Walked:
     """The bake items of ``stage`` (SPEC §5), the prims the walk skips, and notes on the
     instances turned off: with ``--instancing uninstance`` every instance root that holds
     renderable meshes, and always those whose prototype would show another binding than the

@@ -16,7 +16,7 @@ from pxr import Usd
 
 from .executors import Batch, Executor, in_process
 from .options import BakeOptions
-from .plan import Progress, TexturePlace, plan_bake
+from .plan import Progress, TexturePlace, Walked, plan_bake
 from .report import BakeReport
 from .write import finish, write
 
@@ -24,7 +24,7 @@ from .write import finish, write
 def bake_stage(stage: Usd.Stage, options: BakeOptions = BakeOptions(),
                progress: Progress | None = None, paths: Collection[str] | None = None, *,
                executor: Executor = in_process, textures: TexturePlace | None = None,
-               fingerprints: bool = False) -> BakeReport:
+               fingerprints: bool = False, walked: Walked | None = None) -> BakeReport:
     """Bake reflection-probe weights for every renderable prim of ``stage``.
 
     Opinions go into the stage's current edit target. A prim that cannot be read is
@@ -33,11 +33,13 @@ def bake_stage(stage: Usd.Stage, options: BakeOptions = BakeOptions(),
     root or PointInstancer paths); the others are neither weighed nor written. ``executor``
     weighs the items (`usdprobe.bake.executors`: this process, local processes or dask);
     ``textures`` says where a texture bake's files go; ``fingerprints`` gathers what a later
-    ``--incremental`` bake needs (``report.fingerprints``).
+    ``--incremental`` bake needs (``report.fingerprints``); ``walked`` (`bake_items`' result
+    for a caller that walked the stage already) saves a second walk.
     """
     weighing = executor(stage)  # before the plan edits the stage
     try:
-        plan = plan_bake(stage, options, paths=paths, textures=textures, fingerprints=fingerprints)
+        plan = plan_bake(stage, options, paths=paths, textures=textures, fingerprints=fingerprints,
+                         walked=walked)
         done, problems = 0, list[tuple[str, str]]()
         batches: Iterator[Batch] = weighing(plan)
         while True:

@@ -21,6 +21,10 @@ def _binding_names(spec: Sdf.PrimSpec) -> list[str]:
     return [name for name in spec.GetInfo("properties") if is_binding_property(name)]
 
 
+_BINDING_ONLY = frozenset({"specifier", "apiSchemas", "properties"})  # a bake's over, fields
+_BINDING_OPS = Sdf.TokenListOp.Create(prependedItems=[BINDING_API])  # and its apiSchemas
+
+
 def copy_binding(source: Sdf.Layer, source_path: Sdf.Path, target: Sdf.Layer, target_path: Sdf.Path,
                  texture_layers: tuple[str, str, str | None] | None = None) -> bool:
     """Copy the binding opinions of ``source_path`` in ``source`` to ``target_path`` in
@@ -32,10 +36,22 @@ def copy_binding(source: Sdf.Layer, source_path: Sdf.Path, target: Sdf.Layer, ta
     False when ``source`` holds no binding there (nothing is written).
     """
     spec = source.GetPrimAtPath(source_path)
-    names = _binding_names(spec) if spec is not None else []
+    properties = spec.GetInfo("properties") if spec is not None else []
+    names = [name for name in properties if is_binding_property(name)]
     if not names:
         return False
     prim_spec = target.GetPrimAtPath(target_path)
+    if prim_spec is None and len(names) == len(properties) and not spec.nameChildren and \
+            set(spec.ListInfoKeys()) <= _BINDING_ONLY and spec.specifier == Sdf.SpecifierOver and \
+            spec.GetInfo("apiSchemas") == _BINDING_OPS:
+        # A spec that holds the binding alone (a bake's over): one copy in C++.
+        parent = target_path.GetParentPath()
+        if parent != Sdf.Path.absoluteRootPath:
+            Sdf.CreatePrimInLayer(target, parent)
+        Sdf.CopySpec(source, source_path, target, target_path)
+        if texture_layers is not None:
+            _carry_textures(target.GetPrimAtPath(target_path), target_path, *texture_layers)
+        return True
     if prim_spec is None:
         prim_spec = Sdf.CreatePrimInLayer(target, target_path)
     else:

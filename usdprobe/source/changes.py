@@ -7,8 +7,11 @@ digest differs (added and removed ones included) are the edit; the stage's compo
 inherits, specializes or variants. An item can change when such a prim is the item, one of
 its ancestors (transforms, visibility) or descendants (an instance's or a PointInstancer's
 prototypes), or a prototype the item places (native instancing, nested included: a
-prototype's source instance is only one of its instances). Where that cannot be told
-precisely, every item is read again (`changed_prims` returns None): a layer no longer used
+prototype's source instance is only one of its instances). A changed layer whose spec
+digests the previous bake did not take (a full bake takes file digests only) counts as
+changed whole: every prim that uses it. Where that cannot be told precisely, every item is
+read again (`changed_prims` returns None): a layer of the root layer stack changed whole, a
+layer no longer used
 (deleted, unresolved), the layer-level fields of a layer (stage metadata, sublayers, default
 prim), a root prim spec removed from a referenced layer, a layer no prim index uses (value
 clips). Skinned meshes are read again on any edit (skeletons, animations and bindings reach
@@ -39,20 +42,36 @@ def changed_prims(stage: Usd.Stage, old: Mapping[str, LayerPrint],
     found: set[Sdf.Path] = set()
     for identifier, now in new.items():
         before = old.get(identifier)
-        if before is not None and before.digest == now.digest:
+        if before is not None and before.digest == now.digest != "unknown":
             continue
         if before is None:  # newly used: the arc that brought it in changed elsewhere
-            before = LayerPrint(identifier, "", {_ROOT: now.specs.get(_ROOT, "")})
+            before = LayerPrint(identifier, "", {_ROOT: (now.specs or {}).get(_ROOT, "")})
+        layer = used.get(identifier)
+        if before.specs is None or now.specs is None or layer is None:
+            # Changed, but which of its specs is not known: whatever uses the layer at all.
+            prims = _users(stage, layer) if layer is not None else None
+            if prims is None:
+                return None
+            found |= prims
+            continue
         specs = changed_specs(before, now)
         if Sdf.Path(_ROOT) in specs:
             return None
-        layer = used.get(identifier)
         removed = {Sdf.Path(p) for p in set(before.specs) - set(now.specs)}
-        prims = dependent_prims(stage, layer, specs, removed) if layer is not None else None
+        prims = dependent_prims(stage, layer, specs, removed)
         if prims is None:
             return None
         found |= prims
     return found
+
+
+def _users(stage: Usd.Stage, layer: Sdf.Layer) -> set[Sdf.Path] | None:
+    """Every composed prim with an opinion from ``layer``, or None when that is every prim (a
+    layer of the root layer stack) or cannot be told (`dependent_prims`)."""
+    if any(s.identifier.rootLayer == stage.GetRootLayer()
+           for s in stage._GetPcpCache().FindAllLayerStacksUsingLayer(layer)):
+        return None
+    return dependent_prims(stage, layer, [spec.path for spec in layer.rootPrims])
 
 
 def dependent_prims(stage: Usd.Stage, layer: Sdf.Layer, specs: Iterable[Sdf.Path],

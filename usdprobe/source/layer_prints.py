@@ -19,11 +19,12 @@ from ..tokens import is_binding_property
 class LayerPrint:
     """One used layer (``identifier``: its `layer_key`): its content ``digest`` and, per prim
     spec path, a digest of that spec's own fields and properties (its children are specs of
-    their own)."""
+    their own); ``specs`` None when they were not taken (a full bake takes the file's digest
+    only: reading every spec again costs what reading the items does)."""
 
     identifier: str
     digest: str
-    specs: dict[str, str]
+    specs: dict[str, str] | None
 
 
 def input_layers(stage: Usd.Stage, exclude: Iterable[Sdf.Layer] = ()) -> list[Sdf.Layer]:
@@ -135,25 +136,29 @@ def _layer_fields(layer: Sdf.Layer) -> str:
 
 
 def layer_prints(layers: Iterable[Sdf.Layer], previous: Mapping[str, LayerPrint] | None = None,
-                 skip: Callable[[str], bool] = is_binding_property) -> dict[str, LayerPrint]:
-    """The prints of ``layers``; a layer whose file digest equals its ``previous`` print's
-    (or one this process made: an incremental bake prints the input before and after it
-    bakes) keeps that print's spec digests, which cannot have changed. A layer without a file
-    digest (anonymous, or edited in memory) is known by its spec digests alone."""
+                 skip: Callable[[str], bool] = is_binding_property, *,
+                 specs: bool = True) -> dict[str, LayerPrint]:
+    """The prints of ``layers``, with their spec digests unless ``specs`` is False. A layer
+    whose file digest equals its ``previous`` print's (or one this process made) keeps that
+    print's spec digests: they cannot have changed. A layer without a file digest (anonymous,
+    or edited in memory) is known by its spec digests alone, or not at all (``unknown``)."""
     previous = previous or {}
     out = {}
     for layer in layers:
         digest = file_digest(layer)
         key = layer_key(layer)
         before = previous.get(key) or _recent.get(key)
-        if digest is not None and before is not None and before.digest == digest:
-            specs = before.specs
-        else:
-            specs = spec_digests(layer, skip)
-            if digest is None:
-                digest = "specs:" + xxhash.xxh3_128(repr(sorted(specs.items())).encode()).hexdigest()
-        out[key] = print_ = LayerPrint(key, digest, specs)
-        if digest.startswith("file:") and skip is is_binding_property:
+        table: dict[str, str] | None = None
+        if digest is not None and before is not None and before.digest == digest and \
+                before.specs is not None:
+            table = before.specs
+        elif specs:
+            table = spec_digests(layer, skip)
+        if digest is None:
+            digest = "unknown" if table is None else \
+                "specs:" + xxhash.xxh3_128(repr(sorted(table.items())).encode()).hexdigest()
+        out[key] = print_ = LayerPrint(key, digest, table)
+        if digest.startswith("file:") and table is not None and skip is is_binding_property:
             _recent[key] = print_
             while len(_recent) > _RECENT:
                 del _recent[next(iter(_recent))]
@@ -165,6 +170,8 @@ _recent: dict[str, LayerPrint] = {}
 
 
 def changed_specs(old: LayerPrint, new: LayerPrint) -> list[Sdf.Path]:
-    """The prim specs added, removed or changed between two prints of one layer."""
-    paths = set(old.specs) | set(new.specs)
-    return [Sdf.Path(p) for p in sorted(paths) if old.specs.get(p) != new.specs.get(p)]
+    """The prim specs added, removed or changed between two prints of one layer (both with
+    their spec digests)."""
+    before, after = old.specs or {}, new.specs or {}
+    paths = set(before) | set(after)
+    return [Sdf.Path(p) for p in sorted(paths) if before.get(p) != after.get(p)]
