@@ -1,11 +1,13 @@
 """One process against `--jobs 2` and dask on compute-heavy bakes (run by hand; not a test).
 
-usage: python benchmarks/bench_parallel.py [--repeat 3] [--case texture|forward-plus|all]
+usage: python benchmarks/bench_parallel.py [--repeat 3] [--case CASE|all]
 
-Issue 15's cases where parallelism should pay, each baked in fresh processes, alternating:
-one process, ``--jobs 2``, and ``--executor dask`` on a 2-worker LocalCluster (one thread
-each) started once by this script and warmed up by one untimed bake:
+Issue 15's and 23's cases where parallelism should pay, each baked in fresh processes,
+alternating: one process, ``--jobs 2``, and ``--executor dask`` on a 2-worker LocalCluster
+(one thread each) started once by this script and warmed up by one untimed bake:
 
+* ``1000x10000`` and ``10000x1000``: `harness.generate`'s scenes (meshes × points, 8
+  probes), ``urp``;
 * ``texture``: 8 grid meshes of 257² points with vertex UVs, 16 probes,
   ``--mode texture --texture-size 1024`` (8 EXRs of 1024² texels);
 * ``forward-plus``: 1,000 meshes × 10,000 points under 4,096 probes, ``--rule
@@ -54,8 +56,15 @@ def generate_textured(path: Path, meshes: int = 8, side: int = 257, seed: int = 
     stage.GetRootLayer().Save()
 
 
+CASES = ("1000x10000", "10000x1000", "texture", "forward-plus")
+
+
 def scene(case: str) -> tuple[Path, list[str]]:
     """The case's scene (generated once into _work/) and its bake arguments."""
+    if case in ("1000x10000", "10000x1000"):  # issue 23's big-mesh and many-mesh scenes, urp
+        meshes, points = map(int, case.split("x"))
+        return (harness.generated(WORK / f"scene2_{meshes}x{points}_p8.usdc",
+                                  lambda path: harness.generate(path, meshes, points, 8)), [])
     if case == "texture":
         return (harness.generated(WORK / "parallel_texture_8x257.usdc", generate_textured),
                 ["--mode", "texture", "--texture-size", "1024"])
@@ -74,12 +83,12 @@ def layer_text(path: Path) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--case", choices=("texture", "forward-plus", "all"), default="all")
+    ap.add_argument("--case", choices=(*CASES, "all"), default="all")
     a = ap.parse_args()
     import distributed
 
     harness.byte_compile_usdprobe()
-    cases = ("texture", "forward-plus") if a.case == "all" else (a.case,)
+    cases = CASES if a.case == "all" else (a.case,)
     before = dict(os.environ)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:

@@ -16,6 +16,7 @@ from pathlib import Path
 from pxr import Usd
 
 from ..core.rules import Rule, get_rule
+from ..core.selection import ProbeSet
 from ..errors import UnreadablePrimError, UsageError
 from ..sink.binding import BindingWriter
 from ..sink.instancing import turn_off_instancing
@@ -76,7 +77,8 @@ class BakePlan:
 
 def plan_bake(stage: Usd.Stage, options: BakeOptions, *, paths: Collection[str] | None = None,
               known: Sequence[tuple[str, str]] | None = None, textures: TexturePlace | None = None,
-              fingerprints: bool = False, walked: Walked | None = None) -> BakePlan:
+              fingerprints: bool = False, walked: Walked | None = None,
+              probes: Sequence[ProbeSet] | None = None) -> BakePlan:
     """The plan of a bake of ``stage`` with ``options``.
 
     ``paths`` limits it to those bake items; ``known`` ((path, kind) pairs found by a process
@@ -85,7 +87,9 @@ def plan_bake(stage: Usd.Stage, options: BakeOptions, *, paths: Collection[str] 
     target (``--instancing uninstance``, or a native instance whose prototype would show
     another binding than its root's). ``walked``: what `bake_items` gave a caller that
     walked the stage already (an incremental bake), taken instead of a second walk.
-    ``textures``: where a texture bake's files go (default: beside the edit target's layer).
+    ``probes``: the probes at each bake time when the caller read them (a tile job, whose
+    masked stage holds its items only). ``textures``: where a texture bake's files go
+    (default: beside the edit target's layer).
     """
     started = _time.perf_counter()
     rule = get_rule(options.rule)
@@ -95,8 +99,8 @@ def plan_bake(stage: Usd.Stage, options: BakeOptions, *, paths: Collection[str] 
     if options.frames is not None:
         report.time = "frames"
         report.frames = list(options.frames)
-    frames = read_frames(stage, codes, options.rotation, options.scale)
-    _note_probe_issues(report, rule, frames)
+    frames = read_frames(stage, codes, options.rotation, options.scale, probes)
+    note_probe_issues(report, rule, frames)
 
     if known is not None:
         items = items_at(stage, known)
@@ -125,7 +129,7 @@ def plan_bake(stage: Usd.Stage, options: BakeOptions, *, paths: Collection[str] 
                     _layer_time(stage), started)
 
 
-def _note_probe_issues(report: BakeReport, rule: Rule, frames: Sequence[Frame]) -> None:
+def note_probe_issues(report: BakeReport, rule: Rule, frames: Sequence[Frame]) -> None:
     """The probes that take part, and (once each) every probe left out or read otherwise
     than authored, by the reader or by the rule (SPEC §9), at any bake time."""
     rule_issues = [i for f in frames for i in rule.probes(f.probes).issues]

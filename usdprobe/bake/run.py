@@ -10,10 +10,11 @@ transforms and points; the frames are then merged into one binding.
 from __future__ import annotations
 
 import time as _time
-from collections.abc import Collection, Iterator
+from collections.abc import Collection, Iterator, Sequence
 
 from pxr import Usd
 
+from ..core.selection import ProbeSet
 from .executors import Batch, Executor, in_process
 from .options import BakeOptions
 from .plan import Progress, TexturePlace, Walked, plan_bake
@@ -24,7 +25,8 @@ from .write import finish, write
 def bake_stage(stage: Usd.Stage, options: BakeOptions = BakeOptions(),
                progress: Progress | None = None, paths: Collection[str] | None = None, *,
                executor: Executor = in_process, textures: TexturePlace | None = None,
-               fingerprints: bool = False, walked: Walked | None = None) -> BakeReport:
+               fingerprints: bool = False, walked: Walked | None = None,
+               probes: Sequence[ProbeSet] | None = None) -> BakeReport:
     """Bake reflection-probe weights for every renderable prim of ``stage``.
 
     Opinions go into the stage's current edit target. A prim that cannot be read is
@@ -34,12 +36,13 @@ def bake_stage(stage: Usd.Stage, options: BakeOptions = BakeOptions(),
     weighs the items (`usdprobe.bake.executors`: this process, local processes or dask);
     ``textures`` says where a texture bake's files go; ``fingerprints`` gathers what a later
     ``--incremental`` bake needs (``report.fingerprints``); ``walked`` (`bake_items`' result
-    for a caller that walked the stage already) saves a second walk.
+    for a caller that walked the stage already) saves a second walk; ``probes`` (one
+    `ProbeSet` per bake time) are taken instead of read (a tile job's masked stage).
     """
     weighing = executor(stage)  # before the plan edits the stage
     try:
         plan = plan_bake(stage, options, paths=paths, textures=textures, fingerprints=fingerprints,
-                         walked=walked)
+                         walked=walked, probes=probes)
         done, problems = 0, list[tuple[str, str]]()
         batches: Iterator[Batch] = weighing(plan)
         while True:

@@ -15,12 +15,14 @@ from __future__ import annotations
 import os
 import shutil
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from pxr import Gf, Sdf, Tf, Usd, UsdGeom
 
+from ..core.selection import ProbeSet
 from ..errors import UnreadablePrimError, UsageError
 from ..runtime import cleanup
 from ..sink.layers import (
@@ -104,17 +106,36 @@ def _check_tile_numbers(centres: np.ndarray, size: float) -> None:
                      f"side; give a size of at least {reach / MAX_TILE_NUMBER:.3g}")
 
 
-def bake_tile(input: str, options: BakeOptions, job: TileJob) -> dict:
-    """Bake one tile's items into its own layer (runs in a worker); returns its report as JSON."""
+def bake_tile(input: str, options: BakeOptions, job: TileJob,
+              probes: Sequence[ProbeSet]) -> tuple[dict, int]:
+    """Bake one tile's items into its own layer (runs in a worker): on a stage masked to
+    them (and what their relationships target), with the ``probes`` the parent read once
+    per bake time. Returns its report as JSON and how many prims its stage composed."""
     import usdprobe  # noqa: F401  registers the schemas in a fresh worker
 
-    layer = open_layer(input)
+    layer = _input_layer(input)
     target = output_layer(layer, job.layer)
-    stage = open_stage(target)
-    report = bake_stage(stage, options, paths=set(job.paths))
+    stage = open_stage(target, only=job.paths)
+    composed = sum(1 for _ in stage.TraverseAll())
+    report = bake_stage(stage, options, paths=set(job.paths), probes=probes)
     del stage
     save_output(target, layer, job.layer)
-    return report.to_json()
+    return report.to_json(), composed
+
+
+# Per worker, the input layer it opened last and the file's identity then: the tiles of one
+# bake open it once per worker, not once per tile (a 100 MB usdc takes ~0.2 s to open).
+_opened: dict[str, tuple[tuple[int, int, int], Sdf.Layer]] = {}
+
+
+def _input_layer(input: str) -> Sdf.Layer:
+    st = os.stat(input)
+    identity = (st.st_ino, st.st_size, st.st_mtime_ns)
+    kept = _opened.get(input)
+    if kept is None or kept[0] != identity:
+        _opened.clear()
+        _opened[input] = (identity, open_layer(input))
+    return _opened[input][1]
 
 
 def bake_tiled(input: str, output: str, options: BakeOptions, tile_size: float,
@@ -139,15 +160,22 @@ def bake_tiled(input: str, output: str, options: BakeOptions, tile_size: float,
     jobs, walk_skipped = plan_tiles(stage, options, tile_size, folder)
     frames = read_frames(stage, options.time_codes(), options.rotation, options.scale)
     probes = list(dict.fromkeys(v.path for f in frames for v in f.probes.volumes))
+    probe_sets = [f.probes for f in frames]
+    read_issues = [i for f in frames for i in f.issues]  # the jobs report the rule's own
+    prims_total = sum(1 for _ in stage.TraverseAll())
     del stage, frames, used
     folder.mkdir(exist_ok=True)
     cleanup.remove_unless_finished(folder)  # a signal mid-bake leaves no tile layers behind
     try:
         # The bake's own executors: tile workers die with the bake and stop on a signal too.
-        reports = list(run_calls(bake_tile, [(input, options, job) for job in jobs], run))
+        results = list(run_calls(bake_tile, [(input, options, job, probe_sets) for job in jobs], run))
+        reports = [r for r, _ in results]
         target = output_layer(layer, output)
         report = _merged_report(reports, options)
         report.probes = probes
+        for issue in read_issues:
+            _add_notes(report.probes_excluded if issue.excluded else report.probe_warnings,
+                       [Note(issue.path, issue.reason)])
         report.skipped[:0] = walk_skipped
         stitch(target, {p["path"]: job.layer for job, r in zip(jobs, reports, strict=True)
                         for p in r["prims"]}, uninstanced)
@@ -160,9 +188,18 @@ def bake_tiled(input: str, output: str, options: BakeOptions, tile_size: float,
         shutil.rmtree(folder, ignore_errors=True)
     report.input, report.output = input, output
     report.timings["total"] = time.perf_counter() - started
+    composed = [c for _, c in results]
     report.notes.append(f"baked in {len(jobs)} tile(s) of {tile_size:g} stage units by the "
-                        f"{run.executor} executor (process {os.getpid()} stitched them)")
+                        f"{run.executor} executor (process {os.getpid()} stitched them); a tile "
+                        f"job composed at most {max(composed, default=0):,} of the stage's "
+                        f"{prims_total:,} prims")
     return report
+
+
+def _add_notes(notes: list[Note], more: list[Note]) -> None:
+    for note in more:
+        if all((n.path, n.reason) != (note.path, note.reason) for n in notes):
+            notes.append(note)
 
 
 def _uninstance_shadowed(stage: Usd.Stage, options: BakeOptions) -> tuple[list[str], list[str]]:

@@ -75,14 +75,20 @@ def _first_line(exc: Exception) -> str:
     return message.removeprefix("Error: ").strip() or type(exc).__name__
 
 
-def open_stage(layer: Sdf.Layer) -> Usd.Stage:
-    """A stage on ``layer`` with every payload loaded."""
+def open_stage(layer: Sdf.Layer, only: Sequence[str] | None = None) -> Usd.Stage:
+    """A stage on ``layer`` with every payload loaded; with ``only``, masked to those prims
+    (their ancestors and descendants) and, recursively, what their relationships target (a
+    PointInstancer's prototypes, a skinned mesh's skeleton and animation): a tile job's."""
     from pxr import UsdUtils
 
     # USD's own multi-line warnings while composing (a reference that does not resolve)
     # are held: the bake reports each composition error as a skipped prim, in one line.
     held = UsdUtils.CoalescingDiagnosticDelegate()
     try:
+        if only is not None:
+            stage = Usd.Stage.OpenMasked(layer, Usd.StagePopulationMask(list(only)), Usd.Stage.LoadAll)
+            stage.ExpandPopulationMask()
+            return stage
         return Usd.Stage.Open(layer, Usd.Stage.LoadAll)
     except Tf.ErrorException as exc:
         raise InputError(f"{layer.identifier}: cannot open the stage: {_first_line(exc)}") from None

@@ -38,16 +38,24 @@ class Frame:
 
 
 def read_frame(stage: Usd.Stage, code: Usd.TimeCode, rotation: str,
-               scale: str = "honor") -> Frame:
-    """The probes and caches of ``stage`` at ``code`` (probe issues kept for the report)."""
+               scale: str = "honor", probes: ProbeSet | None = None) -> Frame:
+    """The probes and caches of ``stage`` at ``code`` (probe issues kept for the report);
+    ``probes`` read elsewhere are taken as they are (a tile job's stage holds only its items;
+    the parent read the probes once, and reports their issues)."""
     xforms = CheckedXformCache(code)
-    probes, issues = read_probes(stage, code, rotation, xforms, scale)
-    return Frame(code, xforms, probes, PrototypeCache(code), tuple(issues))
+    if probes is not None:
+        return Frame(code, xforms, ProbeSet(probes.volumes), PrototypeCache(code))
+    read, issues = read_probes(stage, code, rotation, xforms, scale)
+    return Frame(code, xforms, read, PrototypeCache(code), tuple(issues))
 
 
 def read_frames(stage: Usd.Stage, codes: Sequence[Usd.TimeCode], rotation: str,
-                scale: str = "honor") -> list[Frame]:
-    return [read_frame(stage, code, rotation, scale) for code in codes]
+                scale: str = "honor", probes: Sequence[ProbeSet] | None = None) -> list[Frame]:
+    """One `Frame` per bake time (``probes``: one ProbeSet per time, read elsewhere)."""
+    if probes is not None and len(probes) != len(codes):
+        raise ValueError(f"{len(probes)} probe sets for {len(codes)} bake times")
+    return [read_frame(stage, code, rotation, scale, None if probes is None else probes[i])
+            for i, code in enumerate(codes)]
 
 
 @dataclass(frozen=True, slots=True)
