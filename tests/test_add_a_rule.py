@@ -1,5 +1,5 @@
 """A rule added from this file alone bakes, validates, inspects, previews and re-bakes
-incrementally: the walk-through of ``docs/add-a-rule.md`` (keep the two in step).
+incrementally: the walk-through of ``docs/guides/add-a-rule.md`` (keep the two in step).
 
 The rule, ``box-sum``, weighs every probe whose box reaches a point by URP's box weight a
 (SPEC §4) and normalises the sum once it passes 1: wᵢ = aᵢ / max(1, Σa), sky = 1 − Σw.

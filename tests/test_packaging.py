@@ -160,7 +160,8 @@ def test_wheel_contents(wheel: Path) -> None:
         "usdprobe/view/vendor/LICENSE",
     ):
         assert member in names, f"{member} missing from {wheel.name}"
-    assert not any(n.startswith(("tests/", "schema/", "plugInfo/")) for n in names)
+    assert not any(n.startswith(("tests/", "schema/", "plugInfo/", "docs/")) for n in names)
+    assert not any("/docs/" in f"/{n}" for n in names), "the docs are not shipped in the wheel"
     (plugin,) = pluginfo["Plugins"]
     assert (plugin["Name"], plugin["Root"], plugin["ResourcePath"]) == ("usdprobe", "..", "schema")
     assert "usdprobe = usdprobe.cli:main" in entry_points
@@ -168,6 +169,7 @@ def test_wheel_contents(wheel: Path) -> None:
         assert f"Requires-Dist: {requirement}" in metadata
     assert "requires-dist: openimageio>=3.0" in metadata.lower()
     assert "Requires-Python: >=3.11" in metadata
+    assert "Project-URL: Documentation, https://usdprobe.readthedocs.io/" in metadata
 
 
 def test_installed_wheel_registers_from_the_package(installed: Path, tmp_path: Path) -> None:
@@ -254,6 +256,8 @@ def test_sdist_contents(tmp_path: Path) -> None:
         "usdprobe/plugin.py",
         "tests/test_schema.py",
         "tests/test_packaging.py",
+        "docs/index.md",
+        "docs/conf.py",
     ):
         assert member in names, f"{member} missing from {sdist.name}"
     if (REPO_ROOT / "README.md").is_file():

@@ -61,6 +61,7 @@ _early.hold()  # a Ctrl-C while USD loads is held, not swallowed by its module l
 from . import plugin  # noqa: E402
 from .plugin import plugin_path  # noqa: E402
 
+#: The version of this package (also ``usdprobe --version``).
 __version__ = "0.1.0"
 
 plugin.register()

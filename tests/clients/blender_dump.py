@@ -1,25 +1,25 @@
 """Run by the client tests as ``python blender_dump.py OUT.npz meshes FILE PATH...``,
 ``python blender_dump.py OUT.npz images EXR...`` or ``python blender_dump.py OUT.npz recipe
-README FILE PATH SIZE PROBES EXR...``, ``… environment README Y_UP EXR X,Y,Z...``, ``…
-points FILE PATH`` or ``… instancer README FILE OBJECT [ATTRIBUTE...]``: what Blender (the
+PAGE FILE PATH SIZE PROBES EXR...``, ``… environment PAGE Y_UP EXR X,Y,Z...``, ``…
+points FILE PATH`` or ``… instancer PAGE FILE OBJECT [ATTRIBUTE...]``: what Blender (the
 ``bpy`` module) reads.
 
 A separate process: bpy carries its own USD libraries, kept apart from the tests' pxr.
 ``meshes`` imports FILE once per prim path (``prim_path_mask``, so the one mesh object is
 that prim's) and saves every per-point float and colour attribute as ``PATH|NAME``;
 ``images`` loads each EXR as non-colour data and saves its pixels top row first as ``EXR``.
-``environment`` builds the README's lat-long recipe (``probe_environment``) in the world
+``environment`` builds the DCC page's lat-long recipe (``probe_environment``) in the world
 with Texture Coordinate ▸ Generated (the view direction) as its vector, and renders with
 Cycles one 4 × 4 image through a camera of 0.001 rad looking along each Blender direction
 X,Y,Z; saves the mean colour per direction and what the image loaded as. ``points`` saves
 the world positions of PATH's mesh vertices as Blender imports FILE (its axis conversion).
 ``instancer`` imports FILE and saves the attributes of the point cloud object OBJECT (a
 PointInstancer) as Blender made them (``#attributes``); when it has a ``ProbeWeights`` child
-it runs the README's ``copy_instance_weights`` on it, then renders each ATTRIBUTE read by an
+it runs the DCC page's ``copy_instance_weights`` on it, then renders each ATTRIBUTE read by an
 Attribute node of type Instancer as emission on every mesh, seen from above (an
 orthographic camera over Blender's x, y ∈ [−5, 5], 100 × 100 pixels, top row first).
-``recipe`` imports the prim PATH of FILE, builds the README's own texture recipe
-(``weight_sockets``, the Python block of the README's Blender section, run as written) over
+``recipe`` imports the prim PATH of FILE, builds the DCC page's own texture recipe
+(``weight_sockets``, the Python block of the DCC page's Blender section, run as written) over
 the prim's texture files EXR... for PROBES probes, and renders each socket it returns with
 Cycles through an emission shader seen by an orthographic camera over [0, 10]² of the
 prim's xz plane, SIZE × SIZE pixels (pixel centres at the texel centres of
@@ -73,21 +73,21 @@ def _images(files: list[str]) -> dict:
     return out
 
 
-def readme_recipe(readme: str, name: str):
-    """The README's Blender recipe ``name``: the ```python block that defines it, run as
+def page_recipe(page: str, name: str):
+    """The DCC page's Blender recipe ``name``: the ```python block that defines it, run as
     written; the function."""
-    blocks = re.findall(r"```python\n(.*?)```", open(readme, encoding="utf-8").read(), re.S)
+    blocks = re.findall(r"```python\n(.*?)```", open(page, encoding="utf-8").read(), re.S)
     (code,) = [b for b in blocks if f"def {name}(" in b]
     namespace: dict = {}
-    exec(compile(code, readme, "exec"), namespace)
+    exec(compile(code, page, "exec"), namespace)
     return namespace[name]
 
 
-def _recipe(readme: str, usd_file: str, path: str, size: str, probes: str, files: list[str],
+def _recipe(page: str, usd_file: str, path: str, size: str, probes: str, files: list[str],
             folder: str) -> dict:
     from mathutils import Matrix
 
-    weight_sockets = readme_recipe(readme, "weight_sockets")
+    weight_sockets = page_recipe(page, "weight_sockets")
     bpy.ops.wm.read_factory_settings(use_empty=True)
     bpy.ops.wm.usd_import(filepath=usd_file, prim_path_mask=path)
     (mesh,) = [o for o in bpy.data.objects if o.type == "MESH"]
@@ -144,10 +144,10 @@ def _render(scene, file: str, size: int) -> np.ndarray:
     return pixels.reshape(size, size, 4)[::-1]
 
 
-def _environment(readme: str, y_up: str, exr: str, directions: list[str], folder: str) -> dict:
+def _environment(page: str, y_up: str, exr: str, directions: list[str], folder: str) -> dict:
     from mathutils import Vector
 
-    probe_environment = readme_recipe(readme, "probe_environment")
+    probe_environment = page_recipe(page, "probe_environment")
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = _cycles_scene(4)
     world = bpy.data.worlds.new("Probe")
@@ -177,14 +177,14 @@ def _environment(readme: str, y_up: str, exr: str, directions: list[str], folder
             "colorspace": np.array(image.colorspace_settings.name)}
 
 
-def _instancer(readme: str, usd_file: str, name: str, attributes: list[str], folder: str) -> dict:
+def _instancer(page: str, usd_file: str, name: str, attributes: list[str], folder: str) -> dict:
     bpy.ops.wm.read_factory_settings(use_empty=True)
     bpy.ops.wm.usd_import(filepath=usd_file)
     instancer = bpy.data.objects[name]
     out = {"#attributes": np.array([a.name for a in instancer.data.attributes])}
     if not any(c.name.startswith("ProbeWeights") for c in instancer.children):
         return out
-    readme_recipe(readme, "copy_instance_weights")(instancer)
+    page_recipe(page, "copy_instance_weights")(instancer)
     scene = _cycles_scene(100)
     camera = bpy.data.cameras.new("Top")
     camera.type, camera.ortho_scale = "ORTHO", 10.0
@@ -223,16 +223,16 @@ if __name__ == "__main__":
     if mode == "meshes":
         result = _meshes(rest[0], rest[1:])
     elif mode == "recipe":
-        readme, usd_file, path, size, probes, *files = rest
-        result = _recipe(readme, usd_file, path, size, probes, files, target + ".renders")
+        page, usd_file, path, size, probes, *files = rest
+        result = _recipe(page, usd_file, path, size, probes, files, target + ".renders")
     elif mode == "environment":
-        readme, y_up, exr, *directions = rest
-        result = _environment(readme, y_up, exr, directions, target + ".renders")
+        page, y_up, exr, *directions = rest
+        result = _environment(page, y_up, exr, directions, target + ".renders")
     elif mode == "points":
         result = _points(*rest)
     elif mode == "instancer":
-        readme, usd_file, name, *attributes = rest
-        result = _instancer(readme, usd_file, name, attributes, target + ".renders")
+        page, usd_file, name, *attributes = rest
+        result = _instancer(page, usd_file, name, attributes, target + ".renders")
     else:
         result = _images(rest)
     np.savez(target, **result)

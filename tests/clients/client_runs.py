@@ -73,11 +73,11 @@ def per_point(prim: Usd.Prim, name: str, time=EARLIEST) -> np.ndarray:
     return values
 
 
-def readme_function(readme: Path, name: str):
-    """The README's Python recipe ``name`` (the ```python block that defines it), run as
+def recipe_function(page: Path, name: str):
+    """The Python recipe ``name`` (the ```python block that defines it), run as
     written in this process; the function."""
-    blocks = re.findall(r"```python\n(.*?)```", readme.read_text(encoding="utf-8"), re.S)
+    blocks = re.findall(r"```python\n(.*?)```", page.read_text(encoding="utf-8"), re.S)
     (code,) = [b for b in blocks if f"def {name}(" in b]
     namespace: dict = {}
-    exec(compile(code, str(readme), "exec"), namespace)
+    exec(compile(code, str(page), "exec"), namespace)
     return namespace[name]

@@ -6,12 +6,12 @@ from __future__ import annotations
 import numpy as np
 import OpenImageIO as oiio
 import pytest
-from client_runs import asset, blender, need, per_point, readme_function, run
+from client_runs import asset, blender, need, per_point, recipe_function, run
 from conftest import ROOT, SAMPLES
 from pxr import Usd
 from scenes import add_probe, add_texel_grid, new_stage, texel_of_points, weights_of, wrap_with_probes
 
-README = ROOT / "README.md"
+RECIPES = ROOT / "docs" / "dccs.md"  # the DCC page: its recipes run here as written
 SLOT = "primvars:reflectionProbe:weight{}"
 SKY = "primvars:reflectionProbe:skyWeight"
 SCENES = {  # name: (entry, bake options) — a room, a skinned asset, an uninstanced instancer
@@ -144,8 +144,8 @@ RECIPE_BAKES = [("urp", 1), ("urp", 2), ("urp-forward-plus", 3), ("urp-forward-p
 
 
 @pytest.mark.parametrize("rule, probes", RECIPE_BAKES)
-def test_the_readme_blender_recipe_renders_the_vertex_weights_in_cycles(tmp_path, rule, probes):
-    """Every texture file of the bake, read through the README's own node recipe
+def test_the_documented_blender_recipe_renders_the_vertex_weights_in_cycles(tmp_path, rule, probes):
+    """Every texture file of the bake, read through the DCC page's own node recipe
     (``weight_sockets``: Image Texture, Separate Color, the Alpha output) and rendered by
     Cycles, gives at each vertex that sits on a texel centre the layer's vertex weights."""
     need("bpy", "Blender (bpy)")
@@ -161,7 +161,7 @@ def test_the_readme_blender_recipe_renders_the_vertex_weights_in_cycles(tmp_path
     files = [prim.GetAttribute("primvars:reflectionProbe:weightsTexture" + (str(i) if i else ""))
              .Get().resolvedPath for i in range(len(entry["texture"]["assets"]))]
     assert len(files) == probes // 4 + 1
-    seen = blender(tmp_path / "recipe.npz", "recipe", README, out, "/World/Floor", n, probes, *files)
+    seen = blender(tmp_path / "recipe.npz", "recipe", RECIPES, out, "/World/Floor", n, probes, *files)
     assert sorted(seen) == sorted([*(f"w{i}" for i in range(probes)), "sky"])
     inner, rows, cols = texel_of_points(points, n)
     assert inner.sum() == n * n  # a vertex at every texel centre
@@ -197,7 +197,7 @@ CUBEMAP_PROBES = ["Room", "Left", "Right", "Table", "Cabinet", "SofaRig_Sofa"]
 def test_blender_environment_texture_reads_the_latlong_cubemaps_along_the_stage_axes(
         tmp_path, probe, y_up):
     """Each sample cubemap written by ``usdprobe cubemaps --latlong`` loads in an Environment
-    Texture node through the README's ``probe_environment`` recipe; looked up along a Blender
+    Texture node through the DCC page's ``probe_environment`` recipe; looked up along a Blender
     direction b, it shows the file's texel whose centre looks along the stage direction u of
     b (Y-up stage: b = (u_x, −u_z, u_y), the importer's turn; Z-up: b = u)."""
     need("bpy", "Blender (bpy)")
@@ -214,7 +214,7 @@ def test_blender_environment_texture_reads_the_latlong_cubemaps_along_the_stage_
     lat = np.pi * (0.5 - (rows + 0.5) / height)
     u = np.stack([np.sin(lon) * np.cos(lat), np.sin(lat), np.cos(lon) * np.cos(lat)], axis=1)
     b = np.stack([u[:, 0], -u[:, 2], u[:, 1]], axis=1) if y_up else u
-    seen = blender(tmp_path / "environment.npz", "environment", README, "1" if y_up else "0",
+    seen = blender(tmp_path / "environment.npz", "environment", RECIPES, "1" if y_up else "0",
                    entry["file"], *(",".join(f"{c:.17g}" for c in d) for d in b))
     assert list(seen["size"]) == [width, height]
     assert str(seen["colorspace"]) == "Linear Rec.709"  # the file's lin_rec709 tag
@@ -244,12 +244,12 @@ def test_blender_drops_every_per_instance_weight_of_a_point_instancer(tmp_path, 
     preview = tmp_path / "engines.preview.usda"
     run("preview", str(out), "-o", str(preview))
     for layer in (out, preview):
-        seen = blender(tmp_path / "attributes.npz", "instancer", README, layer, "Scatter")
+        seen = blender(tmp_path / "attributes.npz", "instancer", RECIPES, layer, "Scatter")
         assert set(seen["#attributes"].tolist()) == INSTANCER_ATTRIBUTES, layer.name
 
 
-def test_the_readme_point_instancer_workaround_gets_each_instance_its_weights(tmp_path):
-    """The README's two scripts: ``add_instance_weight_points`` (pxr) on the Blender bake and
+def test_the_documented_point_instancer_workaround_gets_each_instance_its_weights(tmp_path):
+    """The DCC page's two scripts: ``add_instance_weight_points`` (pxr) on the Blender bake and
     on its preview layer, ``copy_instance_weights`` (bpy) after the import; Cycles renders
     each instance of /World/Scatter with its own weight slots, sky weight and colour."""
     need("bpy", "Blender (bpy)")
@@ -266,8 +266,8 @@ def test_the_readme_point_instancer_workaround_gets_each_instance_its_weights(tm
     assert slots == 2 and len(values["displayColor"]) == 3  # three instances
     positions = np.array(instancer.GetAttribute("positions").Get(), float)
     del stage
-    readme_function(README, "add_instance_weight_points")(str(preview))
-    seen = blender(tmp_path / "instancer.npz", "instancer", README, preview, "Scatter", *names)
+    recipe_function(RECIPES, "add_instance_weight_points")(str(preview))
+    seen = blender(tmp_path / "instancer.npz", "instancer", RECIPES, preview, "Scatter", *names)
     assert set(seen["#attributes"].tolist()) == INSTANCER_ATTRIBUTES  # before the copy
     # Blender's Y-up import: USD (x, y, z) → (x, −z, y); pixel (col, row) of the top view
     # sees x = −5 + (col + ½)/10, y = 5 − (row + ½)/10; each cube is 0.4 wide.
@@ -285,7 +285,7 @@ def per_point_instancer(prim, name: str) -> np.ndarray:
     return np.array(UsdGeom.PrimvarsAPI(prim).GetPrimvar(name).ComputeFlattened(), float)
 
 
-def test_blender_reads_packed_weights_as_one_float_per_point_as_the_readme_says(tmp_path):
+def test_blender_reads_packed_weights_as_one_float_per_point_as_the_docs_say(tmp_path):
     """Blender ignores elementSize: a per-point prim's packed weights arrive as zeros, a
     constant prim's as w0 repeated; with --primvars both the slots beside them are right."""
     need("bpy", "Blender (bpy)")

@@ -11,7 +11,7 @@ from conftest import SAMPLES
 from pxr import Usd, UsdValidation
 
 # NVIDIA's IndexedPrimvarChecker (VG.009) warns on any non-constant primvar with repeated
-# values that is not indexed: a storage hint. usdprobe writes flat primvars (see README).
+# values that is not indexed: a storage hint. usdprobe writes flat primvars (see docs/output-format.md).
 STORAGE_HINT = "VG.009"
 
 OUTPUTS = {

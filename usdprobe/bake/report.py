@@ -54,7 +54,7 @@ class BakeReport:
         return [p for p in self.probes if p in used]
 
     def to_json(self) -> dict:
-        """The ``--json`` report (stable keys; see the README's Output section)."""
+        """The ``--json`` report (stable keys; see docs/output-format.md)."""
         return {
             "input": self.input,
             "output": self.output,

@@ -7,7 +7,7 @@ weights); ``weigh`` weighs other points (texture mode's texels) with the probes 
 derives from a stage's probes once (order keys, stage order, reach, its own probe issues).
 The traits are fields, so the CLI, the bake, fingerprints, incremental, preview, validation
 and the live engine ask the rule and never test its name. Add a rule with `register`
-(``docs/add-a-rule.md`` walks through one).
+(``docs/guides/add-a-rule.md`` walks through one).
 """
 
 from __future__ import annotations
@@ -104,6 +104,8 @@ def explain_by_selection(rule: Rule, surface: Surface, probes: ProbeSet,
     return Choice(tuple(placements), tuple(chosen), selection.sky, ())
 
 
+#: Every registered rule by name, in the order registered (`register` adds one, `get_rule`
+#: looks one up).
 RULES: dict[str, Rule] = {}
 DEFAULT_RULE = "urp"  # what a bake uses unless told otherwise
 # The probe properties only some rules read (`Rule.reads`); every rule reads the others.

@@ -39,6 +39,7 @@ class Check:
         return " ".join(self.description.split("\n\n")[0].split())
 
 
+#: Every check by its code (``"RP001"`` …), in the order registered (`check` adds one).
 CHECKS: dict[str, Check] = {}
 
 

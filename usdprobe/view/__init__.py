@@ -9,7 +9,8 @@ while building its parser.
 
 from .._exports import lazy
 
-DEFAULT_BUDGET = 1_000_000  # points a page holds unless --budget says otherwise
+#: The points a page holds unless ``--budget`` (`ViewOptions.budget`) says otherwise.
+DEFAULT_BUDGET = 1_000_000
 
 _NAMES = {
     "gather_scene": "scene", "ViewOptions": "scene", "ViewScene": "scene",
