@@ -29,6 +29,10 @@ class Note:
 
 @dataclass(slots=True)
 class BakeReport:
+    """What a bake did: the prims it baked, skipped (with reasons) and warned about, the probes
+    that took part or were excluded, notes, timings and, for an incremental bake, what it
+    re-baked. `summary` is the command's summary line, `to_json` its ``--json`` report."""
+
     rule: str
     rotation: str
     time: float | str

@@ -51,6 +51,8 @@ def _reader_gone() -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The ``usdprobe`` command: runs the command ``argv`` names (default: the process's
+    arguments) and returns its exit status."""
     with signals.installed():
         return _main(argv)
 

@@ -47,6 +47,7 @@ def read_frame(stage: Usd.Stage, code: Usd.TimeCode, rotation: str,
 
 def read_frames(stage: Usd.Stage, codes: Sequence[Usd.TimeCode], rotation: str,
                 scale: str = "honor") -> list[Frame]:
+    """`read_frame` at each of ``codes``, in order."""
     return [read_frame(stage, code, rotation, scale) for code in codes]
 
 

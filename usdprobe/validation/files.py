@@ -50,6 +50,9 @@ class CubemapNote:
 
 @dataclass(slots=True)
 class ValidationResult:
+    """What `validate_files` found: the files it validated, their findings, a note per
+    readable cubemap, and the inputs it could not open (file, why)."""
+
     files: list[str] = field(default_factory=list)
     findings: list[Finding] = field(default_factory=list)
     cubemaps: list[CubemapNote] = field(default_factory=list)

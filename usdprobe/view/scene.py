@@ -126,6 +126,10 @@ class ShownPrim:
 
 @dataclass
 class ViewScene:
+    """Everything one page shows (`gather_scene` makes it, `render_page` renders it): the
+    probes, the prims as decimated to ``budget``, the findings, what is not shown and why,
+    and the counts before and after decimation."""
+
     source: str
     options: BakeOptions  # the bake's (recorded, or those it was baked on the fly with)
     baked_on_the_fly: bool
