@@ -309,3 +309,119 @@ def test_the_preview_pictures_are_what_the_preview_draws_now(tmp_path, monkeypat
             stale.append(committed.name)
     assert not stale, f"{', '.join(stale)} no longer show what usdprobe preview draws: " \
                       f"run python docs/make_images.py"
+
+
+# -- the checks themselves catch what they are for ----------------------------------------------
+
+def test_the_strict_build_fails_on_a_broken_anchor(tmp_path):
+    """docs/conf.py's settings turn a link to a missing heading into a failed build."""
+    _need_builders()
+    conf = str(DOCS / "conf.py")
+    (tmp_path / "conf.py").write_text(
+        f"__file__ = {conf!r}\nexec(compile(open(__file__).read(), __file__, 'exec'), globals())\n",
+        encoding="utf-8")
+    (tmp_path / "index.md").write_text("# Home\n\n[ok](other.md#a-heading) [broken](other.md#nope)\n\n"
+                                       "```{toctree}\nother\n```\n", encoding="utf-8")
+    (tmp_path / "other.md").write_text("# Other\n\n## A heading\n", encoding="utf-8")
+    proc = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
+                           str(tmp_path), str(tmp_path / "_build")],
+                          capture_output=True, text=True, timeout=300, check=False)
+    assert proc.returncode != 0
+    assert "'nope'" in proc.stderr and "a-heading" not in proc.stderr, proc.stderr
+
+
+def test_a_failing_block_and_a_wrong_output_are_reported(tmp_path):
+    page = tmp_path / "page.md"
+    page.write_text("x\n", encoding="utf-8")
+    failing = Block(page, 1, "sh", "true\nfalse\necho never\n", None, "")
+    assert _run_block(failing, tmp_path) and "exited 1, not 0" in _run_block(failing, tmp_path)[0]
+    expected_two = Block(page, 1, "sh", "exit 2\n", "run", "exit 2")
+    assert _run_block(expected_two, tmp_path) == []
+    console = Block(page, 1, "console", "$ echo one; echo two\none\nthree\n", None, "")
+    assert "instead of" in _run_block(console, tmp_path)[0]
+    elided = Block(page, 1, "console", "$ echo 'took 0.25 s'; echo done\ntook ... s\ndone\n", None, "")
+    assert _run_block(elided, tmp_path) == []
+    lines = Block(page, 1, "console", "$ printf 'a\\nb\\nc\\n'\na\n...\n", None, "")
+    assert _run_block(lines, tmp_path) == []
+    python = Block(page, 1, "python", "raise SystemExit(3)\n", None, "")
+    assert "exited 3" in _run_block(python, tmp_path)[0]
+
+
+def test_links_and_anchors_are_found_outside_code(tmp_path):
+    page = tmp_path / "page.md"
+    page.write_text("# Title `code`\n\n## Title `code`\n\nSee [a](b.md#c) and `[not](a link)`.\n\n"
+                    "```sh\n# not a heading [nor](a link)\n```\n", encoding="utf-8")
+    assert links(page) == [(5, "b.md#c")]
+    assert anchors(page) == {"title-code", "title-code-1"}
+
+
+# -- what the pages claim ----------------------------------------------------------------------
+
+_SIDE_BY_SIDE_PRIMS = {"floor": "/World/Room/Floor", "table top": "/World/Props/Table/Geom",
+                       "cabinet top": "/World/Props/Cabinet/Geom", "sofa back": "/World/Props/Sofa/Geom"}
+
+
+def _cell_weights(cell: str) -> dict[str, str]:
+    """``"Left, Right, Room 0.273 each, Table 0.182"`` → {Left: 0.273, Right: 0.273, …}."""
+    weights, waiting = {}, []
+    for part in cell.split(", "):
+        name, _, value = part.removesuffix(" each").partition(" ")
+        waiting.append(name)
+        if value:
+            weights.update({n: value for n in waiting})
+            waiting = []
+    assert not waiting, f"no weight for {waiting} in {cell!r}"
+    return weights
+
+
+def _weights_near(prim, point: np.ndarray) -> dict[str, str]:
+    """The bound weights (probe name or "sky" → 3 digits, those > 5e-4) at the vertex of
+    ``prim`` nearest ``point``."""
+    from pxr import Usd, UsdGeom
+
+    world = UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(Usd.TimeCode.EarliestTime())
+    positions = np.array([world.Transform(p) for p in UsdGeom.Mesh(prim).GetPointsAttr().Get()])
+    nearest = int(np.argmin(np.linalg.norm(positions - point, axis=1)))
+    primvars = UsdGeom.PrimvarsAPI(prim)
+    weights = primvars.GetPrimvar("reflectionProbe:weights")
+    values = np.array(weights.Get() or [], dtype=float).reshape(-1, weights.GetElementSize())
+    sky = np.array(primvars.GetPrimvar("reflectionProbe:skyWeight").Get(), dtype=float)
+    row = values[0 if len(values) == 1 else nearest] if len(values) else []
+    targets = prim.GetRelationship("reflectionProbe:probes").GetTargets()
+    seen = {t.name: f"{w:.3g}" for t, w in zip(targets, row, strict=True) if w > 5e-4}
+    sky_here = sky[0 if len(sky) == 1 else nearest]
+    if sky_here > 5e-4:
+        seen["sky"] = f"{sky_here:.3g}"
+    return seen
+
+
+def test_the_six_rules_side_by_side_are_what_the_bake_writes():
+    """The table of docs/engines.md: each rule's weights at six points of the sample room (the
+    vertex nearest each point), to the three digits it gives; the sky is 0 where not given."""
+    from pxr import Usd
+
+    from usdprobe import BakeOptions, bake_stage
+
+    text = (DOCS / "engines.md").read_text(encoding="utf-8")
+    table = text[text.index("| rule | floor"):].split("\n\n")[0].split("\n")
+    header = [c.strip() for c in table[0].strip("|").split("|")][1:]
+    points = []
+    for label in header:
+        name, coordinates = re.fullmatch(r"(.+?) \((.+)\)", label).groups()
+        points.append((_SIDE_BY_SIDE_PRIMS[name], np.array([float(v.replace("−", "-"))
+                                                             for v in coordinates.split(", ")])))
+    rows = table[2:]
+    assert len(rows) == 6
+    wrong = []
+    for row in rows:
+        rule, *cells = [c.strip() for c in row.strip("|").split("|")]
+        rule = rule.strip("`")
+        stage = Usd.Stage.Open(str(ROOT / "samples" / "room.usda"))
+        stage.SetEditTarget(stage.GetSessionLayer())  # the bake stays in memory
+        bake_stage(stage, BakeOptions(rule=rule))
+        for (path, point), cell in zip(points, cells, strict=True):
+            seen = _weights_near(stage.GetPrimAtPath(path), point)
+            claimed = {n: f"{float(v):.3g}" for n, v in _cell_weights(cell).items()}
+            if seen != claimed:
+                wrong.append(f"{rule} at {path} {tuple(point)}: the page says {claimed}, the bake {seen}")
+    assert not wrong, "\n".join(wrong)
