@@ -51,7 +51,8 @@ def read_frame(stage: Usd.Stage, code: Usd.TimeCode, rotation: str,
 
 def read_frames(stage: Usd.Stage, codes: Sequence[Usd.TimeCode], rotation: str,
                 scale: str = "honor", probes: Sequence[ProbeSet] | None = None) -> list[Frame]:
-    """One `Frame` per bake time (``probes``: one ProbeSet per time, read elsewhere)."""
+    """`read_frame` at each of ``codes``, in order (``probes``: one ProbeSet per time, read
+    elsewhere)."""
     if probes is not None and len(probes) != len(codes):
         raise ValueError(f"{len(probes)} probe sets for {len(codes)} bake times")
     return [read_frame(stage, code, rotation, scale, None if probes is None else probes[i])
