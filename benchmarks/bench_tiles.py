@@ -11,8 +11,9 @@ process, and the target's terms: tiled CPU against 1.3 × the untiled CPU + T ×
 Each tiled output is checked value-equal to the untiled one.
 
 ``--dask-demo``: the 1,000 × 10,000-point scene (10 M points) baked in 16 tiles on a dask
-LocalCluster of two one-thread workers whose memory limit is 60 % of the untiled bake's peak
-RSS: the workers' own peaks are reported (each tile job opens only its tile's prims).
+LocalCluster of two one-thread workers whose memory limit is ``--share`` (90 %) of the untiled
+bake's peak RSS: the workers' own peaks are reported (each tile job opens only its tile's
+prims).
 """
 
 from __future__ import annotations
@@ -94,20 +95,26 @@ def _peak_rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def dask_demo(repeat: int) -> None:
+def dask_demo(repeat: int, share: float) -> None:
+    import dask
     import distributed
 
     scene = harness.generated(WORK / "scene2_1000x10000_p8.usdc",
                               lambda p: harness.generate(p, 1000, 10000, 8))
     untiled = harness.run_child(["-m", "usdprobe", "bake", str(scene), "-o",
                                  str(WORK / "tiles_untiled.usdc"), "--quiet", "--no-fingerprints"])
-    limit = int(0.6 * untiled[1] * 2**20)
+    limit = int(share * untiled[1] * 2**20)
     extent = math.ceil(math.sqrt(1000)) * 2.0
     size = extent / 4  # 4 × 4 tiles
     print(f"untiled 1,000 × 10,000: wall {untiled[0]:.2f} s, peak {untiled[1]:.0f} MiB; dask "
           f"workers limited to {limit / 2**20:.0f} MiB each, tile size {size:g} (16 tiles)")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  memory_limit=limit, dashboard_address=None) as cluster, \
+    # The limit only: no pause or spill before it (a paused worker holds its tile forever);
+    # the nanny still ends a worker that passes 95 % of it.
+    with dask.config.set({"distributed.worker.memory.target": False,
+                          "distributed.worker.memory.spill": False,
+                          "distributed.worker.memory.pause": False}), \
+            distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                     memory_limit=limit, dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:
         for _ in range(repeat):
             wall, _, cpu = harness.run_child(
@@ -128,11 +135,13 @@ def main() -> None:
     ap.add_argument("--tiles", type=int, nargs="+", default=[9, 81, 800])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--dask-demo", action="store_true")
+    ap.add_argument("--share", type=float, default=0.9,
+                    help="--dask-demo: each worker's memory limit as a share of the untiled peak")
     ap.add_argument("--json", type=Path, help="append one JSON line per case to this file")
     a = ap.parse_args()
     harness.byte_compile_usdprobe()
     if a.dask_demo:
-        dask_demo(a.repeat)
+        dask_demo(a.repeat, a.share)
         return
     scene = harness.generated(WORK / f"scene2_{a.meshes}x{a.points}_p8.usdc",
                               lambda p: harness.generate(p, a.meshes, a.points, 8))

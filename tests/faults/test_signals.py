@@ -184,7 +184,7 @@ def test_two_concurrent_bakes_to_one_output(scene, tmp_path):
 
 def test_an_early_ctrl_c_is_not_lost(tmp_path):
     """While Python and USD load (where USD's module loader used to swallow it)."""
-    big = grids_scene(tmp_path / "big.usda", meshes=80, side=60)  # bakes for well over 0.45 s
+    big = grids_scene(tmp_path / "big.usda", meshes=160, side=60)  # bakes for well over 0.45 s
     out = tmp_path / "out" / "o.usda"
     out.parent.mkdir()
     for delay in (0.12, 0.18, 0.24, 0.3, 0.36, 0.45):  # the windows where it was lost

@@ -25,6 +25,7 @@ from pxr import Gf, Sdf, Tf, Usd, UsdGeom
 from ..core.selection import ProbeSet
 from ..errors import UnreadablePrimError, UsageError
 from ..runtime import cleanup
+from ..sink.instancing import instancing_off_in
 from ..sink.layers import (
     check_output_path,
     check_writes,
@@ -50,11 +51,14 @@ from .write import block_composers
 
 @dataclass(frozen=True, slots=True)
 class TileJob:
-    """One tile: its key, the items it bakes, and where its layer goes."""
+    """One tile: its key, the items it bakes, where its layer goes, and the instance roots
+    above its items that the bake turns instancing off on (its masked stage cannot tell:
+    the prims that shadow them may lie in other tiles)."""
 
     key: tuple[int, int]
     paths: tuple[str, ...]
     layer: str
+    uninstanced: tuple[str, ...] = ()
 
 
 def tile_of(centre: np.ndarray, size: float, up: str) -> tuple[int, int]:
@@ -63,10 +67,11 @@ def tile_of(centre: np.ndarray, size: float, up: str) -> tuple[int, int]:
     return int(np.floor(ground[0] / size)), int(np.floor(ground[1] / size))
 
 
-def plan_tiles(stage: Usd.Stage, options: BakeOptions, size: float,
-               folder: Path) -> tuple[list[TileJob], list[Note]]:
+def plan_tiles(stage: Usd.Stage, options: BakeOptions, size: float, folder: Path,
+               uninstanced: Sequence[str] = ()) -> tuple[list[TileJob], list[Note]]:
     """The items of ``stage`` grouped by tile (bounds from USD's BBoxCache: authored extents
-    where present, so the parent does not read every point), and the prims the walk skips."""
+    where present, so the parent does not read every point), each tile with the
+    ``uninstanced`` roots above its items, and the prims the walk skips."""
     codes = options.time_codes()
     items, skipped = renderable_prims(stage, codes[0], codes[1:])
     cache = UsdGeom.BBoxCache(codes[0], [UsdGeom.Tokens.default_, UsdGeom.Tokens.render])
@@ -87,7 +92,13 @@ def plan_tiles(stage: Usd.Stage, options: BakeOptions, size: float,
     _check_tile_numbers(np.array(centres).reshape(-1, 3), size)
     for item, centre in zip(items, centres, strict=True):
         groups.setdefault(tile_of(centre, size, up), []).append(item.path)
-    jobs = [TileJob(key, tuple(paths), str(folder / f"tile_{key[0]}_{key[1]}.usdc"))
+    roots = set(uninstanced)
+
+    def above(paths: list[str]) -> tuple[str, ...]:
+        found = {str(a) for p in paths for a in Sdf.Path(p).GetPrefixes() if str(a) in roots}
+        return tuple(sorted(found))
+
+    jobs = [TileJob(key, tuple(paths), str(folder / f"tile_{key[0]}_{key[1]}.usdc"), above(paths))
             for key, paths in sorted(groups.items())]
     return jobs, [Note(s.path, s.reason) for s in [*skipped, *composition_problems(stage)]]
 
@@ -115,6 +126,7 @@ def bake_tile(input: str, options: BakeOptions, job: TileJob,
 
     layer = _input_layer(input)
     target = output_layer(layer, job.layer)
+    instancing_off_in(target, job.uninstanced)
     stage = open_stage(target, only=job.paths)
     composed = sum(1 for _ in stage.TraverseAll())
     report = bake_stage(stage, options, paths=set(job.paths), probes=probes)
@@ -157,7 +169,7 @@ def bake_tiled(input: str, output: str, options: BakeOptions, tile_size: float,
     stage = open_stage(layer)
     stack_warnings = layer_stack_problems(stage)
     uninstanced, shadow_notes = _uninstance_shadowed(stage, options)
-    jobs, walk_skipped = plan_tiles(stage, options, tile_size, folder)
+    jobs, walk_skipped = plan_tiles(stage, options, tile_size, folder, uninstanced)
     frames = read_frames(stage, options.time_codes(), options.rotation, options.scale)
     probes = list(dict.fromkeys(v.path for f in frames for v in f.probes.volumes))
     probe_sets = [f.probes for f in frames]

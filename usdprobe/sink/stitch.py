@@ -7,6 +7,8 @@ from collections.abc import Mapping, Sequence
 
 from pxr import Sdf
 
+from .instancing import instancing_off_in
+
 
 def stitch(output: Sdf.Layer, baked: Mapping[str, str], uninstanced: Sequence[str] = ()) -> None:
     """Copy every baked prim's opinions from the tile layer that baked it (``baked``: prim
@@ -22,6 +24,5 @@ def stitch(output: Sdf.Layer, baked: Mapping[str, str], uninstanced: Sequence[st
                 continue
             Sdf.CreatePrimInLayer(output, prim_path)
             Sdf.CopySpec(source, prim_path, output, prim_path)
-        for prim_path in uninstanced:
-            Sdf.CreatePrimInLayer(output, prim_path).instanceable = False
+        instancing_off_in(output, uninstanced)
 
