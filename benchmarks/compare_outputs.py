@@ -11,6 +11,7 @@ checkout runs the checkout's code)::
 Each case bakes (or inspects, validates, previews) the same input into ``WORK/old`` and
 ``WORK/new`` (siblings, so relative paths match) and compares every file written. usdc
 outputs that differ in bytes are compared as text too (``ExportToString``). ``--mask
+fingerprints`` compares without the fingerprints (for another fingerprint format); ``--mask
 fingerprint-keys`` compares after blanking the fingerprints' probe ``keys`` column (for a
 change that re-defines what those keys hold). Exit 1 when any case differs.
 """
@@ -92,7 +93,12 @@ def _text(path: Path, mask: str | None) -> str:
     if path.suffix in (".usda", ".usdc", ".usd"):
         from pxr import Sdf
 
-        text = Sdf.Layer.OpenAsAnonymous(str(path)).ExportToString()
+        layer = Sdf.Layer.OpenAsAnonymous(str(path))
+        if mask == "fingerprints":  # another fingerprint format: compare all but them
+            data = dict(layer.customLayerData)
+            data.pop("usdprobe:fingerprints", None)
+            layer.customLayerData = data
+        text = layer.ExportToString()
     else:
         text = path.read_text(errors="replace")
     if mask == "fingerprint-keys":
@@ -144,7 +150,7 @@ def main() -> int:
     parser.add_argument("--new", required=True, help="the new usdprobe executable")
     parser.add_argument("--work", default="/tmp/usdprobe-compare", help="where outputs go")
     parser.add_argument("--only", default="", help="cases whose name contains this")
-    parser.add_argument("--mask", choices=["fingerprint-keys"], default=None)
+    parser.add_argument("--mask", choices=["fingerprint-keys", "fingerprints"], default=None)
     args = parser.parse_args()
     args.old, args.new = (str(Path(e).resolve()) if "/" in e else e for e in (args.old, args.new))
     work = Path(args.work)

@@ -148,3 +148,45 @@ def test_packed_results_round_trip_every_field():
         assert (f.kind, f.digest) == (f0.kind, f0.digest)
         np.testing.assert_array_equal(f.lo, f0.lo)
         np.testing.assert_array_equal(f.hi, f0.hi)
+
+
+@pytest.mark.parametrize("options", [BakeOptions(), BakeOptions(frames=(1.0, 2.0), primvars="both"),
+                                     BakeOptions(rule="urp-forward-plus", rotation="honor", primvars="slots")])
+def test_a_shard_a_helper_writes_merges_into_what_the_bake_writes(options):
+    """With ``--jobs``, a helper authors its shard into a layer of its own and the bake copies
+    the specs (`write_shard`, `merge_shard`): the output layer, the report and the fingerprints
+    equal those of writing the same results in the bake itself."""
+    import pickle
+
+    from usdprobe.bake.plan import plan_bake
+    from usdprobe.bake.weigh import weigh
+    from usdprobe.bake.write import finish, merge_shard, write, write_shard, writes_apart
+
+    def bake(apart: bool):
+        out = Sdf.Layer.CreateAnonymous(".usda")
+        out.subLayerPaths.append(str(SAMPLES / "room.usda"))
+        stage = Usd.Stage.Open(out)
+        assert writes_apart(stage)
+        plan = plan_bake(stage, options, fingerprints=True)
+        results = weigh(plan, plan.items)
+        if apart:  # two shards, each written apart and sent as a helper's would be
+            for part in (results[:3], results[3:]):
+                merge_shard(plan, pickle.loads(pickle.dumps(write_shard(plan, part))))
+        else:
+            write(plan, results)
+        report = finish(plan)
+        return out.ExportToString(), report.baked, report.skipped, report.fingerprints
+
+    here, apart = bake(False), bake(True)
+    assert here[0] == apart[0] and "ReflectionProbeBindingAPI" in here[0]
+    assert here[1:3] == apart[1:3] and here[1]
+    assert here[3].to_dict() == apart[3].to_dict()
+
+
+def test_shards_are_not_written_apart_into_an_input_baked_in_place(tmp_path):
+    """In place, the edit target holds the prims' own specs, which a copied spec would
+    replace: helpers then send values and the bake writes them."""
+    from usdprobe.bake.write import writes_apart
+
+    shutil.copytree(SAMPLES, tmp_path / "s")
+    assert not writes_apart(Usd.Stage.Open(str(tmp_path / "s" / "room.usda")))

@@ -44,6 +44,7 @@ from .options import BakeOptions, RunOptions
 from .plan import BakePlan, TexturePlace, plan_bake
 from .report import Note
 from .weigh import ItemResult, Outcome, weigh_item
+from .write import WrittenShard, write_shard, writes_apart
 
 # Prims are weighed and written in batches: one ChangeBlock per batch, and memory bounded
 # by the weights a batch holds (a few big meshes fill one as 64 small ones do).
@@ -54,10 +55,12 @@ BATCH_POINTS = 1 << 20
 @dataclass(frozen=True, slots=True)
 class Batch:
     """Outcomes of consecutive items of a plan, and the prototype problems the weigher met
-    (a helper's own: the parent's are in its plan)."""
+    (a helper's own: the parent's are in its plan); or, ``written``, those items as a helper
+    wrote them already (`usdprobe.bake.write.write_shard`), for the bake to merge."""
 
     results: Sequence[Outcome]
     problems: Sequence[tuple[str, str]] = ()
+    written: WrittenShard | None = None
 
 
 class Weighing(Protocol):
@@ -151,13 +154,15 @@ class StageSource:
 @dataclass(frozen=True, slots=True)
 class Shard:
     """What a helper weighs: the bake's source and options, where its textures go, whether
-    it fingerprints, and the (path, kind) pairs of its items."""
+    it fingerprints, the (path, kind) pairs of its items, and whether it writes them too
+    (into a layer of its own: `usdprobe.bake.write.writes_apart`)."""
 
     source: StageSource
     options: BakeOptions
     textures: TexturePlace | None
     fingerprints: bool
     entries: tuple[tuple[str, str], ...]
+    write: bool = False
 
 
 # Per helper process, the stage it opened for a bake and the plan it made of it. A helper
@@ -187,11 +192,12 @@ def warm(source: StageSource) -> int:
     return os.getpid()
 
 
-def weigh_shard(shard: Shard) -> tuple[PackedResults, list[tuple[str, str]]]:
+def weigh_shard(shard: Shard) -> tuple[PackedResults | WrittenShard, list[tuple[str, str]]]:
     """Weigh a shard's items (runs in a helper); returns them packed in the order of its
-    entries, and the prototype problems met. Items the parent de-instanced are read here
-    through instance proxies, which read alike. A prim the parent listed that this helper
-    cannot find is the helper's problem (another version of the input): `WorkerError`."""
+    entries (or, ``shard.write``, written into a layer of the helper's own), and the
+    prototype problems met. Items the parent de-instanced are read here through instance
+    proxies, which read alike. A prim the parent listed that this helper cannot find is the
+    helper's problem (another version of the input): `WorkerError`."""
     stage = _stage_of(shard.source)
     key = (shard.options, shard.textures, shard.fingerprints)
     if _opened.get("key") != key:
@@ -203,7 +209,8 @@ def weigh_shard(shard: Shard) -> tuple[PackedResults, list[tuple[str, str]]]:
     except UnreadablePrimError as exc:
         raise WorkerError(f"a worker (pid {os.getpid()}) sees another stage than the bake: "
                           f"{exc}") from None
-    results = PackedResults.of([weigh_item(plan, item) for item in items])
+    outcomes = [weigh_item(plan, item) for item in items]
+    results = write_shard(plan, outcomes) if shard.write else PackedResults.of(outcomes)
     return results, prototype_problems([f.prototypes for f in plan.frames])
 
 
@@ -472,8 +479,11 @@ class _Weighing:
             self.helpers.result(future)
         plan.report.timings["helpersReady"] = time.perf_counter() - started
 
+        apart = writes_apart(plan.stage)  # helpers author their shards, the bake copies them
+
         def shard(i: int) -> Shard:
-            return Shard(self.source, plan.options, plan.textures, plan.fingerprints, tuple(work[i]))
+            return Shard(self.source, plan.options, plan.textures, plan.fingerprints, tuple(work[i]),
+                         apart)
 
         if not self.local:  # the helpers take every shard, in order
             submitted = {i: self.helpers.submit(weigh_shard, shard(i)) for i in range(len(work))}
@@ -490,8 +500,11 @@ class _Weighing:
                 back -= 1
             if i in submitted:
                 future = self.helpers.resolve(submitted.pop(i))
-                packed, problems = self.helpers.result(future)
-                yield Batch(packed.unpack(), problems)
+                done, problems = self.helpers.result(future)
+                if isinstance(done, WrittenShard):
+                    yield Batch((), problems, done)
+                else:
+                    yield Batch(done.unpack(), problems)
             else:
                 yield from weigh_here(plan, plan.items[at:at + len(work[i])])
             at += len(work[i])

@@ -19,7 +19,7 @@ from .executors import Batch, Executor, in_process
 from .options import BakeOptions
 from .plan import Progress, TexturePlace, Walked, plan_bake
 from .report import BakeReport
-from .write import finish, write
+from .write import finish, merge_shard, write
 
 
 def bake_stage(stage: Usd.Stage, options: BakeOptions = BakeOptions(),
@@ -51,9 +51,13 @@ def bake_stage(stage: Usd.Stage, options: BakeOptions = BakeOptions(),
             plan.report.timings["weigh"] += _time.perf_counter() - t0
             if batch is None:
                 break
-            write(plan, batch.results)
+            if batch.written is not None:
+                merge_shard(plan, batch.written)
+                done += len(batch.written.baked) + len(batch.written.skipped)
+            else:
+                write(plan, batch.results)
+                done += len(batch.results)
             problems.extend(batch.problems)
-            done += len(batch.results)
             if progress:
                 progress(done, len(plan.items))
     finally:

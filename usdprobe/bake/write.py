@@ -1,19 +1,26 @@
 """Stage 3 of a bake: write weighed items into the stage's edit target and list them in the
-plan's report; `finish` closes the report (prototype problems, fingerprints, timings)."""
+plan's report; `finish` closes the report (prototype problems, fingerprints, timings).
+
+A helper process can write its shard itself (`write_shard`: into a layer of its own, sent
+back as usdc bytes with what the report needs); the bake then only copies the specs over
+(`merge_shard`), so authoring, the dearest part of writing, runs in parallel too."""
 
 from __future__ import annotations
 
 import dataclasses
 import time as _time
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 from pxr import Sdf, Usd
 
 from ..core.texels import OVERLAP_WARNING_SHARE
-from ..sink.binding import block_bindings
+from ..sink.binding import BindingWriter, block_bindings
+from ..sink.carry import copy_binding
+from ..sink.layers import usdc_bytes, usdc_layer
 from ..source.composition import bound_in_layer, composers
 from ..source.instances import prototype_problems
-from .fingerprints import Fingerprints, item_print, options_digest, probe_prints
+from .fingerprints import Fingerprints, ItemPrint, item_print, options_digest, probe_prints
 from .plan import BakePlan
 from .report import BakedPrim, BakeReport, Note
 from .weigh import Outcome, PerPointFallback, TextureFiles
@@ -44,6 +51,62 @@ def write(plan: BakePlan, results: Sequence[Outcome]) -> None:
                                           max(len(v[2]) for v in binding.values), binding.probes,
                                           written.interpolation,
                                           None if result.texture is None else result.texture.entry()))
+    report.timings["write"] += _time.perf_counter() - t0
+
+
+@dataclass(frozen=True, slots=True)
+class WrittenShard:
+    """A shard a helper wrote into a layer of its own (`write_shard`): the layer as usdc
+    bytes, and what the bake's report and fingerprints take from it."""
+
+    data: bytes
+    baked: tuple[BakedPrim, ...]
+    skipped: tuple[Note, ...]
+    notes: tuple[str, ...]
+    warnings: tuple[Note, ...]
+    prints: dict[str, ItemPrint]
+    digests: dict[str, str]
+
+
+def writes_apart(stage: Usd.Stage) -> bool:
+    """Whether helpers may write their shards apart for the bake to copy: the edit target is
+    an anonymous layer (the bake's own output layer, or a session layer) at the stage's own
+    paths. (An input baked in place holds the prims' own specs, which a copied prim spec
+    would replace.)"""
+    target = stage.GetEditTarget()
+    return target.GetLayer().anonymous and target.GetMapFunction().isIdentityPathMapping
+
+
+def write_shard(plan: BakePlan, results: Sequence[Outcome]) -> WrittenShard:
+    """Author ``results`` as `write` does, but into a layer of this process's own (a helper's),
+    and return it with the report's entries for them."""
+    layer = Sdf.Layer.CreateAnonymous(".usdc")
+    report = BakeReport(plan.report.rule, plan.report.rotation, plan.report.time)
+    report.timings["write"] = 0.0
+    own = dataclasses.replace(plan, report=report, bindings=BindingWriter(layer), prints={},
+                              binding_digests={})
+    write(own, results)
+    return WrittenShard(usdc_bytes(layer), tuple(report.baked), tuple(report.skipped), tuple(report.notes),
+                        tuple(report.warnings), own.prints, own.binding_digests)
+
+
+def merge_shard(plan: BakePlan, shard: WrittenShard) -> None:
+    """Copy a helper's shard into the stage's edit target (each prim's binding specs, in one
+    ChangeBlock) and list its items in the plan's report, as `write` would have."""
+    report = plan.report
+    t0 = _time.perf_counter()
+    target = plan.stage.GetEditTarget()
+    layer = target.GetLayer()
+    with usdc_layer(shard.data) as source, Sdf.ChangeBlock():
+        for baked in shard.baked:
+            spec = Sdf.Path(baked.path)
+            copy_binding(source, spec, layer, target.MapToSpecPath(spec))
+    report.baked.extend(shard.baked)
+    report.skipped.extend(shard.skipped)
+    report.notes.extend(shard.notes)
+    report.warnings.extend(shard.warnings)
+    plan.prints.update(shard.prints)
+    plan.binding_digests.update(shard.digests)
     report.timings["write"] += _time.perf_counter() - t0
 
 

@@ -207,12 +207,14 @@ class BindingWriter:
     prim is authored directly (a template pays for itself only from its second copy, and most
     shapes of a bake over many probes come once: Forward+ under 4,096 probes, 886 of 1,000
     prims); the second makes the template. Sdf layers are not written concurrently, so each
-    bake (each thread) uses a writer of its own.
+    bake (each thread) uses a writer of its own. ``into``: write into that layer instead of
+    the edit target, at the stage's own paths (a helper's shard layer).
     """
 
     LIMIT = 4096  # shapes kept; past that, new shapes are authored directly
 
-    def __init__(self) -> None:
+    def __init__(self, into: Sdf.Layer | None = None) -> None:
+        self.into = into  # the layer to write into, at the stage's paths (default: edit target)
         self._layer: Sdf.Layer | None = None  # the templates, in an anonymous layer
         self._templates: dict[tuple, Sdf.Path] = {}
         self._seen: set[tuple] = set()  # shapes written once, directly
@@ -227,9 +229,12 @@ class BindingWriter:
         relationship, blocked weights and a constant sky weight of 1. Uses only the Sdf API,
         so it is safe inside a ChangeBlock. Returns what was written (its ``interpolation``
         of the weights, ``none`` when there are no probes, and its ``digest``)."""
-        target = stage.GetEditTarget()
-        layer = target.GetLayer()
-        spec_path = target.MapToSpecPath(Sdf.Path(binding.path))
+        if self.into is not None:
+            layer, spec_path = self.into, Sdf.Path(binding.path)
+        else:
+            target = stage.GetEditTarget()
+            layer = target.GetLayer()
+            spec_path = target.MapToSpecPath(Sdf.Path(binding.path))
         prim_spec = layer.GetPrimAtPath(spec_path)
         fresh = prim_spec is None  # a new spec has no properties to replace (the usual case)
         # The composed opinions as Sdf specs: inside a caller's ChangeBlock the stage's own

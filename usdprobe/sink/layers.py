@@ -381,3 +381,36 @@ def _turn(folder: Path) -> Iterator[None]:
         yield
     finally:
         os.close(fd)
+
+
+def usdc_bytes(layer: Sdf.Layer) -> bytes:
+    """``layer`` as the bytes of a usdc file (a helper's shard layer, sent to the bake)."""
+    import tempfile
+
+    handle, path = tempfile.mkstemp(suffix=".usdc", prefix="usdprobe-shard-")
+    os.close(handle)
+    try:
+        if not layer.Export(path):
+            raise OSError(f"could not write a shard layer to {path}")
+        with open(path, "rb") as file:
+            return file.read()
+    finally:
+        os.unlink(path)
+
+
+@contextlib.contextmanager
+def usdc_layer(data: bytes) -> Iterator[Sdf.Layer]:
+    """The layer of usdc ``data`` (`usdc_bytes`), for the time of the ``with`` block."""
+    import tempfile
+
+    handle, path = tempfile.mkstemp(suffix=".usdc", prefix="usdprobe-shard-")
+    try:
+        with os.fdopen(handle, "wb") as file:
+            file.write(data)
+        layer = Sdf.Layer.OpenAsAnonymous(path)
+        if layer is None:
+            raise OSError(f"could not read a shard layer back from {path}")
+        yield layer
+        del layer
+    finally:
+        os.unlink(path)
