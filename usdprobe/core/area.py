@@ -8,17 +8,18 @@ triangles at once. Triangles wholly inside or outside are settled without clippi
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Sequence
 from functools import partial
 
 import numpy as np
 
+from .arrays import Array, BoolArray, FloatArray, FloatingArray, IndexArray, IntArray
 from .volumes import ProbeVolume
 
 _MAX_CORNERS = 9
 
 
-def triangle_areas(triangles: np.ndarray) -> np.ndarray:
+def triangle_areas(triangles: Array) -> FloatArray:
     """Areas (m,) of triangles (m, 3, 3): ½ |(b − a) × (c − a)|.
 
     Written out per coordinate (about twice as fast as ``np.cross`` and ``np.linalg.norm``
@@ -30,7 +31,7 @@ def triangle_areas(triangles: np.ndarray) -> np.ndarray:
     return column_areas(t.transpose(2, 1, 0))  # (axis, corner, m) views, no copy
 
 
-def _polygon_areas(corners: np.ndarray, counts: np.ndarray) -> np.ndarray:
+def _polygon_areas(corners: FloatArray, counts: IntArray) -> FloatArray:
     """Areas of planar convex polygons stored as padded rows (k, V, 3) with counts (k,)."""
     # np.cross and np.linalg.norm written out, in their order of operations (bit for bit).
     v0 = corners[:, :1]
@@ -40,11 +41,12 @@ def _polygon_areas(corners: np.ndarray, counts: np.ndarray) -> np.ndarray:
     y = (u[..., 2] * v[..., 0] - u[..., 0] * v[..., 2]) * used
     z = (u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]) * used
     x, y, z = x.sum(axis=1), y.sum(axis=1), z.sum(axis=1)
-    return 0.5 * np.sqrt((x * x + y * y) + z * z)
+    areas: FloatArray = 0.5 * np.sqrt((x * x + y * y) + z * z)
+    return areas
 
 
-def _clip_plane(corners: np.ndarray, counts: np.ndarray, axis: int, bound: np.ndarray,
-                keep_below: bool) -> tuple[np.ndarray, np.ndarray]:
+def _clip_plane(corners: FloatArray, counts: IntArray, axis: int, bound: FloatArray,
+                keep_below: bool) -> tuple[FloatArray, IntArray]:
     """Clip padded polygons (k, w, 3) to the half space x[axis] ≤ bound (or ≥ bound), one
     bound (k,) per polygon (rows may belong to different boxes); (k, w', 3) out.
 
@@ -93,7 +95,8 @@ def _clip_plane(corners: np.ndarray, counts: np.ndarray, axis: int, bound: np.nd
 _CLIP_CHUNK = 1 << 14
 
 
-def _clipped_areas(polygons: np.ndarray, lo: np.ndarray, hi: np.ndarray, planes: np.ndarray):
+def _clipped_areas(polygons: FloatArray, lo: FloatArray, hi: FloatArray,
+                   planes: BoolArray) -> tuple[FloatArray, BoolArray]:
     """(areas (k,), kept (k,)) of triangles (k, 3, 3) clipped to their own boxes [lo, hi]
     (k, 3) each; ``kept``: the clipped polygon has three corners or more.
 
@@ -129,7 +132,7 @@ def _clipped_areas(polygons: np.ndarray, lo: np.ndarray, hi: np.ndarray, planes:
 WHOLE, PART, NONE = "whole", "part", "none"
 
 
-def containment(volume: ProbeVolume, lo: np.ndarray, hi: np.ndarray) -> str:
+def containment(volume: ProbeVolume, lo: FloatingArray, hi: FloatingArray) -> str:
     """Whether an axis-aligned probe box holds every point within the bounds [lo, hi]
     (``WHOLE``: the area inside is the total area), none of them (``NONE``: 0), or must be
     clipped (``PART``). Oriented boxes are always ``PART``: their exact area is computed in
@@ -137,7 +140,7 @@ def containment(volume: ProbeVolume, lo: np.ndarray, hi: np.ndarray) -> str:
     return containments([volume], lo, hi)[0]
 
 
-def containments(volumes, lo: np.ndarray, hi: np.ndarray) -> list[str]:
+def containments(volumes: Sequence[ProbeVolume], lo: FloatingArray, hi: FloatingArray) -> list[str]:
     """`containment` of each of ``volumes`` over the same bounds, in one numpy pass (a mesh's
     tied candidates: one small numpy call per box was most of a tie-break that clips nothing)."""
     if not len(volumes) or not (np.isfinite(lo).all() and np.isfinite(hi).all()):
@@ -156,21 +159,21 @@ def containments(volumes, lo: np.ndarray, hi: np.ndarray) -> list[str]:
 _PLANE_MARGIN = 1e-9
 
 
-def corner_columns(triangles: np.ndarray) -> np.ndarray:
+def corner_columns(triangles: Array) -> FloatArray:
     """World triangles (m, 3, 3) as (3, 3, m) float64: [coordinate, corner] rows, each
     contiguous (the layout `areas_inside_boxes` computes in)."""
     tris = np.asarray(triangles, dtype=np.float64).reshape(-1, 3, 3)
     return np.ascontiguousarray(tris.transpose(2, 1, 0))
 
 
-def column_areas(c: np.ndarray) -> np.ndarray:
+def column_areas(c: FloatArray) -> FloatArray:
     """`triangle_areas` of triangles given as corner columns (3, 3, m), bit for bit."""
     ax, ay, az = c[0, 0], c[1, 0], c[2, 0]
     ux, uy, uz = c[0, 1] - ax, c[1, 1] - ay, c[2, 1] - az
     vx, vy, vz = c[0, 2] - ax, c[1, 2] - ay, c[2, 2] - az
-    x: np.ndarray = uy * vz - uz * vy
-    y: np.ndarray = uz * vx - ux * vz
-    z: np.ndarray = ux * vy - uy * vx
+    x: FloatArray = uy * vz - uz * vy
+    y: FloatArray = uz * vx - ux * vz
+    z: FloatArray = ux * vy - uy * vx
     x *= x
     y *= y
     z *= z
@@ -192,8 +195,8 @@ class BoxAreas:
     largest areas clip only the boxes whose bounds could put them there.
     """
 
-    def __init__(self, columns: np.ndarray, volumes,
-                 bounds: tuple[np.ndarray, np.ndarray] | None = None):
+    def __init__(self, columns: FloatArray, volumes: Iterable[ProbeVolume],
+                 bounds: tuple[FloatingArray, FloatingArray] | None = None) -> None:
         """``bounds``: (lo, hi) that hold every corner (the mesh's point bounds, which the
         caller has already; None: found from the corners). Bounds looser than the corners'
         only make more triangles take the exact per-triangle test: the areas are the same."""
@@ -204,7 +207,7 @@ class BoxAreas:
         self.upper = [0.0] * n
         # box → (its straddling triangles (k, 3, 3) in its frame, or a function that gathers
         # them (aligned boxes: only for the boxes `exact` is asked for), the planes to clip)
-        self._pieces: dict[int, tuple[np.ndarray | Callable[[], np.ndarray], np.ndarray]] = {}
+        self._pieces: dict[int, tuple[FloatArray | Callable[[], FloatArray], BoolArray]] = {}
         if c.size == 0 or not n:
             return
         m = c.shape[2]
@@ -219,15 +222,15 @@ class BoxAreas:
                 soup_lo, soup_hi = (np.asarray(b, dtype=np.float64) for b in bounds)
             all_finite = bool(np.isfinite(soup_lo).all() and np.isfinite(soup_hi).all())
             # Per triangle, made for a coordinate only when some box cuts the soup there.
-            made: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+            made: dict[int, tuple[FloatArray, FloatArray]] = {}
 
-            def triangle_bounds(a: int) -> tuple[np.ndarray, np.ndarray]:
+            def triangle_bounds(a: int) -> tuple[FloatArray, FloatArray]:
                 if a not in made:
                     made[a] = (np.minimum(np.minimum(c[a, 0], c[a, 1]), c[a, 2]),
                                np.maximum(np.maximum(c[a, 0], c[a, 1]), c[a, 2]))
                 return made[a]
 
-            finite: np.ndarray = np.asarray(np.isfinite(c).all(axis=(0, 1))) if not all_finite \
+            finite: BoolArray = np.asarray(np.isfinite(c).all(axis=(0, 1))) if not all_finite \
                 else np.ones(m, bool)
             areas = column_areas(c)  # per triangle, the same value whatever the batch
             for box in aligned:
@@ -289,7 +292,7 @@ class BoxAreas:
                 self.upper[box] += float(triangle_areas(local[straddle]).sum())
                 self._pieces[box] = (local[straddle], every_plane)
 
-    def _triangles(self, box: int) -> np.ndarray:
+    def _triangles(self, box: int) -> FloatArray:
         """The box's straddling triangles (k, 3, 3), gathered on first use."""
         triangles, planes = self._pieces[box]
         if callable(triangles):
@@ -297,7 +300,7 @@ class BoxAreas:
             self._pieces[box] = (triangles, planes)
         return triangles
 
-    def exact(self, boxes) -> list[float]:
+    def exact(self, boxes: Iterable[int]) -> list[float]:
         """The exact areas inside ``boxes`` (indices into the volumes)."""
         boxes = list(boxes)
         pending = [b for b in boxes if b in self._pieces]
@@ -305,7 +308,7 @@ class BoxAreas:
         if pending:  # every box's straddling triangles clipped in one batch
             rows = [self._triangles(b) for b in pending]
 
-            def stacked(per_box):
+            def stacked(per_box: Callable[[int], Array]) -> Array:
                 return np.concatenate([np.broadcast_to(per_box(b), (len(r), *np.shape(per_box(b))))
                                        for b, r in zip(pending, rows, strict=True)])
 
@@ -322,19 +325,19 @@ class BoxAreas:
         return [totals[b] for b in boxes]
 
 
-def _gather(columns: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+def _gather(columns: FloatArray, triangles: IntArray) -> FloatArray:
     """Triangles (k, 3, 3) [triangle, corner, coordinate] from corner columns (3, 3, m)."""
     return columns[:, :, triangles].transpose(2, 1, 0)
 
 
-def areas_inside_boxes(columns: np.ndarray, volumes) -> list[float]:
+def areas_inside_boxes(columns: FloatArray, volumes: Sequence[ProbeVolume]) -> list[float]:
     """`area_inside_box` for several boxes at once, bit for bit, from the triangles'
     `corner_columns` (3, 3, m); the straddling triangles of all boxes clipped in one batch."""
     areas = BoxAreas(columns, volumes)
     return areas.exact(range(len(areas.volumes)))
 
 
-def area_inside_box(triangles: np.ndarray, volume: ProbeVolume) -> float:
+def area_inside_box(triangles: Array, volume: ProbeVolume) -> float:
     """Total area of the world triangles (m, 3, 3) that lies inside the probe's box.
 
     Degenerate policy: zero-area and NaN triangles contribute 0; an empty soup gives 0.
@@ -345,7 +348,7 @@ def area_inside_box(triangles: np.ndarray, volume: ProbeVolume) -> float:
 MEAN_BLOCK = 1 << 15  # triangles per step of `area_weighted_mean`
 
 
-def area_weighted_mean(values: np.ndarray, points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+def area_weighted_mean(values: Array, points: FloatingArray, triangles: IndexArray) -> FloatArray:
     """Σ over triangles of area × (mean of its three corners' values) ÷ total area (SPEC §5).
 
     ``values`` (n, k) per point, ``triangles`` (m, 3) into ``points`` (n, 3). Policy: with
@@ -364,8 +367,10 @@ def area_weighted_mean(values: np.ndarray, points: np.ndarray, triangles: np.nda
         areas[start:start + block] = triangle_areas(points[triangles[start:start + block]])
     total = areas.sum()
     if not total > 0:
-        return values.mean(axis=0)
+        plain: FloatArray = values.mean(axis=0)
+        return plain
     corner_mean = np.empty((m, values.shape[1]))
     for start in range(0, m, block):
         corner_mean[start:start + block] = values[triangles[start:start + block]].mean(axis=1)
-    return areas @ corner_mean / total
+    mean: FloatArray = areas @ corner_mean / total
+    return mean

@@ -9,8 +9,10 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 import xxhash
 
+from .arrays import Float32Array
+
 # A primvar as written: (name, interpolation, elementSize, [(time or None, values), …]).
-Primvar = tuple[str, str, int, Sequence[tuple[float | None, np.ndarray]]]
+Primvar = tuple[str, str, int, Sequence[tuple[float | None, Float32Array]]]
 
 
 def binding_digest(targets: Sequence[str], rule: str, primvars: Iterable[Primvar],

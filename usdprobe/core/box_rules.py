@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .arrays import FloatArray, IntArray
 from .engines.mapping import CORNER_BITS, box_edges
 from .order import KeyOrder, Keys
 from .selection import ProbeSet
@@ -20,16 +21,16 @@ class BoxProbes:
 
     keys: tuple[Keys | None, ...]
     order: tuple[int, ...]
-    rank: np.ndarray  # probe → its place in ``order``
-    reach_lo: np.ndarray
-    reach_hi: np.ndarray
+    rank: IntArray  # probe → its place in ``order``
+    reach_lo: FloatArray
+    reach_hi: FloatArray
     issues: tuple[VolumeIssue, ...]
     volumes: tuple[ProbeVolume, ...]
 
-    def guide(self, index: int) -> np.ndarray | None:
+    def guide(self, index: int) -> FloatArray | None:
         return None  # the ProbeVolume's box is what the rule weighs
 
-    def inner(self, index: int) -> np.ndarray | None:
+    def inner(self, index: int) -> FloatArray | None:
         """The box shrunk by the blend distance on every side: a = 1 where min(dᵢ) ≥ blend
         (blend 0: the whole box, faces included, SPEC §4); None when the blend meets in the
         middle (RP003: the probe never reaches 100 %)."""

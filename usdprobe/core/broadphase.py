@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .arrays import FloatArray, FloatingArray, IntArray
+
 _MIN_PROBES = 32  # below this a plain vectorised scan is as fast
 _WIDE = 4.0
 
@@ -19,7 +21,7 @@ _WIDE = 4.0
 class ProbeGrid:
     """Candidate probes per query box: a superset of the ones that meet it, never fewer."""
 
-    def __init__(self, lo: np.ndarray, hi: np.ndarray):
+    def __init__(self, lo: FloatArray, hi: FloatArray) -> None:
         self.count = len(lo)
         self.enabled = self.count >= _MIN_PROBES and np.isfinite(lo).all() and np.isfinite(hi).all()
         if not self.enabled:
@@ -35,7 +37,7 @@ class ProbeGrid:
         self.reach = (float(width[small].max()) if len(small) else 0.0) * (1 + 1e-9) \
             + 1e-9 * magnitude
 
-    def candidates(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray | None:
+    def candidates(self, lo: FloatingArray, hi: FloatingArray) -> IntArray | None:
         """Probe indices that may meet [lo, hi] (in no particular order), or None: test all."""
         if not self.enabled:
             return None

@@ -7,8 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol
 
-import numpy as np
-
+from .arrays import FloatArray
 from .order import Keys
 from .volumes import VolumeIssue
 
@@ -20,8 +19,8 @@ class Selection:
     computed once: the bake, texture mode and ``inspect`` read them from here."""
 
     chosen: tuple[int, ...]
-    weights: np.ndarray
-    sky: np.ndarray
+    weights: FloatArray
+    sky: FloatArray
 
 
 class RuleProbes(Protocol):
@@ -37,19 +36,19 @@ class RuleProbes(Protocol):
     def order(self) -> tuple[int, ...]: ...
 
     @property
-    def reach_lo(self) -> np.ndarray: ...  # (P, 3)
+    def reach_lo(self) -> FloatArray: ...  # (P, 3)
 
     @property
-    def reach_hi(self) -> np.ndarray: ...  # (P, 3)
+    def reach_hi(self) -> FloatArray: ...  # (P, 3)
 
     @property
     def issues(self) -> tuple[VolumeIssue, ...]: ...
 
-    def guide(self, index: int) -> np.ndarray | None:
+    def guide(self, index: int) -> FloatArray | None:
         """World segments (m, 2, 3) drawing probe ``index`` as the rule weighs it (None: the
         ProbeVolume's own box, or a probe the rule leaves out)."""
 
-    def inner(self, index: int) -> np.ndarray | None:
+    def inner(self, index: int) -> FloatArray | None:
         """World segments (m, 2, 3) drawing the part of probe ``index``'s volume where its own
         blend is full (before the rule combines probes, and before a weight factor), so that
         the blend band is what lies between it and `guide`; None where the blend is full
@@ -76,5 +75,5 @@ class Choice:
 
     order: tuple[Placement, ...]  # every candidate, in the rule's order
     chosen: tuple[int, ...]  # the bound probes, in slot order
-    sky: np.ndarray  # sky weight per point
+    sky: FloatArray  # sky weight per point
     notes: tuple[str, ...] = ()

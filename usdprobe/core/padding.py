@@ -14,11 +14,14 @@ diagonal ties. Texels beyond the padding keep ``background``.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
+
+from .arrays import Array, BoolArray, IndexArray
 
 _NEIGHBOURS = ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1))
 
 
-def nearest_covered(covered: np.ndarray, texels: int) -> np.ndarray:
+def nearest_covered(covered: BoolArray, texels: int) -> IndexArray:
     """(N, M) int32 (int64 past 2³¹ texels): per texel the flat index (row · M + col) of the
     covered texel whose value it takes — itself when covered — or −1 beyond ``texels`` rings
     of padding."""
@@ -29,7 +32,7 @@ def nearest_covered(covered: np.ndarray, texels: int) -> np.ndarray:
     stride = w + 2
     # A one-texel border of −1 ("never filled") lets neighbours be plain flat offsets.
     index = np.int32 if h * w < 2 ** 31 else np.int64  # half the memory of int64 indices
-    source: np.ndarray = np.full((h + 2, stride), -1, dtype=index)
+    source: IndexArray = np.full((h + 2, stride), -1, dtype=index)
     source[1:-1, 1:-1] = np.where(covered, np.arange(h * w, dtype=index).reshape(h, w), -1)
     flat = source.reshape(-1)
     interior = np.zeros((h + 2, stride), dtype=bool)
@@ -57,8 +60,8 @@ def nearest_covered(covered: np.ndarray, texels: int) -> np.ndarray:
     return source[1:-1, 1:-1].copy()
 
 
-def pad(values: np.ndarray, covered: np.ndarray, texels: int,
-        background) -> tuple[np.ndarray, np.ndarray]:
+def pad(values: Array, covered: BoolArray, texels: int,
+        background: ArrayLike) -> tuple[Array, BoolArray]:
     """Fill uncovered texels of ``values`` (N, M, C) from the nearest covered texel.
 
     ``covered`` (N, M) bool marks the texels that hold real values; up to ``texels`` rings
@@ -71,7 +74,7 @@ def pad(values: np.ndarray, covered: np.ndarray, texels: int,
     return out, fill_in_place(out, covered, texels, background)
 
 
-def fill_in_place(values: np.ndarray, covered: np.ndarray, texels: int, background) -> np.ndarray:
+def fill_in_place(values: Array, covered: BoolArray, texels: int, background: ArrayLike) -> BoolArray:
     """`pad` into ``values`` itself (C-contiguous (N, M, C)): only the uncovered texels are
     written, from covered ones, so no second texture exists. Returns the (N, M) bool of the
     texels that hold a value."""
@@ -80,7 +83,7 @@ def fill_in_place(values: np.ndarray, covered: np.ndarray, texels: int, backgrou
     return reached
 
 
-def fill_counted(values: np.ndarray, covered: np.ndarray, texels: int, background) -> int:
+def fill_counted(values: Array, covered: BoolArray, texels: int, background: ArrayLike) -> int:
     """`fill_in_place`, returning only how many texels hold a value (covered or padded): no
     array the size of the texture beyond ``values`` and ``covered``."""
     return _fill_bands(values, covered, texels, background, None)
@@ -93,8 +96,8 @@ def fill_counted(values: np.ndarray, covered: np.ndarray, texels: int, backgroun
 BAND_TEXELS = 1 << 20
 
 
-def _fill_bands(values: np.ndarray, covered: np.ndarray, texels: int, background,
-                reached: np.ndarray | None) -> int:
+def _fill_bands(values: Array, covered: BoolArray, texels: int, background: ArrayLike,
+                reached: BoolArray | None) -> int:
     if not values.flags.c_contiguous:
         raise ValueError("fill_in_place needs a C-contiguous (N, M, C) array")
     if texels < 0:

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..tokens import FALLBACKS, RADIUS, WEIGHT
+from .arrays import FloatArray
 
 SHAPES = ("box", "sphere")
 RADIUS_FALLBACK = float(FALLBACKS[RADIUS])  # type: ignore[arg-type]
@@ -29,14 +30,14 @@ class ProbeFields:
     −X −Y −Z), each face ``blend_distance`` when not authored.
     """
 
-    matrix: np.ndarray  # (4, 4) local-to-world, row vectors (Gf)
-    box_size: np.ndarray  # (3,) as authored, local units
-    box_offset: np.ndarray  # (3,)
+    matrix: FloatArray  # (4, 4) local-to-world, row vectors (Gf)
+    box_size: FloatArray  # (3,) as authored, local units
+    box_offset: FloatArray  # (3,)
     blend_distance: float
     shape: str = "box"
     radius: float = RADIUS_FALLBACK
-    blend_positive: np.ndarray | None = None
-    blend_negative: np.ndarray | None = None
+    blend_positive: FloatArray | None = None
+    blend_negative: FloatArray | None = None
     weight: float = WEIGHT_FALLBACK
     falloff: float | None = None
     intensity: float = 1.0
@@ -63,11 +64,11 @@ class ProbeFields:
     def sphere(self) -> bool:
         return self.shape == "sphere"
 
-    def urp_box_size(self) -> np.ndarray:
+    def urp_box_size(self) -> FloatArray:
         """The box the box-only rules use: a sphere is its bounding box (2r, 2r, 2r)."""
         return np.full(3, 2.0 * self.radius) if self.sphere else self.box_size
 
-    def digest_values(self) -> np.ndarray:
+    def digest_values(self) -> FloatArray:
         """Every value as one float array (for fingerprints: a change of any dirties)."""
         return np.concatenate([
             self.matrix.ravel(), self.box_size, self.box_offset, self.blend_positive,

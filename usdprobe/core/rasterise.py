@@ -38,6 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .arrays import Array, BoolArray, ComplexArray, FloatArray, IndexArray, IntArray
 from .topology import UniformFans
 
 # Triangles classified (and, when their bounds hold few centres, tested) per numpy pass:
@@ -71,14 +72,14 @@ class Raster:
     """
 
     size: int
-    triangle: np.ndarray
-    barycentric: np.ndarray | None
+    triangle: IntArray
+    barycentric: FloatArray | None
     overlapping: int
     outside: int
     degenerate: int
 
     @property
-    def covered(self) -> np.ndarray:
+    def covered(self) -> BoolArray:
         """(N, N) bool: the texels some triangle covers."""
         return self.triangle >= 0
 
@@ -88,7 +89,7 @@ class Raster:
         return int(np.count_nonzero(self.triangle >= 0))
 
 
-def texel_centres(size: int) -> tuple[np.ndarray, np.ndarray]:
+def texel_centres(size: int) -> tuple[FloatArray, FloatArray]:
     """(u of each column (N,), v of each row (N,)) of the texel centres; row 0 is v ≈ 1."""
     centres = (np.arange(size, dtype=np.float64) + 0.5) / size
     return centres, 1.0 - centres
@@ -103,7 +104,7 @@ _SIGMA, _C0, _R0, _W, _H = 12, 13, 14, 15, 16
 _ROWS = 17
 
 
-def _edge_terms(uv: np.ndarray, n: int):
+def _edge_terms(uv: FloatArray, n: int) -> tuple[FloatArray, BoolArray, BoolArray, BoolArray]:
     """Per triangle of ``uv`` (m, 3, 2): the table (`_ROWS`, m) described above; (3, m) bool,
     whether a centre exactly on edge k belongs to the triangle; and (m,) bool masks
     ``in_unit`` (every UV in [0, 1], no NaN) and ``usable`` (in_unit and a nonzero area).
@@ -149,7 +150,8 @@ def _edge_terms(uv: np.ndarray, n: int):
     return t, on_edge, in_unit, usable
 
 
-def _inside(t, on_edge, x2, y2):
+def _inside(t: FloatArray, on_edge: BoolArray, x2: FloatArray,
+            y2: FloatArray) -> tuple[BoolArray, FloatArray]:
     """Whether the centre (x2/2, y2/2) of each triangle (column of ``t``) is inside it, and
     the three edge functions σ·g (3, m), ≥ 0 there (the barycentrics up to a factor)."""
     f = np.empty((3, len(x2)))
@@ -168,19 +170,19 @@ class IndexedUVs:
     chunk at a time: the whole (m, 3, 2) float64 array (48 bytes a triangle, 100 MB for
     2 M triangles) never exists. Indexing gives the same rows the full array would."""
 
-    pairs: np.ndarray  # (v,) complex128 or complex64: one (u, v) pair per value
-    lookup: np.ndarray | UniformFans  # (m, 3) indices into pairs (or rows made on demand)
+    pairs: ComplexArray  # (v,) complex128 or complex64: one (u, v) pair per value
+    lookup: IndexArray | UniformFans  # (m, 3) indices into pairs (or rows made on demand)
 
     def __len__(self) -> int:
         return len(self.lookup)
 
-    def __getitem__(self, key) -> np.ndarray:
+    def __getitem__(self, key: slice | IndexArray) -> FloatArray:
         # float32 pairs (UVs as stored) convert exactly, a chunk at a time.
         rows = self.pairs.take(self.lookup[key])
         return rows.view(rows.real.dtype).reshape(-1, 3, 2).astype(np.float64, copy=False)
 
 
-def rasterise(uv_triangles: np.ndarray | IndexedUVs, size: int, barycentric: bool = True) -> Raster:
+def rasterise(uv_triangles: Array | IndexedUVs, size: int, barycentric: bool = True) -> Raster:
     """Cover the texel centres of an N × N texture (N = ``size``) with UV triangles (m, 3, 2).
 
     Works on chunks of triangles with numpy (small triangles: one candidate centre per
@@ -199,7 +201,8 @@ def rasterise(uv_triangles: np.ndarray | IndexedUVs, size: int, barycentric: boo
                   int(np.count_nonzero(multi)), outside, degenerate)
 
 
-def _cover_rows(uv, n: int, ids: np.ndarray | None, r0: int, r1: int, barycentric: bool):
+def _cover_rows(uv: FloatArray | IndexedUVs, n: int, ids: IntArray | None, r0: int, r1: int,
+                barycentric: bool) -> tuple[IntArray, FloatArray | None, BoolArray, int, int]:
     """Cover rows ``r0`` ≤ row < ``r1`` with the triangles ``ids`` of ``uv`` (None: all):
     (owner, barycentrics or None, covered-more-than-once, both flat over the rows' texels;
     triangles outside [0, 1], of zero area)."""
@@ -243,7 +246,7 @@ class BandCover:
     once over all bands (in band 0)."""
 
     first_row: int
-    owner: np.ndarray
+    owner: IntArray
     overlapping: int
     outside: int
     degenerate: int
@@ -260,13 +263,13 @@ class RowBands:
 
     size: int
     rows: int
-    order: np.ndarray | None
-    starts: np.ndarray
+    order: IntArray | None
+    starts: IntArray
     outside: int
     degenerate: int
 
     @classmethod
-    def of(cls, uv_triangles: np.ndarray | IndexedUVs, size: int,
+    def of(cls, uv_triangles: Array | IndexedUVs, size: int,
            texels: int = BAND_TEXELS) -> RowBands:
         """The bands of about ``texels`` texels of an N × N texture (N = ``size``)."""
         if size < 1:
@@ -308,7 +311,7 @@ class RowBands:
         """(first row, row after the last) of band ``band``."""
         return band * self.rows, min(self.size, (band + 1) * self.rows)
 
-    def cover(self, uv_triangles: np.ndarray | IndexedUVs, band: int) -> BandCover:
+    def cover(self, uv_triangles: Array | IndexedUVs, band: int) -> BandCover:
         """Band ``band`` covered by its triangles."""
         r0, r1 = self.band_rows(band)
         ids = None if self.order is None else self.order[self.starts[band]:self.starts[band + 1]]
@@ -320,13 +323,13 @@ class RowBands:
                          outside, degenerate)
 
 
-def _as_uvs(uv_triangles: np.ndarray | IndexedUVs) -> np.ndarray | IndexedUVs:
+def _as_uvs(uv_triangles: Array | IndexedUVs) -> FloatArray | IndexedUVs:
     return uv_triangles if isinstance(uv_triangles, IndexedUVs) else \
         np.asarray(uv_triangles, dtype=np.float64).reshape(-1, 3, 2)
 
 
-def barycentrics(uv_triangles: np.ndarray | IndexedUVs, size: int, triangle: np.ndarray,
-                 texels: np.ndarray) -> np.ndarray:
+def barycentrics(uv_triangles: Array | IndexedUVs, size: int, triangle: IntArray,
+                 texels: IntArray) -> FloatArray:
     """(t, 3) barycentrics of the centres of ``texels`` (flat indices row · N + col) in the
     triangles ``triangle`` (t,) that cover them: bit for bit what `rasterise` records there,
     since both paths evaluate the edge functions with these operations. Lets a caller keep
@@ -343,22 +346,27 @@ def barycentrics(uv_triangles: np.ndarray | IndexedUVs, size: int, triangle: np.
     return np.stack([f[0] / total, f[1] / total, f[2] / total], axis=1)
 
 
-def _cover_small(n, ids, t, on_edge, small, owner, bary, multi, r0=0, r1=None):
+def _cover_small(n: int, ids: IntArray, t: FloatArray, on_edge: BoolArray, small: BoolArray,
+                 owner: IntArray, bary: FloatArray | None, multi: BoolArray, r0: int = 0,
+                 r1: int | None = None) -> None:
     """Test the bounding-box centres of the chunk's ``small`` triangles (``ids``: their
     indices in the input), one candidate (column offset, row offset) per pass, in rows
     ``r0`` ≤ row < ``r1`` (texel indices count from row ``r0``); the table is compressed to
     the triangles that have the candidate when they are few."""
     r1 = n if r1 is None else r1
     banded = r0 > 0 or r1 < n
+    index: IntArray | None  # None: the table is not compressed
     index = np.flatnonzero(small)
     if not len(index):
         return
+    mask: BoolArray | None = small  # None once the table is compressed to the small ones
     if len(index) < len(small) // 2:
-        t, on_edge, small = t[:, index], on_edge[:, index], None
+        t, on_edge, mask = t[:, index], on_edge[:, index], None
     else:
         index = None
-    width = t[_W] if small is None else np.where(small, t[_W], 0.0)
-    height = t[_H] if small is None else np.where(small, t[_H], 0.0)
+    width = t[_W] if mask is None else np.where(mask, t[_W], 0.0)
+    height = t[_H] if mask is None else np.where(mask, t[_H], 0.0)
+    pick: BoolArray | None  # None: every triangle of the (compressed) table has the candidate
     for dr in range(int(height.max())):
         for dc in range(int(width.max())):
             pick = (width > dc) & (height > dr)
@@ -385,7 +393,8 @@ def _cover_small(n, ids, t, on_edge, small, owner, bary, multi, r0=0, r1=None):
             _record(texel, source, f[:, hit], owner, bary, multi)
 
 
-def _cover_big(n, uv, index, owner, bary, multi, r0=0, r1=None):
+def _cover_big(n: int, uv: FloatArray | IndexedUVs, index: IntArray, owner: IntArray,
+               bary: FloatArray | None, multi: BoolArray, r0: int = 0, r1: int | None = None) -> None:
     """The span path for the triangles ``index`` of ``uv`` whose bounds hold many centres,
     in rows ``r0`` ≤ row < ``r1`` (texel indices count from row ``r0``)."""
     r1 = n if r1 is None else r1
@@ -413,7 +422,7 @@ def _cover_big(n, uv, index, owner, bary, multi, r0=0, r1=None):
                          t, on_edge, index, owner, bary, multi, r0)
 
 
-def _row_intervals(n, tri, row, t):
+def _row_intervals(n: int, tri: IntArray, row: IntArray, t: FloatArray) -> tuple[IntArray, IntArray]:
     """Per (triangle, row) span, the columns whose centres can be inside: the interval where
     every edge function is ≥ 0, widened by `_MARGIN`. Edges closer to horizontal than
     1 : 10⁴ are left to the bounds (their crossing is ill-conditioned); for the others the
@@ -434,7 +443,9 @@ def _row_intervals(n, tri, row, t):
     return first.astype(np.int64), last.astype(np.int64)
 
 
-def _cover_spans(n, tri, row, col0, width, t, on_edge, index, owner, bary, multi, r0=0):
+def _cover_spans(n: int, tri: IntArray, row: IntArray, col0: IntArray, width: IntArray, t: FloatArray,
+                 on_edge: BoolArray, index: IntArray, owner: IntArray, bary: FloatArray | None,
+                 multi: BoolArray, r0: int = 0) -> None:
     """Test one chunk of spans' texel centres and record the hits."""
     total = int(width.sum())
     col = np.repeat(col0 - (np.cumsum(width) - width), width) + np.arange(total)
@@ -457,7 +468,8 @@ def _cover_spans(n, tri, row, col0, width, t, on_edge, index, owner, bary, multi
     _record((row[span] - r0) * n + col[hit], index[tri[span]], f[:, hit], owner, bary, multi)
 
 
-def _record(texel, source, f, owner, bary, multi):
+def _record(texel: IntArray, source: IntArray, f: FloatArray, owner: IntArray,
+            bary: FloatArray | None, multi: BoolArray) -> None:
     """Record hits: texel, triangle index, edge functions (3, k). The highest triangle index
     wins a texel whatever the order hits arrive in; a texel hit more than once (in one
     call or over several) is an overlap."""

@@ -15,10 +15,9 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-import numpy as np
-
 from ..errors import UsageError
 from ..tokens import BLEND_NEGATIVE, BLEND_POSITIVE, FALLOFF, INTENSITY, WEIGHT
+from .arrays import FloatArray, FloatingArray
 from .choice import Choice, Placement, RuleProbes, Selection
 from .engines import bevy, eevee, godot, hdrp
 from .order import KeyOrder
@@ -38,7 +37,7 @@ from .volumes import ProbeVolume
 
 Selector = Callable[[Surface, ProbeSet, "int | None"], Selection]
 # (points (n, 3), the probes' volumes in slot order) -> (weights (n, k), sky (n,))
-Weigher = Callable[[np.ndarray, Sequence[ProbeVolume]], tuple[np.ndarray, np.ndarray]]
+Weigher = Callable[[FloatingArray, Sequence[ProbeVolume]], tuple[FloatArray, FloatArray]]
 # (surface, probes, max probes, area inside per candidate) -> the rule's explanation
 Explainer = Callable[[Surface, ProbeSet, "int | None", dict[int, float]], Choice]
 
@@ -166,4 +165,4 @@ for _module, _description, _traits in _ENGINES:
     _engine = _module.RULE
     register(Rule(_engine.name, _description, _engine.select, _engine.weigh, _engine.probes,
                   _engine.order, _engine.explain, honours_rotation=True,
-                  **_traits))  # type: ignore[arg-type]
+                  **_traits))

@@ -12,11 +12,12 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 
 from .area import NONE, WHOLE, BoxAreas, containments
+from .arrays import BoolArray, FloatArray, FloatingArray
 from .broadphase import ProbeGrid
 from .order import RELATIVE_TIE, runs
 from .surface import Surface
@@ -29,12 +30,12 @@ class ProbeSet:
     """The stage's usable probes, with stacked bounds for the broadphase."""
 
     volumes: tuple[ProbeVolume, ...]
-    _lo: np.ndarray = field(init=False, repr=False)
-    _hi: np.ndarray = field(init=False, repr=False)
+    _lo: FloatArray = field(init=False, repr=False)
+    _hi: FloatArray = field(init=False, repr=False)
     _grid: ProbeGrid = field(init=False, repr=False)
-    _aligned: np.ndarray = field(init=False, repr=False)
+    _aligned: BoolArray = field(init=False, repr=False)
     # What each rule derives from these probes (`derived`): the one cache of the selection.
-    _derived: dict = field(init=False, repr=False, compare=False, default_factory=dict)
+    _derived: dict[str, Any] = field(init=False, repr=False, compare=False, default_factory=dict)
 
     def __post_init__(self) -> None:
         lo = np.array([v.world_lo for v in self.volumes]).reshape(-1, 3)
@@ -57,14 +58,15 @@ class ProbeSet:
         result: T = self._derived[key]
         return result
 
-    def overlapping(self, lo: np.ndarray, hi: np.ndarray) -> list[int]:
+    def overlapping(self, lo: FloatingArray, hi: FloatingArray) -> list[int]:
         """Indices of the probes whose volume meets the world box [lo, hi] (closed)."""
         near = self._grid.candidates(lo, hi)
         probe_lo, probe_hi = (self._lo, self._hi) if near is None else (self._lo[near], self._hi[near])
         meets = (probe_lo <= hi).all(axis=1) & (probe_hi >= lo).all(axis=1)
         hits = np.flatnonzero(meets) if near is None else np.sort(near[meets])
         if not len(hits) or self._aligned[hits].all():
-            return hits.tolist()
+            found: list[int] = hits.tolist()
+            return found
         return [int(i) for i in hits
                 if self.volumes[i].aligned or overlaps_aabb(self.volumes[i], lo, hi)]
 

@@ -4,8 +4,11 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 import numpy as np
+
+from .arrays import FloatArray, FloatingArray, IndexArray
 
 _IDENTITY = np.eye(4)
 # Points per numpy pass over a big mesh (the transform here, every rule's weights through
@@ -15,9 +18,11 @@ _IDENTITY = np.eye(4)
 # blocks give exactly the whole-array numbers.
 BLOCK_POINTS = 1 << 15
 
+P = TypeVar("P")  # what ``weigh`` weighs with: probe volumes, or an engine's mapped probes
 
-def weigh_by_blocks(weigh: Callable[[np.ndarray, Sequence], tuple[np.ndarray, np.ndarray]],
-                    points: np.ndarray, probes: Sequence) -> tuple[np.ndarray, np.ndarray]:
+
+def weigh_by_blocks(weigh: Callable[[FloatingArray, Sequence[P]], tuple[FloatArray, FloatArray]],
+                    points: FloatingArray, probes: Sequence[P]) -> tuple[FloatArray, FloatArray]:
     """``weigh(points, probes)`` → (weights (n, k), sky (n,)), over a big array `BLOCK_POINTS`
     points at a time into whole results, for a ``weigh`` that takes each point on its own
     (every rule's): the blocks' temporaries stay in cache instead of being the size of the
@@ -32,7 +37,7 @@ def weigh_by_blocks(weigh: Callable[[np.ndarray, Sequence], tuple[np.ndarray, np
     return w, sky
 
 
-def transform_points(points: np.ndarray, matrix: np.ndarray | None) -> np.ndarray:
+def transform_points(points: FloatingArray, matrix: FloatArray | None) -> FloatingArray:
     """Points (n, 3) by a 4×4 row-vector matrix (None: the identity), as (n, 3) with
     contiguous columns (float64, or the stored float32 values when the matrix is the identity).
 
@@ -69,14 +74,14 @@ class Surface:
     """
 
     path: str
-    points: np.ndarray
-    _triangles: np.ndarray | None = None
-    make_triangles: Callable[[], np.ndarray] | None = field(default=None, repr=False)
+    points: FloatingArray
+    _triangles: IndexArray | None = None
+    make_triangles: Callable[[], IndexArray] | None = field(default=None, repr=False)
     # `corner_columns` made from the faces when they allow a shortcut (None: they do not)
-    make_columns: Callable[[np.ndarray], np.ndarray | None] | None = field(default=None, repr=False)
-    lo: np.ndarray = field(init=False)
-    hi: np.ndarray = field(init=False)
-    _columns: np.ndarray | None = field(default=None, init=False, repr=False)
+    make_columns: Callable[[FloatingArray], FloatArray | None] | None = field(default=None, repr=False)
+    lo: FloatingArray = field(init=False)
+    hi: FloatingArray = field(init=False)
+    _columns: FloatArray | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         if len(self.points):
@@ -87,7 +92,7 @@ class Surface:
         object.__setattr__(self, "hi", hi)
 
     @property
-    def triangles(self) -> np.ndarray:
+    def triangles(self) -> IndexArray:
         if self._triangles is None:
             made = self.make_triangles() if self.make_triangles else np.zeros((0, 3), np.int64)
             object.__setattr__(self, "_triangles", made)
@@ -95,7 +100,7 @@ class Surface:
         return self._triangles
 
     @property
-    def corner_columns(self) -> np.ndarray:
+    def corner_columns(self) -> FloatArray:
         """World triangles as (3, 3, m) float64 [coordinate, corner] rows (what the area
         ranking computes in), gathered once by 1-D takes from the point columns."""
         columns = self._columns

@@ -9,11 +9,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Protocol, cast
 
 import numpy as np
 
 from ..errors import UnreadablePrimError
+from .arrays import Array, ComplexArray, Float32Array, FloatArray, FloatingArray, IndexArray, IntArray
 from .padding import fill_counted
 from .rasterise import IndexedUVs, Raster, RowBands, barycentrics, rasterise
 from .topology import UniformFans
@@ -32,7 +33,7 @@ FACE_VARYING = "faceVarying"
 OVERLAP_WARNING_SHARE = 0.01
 
 # World points of texel centres (t, 3) -> (weights (t, k), sky (t,)) of the prim's probes.
-TexelWeigher = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+TexelWeigher = Callable[[FloatArray], tuple[FloatArray, FloatArray]]
 
 
 class UVSet(Protocol):
@@ -42,7 +43,7 @@ class UVSet(Protocol):
     def name(self) -> str: ...
 
     @property
-    def values(self) -> np.ndarray: ...  # (n, 2), indices applied
+    def values(self) -> FloatingArray: ...  # (n, 2), indices applied
 
     @property
     def interpolation(self) -> str: ...
@@ -56,14 +57,14 @@ def channel_names(probes: int) -> tuple[str, ...]:
     return (*(f"w{i}" for i in range(probes)), "sky")
 
 
-def triangle_uvs(uv: UVSet, corners: np.ndarray | None, triangles: np.ndarray,
-                 point_count: int) -> np.ndarray:
+def triangle_uvs(uv: UVSet, corners: IndexArray | None, triangles: IndexArray,
+                 point_count: int) -> FloatArray:
     """UVs (m, 3, 2) of each fan triangle's corners (`indexed_triangle_uvs`, gathered)."""
     return indexed_triangle_uvs(uv, corners, triangles, point_count)[:]
 
 
-def indexed_triangle_uvs(uv: UVSet, corners: np.ndarray | UniformFans | None,
-                         triangles: np.ndarray | UniformFans,
+def indexed_triangle_uvs(uv: UVSet, corners: IndexArray | UniformFans | None,
+                         triangles: IndexArray | UniformFans,
                          point_count: int) -> IndexedUVs:
     """The UVs of each fan triangle's corners, as values and indices (the rasteriser gathers
     them a chunk at a time).
@@ -85,7 +86,8 @@ def indexed_triangle_uvs(uv: UVSet, corners: np.ndarray | UniformFans | None,
     # stay float32 (half the memory; they convert exactly when a chunk is gathered).
     dtype, pair = (np.float32, np.complex64) if uv.values.dtype == np.float32 else \
         (np.float64, np.complex128)
-    pairs = np.ascontiguousarray(uv.values, dtype=dtype).view(pair).reshape(-1)
+    # (cast: numpy's stubs type a view as either complex dtype as a bare ``generic``)
+    pairs = cast(ComplexArray, np.ascontiguousarray(uv.values, dtype=dtype).view(pair).reshape(-1))
     return IndexedUVs(pairs, lookup)
 
 
@@ -96,7 +98,7 @@ class TextureResult:
 
     uv: str
     size: int
-    channels: np.ndarray
+    channels: Float32Array
     names: tuple[str, ...]
     texels: int  # covered by a UV triangle: weighed
     padded: int  # filled from a neighbour by padding
@@ -115,7 +117,7 @@ class TextureResult:
         return self.overlap_share > OVERLAP_WARNING_SHARE
 
     @property
-    def report(self) -> dict:
+    def report(self) -> dict[str, str | int | float]:
         """The prim's texture entry for the ``--json`` report."""
         return {"uv": self.uv, "size": self.size, "texels": self.texels,
                 "paddedTexels": self.padded, "overlappingTexels": self.overlapping,
@@ -142,8 +144,8 @@ class UVOverlap:
         return self.share > OVERLAP_WARNING_SHARE
 
 
-def uv_overlap(uv: UVSet, corners: np.ndarray | UniformFans | Callable[[], np.ndarray | UniformFans],
-               triangles: np.ndarray | UniformFans, point_count: int, size: int) -> UVOverlap:
+def uv_overlap(uv: UVSet, corners: IndexArray | UniformFans | Callable[[], IndexArray | UniformFans],
+               triangles: IndexArray | UniformFans, point_count: int, size: int) -> UVOverlap:
     """The overlap of a mesh's UV set at texture size ``size`` (the rasterisation of
     `texture_weights`, nothing weighed); arguments as there. UnreadablePrimError when the UV
     set does not fit the mesh."""
@@ -154,8 +156,8 @@ def uv_overlap(uv: UVSet, corners: np.ndarray | UniformFans | Callable[[], np.nd
     return UVOverlap(uv.name, size, raster.texels, raster.overlapping)
 
 
-def texel_points(uv_triangles: np.ndarray | IndexedUVs, world_points: np.ndarray, triangles: np.ndarray,
-                 size: int):
+def texel_points(uv_triangles: Array | IndexedUVs, world_points: FloatingArray, triangles: IndexArray,
+                 size: int) -> tuple[Raster, FloatArray]:
     """(raster, world positions (t, 3) of the covered texel centres in row-major order)."""
     raster = rasterise(uv_triangles, size, barycentric=False)
     covered = np.flatnonzero(raster.triangle.reshape(-1) >= 0)
@@ -169,8 +171,8 @@ class _TexelPositions:
     (`rasterise.barycentrics`), so that no per-texel array beside the texels' triangle
     indices (positions, barycentrics: 48 bytes a texel) exists whole."""
 
-    def __init__(self, uv_triangles: np.ndarray | IndexedUVs, size: int,
-                 world_points: np.ndarray, triangles: np.ndarray | UniformFans):
+    def __init__(self, uv_triangles: Array | IndexedUVs, size: int,
+                 world_points: FloatingArray, triangles: IndexArray | UniformFans) -> None:
         self.uv, self.size = uv_triangles, size
         self.triangles = triangles if isinstance(triangles, UniformFans) else \
             np.asarray(triangles).reshape(-1, 3)
@@ -179,7 +181,7 @@ class _TexelPositions:
         # layout the rules compute in, kept as stored (float32 points convert per chunk).
         self.columns = [np.ascontiguousarray(world[:, j]) for j in range(3)]
 
-    def __call__(self, texels: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    def __call__(self, texels: IntArray, tri: IntArray) -> FloatArray:
         """(len(texels), 3) positions of the flat texel indices ``texels``, covered by the
         triangles ``tri``."""
         weights = barycentrics(self.uv, self.size, tri, texels)
@@ -199,9 +201,9 @@ class _TexelPositions:
         return out.T
 
 
-def weigh_texels(uv_triangles: np.ndarray | IndexedUVs, raster: Raster, world_points: np.ndarray,
-                 triangles: np.ndarray | UniformFans, probes: int,
-                 weigh: TexelWeigher) -> np.ndarray:
+def weigh_texels(uv_triangles: Array | IndexedUVs, raster: Raster, world_points: FloatingArray,
+                 triangles: IndexArray | UniformFans, probes: int,
+                 weigh: TexelWeigher) -> Float32Array:
     """(N, N, k + 1) float32 weights and sky of the covered texels of ``raster`` (numpy only),
     zero elsewhere.
 
@@ -215,7 +217,7 @@ def weigh_texels(uv_triangles: np.ndarray | IndexedUVs, raster: Raster, world_po
     return values
 
 
-def _weigh_rows(values: np.ndarray, owner: np.ndarray, r0: int, positions: _TexelPositions,
+def _weigh_rows(values: Float32Array, owner: IntArray, r0: int, positions: _TexelPositions,
                 weigh: TexelWeigher) -> None:
     """Weigh the covered texels of rows ``r0`` … of ``values`` (N, N, k + 1), whose covering
     triangles ``owner`` (rows, N) holds (−1: uncovered), a few rows at a time: per-texel
@@ -233,8 +235,8 @@ def _weigh_rows(values: np.ndarray, owner: np.ndarray, r0: int, positions: _Texe
             flat[texels, k] = sky
 
 
-def texture_weights(uv: UVSet, corners: np.ndarray | UniformFans | Callable[[], np.ndarray | UniformFans],
-                    world_points: np.ndarray, triangles: np.ndarray | UniformFans,
+def texture_weights(uv: UVSet, corners: IndexArray | UniformFans | Callable[[], IndexArray | UniformFans],
+                    world_points: FloatingArray, triangles: IndexArray | UniformFans,
                     weigh: TexelWeigher, probes: int, size: int,
                     padding: int = DEFAULT_PADDING) -> TextureResult:
     """The weights texture of one mesh from its UV set: rasterised, weighed and padded.

@@ -5,16 +5,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import UnreadablePrimError
+from .arrays import IndexArray, IntArray
 
 
 class TopologyError(UnreadablePrimError):
     """The face arrays do not describe a mesh over the given points."""
 
 
-def fan_triangulate(face_vertex_counts, face_vertex_indices, point_count: int,
-                    hole_indices=(), checked: bool = False) -> np.ndarray:
+def fan_triangulate(face_vertex_counts: ArrayLike, face_vertex_indices: ArrayLike, point_count: int,
+                    hole_indices: ArrayLike = (), checked: bool = False) -> IntArray:
     """Corners (m, 3) of the fan triangles of every face, as indices into faceVertexIndices.
 
     Face f with c corners starting at corner s gives (s, s+i, s+i+1) for i in 1..c-2, so
@@ -48,7 +50,7 @@ def fan_triangulate(face_vertex_counts, face_vertex_indices, point_count: int,
 _FAN_BLOCK = 1 << 15
 
 
-def _uniform_fans(faces: int, c: int) -> np.ndarray:
+def _uniform_fans(faces: int, c: int) -> IntArray:
     """`fan_triangulate` of ``faces`` faces of ``c`` corners each, no holes: face f's fans are
     (f·c, f·c + i, f·c + i + 1), made block by block into the result."""
     i = np.arange(1, c - 1)
@@ -74,12 +76,12 @@ class UniformFans:
 
     face_count: int
     corners: int
-    faces: np.ndarray | None = None
+    faces: IndexArray | None = None
 
     def __len__(self) -> int:
         return self.face_count * (self.corners - 2)
 
-    def __getitem__(self, key) -> np.ndarray:
+    def __getitem__(self, key: slice | IndexArray) -> IndexArray:
         if isinstance(key, slice):
             span = range(len(self))[key]
             triangle = np.arange(span.start, span.stop, span.step, dtype=np.int64)
@@ -93,7 +95,7 @@ class UniformFans:
         return rows if self.faces is None else self.faces[rows]
 
 
-def check_topology(face_vertex_counts, face_vertex_indices, point_count: int) -> None:
+def check_topology(face_vertex_counts: ArrayLike, face_vertex_indices: ArrayLike, point_count: int) -> None:
     """Raise TopologyError unless the face arrays describe faces over ``point_count`` points."""
     counts = np.asarray(face_vertex_counts).reshape(-1)
     indices = np.asarray(face_vertex_indices).reshape(-1)

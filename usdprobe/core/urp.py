@@ -8,6 +8,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from .arrays import FloatArray, FloatingArray
 from .box_rules import BoxOrder
 from .choice import Choice, Placement, Selection
 from .order import KeyOrder, same_size
@@ -31,7 +32,7 @@ def _dominance(p0: ProbeVolume, p1: ProbeVolume) -> tuple[bool, bool]:
     return dv < -DOMINANCE_EPSILON, dv > DOMINANCE_EPSILON
 
 
-def urp_weights(points: np.ndarray, volumes: Sequence[ProbeVolume]) -> tuple[np.ndarray, np.ndarray]:
+def urp_weights(points: FloatingArray, volumes: Sequence[ProbeVolume]) -> tuple[FloatArray, FloatArray]:
     """Effective URP Forward/Deferred weights for at most two probes (SPEC §4 ``urp``)."""
     n = len(points)
     if not volumes:
@@ -42,7 +43,7 @@ def urp_weights(points: np.ndarray, volumes: Sequence[ProbeVolume]) -> tuple[np.
     return weigh_by_blocks(_urp_block, points, volumes)
 
 
-def _urp_block(points: np.ndarray, volumes: Sequence[ProbeVolume]) -> tuple[np.ndarray, np.ndarray]:
+def _urp_block(points: FloatingArray, volumes: Sequence[ProbeVolume]) -> tuple[FloatArray, FloatArray]:
     if len(volumes) == 1:
         a0 = probe_weight(points, volumes[0])
         sky = np.subtract(1.0, a0)
@@ -81,14 +82,14 @@ def urp_select(surface: Surface, probes: ProbeSet, max_probes: int | None) -> Se
     return Selection(chosen, *urp_weights(surface.points, [probes.volumes[i] for i in chosen]))
 
 
-def forward_plus_weights(points: np.ndarray,
-                         volumes: Sequence[ProbeVolume]) -> tuple[np.ndarray, np.ndarray]:
+def forward_plus_weights(points: FloatingArray,
+                         volumes: Sequence[ProbeVolume]) -> tuple[FloatArray, FloatArray]:
     """URP Forward+ front-to-back fill: w = min(a, 1 − T) while T < 0.99 (SPEC §4)."""
     return weigh_by_blocks(_forward_plus_block, points, volumes)
 
 
-def _forward_plus_block(points: np.ndarray,
-                        volumes: Sequence[ProbeVolume]) -> tuple[np.ndarray, np.ndarray]:
+def _forward_plus_block(points: FloatingArray,
+                        volumes: Sequence[ProbeVolume]) -> tuple[FloatArray, FloatArray]:
     n = len(points)
     total = np.zeros(n)
     w = np.zeros((n, len(volumes)))
@@ -199,7 +200,7 @@ def forward_plus_explain(surface: Surface, probes: ProbeSet, max_probes: int | N
     return Choice(tuple(placements), chosen, sky, tuple(notes))
 
 
-def _fields(selection: Selection) -> tuple[tuple[int, ...], np.ndarray, np.ndarray]:
+def _fields(selection: Selection) -> tuple[tuple[int, ...], FloatArray, FloatArray]:
     return selection.chosen, selection.weights, selection.sky
 
 

@@ -14,7 +14,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
+from .arrays import Array, FloatArray, FloatingArray
 from .probe_fields import ProbeFields
 
 ROTATION_MODES = ("ignore", "honor")
@@ -34,14 +36,14 @@ class ProbeVolume:
     path: str
     importance: int
     blend_distance: float
-    origin: np.ndarray  # (3,) frame origin in world space
-    axes: np.ndarray  # (3, 3) rows: the frame's unit axes in world space
-    lo: np.ndarray  # (3,) box minimum in the frame
-    hi: np.ndarray  # (3,) box maximum in the frame
+    origin: FloatArray  # (3,) frame origin in world space
+    axes: FloatArray  # (3, 3) rows: the frame's unit axes in world space
+    lo: FloatArray  # (3,) box minimum in the frame
+    hi: FloatArray  # (3,) box maximum in the frame
     aligned: bool  # frame is the world frame (rotation ignored or none present)
     fields: ProbeFields | None = None  # the probe as authored, for the SPEC §9 engine rules
-    world_lo: np.ndarray = field(init=False)  # (3,) world AABB of the box
-    world_hi: np.ndarray = field(init=False)
+    world_lo: FloatArray = field(init=False)  # (3,) world AABB of the box
+    world_hi: FloatArray = field(init=False)
     volume: float = field(init=False)  # product of the three world sizes (CPU ranking key)
     diagonal_squared: float = field(init=False)  # |diagonal|², the shader's and Forward+'s size
 
@@ -60,21 +62,24 @@ class ProbeVolume:
         object.__setattr__(self, "diagonal_squared", float(size @ size))
 
     @property
-    def size(self) -> np.ndarray:
-        return self.hi - self.lo
+    def size(self) -> FloatArray:
+        size: FloatArray = self.hi - self.lo
+        return size
 
     @property
-    def centre(self) -> np.ndarray:
-        return self.origin + ((self.lo + self.hi) / 2) @ self.axes
+    def centre(self) -> FloatArray:
+        centre: FloatArray = self.origin + ((self.lo + self.hi) / 2) @ self.axes
+        return centre
 
-    def to_frame(self, points: np.ndarray) -> np.ndarray:
+    def to_frame(self, points: FloatingArray) -> FloatingArray:
         """World points (n, 3) in the box frame, where the box is ``[lo, hi]``."""
         if self.aligned:
             return points
-        return (self.axes @ (points.T - self.origin[:, None])).T
+        local: FloatArray = (self.axes @ (points.T - self.origin[:, None])).T
+        return local
 
 
-def box_distance(volume: ProbeVolume, points: np.ndarray) -> float:
+def box_distance(volume: ProbeVolume, points: FloatingArray) -> float:
     """The smallest distance from any of ``points`` (n, 3, world) to the probe's box, as
     oriented as the volume is (0 when a point is inside or on it; inf without points)."""
     if not len(points):
@@ -84,7 +89,7 @@ def box_distance(volume: ProbeVolume, points: np.ndarray) -> float:
     return float(np.sqrt(np.einsum("ij,ij->i", outside, outside).min()))
 
 
-def aabb_gap(volume: ProbeVolume, lo: np.ndarray, hi: np.ndarray) -> float:
+def aabb_gap(volume: ProbeVolume, lo: FloatingArray, hi: FloatingArray) -> float:
     """The distance between the box's world AABB and the AABB [lo, hi]: a lower bound of
     `box_distance` for points inside [lo, hi] (the box lies inside its AABB)."""
     gap = np.maximum(0.0, np.maximum(volume.world_lo - hi, lo - volume.world_hi))
@@ -102,9 +107,9 @@ class VolumeIssue:
 
 def probe_volume(
     path: str,
-    matrix: np.ndarray,
-    box_size,
-    box_offset,
+    matrix: Array,
+    box_size: ArrayLike,
+    box_offset: ArrayLike,
     importance: int,
     blend_distance: float,
     rotation: str = "ignore",
@@ -129,7 +134,7 @@ def probe_volume(
                          [fields], scale_mode)[0]
 
 
-def _exclusion(path: str, m: np.ndarray, box_offset: np.ndarray, world_size: np.ndarray,
+def _exclusion(path: str, m: FloatArray, box_offset: FloatArray, world_size: FloatArray,
                blend_distance: float) -> VolumeIssue:
     """Why a probe the batch found bad takes no part, in words (the first problem found)."""
     if not np.isfinite(m).all():  # (before the size: a NaN scale would be blamed on the box)
@@ -161,9 +166,9 @@ _IDENTITY.flags.writeable = False
 
 def probe_volumes(
     paths: Sequence[str],
-    matrices: np.ndarray,
-    box_sizes: np.ndarray,
-    box_offsets: np.ndarray,
+    matrices: Array,
+    box_sizes: Array,
+    box_offsets: Array,
     importances: Sequence[int],
     blend_distances: Sequence[float],
     rotation: str = "ignore",
@@ -224,7 +229,7 @@ def probe_volumes(
     return out
 
 
-def overlaps_aabb(volume: ProbeVolume, lo: np.ndarray, hi: np.ndarray) -> bool:
+def overlaps_aabb(volume: ProbeVolume, lo: FloatingArray, hi: FloatingArray) -> bool:
     """Whether the probe's box meets the world AABB [lo, hi] (closed intervals).
 
     Oriented boxes use the exact separating-axis test: the 3 world axes, the 3 box axes and

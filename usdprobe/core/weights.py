@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
+from .arrays import BoolArray, FloatArray, FloatingArray
 from .volumes import ProbeVolume
 
 
-def face_distance(points: np.ndarray, volume: ProbeVolume) -> np.ndarray:
+def face_distance(points: FloatingArray, volume: ProbeVolume) -> FloatArray:
     """Distance (n,) from each point to the nearest face of the box; negative outside."""
     q = volume.to_frame(np.asarray(points))
     # One coordinate at a time: contiguous columns reduce far faster than xyz rows. Two
@@ -24,14 +26,14 @@ def face_distance(points: np.ndarray, volume: ProbeVolume) -> np.ndarray:
     return nearest
 
 
-def _minus(a, b, out: np.ndarray | None = None) -> np.ndarray:
+def _minus(a: ArrayLike, b: ArrayLike, out: FloatArray | None = None) -> FloatArray:
     """a − b in float64. Stored float32 points minus a float64 bound would otherwise be
     computed in float32 under numpy 1's value-based casting (the bound rounded to float32
     first), which puts points beside a face on it."""
     return np.subtract(a, b, out=out, dtype=np.float64)
 
 
-def probe_weight(points: np.ndarray, volume: ProbeVolume) -> np.ndarray:
+def probe_weight(points: FloatingArray, volume: ProbeVolume) -> FloatArray:
     """Weight a (n,) of the probe at world points (n, 3).
 
     a = clamp(min(d₀, d₁, d₂) / blendDistance, 0, 1) inside the box, 0 outside. With a
@@ -50,7 +52,7 @@ def probe_weight(points: np.ndarray, volume: ProbeVolume) -> np.ndarray:
     return np.fmin(d, 1.0, out=d)
 
 
-def hard_edge_weight(points: np.ndarray, volume: ProbeVolume) -> np.ndarray:
+def hard_edge_weight(points: FloatingArray, volume: ProbeVolume) -> FloatArray:
     """Weight a (n,) of a blend-0 probe: URP ``CalculateProbeWeight`` divided by zero (SPEC §4).
 
     Per axis ``min(p - lo, hi - p) / 0`` is +inf inside, NaN on a face, −inf outside; the
@@ -60,8 +62,8 @@ def hard_edge_weight(points: np.ndarray, volume: ProbeVolume) -> np.ndarray:
     """
     q = volume.to_frame(np.asarray(points))
     with np.errstate(divide="ignore", invalid="ignore"):
-        reach = np.minimum(_minus(q[:, 0], volume.lo[0]), _minus(volume.hi[0], q[:, 0])) / 0.0
-        unplaced = np.isnan(q[:, 0])
+        reach: FloatArray = np.minimum(_minus(q[:, 0], volume.lo[0]), _minus(volume.hi[0], q[:, 0])) / 0.0
+        unplaced: BoolArray = np.isnan(q[:, 0])
         for axis in (1, 2):
             column = q[:, axis]
             per_axis = np.minimum(_minus(column, volume.lo[axis]), _minus(volume.hi[axis], column)) / 0.0

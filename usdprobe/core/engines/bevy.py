@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..arrays import FloatArray, FloatingArray
 from ..order import KeyOrder
 from ..probe_fields import ProbeFields
 from ..volumes import ProbeVolume, VolumeIssue
@@ -22,6 +23,7 @@ from .eevee import offset_ignored
 from .mapping import (
     EngineProbe,
     EngineRule,
+    Params,
     box_reach,
     full_region,
     local_coordinates,
@@ -48,20 +50,20 @@ def map_probe(volume: ProbeVolume, f: ProbeFields) -> tuple[EngineProbe | None, 
                                   "bounding box", False))
     size = frame.scale * f.urp_box_size()
     falloff = np.full(3, f.falloff) if f.falloff is not None else f.blend_distance / size
-    params = {"inv_size": 1.0 / size, "inv_ramp": 1.0 / (2.0 * np.maximum(falloff, MIN_FALLOFF))}
+    params: Params = {"inv_size": 1.0 / size, "inv_ramp": 1.0 / (2.0 * np.maximum(falloff, MIN_FALLOFF))}
     reach = box_reach(frame.axes, size / 2)
     core = size * (0.5 - np.maximum(falloff, MIN_FALLOFF))  # w = 1 while |vᵢ| ≤ 1/2 − fᵢ
     return EngineProbe(volume.path, frame.translation, frame.axes, reach, (), params,
                        size / 2, full=full_region(frame.translation, frame.axes, -core, core)), issues
 
 
-def raw_weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> np.ndarray:
+def raw_weights(points: FloatingArray, probes: Sequence[EngineProbe]) -> FloatArray:
     """w (k, n) = minᵢ sat((1 − 2|vᵢ|)/(2fᵢ)), vᵢ = qᵢ/Sᵢ."""
     v = np.abs(local_coordinates(points, probes) * per_axis(probes, "inv_size"))
     return sat(min3((1.0 - 2.0 * v) * per_axis(probes, "inv_ramp")))
 
 
-def weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> tuple[np.ndarray, np.ndarray]:
+def weights(points: FloatingArray, probes: Sequence[EngineProbe]) -> tuple[FloatArray, FloatArray]:
     """T = Σ w: below 0.9999 the weights as they are and sky 1 − T; else w / T and sky 0."""
     if not probes:
         return np.zeros((len(points), 0)), np.ones(len(points))

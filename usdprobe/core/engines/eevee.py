@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..arrays import FloatArray, FloatingArray
 from ..order import KeyOrder
 from ..probe_fields import ProbeFields
 from ..volumes import ProbeVolume, VolumeIssue
@@ -21,6 +22,7 @@ from .mapping import (
     F32,
     EngineProbe,
     EngineRule,
+    Params,
     box_reach,
     ellipsoid_reach,
     f32_product,
@@ -59,7 +61,7 @@ def map_probe(volume: ProbeVolume, f: ProbeFields) -> tuple[EngineProbe | None, 
     half = frame.scale * (np.full(3, f.radius) if f.sphere else f.box_size / 2)
     falloff = f.falloff if f.falloff is not None else min(1.0, f.blend_distance / float(half.min()))
     centre = frame.translation
-    params = {"inv_half": 1.0 / half, "k": 1.0 / max(MIN_FALLOFF, falloff),
+    params: Params = {"inv_half": 1.0 / half, "k": 1.0 / max(MIN_FALLOFF, falloff),
               "sphere": float(f.sphere)}
     reach = ellipsoid_reach(frame.axes, half) if f.sphere else box_reach(frame.axes, half)
     # eevee_lightprobe_sphere.cc set_view: volume then location x, y, z, as float compares
@@ -70,7 +72,7 @@ def map_probe(volume: ProbeVolume, f: ProbeFields) -> tuple[EngineProbe | None, 
                        full_region(centre, frame.axes, -core, core)), offset_ignored(volume, f, NAME)
 
 
-def scores(points: np.ndarray, probes: Sequence[EngineProbe]) -> np.ndarray:
+def scores(points: FloatingArray, probes: Sequence[EngineProbe]) -> FloatArray:
     """s (k, n) = sat(k − g·k); g = max|uᵢ| (cuboid) or |u| (ellipsoid), uᵢ = qᵢ/hᵢ."""
     u = local_coordinates(points, probes) * per_axis(probes, "inv_half")
     sphere = stacked(probes, "sphere").astype(bool)
@@ -81,7 +83,7 @@ def scores(points: np.ndarray, probes: Sequence[EngineProbe]) -> np.ndarray:
     return sat(k - g * k)
 
 
-def weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> tuple[np.ndarray, np.ndarray]:
+def weights(points: FloatingArray, probes: Sequence[EngineProbe]) -> tuple[FloatArray, FloatArray]:
     """E[pick] in order: wᵢ = max(0, sᵢ − m), m = max(m, sᵢ); world (sky) 1 − m."""
     if not probes:
         return np.zeros((len(points), 0)), np.ones(len(points))

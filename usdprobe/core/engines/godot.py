@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..arrays import FloatArray, FloatingArray
 from ..order import KeyOrder
 from ..probe_fields import ProbeFields
 from ..volumes import ProbeVolume, VolumeIssue
@@ -21,6 +22,7 @@ from .mapping import (
     F32,
     EngineProbe,
     EngineRule,
+    Params,
     box_reach,
     f32_length,
     full_region,
@@ -49,7 +51,7 @@ def map_probe(volume: ProbeVolume, f: ProbeFields) -> tuple[EngineProbe | None, 
                                   "bounding box", False))
     extents = f.urp_box_size() / 2
     centre = f.box_offset @ frame.rows + frame.translation
-    params = {"inv_scale": 1.0 / frame.scale, "extents": extents, "blend": f.blend_distance}
+    params: Params = {"inv_scale": 1.0 / frame.scale, "extents": extents, "blend": f.blend_distance}
     # light_storage.cpp: probe_size = extents.length() in float (real_t), sorted exactly.
     keys = (f32_length(*(F32(v) / F32(2) for v in f.urp_box_size())),)
     reach = box_reach(frame.axes, frame.scale * extents)
@@ -59,7 +61,7 @@ def map_probe(volume: ProbeVolume, f: ProbeFields) -> tuple[EngineProbe | None, 
                        frame.scale * extents, full=full_region(centre, frame.axes, -core, core)), issues
 
 
-def blends(points: np.ndarray, probes: Sequence[EngineProbe]) -> np.ndarray:
+def blends(points: FloatingArray, probes: Sequence[EngineProbe]) -> FloatArray:
     """b (k, n): 0 outside; 1 with blend 0; else (∏ᵢ sat(1 − aᵢ))², dᵢ = min(bd, eᵢ)."""
     local = np.abs(local_coordinates(points, probes) * per_axis(probes, "inv_scale"))
     extents = per_axis(probes, "extents")
@@ -69,14 +71,14 @@ def blends(points: np.ndarray, probes: Sequence[EngineProbe]) -> np.ndarray:
     hard = blend == 0
     d = np.where(hard[:, None, None], 1.0, np.minimum(blend[:, None, None], extents))
     fade = sat(1.0 - (local - extents + d) / d)  # any value for hard probes: set to 1 below
-    b = fade[:, 0] * fade[:, 1] * fade[:, 2]
+    b: FloatArray = fade[:, 0] * fade[:, 1] * fade[:, 2]
     b *= b
     b[hard] = 1.0
     b[~inside] = 0.0
     return b
 
 
-def weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> tuple[np.ndarray, np.ndarray]:
+def weights(points: FloatingArray, probes: Sequence[EngineProbe]) -> tuple[FloatArray, FloatArray]:
     """Running max in order: wᵢ = max(0, b − A), A += wᵢ (none once A ≥ 1); sky 1 − A."""
     if not probes:
         return np.zeros((len(points), 0)), np.ones(len(points))

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..arrays import FloatArray, FloatingArray
 from ..order import KeyOrder
 from ..probe_fields import ProbeFields
 from ..volumes import ProbeVolume, VolumeIssue
@@ -21,6 +22,7 @@ from .mapping import (
     F32,
     EngineProbe,
     EngineRule,
+    Params,
     box_reach,
     f32_product,
     full_region,
@@ -62,7 +64,7 @@ def map_probe(volume: ProbeVolume, f: ProbeFields) -> tuple[EngineProbe | None, 
     # bounds, which are C++ and were not read (SPEC §9).
     size = f32_product(8.0, *extents)
     assert f.blend_positive is not None and f.blend_negative is not None  # set by __post_init__
-    params = {
+    params: Params = {
         "sphere": float(f.sphere),
         "half": np.maximum(MIN_EXTENT, f.box_size / 2),
         "radius": radius,
@@ -84,7 +86,7 @@ def map_probe(volume: ProbeVolume, f: ProbeFields) -> tuple[EngineProbe | None, 
                        full), []
 
 
-def raw_weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> np.ndarray:
+def raw_weights(points: FloatingArray, probes: Sequence[EngineProbe]) -> FloatArray:
     """Smoothstep01(α)·weight (k, n) of every probe at every point, before the fill."""
     q = local_coordinates(points, probes)  # (k, 3, n)
     half = per_axis(probes, "half")
@@ -96,10 +98,11 @@ def raw_weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> np.ndarray
         length = norm3(q[sphere])
         r, b = per_probe(probes, "radius")[sphere], per_probe(probes, "blend")[sphere]
         alpha[sphere] = sat(1.0 - np.maximum(length - (r - b), 0.0) / np.maximum(b, MIN_EXTENT))
-    return alpha * alpha * (3.0 - 2.0 * alpha) * per_probe(probes, "weight")
+    weighted: FloatArray = alpha * alpha * (3.0 - 2.0 * alpha) * per_probe(probes, "weight")
+    return weighted
 
 
-def weights(points: np.ndarray, probes: Sequence[EngineProbe]) -> tuple[np.ndarray, np.ndarray]:
+def weights(points: FloatingArray, probes: Sequence[EngineProbe]) -> tuple[FloatArray, FloatArray]:
     """Effective weights in order: H = 0; wᵢ = min(raw, 1 − H), none once H ≥ 1; sky 1 − H."""
     if not probes:
         return np.zeros((len(points), 0)), np.ones(len(points))

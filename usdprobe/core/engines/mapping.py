@@ -12,9 +12,11 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
+from ..arrays import FloatArray, FloatingArray
 from ..broadphase import ProbeGrid
 from ..choice import Choice, Placement, Selection
 from ..order import KeyOrder, Keys
@@ -33,19 +35,19 @@ _PAD = 1e-9
 class Frame:
     """A probe's transform split as SPEC §9 names it: translation t, axes Rᵢ, scales sᵢ."""
 
-    translation: np.ndarray  # (3,)
-    rows: np.ndarray  # (3, 3) rows of M's 3×3 part (scaled axes)
-    axes: np.ndarray  # (3, 3) Rᵢ, unit rows
-    scale: np.ndarray  # (3,) sᵢ
+    translation: FloatArray  # (3,)
+    rows: FloatArray  # (3, 3) rows of M's 3×3 part (scaled axes)
+    axes: FloatArray  # (3, 3) Rᵢ, unit rows
+    scale: FloatArray  # (3,) sᵢ
     sheared: bool
 
 
-def probe_frame(matrix: np.ndarray) -> Frame:
+def probe_frame(matrix: FloatArray) -> Frame:
     """t, R, s of a 4×4 row-vector matrix; a zero scale or a shear makes it ``sheared``."""
     return _split(np.array(matrix, dtype=np.float64))
 
 
-def _split(matrix: np.ndarray) -> Frame:
+def _split(matrix: FloatArray) -> Frame:
     rows = matrix[:3, :3]
     scale = np.linalg.norm(rows, axis=1)
     if not np.all(scale > 0) or not np.all(np.isfinite(rows)):
@@ -55,28 +57,32 @@ def _split(matrix: np.ndarray) -> Frame:
     return Frame(matrix[3, :3].copy(), rows, axes, scale, sheared)
 
 
+# An engine's own per-probe values, by name: numbers and (3,) vectors (`stacked` stacks them).
+Params = dict[str, float | FloatArray]
+
+
 @dataclass(frozen=True, slots=True)
 class EngineProbe:
     """One probe as an engine sees it. ``params`` holds the kernel's own values."""
 
     path: str
-    centre: np.ndarray  # (3,) world
-    axes: np.ndarray  # (3, 3) unit rows
-    reach: np.ndarray  # (3,) world half-size of its axis-aligned bounds (broadphase)
+    centre: FloatArray  # (3,) world
+    axes: FloatArray  # (3, 3) unit rows
+    reach: FloatArray  # (3,) world half-size of its axis-aligned bounds (broadphase)
     keys: Keys  # float32 order keys, compared exactly (SPEC §9 v3); path last
-    params: dict = field(default_factory=dict)
-    half: np.ndarray | None = None  # (3,) world half-extents (box) or semi-axes, for guides
+    params: Params = field(default_factory=dict)
+    half: FloatArray | None = None  # (3,) world half-extents (box) or semi-axes, for guides
     round: bool = False  # a sphere or ellipsoid (``half`` its semi-axes)
     # Where the engine's own blend is full: (centre (3,) world, half-extents or semi-axes (3,)
     # along ``axes``), the same shape as the volume; None: full nowhere (see `full_region`).
-    full: tuple[np.ndarray, np.ndarray] | None = None
+    full: tuple[FloatArray, FloatArray] | None = None
 
     @property
-    def world_lo(self) -> np.ndarray:
+    def world_lo(self) -> FloatArray:
         return self.centre - self.reach
 
     @property
-    def world_hi(self) -> np.ndarray:
+    def world_hi(self) -> FloatArray:
         return self.centre + self.reach
 
 
@@ -92,23 +98,26 @@ def f32_product(*factors: float) -> float:
     return product
 
 
-def f32_length(x: float | np.floating, y: float | np.floating, z: float | np.floating) -> float:
+def f32_length(x: float | np.floating[Any], y: float | np.floating[Any],
+               z: float | np.floating[Any]) -> float:
     """``sqrt(x² + y² + z²)`` in float32, summed left to right (Godot's ``Vector3::length``)."""
     x, y, z = F32(x), F32(y), F32(z)
     return float(np.sqrt(F32(F32(x * x + y * y) + z * z)))
 
 
-def box_reach(axes: np.ndarray, half: np.ndarray) -> np.ndarray:
+def box_reach(axes: FloatArray, half: FloatArray) -> FloatArray:
     """World half-size of the AABB of a box with half-extents ``half`` along ``axes``."""
-    return (np.abs(axes).T @ half) * (1 + _PAD) + _PAD
+    reach: FloatArray = (np.abs(axes).T @ half) * (1 + _PAD) + _PAD
+    return reach
 
 
-def ellipsoid_reach(axes: np.ndarray, half: np.ndarray) -> np.ndarray:
+def ellipsoid_reach(axes: FloatArray, half: FloatArray) -> FloatArray:
     """World half-size of the AABB of an ellipsoid with semi-axes ``half`` along ``axes``."""
-    return np.sqrt(((axes * half[:, None]) ** 2).sum(axis=0)) * (1 + _PAD) + _PAD
+    reach: FloatArray = np.sqrt(((axes * half[:, None]) ** 2).sum(axis=0)) * (1 + _PAD) + _PAD
+    return reach
 
 
-def local_coordinates(points: np.ndarray, probes: Sequence[EngineProbe]) -> np.ndarray:
+def local_coordinates(points: FloatingArray, probes: Sequence[EngineProbe]) -> FloatArray:
     """qᵢ = (p − c)·Rᵢ for every probe, axis and point: (k, 3, n), one matrix product.
 
     Points run along the last axis so that the kernels combine the three axes as whole
@@ -124,50 +133,50 @@ def local_coordinates(points: np.ndarray, probes: Sequence[EngineProbe]) -> np.n
     return q.reshape(k, 3, len(points))
 
 
-def min3(x: np.ndarray) -> np.ndarray:
+def min3(x: FloatArray) -> FloatArray:
     """Minimum over axis 1 of a (k, 3, n) array, as two elementwise minima."""
     return np.minimum(np.minimum(x[:, 0], x[:, 1]), x[:, 2])
 
 
-def max3(x: np.ndarray) -> np.ndarray:
+def max3(x: FloatArray) -> FloatArray:
     """Maximum over axis 1 of a (k, 3, n) array."""
     return np.maximum(np.maximum(x[:, 0], x[:, 1]), x[:, 2])
 
 
-def norm3(x: np.ndarray) -> np.ndarray:
+def norm3(x: FloatArray) -> FloatArray:
     """Length over axis 1 of a (k, 3, n) array."""
     return np.sqrt(x[:, 0] * x[:, 0] + x[:, 1] * x[:, 1] + x[:, 2] * x[:, 2])
 
 
-def per_axis(probes: Sequence[EngineProbe], name: str) -> np.ndarray:
+def per_axis(probes: Sequence[EngineProbe], name: str) -> FloatArray:
     """A (3,) parameter of every probe, shaped (k, 3, 1) to meet (k, 3, n) coordinates."""
     return stacked(probes, name)[:, :, None]
 
 
-def per_probe(probes: Sequence[EngineProbe], name: str) -> np.ndarray:
+def per_probe(probes: Sequence[EngineProbe], name: str) -> FloatArray:
     """A scalar parameter of every probe, shaped (k, 1) to meet (k, n) values."""
     return stacked(probes, name)[:, None]
 
 
-def stacked(probes: Sequence[EngineProbe], name: str) -> np.ndarray:
+def stacked(probes: Sequence[EngineProbe], name: str) -> FloatArray:
     """One parameter of every probe stacked: (k, …)."""
     return np.array([p.params[name] for p in probes], dtype=np.float64)
 
 
-def sat(x: np.ndarray) -> np.ndarray:
+def sat(x: FloatArray) -> FloatArray:
     """clamp(x, 0, 1), NaN to 0 (the GPU's saturate)."""
     return np.fmin(np.fmax(x, 0.0), 1.0)
 
 
 Mapper = Callable[[ProbeVolume, ProbeFields], "tuple[EngineProbe | None, list[VolumeIssue]]"]
-Kernel = Callable[[np.ndarray, Sequence[EngineProbe]], "tuple[np.ndarray, np.ndarray]"]
+Kernel = Callable[[FloatingArray, Sequence[EngineProbe]], "tuple[FloatArray, FloatArray]"]
 
 
 class EngineSet:
     """A stage's probes under one engine (`usdprobe.core.choice.RuleProbes`): mapped, ordered,
     with a broadphase grid over what each can weigh."""
 
-    def __init__(self, probes: ProbeSet, name: str, mapper: Mapper, order: KeyOrder):
+    def __init__(self, probes: ProbeSet, name: str, mapper: Mapper, order: KeyOrder) -> None:
         self.probes = probes
         mapped = []
         for v in probes.volumes:
@@ -200,11 +209,11 @@ class EngineSet:
             raise ValueError(f"{self.probes.volumes[i].path} takes no part in this rule")
         return record
 
-    def guide(self, index: int) -> np.ndarray | None:
+    def guide(self, index: int) -> FloatArray | None:
         record = self.records[index]
         return None if record is None else guide_segments(record)
 
-    def inner(self, index: int) -> np.ndarray | None:
+    def inner(self, index: int) -> FloatArray | None:
         record = self.records[index]
         if record is None or record.full is None:
             return None
@@ -216,7 +225,7 @@ class EngineSet:
         return ra is not None and rb is not None and bool(
             np.all(ra.world_lo <= rb.world_hi) and np.all(rb.world_lo <= ra.world_hi))
 
-    def overlapping(self, lo: np.ndarray, hi: np.ndarray) -> list[int]:
+    def overlapping(self, lo: FloatingArray, hi: FloatingArray) -> list[int]:
         """Probe indices (into the ProbeSet) whose bounds meet [lo, hi], in the engine's order."""
         near = self._grid.candidates(lo, hi)
         plo, phi = (self._lo, self._hi) if near is None else (self._lo[near], self._hi[near])
@@ -241,13 +250,13 @@ class EngineRule:
         """The engine's view of ``probes``, made once per ProbeSet."""
         return probes.derived(self.name, lambda p: EngineSet(p, self.name, self.mapper, self.order))
 
-    def _kernel(self, points: np.ndarray, probes: Sequence[EngineProbe]) -> tuple[np.ndarray, np.ndarray]:
+    def _kernel(self, points: FloatingArray, probes: Sequence[EngineProbe]) -> tuple[FloatArray, FloatArray]:
         """The kernel, block by block over a big mesh: its (k, 3, n) temporaries stay small
         (a million points under eight candidates made ~200 MB of them, page-faulted anew on
         every mesh). Every step is per point, so blocks give the whole array's numbers."""
         return weigh_by_blocks(self.kernel, np.asarray(points), probes)
 
-    def weigh(self, points: np.ndarray, volumes: Sequence[ProbeVolume]) -> tuple[np.ndarray, np.ndarray]:
+    def weigh(self, points: FloatingArray, volumes: Sequence[ProbeVolume]) -> tuple[FloatArray, FloatArray]:
         """Effective weights (n, k) and sky (n,) of ``volumes`` in slot order; a probe the
         engine leaves out (sheared, ...) weighs 0."""
         records = [self.mapper(v, v.fields)[0] if v.fields is not None else None for v in volumes]
@@ -334,20 +343,20 @@ CORNER_BITS = np.array([[(i >> a) & 1 for a in range(3)] for i in range(8)], dty
 _EDGES = np.array([(i, i | bit) for i in range(8) for bit in (1, 2, 4) if not i & bit]).T
 
 
-def box_edges(corners: np.ndarray) -> np.ndarray:
+def box_edges(corners: FloatArray) -> FloatArray:
     """The 12 edges (12, 2, 3) of a box given its corners (8, 3) in `CORNER_BITS` order."""
     return np.stack([corners[_EDGES[0]], corners[_EDGES[1]]], axis=1)
 
 
-def guide_segments(probe: EngineProbe) -> np.ndarray:
+def guide_segments(probe: EngineProbe) -> FloatArray:
     """World line segments (m, 2, 3) that draw the volume: a box's 12 edges, or an
     ellipsoid's three principal rings."""
     half = probe.half if probe.half is not None else probe.reach
     return region_segments(probe.centre, probe.axes, half, probe.round)
 
 
-def region_segments(centre: np.ndarray, axes: np.ndarray, half: np.ndarray,
-                    round: bool) -> np.ndarray:
+def region_segments(centre: FloatArray, axes: FloatArray, half: FloatArray,
+                    round: bool) -> FloatArray:
     """World line segments (m, 2, 3) of a box (12 edges) or an ellipsoid (three principal
     rings) with ``half``-extents or semi-axes along the unit rows of ``axes``."""
     half = np.asarray(half, dtype=np.float64)
@@ -362,8 +371,8 @@ def region_segments(centre: np.ndarray, axes: np.ndarray, half: np.ndarray,
     return np.concatenate(rings)
 
 
-def full_region(centre: np.ndarray, axes: np.ndarray, lo: np.ndarray,
-                hi: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+def full_region(centre: FloatArray, axes: FloatArray, lo: FloatArray,
+                hi: FloatArray) -> tuple[FloatArray, FloatArray] | None:
     """The region [lo, hi] (local coordinates along ``axes`` about ``centre``) as (world
     centre, half-extents); None when it is empty or flat on an axis (full nowhere, or on a
     plane only: nothing to draw)."""
