@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from pxr import Usd, UsdGeom
 
+from ..core.arrays import FloatArray
 from ..tokens import (
     INDICES_SUFFIX,
     PROBES_REL,
@@ -38,8 +39,8 @@ class StoredBinding:
     (``constant`` or ``vertex``; the sky's when there are no targets)."""
 
     targets: tuple[str, ...]
-    weights: np.ndarray
-    sky: np.ndarray
+    weights: FloatArray
+    sky: FloatArray
     layout: str
     interpolation: str
 
@@ -53,7 +54,7 @@ class BindingRead:
     problems: tuple[Issue, ...]
 
 
-def primvar_values(prim: Usd.Prim, name: str, time: Usd.TimeCode):
+def primvar_values(prim: Usd.Prim, name: str, time: Usd.TimeCode) -> tuple[FloatArray, str, int] | None:
     """(values float64 flat, interpolation, elementSize) of a primvar as stored (its indices
     are not applied: `indexed_primvars` finds those), or None when it is absent, blocked or
     has no value at ``time``."""
@@ -115,8 +116,8 @@ def indexed_primvars(prim: Usd.Prim, time: Usd.TimeCode) -> list[tuple[str, int,
     return found
 
 
-def _rows(values: np.ndarray, interpolation: str, width: int, count: int | None,
-          exact: bool) -> np.ndarray | None:
+def _rows(values: FloatArray, interpolation: str, width: int, count: int | None,
+          exact: bool) -> FloatArray | None:
     """(rows, width) for constant (one tuple) or vertex values (``count`` tuples; with
     ``count`` None, as many as the values hold, or none at all when ``exact``); None when
     malformed."""
@@ -130,7 +131,7 @@ def _rows(values: np.ndarray, interpolation: str, width: int, count: int | None,
     return None
 
 
-def _out_of_range(values: np.ndarray) -> int | None:
+def _out_of_range(values: FloatArray) -> int | None:
     """The first index of a value outside [0, 1] (NaN included), or None."""
     bad = np.flatnonzero(~((values >= 0) & (values <= 1)))
     return int(bad[0]) if len(bad) else None
@@ -296,12 +297,12 @@ def _expected(prim: Usd.Prim, interpolation: str, k: int, n: int | None,
     return f"expected {count}"
 
 
-def _values_text(values: np.ndarray) -> str:
+def _values_text(values: FloatArray) -> str:
     return "(" + ", ".join(f"{float(v):g}" for v in values) + ")"
 
 
 def _slots(prim: Usd.Prim, path: str, k: int, n: int | None, exact: bool, time: Usd.TimeCode,
-           problems: list[Issue]) -> tuple[bool, np.ndarray | None]:
+           problems: list[Issue]) -> tuple[bool, FloatArray | None]:
     """The slots layout (SPEC §2): ``weight0 … weight{k-1}`` all there, plain floats
     (elementSize 1), one interpolation shared with ``skyWeight``, one value per element (or
     one), in [0, 1]; no slot beyond the targets. Appends its problems; returns (whether any
@@ -331,7 +332,9 @@ def _slots(prim: Usd.Prim, path: str, k: int, n: int | None, exact: bool, time: 
     columns = []
     for slot in range(k):
         name = weight_slot(slot)
-        values, interpolation, element_size = primvar_values(prim, name, time)
+        found = primvar_values(prim, name, time)
+        assert found is not None  # every slot up to k holds a value (`slots`, `missing` above)
+        values, interpolation, element_size = found
         short = name.rsplit(":", 1)[1]
         if element_size != 1:
             problems.append((f"{path}.{name}", f"elementSize is {element_size}; a slot primvar "

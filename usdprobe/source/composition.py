@@ -9,9 +9,9 @@ name; `usdprobe.sink.binding.block_binding` then gives each a block of its own.
 
 from __future__ import annotations
 
-from collections.abc import Collection, Iterator
+from collections.abc import Collection, Iterable, Iterator
 
-from pxr import Sdf, Usd
+from pxr import Pcp, Sdf, Usd
 
 from ..tokens import BINDING_API
 
@@ -27,7 +27,7 @@ def same_stack_sources(prim: Usd.Prim) -> Iterator[Sdf.Path]:
         yield from _sources(root, root.children)
 
 
-def _sources(root, children) -> Iterator[Sdf.Path]:
+def _sources(root: Pcp.NodeRef, children: Iterable[Pcp.NodeRef]) -> Iterator[Sdf.Path]:
     stack = list(children)
     own = root.path.StripAllVariantSelections()
     while stack:

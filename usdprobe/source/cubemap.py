@@ -225,7 +225,7 @@ def _example_size(limit: int) -> str:
     return f"{2 * height}×{height}"
 
 
-def read_header(image, path: str, shown: str) -> ImageHeader:
+def read_header(image: oiio.ImageInput, path: str, shown: str) -> ImageHeader:
     """The `ImageHeader` of an open OpenImageIO ``image`` (the file ``path``, named ``shown``
     in messages); walks the subimages' headers, decodes nothing."""
     spec = image.spec()

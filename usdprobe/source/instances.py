@@ -8,18 +8,19 @@ teapot plus a matrix product each.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import TypeAlias
 
 import numpy as np
 from pxr import Sdf, Tf, Usd, UsdGeom
 
+from ..core.arrays import BoolArray, FloatArray, IndexArray, IntArray
 from ..core.surface import Surface
 from ..errors import UnreadablePrimError
 from ..tokens import BINDING_API
 from .composition import same_stack_sources
-from .kinds import ItemKind
+from .kinds import BakeItem, ItemKind
 from .meshes import EmptyPoints, read_local_mesh
 from .transforms import CheckedXformCache, usd_message
 from .walk import MAX_NESTING, proxy_prims
@@ -29,9 +30,9 @@ from .walk import MAX_NESTING, proxy_prims
 class PrototypePart:
     """One mesh of a prototype: its points and triangles, and where it sits in the prototype."""
 
-    points: np.ndarray  # (n, 3) in the mesh's local space
-    triangles: np.ndarray  # (m, 3)
-    to_root: np.ndarray  # (4, 4) mesh local → prototype root local (root's own xform excluded)
+    points: FloatArray  # (n, 3) in the mesh's local space
+    triangles: IndexArray  # (m, 3)
+    to_root: FloatArray  # (4, 4) mesh local → prototype root local (root's own xform excluded)
 
 
 # Purpose as USD computes it on an instance proxy: what a prototype's prims inherit from
@@ -39,18 +40,20 @@ class PrototypePart:
 # whose roots may inherit different purposes, so its parts are cached per context.
 Purpose: TypeAlias = UsdGeom.Imageable.PurposeInfo
 _RENDERED = (UsdGeom.Tokens.default_, UsdGeom.Tokens.render)
+# A prototype's parts are cached per (prototype path, purpose, whether it is inheritable).
+_Key: TypeAlias = tuple[str, str, bool]
 
 
 class PrototypeCache:
     """Reads each prototype's meshes once per bake time (and purpose context)."""
 
-    def __init__(self, time: Usd.TimeCode):
+    def __init__(self, time: Usd.TimeCode) -> None:
         self.time = time
-        self._parts: dict[tuple, tuple[PrototypePart, ...]] = {}
+        self._parts: dict[_Key, tuple[PrototypePart, ...]] = {}
         self._xforms = CheckedXformCache(time)
         # (mesh path, reason, whether it only has no points now) for every mesh left out
         self.unread: list[tuple[str, str, bool]] = []
-        self._hollow: set[tuple] = set()  # keys that lack a mesh only because it is empty now
+        self._hollow: set[_Key] = set()  # keys that lack a mesh only because it is empty now
         self._depth = 0
 
     def empty_now(self, root: Usd.Prim, above: Purpose | None = None) -> bool:
@@ -85,7 +88,7 @@ class PrototypeCache:
                 self._depth -= 1
         return self._parts[key]
 
-    def _key(self, root: Usd.Prim, above: Purpose | None) -> tuple[tuple, Usd.Prim, Purpose]:
+    def _key(self, root: Usd.Prim, above: Purpose | None) -> tuple[_Key, Usd.Prim, Purpose]:
         """(cache key, the prim whose subtree is read, the purpose its children inherit)."""
         imageable = UsdGeom.Imageable(root)
         info = imageable.ComputePurposeInfo() if above is None else imageable.ComputePurposeInfo(above)
@@ -97,7 +100,7 @@ class PrototypeCache:
         return info.purpose in _RENDERED and \
             UsdGeom.Imageable(prim).ComputeVisibility(self.time) != UsdGeom.Tokens.invisible
 
-    def _collect(self, root: Usd.Prim, info: Purpose, key: tuple):
+    def _collect(self, root: Usd.Prim, info: Purpose, key: _Key) -> Iterator[PrototypePart]:
         infos = {root.GetPath(): info}  # purpose per visited prim, parents before children
 
         def purpose(prim: Usd.Prim) -> Purpose:
@@ -159,7 +162,8 @@ class PrototypeCache:
                 continue
             yield PrototypePart(points, triangles, to_root)
 
-    def _nested_instancer(self, prim: Usd.Prim, root: Usd.Prim, key: tuple, purpose):
+    def _nested_instancer(self, prim: Usd.Prim, root: Usd.Prim, key: _Key,
+                          purpose: Callable[[Usd.Prim], Purpose]) -> Iterator[PrototypePart]:
         """The parts of every shown instance of a PointInstancer below ``root``, each placed
         by its instance matrix (prototype xform included) × the instancer's place in root;
         ``purpose(prim)`` is a prim's purpose on the proxy path."""
@@ -179,7 +183,7 @@ class PrototypeCache:
             for part in parts[proto_indices[i]]:
                 yield PrototypePart(part.points, part.triangles, part.to_root @ matrices[i])
 
-    def _relative(self, prim: Usd.Prim, root: Usd.Prim) -> np.ndarray:
+    def _relative(self, prim: Usd.Prim, root: Usd.Prim) -> FloatArray:
         if prim == root:
             return np.eye(4)
         matrix, _ = self._xforms.ComputeRelativeTransform(prim, root)
@@ -196,7 +200,7 @@ def prototype_problems(caches: Sequence[PrototypeCache]) -> list[tuple[str, str]
         if not empty or all(path in paths for paths in empty_at)))
 
 
-def place(parts: tuple[PrototypePart, ...], path: str, matrix: np.ndarray) -> Surface:
+def place(parts: tuple[PrototypePart, ...], path: str, matrix: FloatArray) -> Surface:
     """The surface of one instance: every part moved by ``to_root`` then ``matrix``."""
     points, triangles, offset = [], [], 0
     for part in parts:
@@ -209,7 +213,7 @@ def place(parts: tuple[PrototypePart, ...], path: str, matrix: np.ndarray) -> Su
     return Surface(path, np.concatenate(points), np.concatenate(triangles))
 
 
-def place_all(parts: Sequence[PrototypePart], matrices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def place_all(parts: Sequence[PrototypePart], matrices: FloatArray) -> tuple[FloatArray, IntArray]:
     """The points and triangles of many instances of one prototype at once, as `place` gives
     each: points (I·n, 3) instance after instance (n: the parts' points together), triangles
     (I·m, 3) into them. ``matrices`` (I, 4, 4) are the instances' placements."""
@@ -232,7 +236,7 @@ def place_all(parts: Sequence[PrototypePart], matrices: np.ndarray) -> tuple[np.
 
 
 def instance_matrices(instancer: UsdGeom.PointInstancer, time: Usd.TimeCode,
-                      world: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                      world: FloatArray) -> tuple[FloatArray, IntArray, BoolArray]:
     """(world matrices (i, 4, 4), prototype index per instance, shown mask) at ``time``.
 
     Matrices include each prototype root's own transform (USD's IncludeProtoXform) and the
@@ -261,7 +265,8 @@ def instance_matrices(instancer: UsdGeom.PointInstancer, time: Usd.TimeCode,
     return matrices, proto_indices[:len(matrices)], mask
 
 
-def checked_placements(prim: Usd.Prim, time: Usd.TimeCode, to_parent: np.ndarray):
+def checked_placements(prim: Usd.Prim, time: Usd.TimeCode,
+                       to_parent: FloatArray) -> tuple[FloatArray, IntArray, BoolArray, list[Sdf.Path]]:
     """(matrices, prototype index per instance, shown mask, prototype paths) of a
     PointInstancer at ``time``, its instances placed by ``to_parent`` (the instancer's world
     transform, or its place in an outer prototype); UnreadablePrimError when the instancer
@@ -276,7 +281,7 @@ def checked_instancer(instancer: UsdGeom.PointInstancer, time: Usd.TimeCode) -> 
     """The prototypes of a PointInstancer that can be drawn as authored at ``time``, else
     UnreadablePrimError: what `checked_placements` checks before any matrix (and before USD
     warns, in ComputeInstanceTransformsAtTime or a BBoxCache, about each bad index)."""
-    targets = instancer.GetPrototypesRel().GetForwardedTargets()
+    targets: list[Sdf.Path] = instancer.GetPrototypesRel().GetForwardedTargets()
     missing = [a.GetBaseName() for a in (instancer.GetPositionsAttr(), instancer.GetProtoIndicesAttr())
                if a.Get(time) is None]
     if not targets:
@@ -301,7 +306,8 @@ def checked_instancer(instancer: UsdGeom.PointInstancer, time: Usd.TimeCode) -> 
 
 
 def instancer_placements(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.XformCache,
-                         prototypes: PrototypeCache):
+                         prototypes: PrototypeCache,
+                         ) -> tuple[FloatArray, IntArray, BoolArray, list[tuple[PrototypePart, ...]]]:
     """(world matrices, prototype index per instance, shown mask, parts per prototype) of a
     PointInstancer at ``time`` (`checked_placements` in world space)."""
     world = np.array(xforms.GetLocalToWorldTransform(prim))
@@ -310,7 +316,7 @@ def instancer_placements(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.Xfo
     return matrices, proto_indices, shown, [prototypes.parts(stage.GetPrimAtPath(t)) for t in targets]
 
 
-def shadowed_instances(items) -> list[tuple[Usd.Prim, str]]:
+def shadowed_instances(items: Sequence[BakeItem]) -> list[tuple[Usd.Prim, str]]:
     """Native instance roots whose prototype would show another binding than the instance
     root's, each with why: ``[(instance root, reason), ...]``.
 
@@ -322,7 +328,7 @@ def shadowed_instances(items) -> list[tuple[Usd.Prim, str]]:
     items (`BakeItem`s); a prototype is examined once however many instances share it.
     """
     baked = {item.prim.GetPath() for item in items}
-    verdicts: dict = {}
+    verdicts: dict[Sdf.Path, str | None] = {}
     found = []
     for item in items:
         if item.kind != ItemKind.INSTANCE:
@@ -331,12 +337,13 @@ def shadowed_instances(items) -> list[tuple[Usd.Prim, str]]:
         key = prototype.GetPath()
         if key not in verdicts:
             verdicts[key] = _composed_bake_item(prototype, baked)
-        if verdicts[key] is not None:
-            found.append((item.prim, verdicts[key]))
+        verdict = verdicts[key]
+        if verdict is not None:
+            found.append((item.prim, verdict))
     return found
 
 
-def _composed_bake_item(prototype: Usd.Prim, baked: set) -> str | None:
+def _composed_bake_item(prototype: Usd.Prim, baked: set[Sdf.Path]) -> str | None:
     """Why a prim below ``prototype`` (nested instances' prototypes included) would carry a
     binding of its own: a bake item whose opinions (same layer stack as the stage's root)
     compose into it, or a binding it already holds; else None."""

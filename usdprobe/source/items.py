@@ -14,6 +14,7 @@ from typing import assert_never
 import numpy as np
 from pxr import Usd, UsdGeom, UsdUtils
 
+from ..core.arrays import Array, FloatingArray
 from ..core.selection import ProbeSet
 from ..core.surface import Surface
 from ..core.volumes import VolumeIssue
@@ -74,10 +75,10 @@ class ItemGeometry:
     item: BakeItem
     surfaces: tuple[Surface | None, ...]
     arrays: MeshArrays | None
-    inputs: tuple[np.ndarray, ...]
+    inputs: tuple[Array, ...]
 
     @property
-    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+    def bounds(self) -> tuple[FloatingArray, FloatingArray]:
         """World AABB of every surface together (empty bounds: lo = +inf, hi = -inf)."""
         if len(self.surfaces) == 1 and self.surfaces[0] is not None:  # a mesh
             return self.surfaces[0].lo, self.surfaces[0].hi
@@ -88,7 +89,7 @@ class ItemGeometry:
         return lo, hi
 
 
-def _part_inputs(parts: Sequence[PrototypePart]) -> list[np.ndarray]:
+def _part_inputs(parts: Sequence[PrototypePart]) -> list[Array]:
     return [a for p in parts for a in (p.points, p.triangles, p.to_root)]
 
 
@@ -139,13 +140,13 @@ def _read_item(item: BakeItem, frame: Frame, uv: str | None) -> ItemGeometry:
             return ItemGeometry(item, (place(parts, path, matrix),), None,
                                 (matrix, *_part_inputs(parts)))
         case ItemKind.POINT_INSTANCER:
-            matrices, proto_indices, shown, parts = instancer_placements(
+            matrices, proto_indices, shown, per_proto = instancer_placements(
                 prim, frame.code, frame.xforms, frame.prototypes)
             surfaces = tuple(
-                place(parts[k], f"{path}[{i}]", matrices[i]) if shown[i] and parts[k] else None
+                place(per_proto[k], f"{path}[{i}]", matrices[i]) if shown[i] and per_proto[k] else None
                 for i, k in enumerate(proto_indices.tolist()))
-            inputs = [matrices, proto_indices, shown, np.array([len(parts)])]
-            for proto in parts:
+            inputs = [matrices, proto_indices, shown, np.array([len(per_proto)])]
+            for proto in per_proto:
                 inputs.extend(_part_inputs(proto))
             return ItemGeometry(item, surfaces, None, tuple(inputs))
         case _:
@@ -190,7 +191,7 @@ def surface_point_count(item: BakeItem, frame: Frame) -> int:
         return 0
 
 
-def uv_inputs(prim: Usd.Prim, uv: str, code: Usd.TimeCode) -> list[np.ndarray]:
+def uv_inputs(prim: Usd.Prim, uv: str, code: Usd.TimeCode) -> list[Array]:
     """A UV primvar's values, indices and interpolation as arrays (for fingerprints)."""
     primvar = UsdGeom.PrimvarsAPI(prim).GetPrimvar(uv)
     if not primvar:

@@ -40,7 +40,7 @@ def layer_key(layer: Sdf.Layer) -> str:
     """What names a layer between runs: its real path (a root layer opened as ``in.usdc`` and
     as ``/abs/in.usdc`` is one file), its identifier when it has no file or carries file format
     arguments (one file read two ways is two layers)."""
-    identifier = layer.identifier
+    identifier: str = layer.identifier
     return identifier if ":SDF_FORMAT_ARGS:" in identifier or not layer.realPath else layer.realPath
 
 

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 
+from ..core.arrays import FloatArray, FloatingArray, IndexArray, Int32Array, IntArray
 from ..core.surface import Surface, transform_points
 from ..core.topology import UniformFans, check_topology, fan_triangulate
 from ..errors import UnreadablePrimError
@@ -23,17 +24,17 @@ class EmptyPoints(UnreadablePrimError):
 class MeshArrays:
     """A mesh's arrays at one time, checked: local points (n, 3) float32 and its faces."""
 
-    points: np.ndarray
-    counts: np.ndarray
-    indices: np.ndarray
-    holes: np.ndarray
+    points: FloatingArray
+    counts: Int32Array
+    indices: Int32Array
+    holes: Int32Array
 
-    def corners(self) -> np.ndarray:
+    def corners(self) -> IntArray:
         """Fan triangles (m, 3) as face-vertex (corner) indices, holes removed."""
         # The reader checked the topology (`read_mesh_arrays`): not again per triangulation.
         return fan_triangulate(self.counts, self.indices, len(self.points), self.holes, checked=True)
 
-    def triangles(self) -> np.ndarray:
+    def triangles(self) -> IndexArray:
         """Fan triangles (m, 3) as point indices, holes removed."""
         c = self._uniform_corners()
         if c:  # face f's fans (0, i, i + 1) copied from its row: no corner array, no gather
@@ -47,12 +48,12 @@ class MeshArrays:
         corners = self.corners()
         return self.indices[corners] if len(corners) else np.zeros((0, 3), np.int64)
 
-    def fans(self) -> np.ndarray | UniformFans:
+    def fans(self) -> IndexArray | UniformFans:
         """`triangles`, as rows made on demand when the faces are uniform (texture mode)."""
         c = self._uniform_corners()
         return UniformFans(len(self.counts), c, self.indices) if c else self.triangles()
 
-    def corner_fans(self) -> np.ndarray | UniformFans:
+    def corner_fans(self) -> IntArray | UniformFans:
         """`corners`, as rows made on demand when the faces are uniform (texture mode)."""
         c = self._uniform_corners()
         return UniformFans(len(self.counts), c) if c else self.corners()
@@ -66,7 +67,7 @@ class MeshArrays:
             return 0
         return c
 
-    def fan_columns(self, points: np.ndarray) -> np.ndarray | None:
+    def fan_columns(self, points: FloatingArray) -> FloatArray | None:
         """`Surface.corner_columns` of ``points`` straight from the faces when every face has
         the same few corners (all quads, all triangles) and none is a hole, else None: face
         f's fan triangles (0, i, i + 1) in `triangles`' order, the same values gathered once
@@ -106,7 +107,7 @@ def read_mesh_arrays(prim: Usd.Prim, time: Usd.TimeCode, finite: bool = True) ->
     if finite:
         check_finite(local)
 
-    def ints(name: str) -> np.ndarray:  # a view of USD's int32 arrays, no copy
+    def ints(name: str) -> Int32Array:  # a view of USD's int32 arrays, no copy
         value = prim.GetAttribute(name).Get(time)
         return np.asarray(value if value is not None else np.zeros(0, np.int32)).reshape(-1)
 
@@ -125,7 +126,7 @@ def read_mesh_arrays(prim: Usd.Prim, time: Usd.TimeCode, finite: bool = True) ->
 _POINT_ARRAYS = (Vt.Vec3fArray, Vt.Vec3dArray, Vt.Vec3hArray)
 
 
-def point_array(value) -> np.ndarray:
+def point_array(value: object) -> FloatingArray:
     """The (n, 3) points of a ``points`` value (a read-only view of the float32 or float64
     values), or UnreadablePrimError naming what it is instead: USD returns whatever was
     authored, so ``int points = 7`` or a flat ``double[]`` would otherwise be reshaped into
@@ -144,7 +145,7 @@ def point_array(value) -> np.ndarray:
     return np.asarray(value)
 
 
-def _short(value) -> str:
+def _short(value: object) -> str:
     text = repr(value)
     return text if len(text) <= 40 else text[:37] + "..."
 
@@ -159,14 +160,14 @@ def point_count(prim: Usd.Prim, time: Usd.TimeCode) -> int | None:
     return len(value) if type(value) in _POINT_ARRAYS else None
 
 
-def check_finite(local: np.ndarray) -> None:
+def check_finite(local: FloatingArray) -> None:
     """UnreadablePrimError naming the first point with a NaN or infinite coordinate."""
     if not np.isfinite(local.sum(dtype=np.float64)):  # one pass (float64: 3e38 + 3e38 is finite)
         bad = int(np.flatnonzero(~np.isfinite(local).all(axis=1))[0])
         raise UnreadablePrimError(f"points[{bad}] is not finite ({local[bad].tolist()})")
 
 
-def read_local_mesh(prim: Usd.Prim, time: Usd.TimeCode) -> tuple[np.ndarray, np.ndarray]:
+def read_local_mesh(prim: Usd.Prim, time: Usd.TimeCode) -> tuple[FloatArray, IndexArray]:
     """A mesh's local points (n, 3) float64 and fan triangles (m, 3); UnreadablePrimError
     says what is wrong."""
     arrays = read_mesh_arrays(prim, time)
@@ -175,7 +176,7 @@ def read_local_mesh(prim: Usd.Prim, time: Usd.TimeCode) -> tuple[np.ndarray, np.
 
 def read_mesh_surface(prim: Usd.Prim, time: Usd.TimeCode, xform_cache: UsdGeom.XformCache,
                       skin: SkinTarget | None = None,
-                      path: str | None = None) -> tuple[Surface, MeshArrays, np.ndarray | None]:
+                      path: str | None = None) -> tuple[Surface, MeshArrays, FloatArray | None]:
     """A mesh's surface (see `read_surface`), its own arrays (for UVs and corners) and its
     local-to-world matrix (None when skinned: the skeleton places the points)."""
     arrays = read_mesh_arrays(prim, time, finite=False)
@@ -208,10 +209,11 @@ def read_surface(prim: Usd.Prim, time: Usd.TimeCode, xform_cache: UsdGeom.XformC
 
 def is_left_handed(prim: Usd.Prim) -> bool:
     """Whether the mesh's faces wind clockwise (``orientation = leftHanded``)."""
-    return UsdGeom.Mesh(prim).GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded
+    left_handed: bool = UsdGeom.Mesh(prim).GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded
+    return left_handed
 
 
-def read_point_normals(prim: Usd.Prim, time: Usd.TimeCode, point_count: int) -> np.ndarray | None:
+def read_point_normals(prim: Usd.Prim, time: Usd.TimeCode, point_count: int) -> FloatArray | None:
     """The mesh's authored normals (n, 3) float64 in its local space when they are one per
     point (vertex or varying), else None."""
     mesh = UsdGeom.Mesh(prim)

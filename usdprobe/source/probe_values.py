@@ -7,10 +7,12 @@ from __future__ import annotations
 import math
 from collections.abc import Container
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from pxr import Usd
 
+from ..core.arrays import Array, FloatArray
 from ..core.probe_fields import SHAPES, ProbeFields
 from ..errors import UnreadablePrimError
 from ..tokens import BLEND_NEGATIVE, BLEND_POSITIVE, FALLBACKS, FALLOFF, INTENSITY, RADIUS, SHAPE, WEIGHT
@@ -23,14 +25,15 @@ class ProbeValues:
 
     shape: str
     radius: float
-    blend_positive: np.ndarray | None
-    blend_negative: np.ndarray | None
+    blend_positive: FloatArray | None
+    blend_negative: FloatArray | None
     weight: float
     falloff: float | None
     intensity: float
 
 
-def _get(prim: Usd.Prim, name: str, time: Usd.TimeCode, authored: Container[str] | None):
+def _get(prim: Usd.Prim, name: str, time: Usd.TimeCode,
+         authored: Container[str] | None) -> Any:  # a USD value as authored, or the fallback
     if authored is not None and name not in authored:  # no opinion: the schema's fallback
         return FALLBACKS[name]
     attr = prim.GetAttribute(name)
@@ -50,7 +53,7 @@ def _float(prim: Usd.Prim, name: str, time: Usd.TimeCode,
 
 
 def _float3(prim: Usd.Prim, name: str, time: Usd.TimeCode,
-            authored: Container[str] | None) -> np.ndarray | None:
+            authored: Container[str] | None) -> FloatArray | None:
     value = _get(prim, name, time, authored)
     if value is None:
         return None
@@ -77,7 +80,7 @@ def read_probe_values(prim: Usd.Prim, time: Usd.TimeCode,
                        FALLBACKS[INTENSITY] if intensity is None else intensity)  # type: ignore[arg-type]
 
 
-def probe_fields(matrix: np.ndarray, box_size: np.ndarray, box_offset: np.ndarray,
+def probe_fields(matrix: FloatArray, box_size: Array, box_offset: Array,
                  blend_distance: float, values: ProbeValues) -> ProbeFields:
     """The probe as the §9 rules read it: an unknown shape reads as ``box``, weight and
     falloff are clamped into range (RP019 reports them)."""

@@ -5,10 +5,12 @@ Probes left out or altered are reported with the reason; nothing here authors.""
 from __future__ import annotations
 
 from collections.abc import Container, Iterator
+from typing import Any
 
 import numpy as np
 from pxr import Gf, Usd, UsdGeom
 
+from ..core.arrays import FloatArray
 from ..core.selection import ProbeSet
 from ..core.volumes import VolumeIssue, probe_volumes
 from ..errors import UnreadablePrimError
@@ -23,7 +25,8 @@ def has_probe_api(prim: Usd.Prim) -> bool:
     return PROBE_API in prim.GetPrimTypeInfo().GetAppliedAPISchemas()
 
 
-def _value(prim: Usd.Prim, name: str, time: Usd.TimeCode, authored: Container[str] | None = None):
+def _value(prim: Usd.Prim, name: str, time: Usd.TimeCode,
+           authored: Container[str] | None = None) -> Any:  # a USD value as authored, or the fallback
     if authored is not None and name not in authored:  # no opinion: the schema's fallback
         return FALLBACKS[name]
     attr = prim.GetAttribute(name)
@@ -56,7 +59,7 @@ def _under_clips(stage: Usd.Stage, path: str, memo: dict[str, bool]) -> bool:
 
 
 def _number(prim: Usd.Prim, name: str, time: Usd.TimeCode, shape: tuple[int, ...],
-            authored: Container[str] | None = None):
+            authored: Container[str] | None = None) -> float | Gf.Vec3f | Gf.Vec3d | FloatArray:
     value = _value(prim, name, time, authored)
     if type(value) in _FAST[len(shape)]:  # what the schema's types read as: no check needed
         return value

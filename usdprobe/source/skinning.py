@@ -5,17 +5,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pxr import Usd, UsdGeom, UsdSkel, Vt
+from pxr import Sdf, Usd, UsdGeom, UsdSkel, Vt
 
+from ..core.arrays import FloatArray, FloatingArray
 from ..errors import UnreadablePrimError
 
 
 class Skinning:
     """The skinned meshes under some SkelRoots, and how to pose them (UsdSkel's own API)."""
 
-    def __init__(self, skel_roots: list[Usd.Prim]):
+    def __init__(self, skel_roots: list[Usd.Prim]) -> None:
         self.cache = UsdSkel.Cache()
-        self.targets: dict = {}  # mesh path → SkinTarget
+        self.targets: dict[Sdf.Path, SkinTarget] = {}  # mesh path → SkinTarget
         predicate = Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)
         for root_prim in skel_roots:
             root = UsdSkel.Root(root_prim)
@@ -32,8 +33,8 @@ class SkinTarget:
     skeleton: UsdSkel.SkeletonQuery
     query: UsdSkel.SkinningQuery
 
-    def world_points(self, local: np.ndarray, time: Usd.TimeCode,
-                     xform_cache: UsdGeom.XformCache) -> np.ndarray:
+    def world_points(self, local: FloatingArray, time: Usd.TimeCode,
+                     xform_cache: UsdGeom.XformCache) -> FloatArray:
         """Posed world points, in UsdSkel's order: blend shapes on the rest points, then
         skinning in skeleton space, then the skeleton's world transform (USD ignores the
         mesh's own transform once it is skinned). A mesh no joint influences (a Skeleton
@@ -77,7 +78,7 @@ class SkinTarget:
             raise UnreadablePrimError(f"primvars:skel:jointWeights[{bad}] is {values[bad]:g}; joint "
                                       "weights must be finite")
 
-    def _check_joints(self, xforms) -> None:
+    def _check_joints(self, xforms: Vt.Matrix4dArray) -> None:
         matrices = np.asarray(xforms, dtype=np.float64).reshape(-1, 16)
         finite = np.isfinite(matrices).all(axis=1)
         if not finite.all():
@@ -88,7 +89,7 @@ class SkinTarget:
                                       "time: its animation's translations, rotations or scales (or "
                                       "the skeleton's rest or bind transforms) hold inf or NaN")
 
-    def _apply_blend_shapes(self, points, time: Usd.TimeCode) -> None:
+    def _apply_blend_shapes(self, points: Vt.Vec3fArray, time: Usd.TimeCode) -> None:
         """Offset ``points`` (a Vt array, in place) by the animation's blend-shape weights."""
         anim = self.skeleton.GetAnimQuery()
         if not anim:
@@ -102,7 +103,7 @@ class SkinTarget:
             raise UnreadablePrimError("blend shapes could not be applied at the bake time")
 
 
-def _finite_posed(points: np.ndarray) -> np.ndarray:
+def _finite_posed(points: FloatArray) -> FloatArray:
     """The posed points, or UnreadablePrimError when one is not finite (a blend shape offset,
     or an overflow, the checks before did not catch)."""
     if not np.isfinite(points.sum()):

@@ -12,6 +12,7 @@ prim asked about and for every prim under it, whichever was asked first.
 from __future__ import annotations
 
 import re
+from collections.abc import Iterator
 
 import numpy as np
 from pxr import Gf, Sdf, Tf, Usd, UsdGeom
@@ -23,7 +24,7 @@ class CheckedXformCache(UsdGeom.XformCache):
     """`UsdGeom.XformCache` whose answers are usable or an `UnreadablePrimError`: the
     prim's and its ancestors' xformOps evaluate, and the matrix is finite."""
 
-    def __init__(self, time: Usd.TimeCode):
+    def __init__(self, time: Usd.TimeCode) -> None:
         super().__init__(time)
         self._time = time
         self._bad: dict[Sdf.Path, str] = {}  # prims whose own xformOps fail → why
@@ -38,7 +39,7 @@ class CheckedXformCache(UsdGeom.XformCache):
             raise UnreadablePrimError(self._not_finite(prim, None))
         return matrix
 
-    def ComputeRelativeTransform(self, prim: Usd.Prim, ancestor: Usd.Prim):
+    def ComputeRelativeTransform(self, prim: Usd.Prim, ancestor: Usd.Prim) -> tuple[Gf.Matrix4d, bool]:
         self._check_known(prim, ancestor)
         try:
             matrix, resets = super().ComputeRelativeTransform(prim, ancestor)
@@ -95,7 +96,7 @@ class CheckedXformCache(UsdGeom.XformCache):
                 "overflows)")
 
 
-def _chain(prim: Usd.Prim, stop: Usd.Prim | None = None):
+def _chain(prim: Usd.Prim, stop: Usd.Prim | None = None) -> Iterator[Usd.Prim]:
     """``prim`` and the Xformable ancestors its world (or ``stop``-relative) transform
     depends on: up to ``stop``, or to a prim that resets the transform stack."""
     while prim and not prim.IsPseudoRoot() and prim != stop:

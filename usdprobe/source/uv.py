@@ -4,10 +4,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom
 
+from ..core.arrays import FloatingArray
 from ..errors import UnreadablePrimError, UsageError
 
 DEFAULT_UV = "st"
@@ -34,7 +36,7 @@ class UVPrimvar:
     its ``interpolation`` (vertex, varying or faceVarying) and the mesh's face-vertex count."""
 
     name: str
-    values: np.ndarray
+    values: FloatingArray
     interpolation: str
     corner_count: int
 
@@ -67,8 +69,8 @@ def read_uv_primvar(prim: Usd.Prim, time: Usd.TimeCode, name: str = DEFAULT_UV,
         raise UnreadablePrimError(f"no primvar '{name}' (texCoord2f) for the texture bake: "
                          "it has no value at the bake time")
     stored = np.asarray(raw)  # float32 UVs stay float32: every use converts them exactly
-    values = stored.astype(np.float64 if stored.dtype == np.float64 else np.float32,
-                           copy=False).reshape(-1, 2)
+    kept: type[np.floating[Any]] = np.float64 if stored.dtype == np.float64 else np.float32
+    values = stored.astype(kept, copy=False).reshape(-1, 2)
     indices = primvar.GetIndices(time) if primvar.IsIndexed() else None
     if indices is not None and len(indices):
         idx = np.asarray(indices, dtype=np.int64)

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 
-from pxr import Usd, UsdGeom, UsdSkel
+from pxr import Sdf, Usd, UsdGeom, UsdSkel
 
 from ..errors import UnreadablePrimError
 from .kinds import BakeItem, ItemKind
@@ -98,7 +98,7 @@ def renderable_prims(stage: Usd.Stage, time: Usd.TimeCode,
     """
     items: list[BakeItem] = []
     skipped: list[SkippedPrim] = []
-    prototypes: dict = {}  # PointInstancer prototype path → its instancer's path
+    prototypes: dict[Sdf.Path, Sdf.Path] = {}  # PointInstancer prototype path → its instancer's path
     skel_roots: list[Usd.Prim] = []
     it = iter(Usd.PrimRange.Stage(stage, Usd.PrimDefaultPredicate))
     for prim in it:
@@ -138,7 +138,7 @@ def renderable_prims(stage: Usd.Stage, time: Usd.TimeCode,
     return items, skipped
 
 
-def items_at(stage: Usd.Stage, entries) -> list[BakeItem]:
+def items_at(stage: Usd.Stage, entries: Iterable[tuple[str, str]]) -> list[BakeItem]:
     """Bake items from known (path, kind) pairs, without walking the stage (a parallel
     worker is handed its items by the process that walked it). Paths inside instances give
     instance proxies, which read like any prim."""
@@ -160,7 +160,7 @@ def items_at(stage: Usd.Stage, entries) -> list[BakeItem]:
     return items
 
 
-def _ancestors(prim: Usd.Prim):
+def _ancestors(prim: Usd.Prim) -> Iterator[Usd.Prim]:
     while prim and not prim.IsPseudoRoot():
         yield prim
         prim = prim.GetParent()

@@ -12,12 +12,17 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pxr import Sdf, Usd
 
+from ..core.arrays import Float32Array
 from ..errors import UnreadablePrimError
 from ..tokens import TEXTURE_CHANNELS_ATTRIBUTE, weights_texture
+
+if TYPE_CHECKING:  # for the hints only: loaded where textures are (`read_prim_texture`)
+    import OpenImageIO as oiio
 
 _SLOT = re.compile(r"^w(\d+)$")
 
@@ -28,7 +33,7 @@ class WeightsTexture:
     (the texel of UV (u, v) is column ⌊u·N⌋, row ⌊(1 − v)·N⌋), the last channel the sky;
     ``files`` the resolved paths, file 0 first."""
 
-    values: np.ndarray
+    values: Float32Array
     files: tuple[str, ...]
 
     @property
@@ -49,7 +54,7 @@ def texture_assets(prim: Usd.Prim, time: Usd.TimeCode) -> list[Sdf.AssetPath]:
         index += 1
 
 
-def channel_names(spec) -> list[str]:
+def channel_names(spec: oiio.ImageSpec) -> list[str]:
     """What each channel of a weights file holds: its header, else (v1) its channel names."""
     text = spec.get_string_attribute(TEXTURE_CHANNELS_ATTRIBUTE)
     return text.split(",") if text else list(spec.channelnames)
@@ -64,7 +69,7 @@ def read_prim_texture(prim: Usd.Prim, time: Usd.TimeCode, slots: int) -> Weights
     assets = texture_assets(prim, time)
     if not assets:
         return None
-    values: dict[str, np.ndarray] = {}
+    values: dict[str, Float32Array] = {}
     files, size = [], None
     for asset in assets:
         path = asset.resolvedPath
