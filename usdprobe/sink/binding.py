@@ -6,12 +6,13 @@ Writes go through the Sdf API on the stage's edit target, so callers can batch t
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from pxr import Sdf, Usd, Vt
 
+from ..core.arrays import Array, Float32Array
 from ..core.binding_digest import binding_digest
 from ..tokens import (
     BINDING_API,
@@ -43,12 +44,12 @@ class BindingValues:
     path: str
     probes: tuple[str, ...]
     rule: str
-    values: tuple[tuple[float | None, np.ndarray, np.ndarray], ...]
+    values: tuple[tuple[float | None, Float32Array, Float32Array], ...]
     textures: tuple[str, ...] = ()  # texture mode: asset paths of the weights EXRs, layer-relative
     layout: str = "packed"  # PRIMVAR_LAYOUTS: packed `weights`, one primvar per slot, or both
 
 
-def collapse(values: np.ndarray) -> tuple[np.ndarray, str]:
+def collapse(values: Array) -> tuple[Float32Array, str]:
     """(float32 values, interpolation): one row and ``constant`` when every row agrees."""
     v = np.asarray(values, dtype=np.float32)
     if not len(v):  # a frame where the mesh has no points
@@ -69,8 +70,9 @@ def collapse(values: np.ndarray) -> tuple[np.ndarray, str]:
 _WHOLE_COMPARE = 4096  # rows compared in one pass: below this, a loop costs more than it saves
 
 
-def _attribute_spec(prim_spec: Sdf.PrimSpec, name: str, type_name,
-                    variability=Sdf.VariabilityVarying, fresh: bool = False) -> Sdf.AttributeSpec:
+def _attribute_spec(prim_spec: Sdf.PrimSpec, name: str, type_name: Sdf.ValueTypeName,
+                    variability: Sdf.Variability = Sdf.VariabilityVarying,
+                    fresh: bool = False) -> Sdf.AttributeSpec:
     """A new spec: a previous bake's default, time samples and metadata never linger.
     ``fresh``: the prim spec was just created, so there is nothing to remove."""
     if not fresh:
@@ -102,7 +104,13 @@ class PrimvarValues:
     name: str
     element_size: int
     interpolation: str  # "vertex" or "constant"
-    samples: tuple[tuple[float | None, np.ndarray], ...]
+    samples: tuple[tuple[float | None, Float32Array], ...]
+
+
+# What bindings authored from one template share (`BindingPlan.shape`): targets, rule, layout,
+# each primvar's (name, interpolation, sample times), the properties blocked.
+Shape = tuple[tuple[str, ...], str, str, tuple[tuple[str, str, tuple[float | None, ...]], ...],
+              tuple[str, ...]]
 
 
 @dataclass(frozen=True, slots=True)
@@ -128,7 +136,7 @@ class BindingPlan:
                               self.blocked)
 
     @property
-    def shape(self) -> tuple:
+    def shape(self) -> Shape:
         """What two bindings must share to be authored from one template: every spec and
         field but the primvars' values."""
         b = self.binding
@@ -137,7 +145,7 @@ class BindingPlan:
                 self.blocked)
 
 
-def _primvar_values(name: str, samples, element_size: int,
+def _primvar_values(name: str, samples: Sequence[tuple[float | None, Array]], element_size: int,
                     constant: bool | None = None) -> PrimvarValues:
     """One primvar's (time, values) samples as written: ``constant`` only if every sample is
     (or as ``constant`` says, for primvars that must share one interpolation)."""
@@ -152,7 +160,7 @@ def _primvar_values(name: str, samples, element_size: int,
     return PrimvarValues(name, element_size, "constant" if constant else "vertex", arrays)
 
 
-def _all_constant(samples) -> bool:
+def _all_constant(samples: Iterable[tuple[float | None, Array]]) -> bool:
     """Whether every sample's rows agree (what `collapse` would write as ``constant``)."""
     return all(collapse(np.asarray(v, dtype=np.float32))[1] == "constant" for _, v in samples)
 
@@ -189,9 +197,9 @@ def plan_binding(binding: BindingValues, before: set[str]) -> BindingPlan:
     return BindingPlan(binding, tuple(primvars), blocked, interpolation)
 
 
-def _stale_names(stack, prim_spec: Sdf.PrimSpec, fresh: bool) -> set[str]:
+def _stale_names(stack: Iterable[Sdf.PrimSpec], prim_spec: Sdf.PrimSpec | None, fresh: bool) -> set[str]:
     """Binding primvars the prim has now: in the edit target's spec or any composed one."""
-    specs = list(stack) if fresh else [prim_spec, *stack]
+    specs: list[Sdf.PrimSpec] = list(stack) if fresh else [prim_spec, *stack]  # (not fresh: a spec)
     # The "properties" field is the names list (5× faster than the properties view's keys);
     # every binding name holds "reflectionProbe:", so a substring test skips a mesh's own.
     return {name for spec in specs for name in spec.GetInfo("properties")
@@ -214,8 +222,8 @@ class BindingWriter:
 
     def __init__(self) -> None:
         self._layer: Sdf.Layer | None = None  # the templates, in an anonymous layer
-        self._templates: dict[tuple, Sdf.Path] = {}
-        self._seen: set[tuple] = set()  # shapes written once, directly
+        self._templates: dict[Shape, Sdf.Path] = {}
+        self._seen: set[Shape] = set()  # shapes written once, directly
 
     def write(self, stage: Usd.Stage, binding: BindingValues) -> BindingPlan:
         """Author the binding (SPEC §2): targets, rule, the layout's primvars and a block for

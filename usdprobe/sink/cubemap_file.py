@@ -16,16 +16,17 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.arrays import Array
 from ..errors import InputError
 from .texture_file import oiio, texture_file_name
 
 
-def latlong_path(folder: str | os.PathLike, probe_path: str) -> Path:
+def latlong_path(folder: str | os.PathLike[str], probe_path: str) -> Path:
     """Where the lat-long file of the probe ``probe_path`` goes in ``folder``."""
     return Path(folder) / texture_file_name(probe_path)
 
 
-def write_latlong_exr(path: str | os.PathLike, pixels: np.ndarray, colour_space: str,
+def write_latlong_exr(path: str | os.PathLike[str], pixels: Array, colour_space: str,
                       half: bool) -> None:
     """Write (H, W, 3) linear RGB as a zip-compressed OpenEXR, atomically: half float when
     ``half`` (sources of half or 8-bit pixels lose nothing), else float. The file is tagged

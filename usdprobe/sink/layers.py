@@ -16,7 +16,7 @@ import re
 import secrets
 import shutil
 import stat
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 
 from pxr import Sdf, Tf, Usd
@@ -139,7 +139,7 @@ def _same_file(a: Path, b: Path) -> bool:
 
 def check_writes(layer: Sdf.Layer, name: str, output: str | None, *,
                  files: Sequence[tuple[str, str]] = (),
-                 folders: Sequence[tuple[os.PathLike, str]] = ()) -> InputFiles:
+                 folders: Sequence[tuple[os.PathLike[str], str]] = ()) -> InputFiles:
     """Refuse (UsageError, before any work) to write over anything the input ``layer``
     (given as ``name``) composes or uses, resolved as USD resolves it
     (`usdprobe.sink.protected`): the output layer (None: in place, into the input's own
@@ -194,7 +194,7 @@ def output_layer(input_layer: Sdf.Layer, output: str) -> Sdf.Layer:
     return layer
 
 
-def write_layer_data(layer: Sdf.Layer, entries: dict) -> None:
+def write_layer_data(layer: Sdf.Layer, entries: Mapping[str, object]) -> None:
     """Set ``entries`` in ``layer``'s customLayerData (the bake's record of its options and
     fingerprints), keeping the others. customLayerData is set whole: one set for all."""
     data = dict(layer.customLayerData)
@@ -234,7 +234,7 @@ def save_in_place(layer: Sdf.Layer, staging: Path | None = None) -> Path | None:
     return commit(layer, path, args, staging)
 
 
-def new_staging_folder(layer_file: str | os.PathLike) -> Path:
+def new_staging_folder(layer_file: str | os.PathLike[str]) -> Path:
     """A fresh folder for the textures of one bake of ``layer_file``; removed unless committed."""
     from . import texture_file
 
@@ -251,7 +251,7 @@ def new_staging_folder(layer_file: str | os.PathLike) -> Path:
     return staging
 
 
-def commit(layer: Sdf.Layer, path: Path, args: dict | None = None,
+def commit(layer: Sdf.Layer, path: Path, args: dict[str, str] | None = None,
            staging: Path | None = None) -> Path | None:
     """Write ``layer`` over ``path`` atomically, with its textures when ``staging`` holds them;
     returns the texture folder ``staging`` became.

@@ -15,7 +15,7 @@ from ..errors import InputError
 from ..runtime import cleanup
 
 
-def check_page_path(output: str | os.PathLike) -> Path:
+def check_page_path(output: str | os.PathLike[str]) -> Path:
     """The page's path, or an InputError when its folder does not exist or it is a folder."""
     path = Path(output)
     folder = path.resolve().parent
@@ -26,7 +26,7 @@ def check_page_path(output: str | os.PathLike) -> Path:
     return path
 
 
-def write_page(output: str | os.PathLike, text: str) -> Path:
+def write_page(output: str | os.PathLike[str], text: str) -> Path:
     """Write ``text`` (UTF-8) to ``output`` atomically; returns the path written."""
     path = check_page_path(output)
     cleanup.begin()

@@ -6,12 +6,14 @@ from __future__ import annotations
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom, Vt
 
+from ..core.arrays import Array, FloatArray
+
 GUIDE_NAME = "ProbeVolumeGuide"
 DISPLAY_COLOR = "primvars:displayColor"
 GUIDE_WIDTH = 0.02  # world-ish units: the outline's curve width in the probe's local space
 
 
-def author_display_color(prim: Usd.Prim, colours: np.ndarray, interpolation: str, space: str) -> None:
+def author_display_color(prim: Usd.Prim, colours: Array, interpolation: str, space: str) -> None:
     """``primvars:displayColor`` of ``prim`` in the edit target: the colours (n, 3) with their
     colour space; a weaker layer's indices are blocked so that they cannot re-index them."""
     primvar = UsdGeom.PrimvarsAPI(prim).CreatePrimvar("displayColor", Sdf.ValueTypeNames.Color3fArray,
@@ -23,7 +25,7 @@ def author_display_color(prim: Usd.Prim, colours: np.ndarray, interpolation: str
     primvar.GetAttr().SetColorSpace(space)
 
 
-def author_guide(stage: Usd.Stage, probe_path: str, segments: np.ndarray, colour: np.ndarray,
+def author_guide(stage: Usd.Stage, probe_path: str, segments: FloatArray, colour: Array,
                  space: str, xforms: UsdGeom.XformCache) -> str | None:
     """A guide BasisCurves child of the probe drawing the world ``segments`` (m, 2, 3) in the
     probe's local space, in ``colour``; None for a probe inside a native instance (its

@@ -34,7 +34,7 @@ class InputFiles:
     inodes: dict[tuple[int, int], str]  # (device, inode) -> real path
     layers: tuple[Sdf.Layer, ...]
 
-    def what(self, path: str | os.PathLike) -> tuple[str, str] | None:
+    def what(self, path: str | os.PathLike[str]) -> tuple[str, str] | None:
         """(real path, what it is) when ``path`` names one of the files, else None."""
         real = os.path.realpath(path)
         if real in self.files:
@@ -44,8 +44,8 @@ class InputFiles:
             return self.inodes[key], self.files[self.inodes[key]]
         return None
 
-    def inside(self, folder: str | os.PathLike,
-               except_: Iterable[str | os.PathLike] = ()) -> str | None:
+    def inside(self, folder: str | os.PathLike[str],
+               except_: Iterable[str | os.PathLike[str]] = ()) -> str | None:
         """A file (real path) under ``folder``, other than ``except_``, or None."""
         root = os.path.realpath(folder) + os.sep
         spared = {os.path.realpath(p) for p in except_}
@@ -80,7 +80,7 @@ def input_files(layer: Sdf.Layer, name: str | None = None) -> InputFiles:
     return InputFiles(name or layer.identifier, files, inodes, tuple(layers))
 
 
-def _asset_paths(layer: Sdf.Layer, resolver) -> list[tuple[str, str]]:
+def _asset_paths(layer: Sdf.Layer, resolver: Ar.Resolver) -> list[tuple[str, str]]:
     """(resolved path or "", anchored path) of every asset path ``layer`` authors: its
     sublayers, references, payloads, clips and asset values, in every variant.
     `UsdUtils.ModifyAssetPaths` visits them (a path returned unchanged changes nothing);
@@ -119,7 +119,7 @@ def _layer_of(resolved: str) -> Sdf.Layer | None:
         return None
 
 
-def refuse_used(used: InputFiles, path: str | os.PathLike, role: str) -> None:
+def refuse_used(used: InputFiles, path: str | os.PathLike[str], role: str) -> None:
     """UsageError when ``path`` (what the command writes as ``role``, e.g. ``output x.usda``)
     is one of the input's files."""
     found = used.what(path)
@@ -129,8 +129,8 @@ def refuse_used(used: InputFiles, path: str | os.PathLike, role: str) -> None:
                          "change what the input reads; write to another file")
 
 
-def refuse_used_inside(used: InputFiles, folder: str | os.PathLike, role: str,
-                       except_: Iterable[str | os.PathLike] = ()) -> None:
+def refuse_used_inside(used: InputFiles, folder: str | os.PathLike[str], role: str,
+                       except_: Iterable[str | os.PathLike[str]] = ()) -> None:
     """UsageError when ``folder`` (one the command replaces or prunes, described by ``role``)
     holds one of the input's files."""
     found = used.inside(folder, except_)

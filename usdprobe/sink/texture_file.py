@@ -23,18 +23,23 @@ import secrets
 import shutil
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..core.arrays import Array, Float16Array, Float32Array, FloatArray
 from ..errors import InputError
 from ..tokens import TEXTURE_CHANNELS_ATTRIBUTE, TEXTURE_PADDING
+
+if TYPE_CHECKING:  # for the hints only: `oiio` below imports it on first use
+    import OpenImageIO
 
 
 class _OpenImageIO:
     """OpenImageIO, imported on first use: a vertex bake imports this module (for texture
     paths) but never writes an image, and the import costs ~40 ms."""
 
-    def __getattr__(self, name: str):
+    def __getattr__(self, name: str) -> Any:
         import OpenImageIO
 
         globals()["oiio"] = OpenImageIO
@@ -59,7 +64,7 @@ TEXTURE_FORMAT = 3
 MIN_FILE_CHANNELS = 3  # SPEC §5 v3: no file has fewer (RGB), padded with TEXTURE_PADDING
 
 
-def texture_folder(output_layer: str | os.PathLike) -> Path:
+def texture_folder(output_layer: str | os.PathLike[str]) -> Path:
     """``OUTPUT-stem.textures`` beside the output layer (room.probes.usda → room.probes.textures)."""
     out = Path(output_layer)
     return out.with_name(f"{out.stem}.textures")
@@ -86,15 +91,15 @@ def texture_file_name(prim_path: str, index: int = 0) -> str:
     return f"{stem}.{index}.exr" if index else f"{stem}.exr"
 
 
-def texture_path(output_layer: str | os.PathLike, prim_path: str, index: int = 0,
-                 folder: str | os.PathLike | None = None) -> Path:
+def texture_path(output_layer: str | os.PathLike[str], prim_path: str, index: int = 0,
+                 folder: str | os.PathLike[str] | None = None) -> Path:
     """Where weights texture file ``index`` of ``prim_path`` goes for the output layer
     ``output_layer`` (in ``folder``, default `texture_folder`)."""
     return Path(folder or texture_folder(output_layer)) / texture_file_name(prim_path, index)
 
 
-def texture_asset_path(output_layer: str | os.PathLike, prim_path: str, index: int = 0,
-                       folder: str | os.PathLike | None = None) -> str:
+def texture_asset_path(output_layer: str | os.PathLike[str], prim_path: str, index: int = 0,
+                       folder: str | os.PathLike[str] | None = None) -> str:
     """The asset path the output layer writes for it: ``./room.probes.textures/World_Room_Floor.exr``
     (``./room.probes.textures/<folder>/World_Room_Floor.exr`` with a bake's own ``folder``)."""
     where = texture_folder(output_layer).name
@@ -178,9 +183,9 @@ def used_channels(held: Sequence[str]) -> int:
     return sum(1 for name in held if name != TEXTURE_PADDING)
 
 
-def write_weights_textures(output_layer: str | os.PathLike, prim_path: str, channels: np.ndarray,
+def write_weights_textures(output_layer: str | os.PathLike[str], prim_path: str, channels: Float32Array,
                            names: Sequence[str],
-                           folder: str | os.PathLike | None = None) -> list[str]:
+                           folder: str | os.PathLike[str] | None = None) -> list[str]:
     """Write one prim's (N, M, C) weights, named ``names``, as its texture files (`pack_channels`)
     in ``folder`` (default `texture_folder`); returns their layer-relative asset paths, file 0
     first. Files a previous bake wrote beyond these are removed, so the folder holds exactly
@@ -214,7 +219,7 @@ def write_weights_textures(output_layer: str | os.PathLike, prim_path: str, chan
     return [texture_asset_path(output_layer, prim_path, index, folder) for index in range(len(files))]
 
 
-def read_channel_map(path: str | os.PathLike) -> tuple[str, ...]:
+def read_channel_map(path: str | os.PathLike[str]) -> tuple[str, ...]:
     """What each channel of a weights texture holds (its ``usdprobe:channels`` header), in
     channel order, padding channels as ``-`` (position matters: skip them, never drop them
     before indexing); InputError when the file or the attribute cannot be read."""
@@ -231,7 +236,7 @@ def read_channel_map(path: str | os.PathLike) -> tuple[str, ...]:
     return tuple(text.split(","))
 
 
-def read_weights_texture(path: str | os.PathLike) -> dict[str, np.ndarray]:
+def read_weights_texture(path: str | os.PathLike[str]) -> dict[str, Float32Array]:
     """{what a channel holds (``w0``, …, ``sky``): its (N, M) float32 texels, row 0 the top} of
     one weights texture, by its ``usdprobe:channels`` map, padding skipped; InputError when
     the file, its map, or its pixels cannot be read or do not agree."""
@@ -255,7 +260,7 @@ def read_weights_texture(path: str | os.PathLike) -> dict[str, np.ndarray]:
     return {name: pixels[:, :, i] for i, name in enumerate(held) if name != TEXTURE_PADDING}
 
 
-def _channel_sums(values: np.ndarray) -> np.ndarray:
+def _channel_sums(values: Array) -> FloatArray:
     """Σ over the last axis in float64, channel after channel: the order numpy's reduction
     adds a short axis in (the same sums), several times faster than ``.sum(axis=-1)``."""
     total = values[..., 0].astype(np.float64)
@@ -268,7 +273,7 @@ def _channel_sums(values: np.ndarray) -> np.ndarray:
 _HALF_ROWS = 128
 
 
-def to_half(channels: np.ndarray) -> np.ndarray:
+def to_half(channels: Array) -> Float16Array:
     """Weights (…, C) as float16, rounded to nearest, keeping Σ of the channels ≤ 1.
 
     Rounding each channel on its own can lift a texel's sum above 1 by up to C half-ulps
@@ -303,7 +308,7 @@ def to_half(channels: np.ndarray) -> np.ndarray:
 _SCANLINE_ROWS = 256
 
 
-def write_weights_exr(path: str | os.PathLike, channels: np.ndarray,
+def write_weights_exr(path: str | os.PathLike[str], channels: Array,
                       names: Sequence[str]) -> None:
     """Write (N, M, C ≤ 4) weights as a half-float OpenEXR, atomically: channels ``R, G, B, A``
     (as many as needed) holding ``names``, recorded in the header string ``usdprobe:channels``.
@@ -330,7 +335,7 @@ class _ExrFile:
     beside ``path`` that `finish` renames over it; leaving the block without `finish` (an
     error) removes the temporary. Errors are InputErrors naming the file."""
 
-    def __init__(self, path: Path, width: int, height: int, names: Sequence[str]):
+    def __init__(self, path: Path, width: int, height: int, names: Sequence[str]) -> None:
         self.path, self.names = path, tuple(names)
         self.spec = oiio.ImageSpec(width, height, len(names), oiio.HALF)
         self.spec.channelnames = FILE_CHANNELS[:len(names)]
@@ -342,7 +347,7 @@ class _ExrFile:
         self.spec.attribute("compression", "zip")
         self.spec.attribute("DateTime", "")  # no time stamp: equal weights, equal bytes (folder_digest)
         self.tmp = path.with_name(f".{os.getpid()}-{secrets.token_hex(3)}.tmp.exr")
-        self.out = None
+        self.out: OpenImageIO.ImageOutput | None = None
 
     def __enter__(self) -> _ExrFile:
         try:
@@ -357,7 +362,7 @@ class _ExrFile:
             self._fail()
         return self
 
-    def write_rows(self, y0: int, half: np.ndarray) -> None:
+    def write_rows(self, y0: int, half: Float16Array) -> None:
         """Scanlines ``y0`` … of (rows, M, C) float16 values."""
         assert self.out is not None
         if not self.out.write_scanlines(y0, y0 + len(half), 0, np.ascontiguousarray(half)):
@@ -379,7 +384,7 @@ class _ExrFile:
         assert self.out is not None
         raise InputError(f"{self.path}: could not be written: {self.out.geterror() or oiio.geterror()}")
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         if self.out is not None:
             with contextlib.suppress(Exception):
                 self.out.close()
