@@ -12,7 +12,9 @@ Each case bakes (or inspects, validates, previews) the same input into ``WORK/ol
 ``WORK/new`` (siblings, so relative paths match) and compares every file written. usdc
 outputs that differ in bytes are compared as text too (``ExportToString``). ``--mask
 fingerprint-keys`` compares after blanking the fingerprints' probe ``keys`` column (for a
-change that re-defines what those keys hold). Exit 1 when any case differs.
+change that re-defines what those keys hold); ``--mask spec-digests`` after blanking the
+input layers' prim-spec digests (`usdprobe.source.layer_prints.spec_digests` hashed each
+spec's fields in ``ListInfoKeys`` order, which varies from process to process). Exit 1 when any case differs.
 """
 
 from __future__ import annotations
@@ -27,7 +29,11 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 SAMPLES = ROOT / "samples"
-SHARED = ROOT.parent / "shared"
+# The shared folder beside the checkout (/work/main → /work/shared), or beside the folder of
+# worktrees (/work/wt/NAME → /work/shared): without it the conformance scenes and assets,
+# and their cases, would silently be left out.
+SHARED = next((p for p in (ROOT.parent / "shared", ROOT.parent.parent / "shared") if p.exists()),
+              ROOT.parent / "shared")
 ASSETS = SHARED / "assets"
 RULES = ("urp", "urp-forward-plus", "hdrp", "godot", "eevee", "bevy")
 
@@ -86,17 +92,20 @@ def cases() -> list[tuple[str, list[str], str]]:
 
 
 _KEYS = re.compile(r"double\[\] keys = \[[^\]]*\]")
+_SPEC_DIGESTS = re.compile(r'string specDigests = """[^"]*"""')
 
 
-def _text(path: Path, mask: str | None) -> str:
+def _text(path: Path, mask: list[str] | None) -> str:
     if path.suffix in (".usda", ".usdc", ".usd"):
         from pxr import Sdf
 
         text = Sdf.Layer.OpenAsAnonymous(str(path)).ExportToString()
     else:
         text = path.read_text(errors="replace")
-    if mask == "fingerprint-keys":
+    if "fingerprint-keys" in (mask or ()):
         text = _KEYS.sub("double[] keys = [...]", text)
+    if "spec-digests" in (mask or ()):
+        text = _SPEC_DIGESTS.sub('string specDigests = """..."""', text)
     return text
 
 
@@ -118,7 +127,7 @@ def run_case(exe: str, args: list[str], out: Path) -> tuple[int, str]:
     return done.returncode, done.stderr.strip().splitlines()[-1:] and done.stderr.strip().splitlines()[-1]
 
 
-def compare(old: Path, new: Path, mask: str | None) -> list[str]:
+def compare(old: Path, new: Path, mask: list[str] | None) -> list[str]:
     """Files that differ between two trees (texture folders included)."""
     differ = []
     names = sorted({p.relative_to(old) for p in old.rglob("*") if p.is_file()}
@@ -144,7 +153,10 @@ def main() -> int:
     parser.add_argument("--new", required=True, help="the new usdprobe executable")
     parser.add_argument("--work", default="/tmp/usdprobe-compare", help="where outputs go")
     parser.add_argument("--only", default="", help="cases whose name contains this")
-    parser.add_argument("--mask", choices=["fingerprint-keys"], default=None)
+    parser.add_argument("--mask", choices=["fingerprint-keys", "spec-digests"], action="append",
+                        help="blank this before comparing usd text (repeatable): the urp "
+                             "fingerprints' probe keys column, or the input layers' prim-spec "
+                             "digests (their field order varies run to run before 2026-12-24)")
     args = parser.parse_args()
     args.old, args.new = (str(Path(e).resolve()) if "/" in e else e for e in (args.old, args.new))
     work = Path(args.work)

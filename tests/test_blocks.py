@@ -112,7 +112,7 @@ def test_fan_columns_equal_the_triangle_gather():
     counts = np.full(len(indices) // 4, 4, np.int32)
     world = surface_module.transform_points(points, np.diag([2.0, 1.0, 0.5, 1.0]))
     arrays = MeshArrays(points, counts, indices, np.zeros(0, np.int32))
-    quick = Surface("/Q", world, make_triangles=arrays.triangles, make_columns=arrays.fan_columns)
+    quick = Surface("/Q", world, make_triangles=arrays.triangles, make_faces=arrays.face_columns)
     gathered = Surface("/Q", world, make_triangles=arrays.triangles)
     assert quick.corner_columns.shape == (3, 3, 2 * len(counts))
     assert np.array_equal(quick.corner_columns, gathered.corner_columns)
@@ -128,8 +128,36 @@ def test_fan_columns_equal_the_triangle_gather():
                        np.zeros(0, np.int32))
     holed = MeshArrays(points, counts, indices, np.array([7], np.int32))
     assert mixed.fan_columns(world) is None and holed.fan_columns(world) is None
-    with_hole = Surface("/H", world, make_triangles=holed.triangles, make_columns=holed.fan_columns)
+    with_hole = Surface("/H", world, make_triangles=holed.triangles, make_faces=holed.face_columns)
     assert with_hole.corner_columns.shape == (3, 3, 2 * (len(counts) - 1))
+
+
+def test_face_fan_areas_equal_the_fan_columns_areas():
+    # The tie-break's areas straight from uniform faces must be `column_areas` of their fan
+    # triangles bit for bit (the ranking compares them within 1e-6, and the clipped sums
+    # start from them), for triangles, quads and pentagons.
+    from usdprobe.core.area import column_areas, face_fan_areas, fan_areas, fan_columns
+    from usdprobe.core.surface import Surface
+    from usdprobe.source.meshes import MeshArrays
+
+    rng = np.random.default_rng(8)
+    points, indices = _quad_grid(30, rng)
+    world = surface_module.transform_points(points, np.diag([2.0, 1.0, 0.5, 1.0]))
+    for c in (3, 4, 5):
+        faces = (indices if c == 4 else rng.integers(0, len(points), 300 * c)).astype(np.int32)
+        arrays = MeshArrays(points, np.full(len(faces) // c, c, np.int32), faces,
+                            np.zeros(0, np.int32))
+        polygons = arrays.face_columns(world)
+        assert polygons.shape == (3, c, len(faces) // c)
+        by_face = face_fan_areas(polygons)
+        assert by_face.shape == (c - 2, len(faces) // c)
+        assert np.array_equal(fan_areas(by_face), column_areas(fan_columns(polygons)))
+        quick = Surface("/U", world, make_triangles=arrays.triangles, make_faces=arrays.face_columns)
+        gathered = Surface("/U", world, make_triangles=arrays.triangles)
+        assert np.array_equal(quick.polygons, polygons)
+        assert np.array_equal(quick.corner_columns, gathered.corner_columns)
+        assert np.array_equal(fan_areas(face_fan_areas(quick.polygons)),
+                              column_areas(gathered.corner_columns))
 
 
 @pytest.mark.parametrize("rule_name", sorted(RULES))

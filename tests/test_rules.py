@@ -397,6 +397,123 @@ def test_rank_all_levels_at_once():
     assert ranking.areas[2] == pytest.approx(50, abs=1e-9)
 
 
+def sheet(x0, x1, y0, y1, z=5.0, n=10, faces=True, path="/Sheet"):
+    """The rectangle [x0,x1]×[y0,y1] at height z as n × n quads (each (x1−x0)(y1−y0)/n²): a
+    mesh surface whose uniform faces give `Surface.polygons` (``faces=False``: the same fan
+    triangles given as a triangle soup, polygons of 3 corners)."""
+    from usdprobe.source.meshes import MeshArrays
+
+    u, v = np.meshgrid(np.linspace(x0, x1, n + 1), np.linspace(y0, y1, n + 1))
+    points = np.stack([u.ravel(), v.ravel(), np.full(u.size, z)], axis=1)
+    i, j = np.meshgrid(np.arange(n), np.arange(n))
+    a = (j * (n + 1) + i).ravel()
+    quads = np.stack([a, a + 1, a + n + 2, a + n + 1], axis=1).astype(np.int32)
+    arrays = MeshArrays(points.astype(np.float32), np.full(n * n, 4, np.int32), quads.ravel(),
+                        np.zeros(0, np.int32))
+    if not faces:
+        return Surface(path, points, arrays.triangles().astype(np.int64))
+    return Surface(path, points, make_triangles=arrays.triangles, make_faces=arrays.face_columns)
+
+
+def _sheet_boxes(a_lo_x):
+    # Three 10 × 10 × 10 boxes (volumes tie), equal importance, paths /a < /c < /d: /c and /d
+    # hold the unit sheet [0,1]² at z = 5 wholly; /a starts at x = a_lo_x and cuts it.
+    return ProbeSet((box((a_lo_x, -4.5, 0), (a_lo_x + 10, 5.5, 10), path="/a"),
+                     box((-4.5, -4.5, 0), (5.5, 5.5, 10), path="/c"),
+                     box((-4, -4, 0), (6, 6, 10), path="/d")))
+
+
+def test_rank_whole_boxes_fill_the_places_without_clipping():
+    # /a = [0.55, 10.55] in x holds 0.45 of the sheet's area 1: the 5 × 10 quads of 0.01 with
+    # x ≤ 0.5 lie wholly beyond its plane x = 0.55. Against the ceiling of the total area
+    # (each flat quad: 2 triangles × (0.1 · 0.1)/2 = 0.01, 100 quads: 1, plus 1e-9 for
+    # rounding), 0.5 ≥ 4e-6 · 1, so the two boxes holding the sheet wholly fill both places
+    # by path, and nothing is clipped or recorded.
+    from usdprobe.core.area import AreaBeyond
+
+    probes = _sheet_boxes(0.55)
+    mesh = sheet(0, 1, 0, 1)
+    beyond = AreaBeyond(mesh.polygons, (mesh.lo, mesh.hi))
+    assert beyond.ceiling == pytest.approx(1.0, abs=1e-8)
+    assert beyond.areas(probes.volumes, most=1000) == pytest.approx([0.5, 0, 0], abs=1e-12)
+    assert beyond.areas(probes.volumes, most=3) == pytest.approx([0.03, 0, 0], abs=1e-12)
+    assert beyond.short_of_whole(probes.volumes) == [True, False, False]
+    ranking = rank_probes(mesh, probes, [0, 1, 2], slots=2)
+    assert ranking.order == (1, 2)
+    assert ranking.areas == {}
+    assert URP.select(sheet(0, 1, 0, 1), probes, None).chosen == (1, 2)
+    # The same sheet as a triangle soup: the fan triangles are the polygons; same order.
+    soup = sheet(0, 1, 0, 1, faces=False)
+    assert soup.polygons.shape == (3, 3, 200)
+    soup_beyond = AreaBeyond(soup.polygons, (soup.lo, soup.hi))
+    assert soup_beyond.ceiling == pytest.approx(1.0, abs=1e-8)
+    assert soup_beyond.areas(probes.volumes[:1], most=1000) == pytest.approx([0.5], abs=1e-12)
+    assert rank_probes(soup, probes, [0, 1, 2], slots=2) == ranking
+    # Without slots every place is wanted: /a is clipped and comes last with its 0.45.
+    full = rank_probes(sheet(0, 1, 0, 1), probes, [0, 1, 2])
+    assert full.order == (1, 2, 0)
+    assert full.areas[0] == pytest.approx(0.45, abs=1e-12)
+
+
+def test_area_ceiling_of_a_tilted_triangle():
+    # The triangle (0,0,0), (1,0,0), (0,1,1): area ½|(1,0,0) × (0,1,1)| = ½√2 ≈ 0.7071; its
+    # box is 1 × 1 × 1, so the ceiling is (1 + 1 + 1)/2 = 1.5 (≥ the area, as it must be).
+    from usdprobe.core.area import AreaBeyond
+
+    tri = surface(pts((0, 0, 0), (1, 0, 0), (0, 1, 1)))
+    beyond = AreaBeyond(tri.polygons, (tri.lo, tri.hi))
+    assert beyond.ceiling == pytest.approx(1.5, abs=1e-8)
+    # A box from x = 0.5 leaves nothing wholly beyond (the triangle reaches x = 0): area 0.
+    cut = box((0.5, -1, -1), (2, 2, 2))
+    # A box from x = −2 to −1 has the whole triangle beyond its plane x = −1: ½√2.
+    away = box((-2, -1, -1), (-1, 2, 2))
+    assert beyond.areas([cut, away]) == pytest.approx([0.0, math.sqrt(0.5)], abs=1e-12)
+    assert beyond.short_of_whole([cut, away]) == [False, True]
+
+
+def test_rank_sliver_cut_within_the_tie_goes_to_path():
+    # /a starts at x = 5e-7: it holds 1 − 5e-7 of the sheet, within 1e-6 of the whole
+    # boxes' 1 → a tie on area → path: /a, /c. No quad lies wholly beyond x = 5e-7 (the area
+    # beyond is 0), so /a is clipped to find it.
+    probes = _sheet_boxes(5e-7)
+    ranking = rank_probes(sheet(0, 1, 0, 1), probes, [0, 1, 2], slots=2)
+    assert ranking.order == (0, 1)
+    assert ranking.areas[0] == pytest.approx(1 - 5e-7, abs=1e-12)
+
+
+def test_rank_cut_past_the_tie_but_inside_the_margin_is_clipped():
+    # /a from x = 2e-6 holds 1 − 2e-6: not within 1e-6 of 1 → after the whole boxes (/c, /d).
+    # The area beyond (0) does not show it, so the clip does: its area is recorded.
+    probes = _sheet_boxes(2e-6)
+    ranking = rank_probes(sheet(0, 1, 0, 1), probes, [0, 1, 2], slots=2)
+    assert ranking.order == (1, 2)
+    assert ranking.areas[0] == pytest.approx(1 - 2e-6, abs=1e-12)
+
+
+def test_rank_zero_area_prim_ties_every_box():
+    # The sheet collapsed onto the line y = 0.5: every quad has area 0, so /a (which cuts it)
+    # and the whole boxes all hold 0 → one tie → path: /a, /c.
+    probes = _sheet_boxes(0.55)
+    mesh = sheet(0, 1, 0.5, 0.5)
+    from usdprobe.core.area import AreaBeyond
+
+    beyond = AreaBeyond(mesh.polygons, (mesh.lo, mesh.hi))
+    assert beyond.ceiling == 0.0 and beyond.short_of_whole(probes.volumes) == [False] * 3
+    assert rank_probes(mesh, probes, [0, 1, 2], slots=2).order == (0, 1)
+
+
+def test_rank_one_whole_box_then_equal_halves_by_path():
+    # /c holds the sheet wholly (1); /b = [−9.5, 0.5] and /a = [0.5, 10.5] in x each hold half
+    # (0.5, equal) → /c first, then the tie between /a and /b by path: /a.
+    probes = ProbeSet((box((-9.5, -4.5, 0), (0.5, 5.5, 10), path="/b"),
+                       box((0.5, -4.5, 0), (10.5, 5.5, 10), path="/a"),
+                       box((-4.5, -4.5, 0), (5.5, 5.5, 10), path="/c")))
+    ranking = rank_probes(sheet(0, 1, 0, 1), probes, [0, 1, 2], slots=2)
+    assert ranking.order == (2, 1)
+    assert ranking.areas[0] == pytest.approx(0.5, abs=1e-12)
+    assert ranking.areas[1] == pytest.approx(0.5, abs=1e-12)
+
+
 def test_same_size():
     assert same_size(1000, 1000 * (1 + 1e-6))
     assert not same_size(1000, 1000 * (1 + 2e-6))

@@ -163,6 +163,123 @@ def corner_columns(triangles: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(tris.transpose(2, 1, 0))
 
 
+def fan_columns(polygons: np.ndarray) -> np.ndarray:
+    """`corner_columns` of the fan triangles (0, i, i + 1) of polygons of c corners given as
+    their own corner columns (3, c, F): face f's triangle i is column f · (c − 2) + i (the
+    order of `usdprobe.core.topology.fan_triangulate`)."""
+    c = polygons.shape[1]
+    if c == 3:
+        return polygons
+    fan = c - 2
+    columns = np.empty((3, 3, polygons.shape[2] * fan))
+    for axis in range(3):
+        at, row = polygons[axis], columns[axis]
+        for i in range(fan):  # strided 1-D copies: far faster than (faces, fan) blocks
+            row[0, i::fan] = at[0]
+            row[1, i::fan] = at[i + 1]
+            row[2, i::fan] = at[i + 2]
+    return columns
+
+
+def face_fan_areas(polygons: np.ndarray) -> np.ndarray:
+    """The areas (c − 2, F) of polygons' fan triangles, [triangle of the face, face]: the
+    values of `column_areas` of `fan_columns` bit for bit, without making the fan columns (a
+    face's edges from its first corner are taken once and shared by its fan triangles)."""
+    if polygons.shape[1] == 3:
+        return column_areas(polygons)[None]
+    e = polygons[:, 1:] - polygons[:, :1]  # (3, c − 1, F): the very differences column_areas takes
+    u, v = e[:, :-1], e[:, 1:]  # triangle i's two edges, (3, c − 2, F)
+    x: np.ndarray = u[1] * v[2] - u[2] * v[1]
+    y: np.ndarray = u[2] * v[0] - u[0] * v[2]
+    z: np.ndarray = u[0] * v[1] - u[1] * v[0]
+    x *= x
+    y *= y
+    z *= z
+    x += y
+    x += z
+    np.sqrt(x, out=x)
+    x *= 0.5
+    return x
+
+
+def fan_areas(face_areas: np.ndarray) -> np.ndarray:
+    """`face_fan_areas` (c − 2, F) as the triangles' areas (m,) in triangle order (face f's
+    triangle i at f · (c − 2) + i): `column_areas` of `fan_columns`, bit for bit."""
+    return face_areas[0] if len(face_areas) == 1 else face_areas.T.ravel()
+
+
+# A box leaves out at least this share of a prim's area before `AreaBeyond.short_of_whole`
+# ranks it below boxes that hold the prim wholly: 4× URP's relative tie (1e-6), far beyond the
+# rounding between these sums and the clipped ones (≈ 1e-15 relative; the clipped area of a
+# triangle is taken to be at most its area × (1 + 1e-9), as `BoxAreas`' bounds take it).
+_LEAVES_OUT = 4e-6
+# Polygons beyond a box whose areas are summed to show it short: 32 of 10⁴ similar faces
+# carry ~0.3 % of the area, ~10³ × `_LEAVES_OUT` of the ceiling, for the cost of 32 areas.
+_SAMPLE = 32
+
+
+class AreaBeyond:
+    """What a box must leave out of a prim's area, shown without clipping and without the
+    area of every triangle: the area of polygons wholly beyond one of the box's planes (a
+    sample of them) against a ceiling of the prim's total area.
+
+    ``polygons`` (3, c, F): the prim's world polygons as corner columns (its uniform faces, or
+    its fan triangles, c = 3); ``bounds``: (lo, hi) holding every corner (only planes that
+    cut them are looked at). The ceiling: a triangle within a box of sides dx, dy, dz has
+    projections of area at most dx·dy/2, dy·dz/2, dz·dx/2, so its area is at most
+    (dx·dy + dy·dz + dz·dx)/2; each of a polygon's c − 2 fan triangles lies in its box.
+    """
+
+    def __init__(self, polygons: np.ndarray, bounds: tuple[np.ndarray, np.ndarray]):
+        self.polygons = polygons
+        self.lo, self.hi = (np.asarray(b, dtype=np.float64) for b in bounds)
+        self.low, self.high = polygons.min(axis=1), polygons.max(axis=1)  # (3, F) per polygon
+        d = self.high - self.low
+        fans = polygons.shape[1] - 2
+        # Dot products of the sides (a few µs, no temporaries); 1e-9 more covers their rounding.
+        self.ceiling = 0.5 * fans * float(d[0] @ d[1] + d[1] @ d[2] + d[2] @ d[0]) * (1 + 1e-9)
+
+    def _beyond(self, volume: ProbeVolume) -> np.ndarray | None:
+        """Which polygons lie wholly beyond one of an aligned box's planes (None: no plane
+        of the box cuts the bounds, or the box is oriented: not looked at)."""
+        beyond: np.ndarray | None = None
+        if volume.aligned:
+            for axis in range(3):
+                if self.lo[axis] < volume.lo[axis]:
+                    side = self.high[axis] < volume.lo[axis]
+                    beyond = side if beyond is None else np.logical_or(beyond, side, out=beyond)
+                if self.hi[axis] > volume.hi[axis]:
+                    side = self.low[axis] > volume.hi[axis]
+                    beyond = side if beyond is None else np.logical_or(beyond, side, out=beyond)
+        return beyond
+
+    def areas(self, volumes, most: int = _SAMPLE) -> list[float]:
+        """Per box, the area of (the first ``most`` of) the polygons wholly beyond one of its
+        planes, in polygon order; 0 for an oriented box. All boxes' polygons in one batch."""
+        picked = []
+        for volume in volumes:
+            beyond = self._beyond(volume)
+            picked.append(np.zeros(0, np.intp) if beyond is None else np.flatnonzero(beyond)[:most])
+        counts = [len(p) for p in picked]
+        if not sum(counts):
+            return [0.0] * len(counts)
+        per_face = face_fan_areas(self.polygons[:, :, np.concatenate(picked)]).sum(axis=0)
+        ends = np.cumsum(counts)
+        return [float(per_face[end - n:end].sum()) if n else 0.0
+                for n, end in zip(counts, ends.tolist(), strict=True)]
+
+    def short_of_whole(self, volumes) -> list[bool]:
+        """Per box, whether it surely holds less than (1 − 1e-6) × the prim's whole area, so
+        that a box holding the prim wholly outranks it on area (SPEC §4 key 3): the area
+        beyond is at least `_LEAVES_OUT` of the ceiling. False when that is not shown (the
+        caller clips): an oriented box, a box holding every corner, a sliver cut, a prim of
+        no area, a ceiling that is not finite."""
+        ceiling = self.ceiling
+        if not (np.isfinite(ceiling) and ceiling > 0):
+            return [False] * len(volumes)
+        return [area >= _LEAVES_OUT * ceiling for area in self.areas(volumes)]
+
+
 def column_areas(c: np.ndarray) -> np.ndarray:
     """`triangle_areas` of triangles given as corner columns (3, 3, m), bit for bit."""
     ax, ay, az = c[0, 0], c[1, 0], c[2, 0]

@@ -16,7 +16,7 @@ from typing import TypeVar
 
 import numpy as np
 
-from .area import NONE, WHOLE, BoxAreas, containments
+from .area import NONE, WHOLE, AreaBeyond, BoxAreas, containments
 from .broadphase import ProbeGrid
 from .order import RELATIVE_TIE, runs
 from .surface import Surface
@@ -87,7 +87,9 @@ def rank_probes(surface: Surface, probes: ProbeSet, candidates: Sequence[int],
     prim's bounds wholly has the prim's total area and one they miss has 0, without
     clipping; when every tied box holds it wholly, no area is needed at all. ``slots``:
     only the first ``slots`` places are wanted (``order`` holds just those), so boxes whose
-    area bounds keep them out of those places are never clipped.
+    area bounds keep them out of those places are never clipped, and when boxes that hold the
+    prim wholly fill those places, the others only need to be shown short of the whole area
+    (`usdprobe.core.area.AreaBeyond`): nothing is clipped and no area is recorded.
     """
     volumes = probes.volumes
     areas: dict[int, float] = {}
@@ -124,6 +126,15 @@ def _by_area(surface: Surface, probes: ProbeSet, tied: list[int], areas: dict[in
                      strict=True))
     if all(kind == WHOLE for kind in kinds.values()):  # all hold the same total area
         return _by_path(tied, probes)
+    whole = [i for i in tied if kinds[i] == WHOLE]
+    if need is not None and len(whole) >= need:
+        # Enough boxes hold the prim wholly to fill the places: they tie on the total area,
+        # and every other box is ranked below them once it surely leaves more than the tie
+        # out (faces wholly beyond one of its planes), with no clipping, no fan columns and
+        # no area of every triangle.
+        beyond = AreaBeyond(surface.polygons, (surface.lo, surface.hi))
+        if all(beyond.short_of_whole([probes.volumes[i] for i in tied if kinds[i] != WHOLE])):
+            return _by_path(whole, probes)
     some = [i for i in tied if kinds[i] != NONE]
     # Boxes holding the prim wholly cost nothing more there (no face cuts its bounds: the
     # total area, summed once); boxes missing it hold 0.
@@ -145,3 +156,4 @@ def _by_area(surface: Surface, probes: ProbeSet, tied: list[int], areas: dict[in
     by_area = sorted(contenders, key=lambda i: -areas[i])
     return [i for group in runs(by_area, areas.__getitem__, tolerant=True)
             for i in _by_path(group, probes)]
+

@@ -7,6 +7,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .area import fan_columns
+
 _IDENTITY = np.eye(4)
 # Points per numpy pass over a big mesh (the transform here, every rule's weights through
 # `weigh_by_blocks`, the preview's radiance): a
@@ -72,11 +74,14 @@ class Surface:
     points: np.ndarray
     _triangles: np.ndarray | None = None
     make_triangles: Callable[[], np.ndarray] | None = field(default=None, repr=False)
-    # `corner_columns` made from the faces when they allow a shortcut (None: they do not)
-    make_columns: Callable[[np.ndarray], np.ndarray | None] | None = field(default=None, repr=False)
+    # The faces' world corner columns (3, c, F) from the points, when every face has the same
+    # c corners and none is a hole (None: they do not); `polygons` and the fans come from them.
+    make_faces: Callable[[np.ndarray], np.ndarray | None] | None = field(default=None, repr=False)
     lo: np.ndarray = field(init=False)
     hi: np.ndarray = field(init=False)
     _columns: np.ndarray | None = field(default=None, init=False, repr=False)
+    _faces: np.ndarray | None = field(default=None, init=False, repr=False)
+    _faces_made: bool = field(default=False, init=False, repr=False)
 
     def __post_init__(self) -> None:
         if len(self.points):
@@ -94,14 +99,32 @@ class Surface:
             return made
         return self._triangles
 
+    def _uniform_faces(self) -> np.ndarray | None:
+        """``make_faces``' columns, made once (None when the faces give none)."""
+        if not self._faces_made:
+            faces = self.make_faces(self.points) if self.make_faces is not None else None
+            object.__setattr__(self, "_faces", faces)
+            object.__setattr__(self, "_faces_made", True)
+        return self._faces
+
+    @property
+    def polygons(self) -> np.ndarray:
+        """World polygons as (3, c, F) float64 corner columns: the faces when they are uniform
+        (``make_faces``), else the fan triangles (`corner_columns`, c = 3). Their fan
+        triangles (0, i, i + 1) are the triangles, in order."""
+        faces = self._uniform_faces()
+        return faces if faces is not None else self.corner_columns
+
     @property
     def corner_columns(self) -> np.ndarray:
         """World triangles as (3, 3, m) float64 [coordinate, corner] rows (what the area
-        ranking computes in), gathered once by 1-D takes from the point columns."""
+        ranking computes in), gathered once by 1-D takes from the point columns, or laid out
+        from the uniform faces' `polygons` (each face corner gathered once)."""
         columns = self._columns
-        if columns is None and self.make_columns is not None:
-            columns = self.make_columns(self.points)
-            if columns is not None:
+        if columns is None:
+            faces = self._uniform_faces()
+            if faces is not None:
+                columns = fan_columns(faces)
                 object.__setattr__(self, "_columns", columns)
                 return columns
         if columns is None:

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 
+from ..core.area import fan_columns
 from ..core.surface import Surface, transform_points
 from ..core.topology import UniformFans, check_topology, fan_triangulate
 from ..errors import UnreadablePrimError
@@ -66,27 +67,28 @@ class MeshArrays:
             return 0
         return c
 
-    def fan_columns(self, points: np.ndarray) -> np.ndarray | None:
-        """`Surface.corner_columns` of ``points`` straight from the faces when every face has
-        the same few corners (all quads, all triangles) and none is a hole, else None: face
-        f's fan triangles (0, i, i + 1) in `triangles`' order, the same values gathered once
-        per face corner instead of triangulating first (4 gathers a quad, not 6)."""
+    def face_columns(self, points: np.ndarray) -> np.ndarray | None:
+        """The faces' corner columns (3, c, F) of ``points`` when every face has the same few
+        corners (all quads, all triangles) and none is a hole, else None: each face corner
+        gathered once (`Surface.polygons`; their fans are `Surface.corner_columns`)."""
         c = self._uniform_corners()
         if not c:
             return None
-        faces = self.indices.reshape(-1, c)
-        corner = [np.ascontiguousarray(faces[:, k], dtype=np.intp) for k in range(c)]
-        fan = c - 2  # triangles a face; triangle i of face f is column f · fan + i
-        columns = np.empty((3, 3, len(faces) * fan))
+        # (c, F) intp: numpy converts int32 (USD's) indices on every take, 5× slower.
+        corners = np.ascontiguousarray(self.indices.reshape(-1, c).T, dtype=np.intp)
+        columns = np.empty((3, *corners.shape))
         for axis in range(3):
-            values = np.ascontiguousarray(points[:, axis])
-            at = [values.take(k) for k in corner]
-            row = columns[axis]
-            for i in range(fan):  # strided 1-D copies: far faster than (faces, fan) blocks
-                row[0, i::fan] = at[0]
-                row[1, i::fan] = at[i + 1]
-                row[2, i::fan] = at[i + 2]
+            values = np.ascontiguousarray(points[:, axis], dtype=np.float64)
+            # "clip" writes straight into ``out`` ("raise" buffers it); the reader checked
+            # every index against the point count.
+            values.take(corners, out=columns[axis], mode="clip")
         return columns
+
+    def fan_columns(self, points: np.ndarray) -> np.ndarray | None:
+        """`Surface.corner_columns` of ``points`` straight from uniform faces (None: they are
+        not): face f's fan triangles (0, i, i + 1) in `triangles`' order."""
+        faces = self.face_columns(points)
+        return None if faces is None else fan_columns(faces)
 
 
 # Faces of more corners take the general path (a Python step per fan triangle of a face).
@@ -184,12 +186,12 @@ def read_mesh_surface(prim: Usd.Prim, time: Usd.TimeCode, xform_cache: UsdGeom.X
         check_finite(arrays.points)
         world = skin.world_points(np.asarray(arrays.points, dtype=np.float64), time, xform_cache)
         return Surface(path, world, make_triangles=arrays.triangles,
-                       make_columns=arrays.fan_columns), arrays, None
+                       make_faces=arrays.face_columns), arrays, None
     gf = xform_cache.GetLocalToWorldTransform(prim)
     matrix = np.array(gf)
     # Gf compares in C++, ~20× faster than numpy on a 4×4.
     world = transform_points(arrays.points, None if gf == _GF_IDENTITY else matrix)
-    surface = Surface(path, world, make_triangles=arrays.triangles, make_columns=arrays.fan_columns)
+    surface = Surface(path, world, make_triangles=arrays.triangles, make_faces=arrays.face_columns)
     # The bounds are NaN or infinite when a point is (min/max propagate NaN), or when a
     # finite point overflowed the transform (the matrix itself is finite: the cache checks).
     if not (np.isfinite(surface.lo).all() and np.isfinite(surface.hi).all()):
