@@ -127,13 +127,34 @@ def generate(path: Path, meshes: int, points: int, probes: int, seed: int = 7,
     layer.Save()
 
 
+def in_child(work: Callable[..., object], *args) -> None:
+    """``work(*args)`` in a forked child process, so that what it builds never swells this
+    process: a child forked or spawned from it starts on this process's memory map, and
+    Linux counts that map's peak in the child's ``ru_maxrss`` (the peak RSS we report)."""
+    pid = os.fork()
+    if pid == 0:
+        code = 1
+        try:
+            work(*args)
+            code = 0
+        except BaseException:
+            import traceback
+
+            traceback.print_exc()
+        finally:
+            os._exit(code)
+    _, status = os.waitpid(pid, 0)
+    if os.waitstatus_to_exitcode(status):
+        raise SystemExit(f"{getattr(work, '__name__', work)} failed in its child process")
+
+
 def generated(scene: Path, make: Callable[[Path], None]) -> Path:
-    """``scene``, made by ``make`` first if it does not exist: beside it and renamed, so that
-    a failed run leaves none behind."""
+    """``scene``, made by ``make`` (in a child process: `in_child`) first if it does not
+    exist: beside it and renamed, so that a failed run leaves none behind."""
     if not scene.exists():
         scene.parent.mkdir(exist_ok=True)
         partial = scene.with_name("partial_" + scene.name)
-        make(partial)
+        in_child(make, partial)
         partial.rename(scene)
     return scene
 
@@ -317,7 +338,7 @@ def measure(meshes: int, points: int, probes: int, rule: str, repeat: int,
     shapes = WORK / f"{stem}_{rule}.shapes.npz"
     if not shapes.exists():  # one untimed reference bake: the sizes the fair floor writes
         run_child(bake_cmd[:6] + ["--rule", rule, "--no-fingerprints"])
-        record_shapes(str(scene), str(WORK / "bake.usdc"), str(shapes))
+        in_child(record_shapes, str(scene), str(WORK / "bake.usdc"), str(shapes))
     commands = {"plain": [__file__, "--floor", str(scene), str(WORK / "floor.usdc")],
                 "fair": [__file__, "--fair-floor", str(scene), str(shapes),
                          str(WORK / "fair.usdc"), *(["faces"] if floor_faces else [])],

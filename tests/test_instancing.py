@@ -138,3 +138,47 @@ def test_point_instancer_gets_one_tuple_per_instance(tmp_path, nested):
     # The prototype is not baked as itself.
     proto = stage.GetPrimAtPath("/World/PI/Prototypes/Quad")
     assert not proto.HasAPI("ReflectionProbeBindingAPI")
+
+
+def test_placed_instances_are_placed_on_use_and_bound_exactly():
+    # A PointInstancer's instances are placed when asked for, not held (a million would be
+    # ~1 GB). A unit cube part [−0.5, 0.5]³ (corners only) moved by to_root (+1 in z), three
+    # instances translated by (0,0,0), (10,0,0), (0,5,0), the last hidden: instance 0 spans
+    # [−0.5, 0.5]×[−0.5, 0.5]×[0.5, 1.5], instance 1 the same 10 further in x, so the bounds
+    # are (−0.5, −0.5, 0.5) – (10.5, 0.5, 1.5); the hidden one (y up to 5.5) is left out.
+    from usdprobe.source.instances import PlacedInstances, PrototypePart, place
+
+    corners = np.array([(x, y, z) for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)])
+    to_root = np.eye(4)
+    to_root[3, 2] = 1.0
+    part = PrototypePart(corners, np.array([[0, 1, 2], [1, 3, 2]]), to_root)
+    matrices = np.tile(np.eye(4), (3, 1, 1))
+    matrices[1, 3, 0], matrices[2, 3, 1] = 10.0, 5.0
+    placed = PlacedInstances("/Scatter", matrices, np.array([0, 0, 0]),
+                             np.array([True, True, False]), [(part,)])
+    assert len(placed) == 3 and placed[2] is None and placed[-1] is None
+    first = placed[0]
+    assert first.path == "/Scatter[0]"
+    assert np.array_equal(first.lo, [-0.5, -0.5, 0.5]) and np.array_equal(first.hi, [0.5, 0.5, 1.5])
+    assert np.array_equal(placed[1].lo, [9.5, -0.5, 0.5])
+    lo, hi = placed.bounds()
+    assert np.array_equal(lo, [-0.5, -0.5, 0.5]) and np.array_equal(hi, [10.5, 0.5, 1.5])
+    assert [s is None for s in placed] == [False, False, True]
+    assert [s.path for s in placed[:2]] == ["/Scatter[0]", "/Scatter[1]"]
+    with pytest.raises(IndexError):
+        placed[3]
+    # Many instances under rotations and scales: the blocked bounds are the union of each
+    # instance's own `place` bounds, bit for bit.
+    rng = np.random.default_rng(4)
+    many = np.zeros((5000, 4, 4))
+    many[:, :3, :3] = rng.normal(size=(5000, 3, 3))
+    many[:, 3, :3] = rng.normal(size=(5000, 3)) * 100
+    many[:, 3, 3] = 1
+    points = rng.normal(size=(37, 3)).astype(np.float32)
+    rotated = PrototypePart(points, np.array([[0, 1, 2]]), np.eye(4))
+    shown = rng.random(5000) < 0.9
+    placed = PlacedInstances("/S", many, np.zeros(5000, np.int64), shown, [(rotated, part)])
+    each = [place((rotated, part), "/S", m) for m, s in zip(many, shown, strict=True) if s]
+    lo, hi = placed.bounds()
+    assert np.array_equal(lo, np.min([s.lo for s in each], axis=0))
+    assert np.array_equal(hi, np.max([s.hi for s in each], axis=0))

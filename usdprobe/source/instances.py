@@ -209,6 +209,65 @@ def place(parts: tuple[PrototypePart, ...], path: str, matrix: np.ndarray) -> Su
     return Surface(path, np.concatenate(points), np.concatenate(triangles))
 
 
+# Instances placed a block at a time for `PlacedInstances.bounds`: a block's (B, n, 3)
+# points stay a few MB.
+_BOUNDS_BLOCK = 4096
+
+
+class PlacedInstances(Sequence):
+    """A PointInstancer's instances as surfaces (None: not drawn: hidden, or an empty
+    prototype), each placed by `place` when it is asked for and not held: held placed, a
+    million instances of a small prototype cost ~1.3 KB each (points, triangles, bounds and
+    the Surface), most of what a bake of them held beyond its output.
+
+    ``parts`` per prototype, ``proto_indices`` and ``shown`` per instance, ``matrices``
+    (I, 4, 4) their world placements (`instancer_placements`)."""
+
+    def __init__(self, path: str, matrices: np.ndarray, proto_indices: np.ndarray,
+                 shown: np.ndarray, parts: Sequence[tuple[PrototypePart, ...]]):
+        self.path = path
+        self.matrices = np.asarray(matrices, dtype=np.float64).reshape(-1, 4, 4)
+        self.proto_indices = np.asarray(proto_indices)
+        self.shown = np.asarray(shown[:len(self.proto_indices)], dtype=bool)
+        self.parts = list(parts)
+        # Python lists for the per-instance look-ups (numpy scalars cost ~3 % of a bake here).
+        self._protos, self._shown = self.proto_indices.tolist(), self.shown.tolist()
+
+    def __len__(self) -> int:
+        return len(self._protos)
+
+    def _one(self, i: int) -> Surface | None:
+        parts = self.parts[self._protos[i]]
+        return place(parts, f"{self.path}[{i}]", self.matrices[i]) if self._shown[i] and parts else None
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return tuple(self._one(i) for i in range(*index.indices(len(self))))
+        i = range(len(self))[index]  # negative indices, and IndexError past the end
+        return self._one(i)
+
+    def __iter__(self):
+        return (self._one(i) for i in range(len(self)))
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The world AABB of every drawn instance's points together (empty: +inf, −inf): the
+        union of the surfaces' bounds, with `place`'s arithmetic (its matrix products, a
+        block of instances per numpy call, give the same values bit for bit), none held."""
+        lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+        for k, parts in enumerate(self.parts):
+            drawn = np.flatnonzero(self.shown & (self.proto_indices == k))
+            for start in range(0, len(drawn) if parts else 0, _BOUNDS_BLOCK):
+                block = self.matrices[drawn[start:start + _BOUNDS_BLOCK]]
+                for part in parts:
+                    if not len(part.points):
+                        continue
+                    m = part.to_root @ block
+                    points = np.matmul(part.points, m[:, :3, :3]) + m[:, None, 3, :3]
+                    lo = np.minimum(lo, points.min(axis=(0, 1)))
+                    hi = np.maximum(hi, points.max(axis=(0, 1)))
+        return lo, hi
+
+
 def place_all(parts: Sequence[PrototypePart], matrices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The points and triangles of many instances of one prototype at once, as `place` gives
     each: points (I·n, 3) instance after instance (n: the parts' points together), triangles

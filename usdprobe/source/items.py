@@ -18,7 +18,7 @@ from ..core.selection import ProbeSet
 from ..core.surface import Surface
 from ..core.volumes import VolumeIssue
 from ..errors import UnreadablePrimError
-from .instances import PrototypeCache, PrototypePart, instancer_placements, place
+from .instances import PlacedInstances, PrototypeCache, PrototypePart, instancer_placements, place
 from .kinds import BakeItem, ItemKind
 from .meshes import EmptyPoints, MeshArrays, point_count, read_mesh_surface
 from .probes import read_probes
@@ -63,13 +63,15 @@ class ItemGeometry:
     """
 
     item: BakeItem
-    surfaces: tuple[Surface | None, ...]
+    surfaces: Sequence[Surface | None]  # a PointInstancer's: `PlacedInstances`, placed on use
     arrays: MeshArrays | None
     inputs: tuple[np.ndarray, ...]
 
     @property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """World AABB of every surface together (empty bounds: lo = +inf, hi = -inf)."""
+        if isinstance(self.surfaces, PlacedInstances):  # without placing them one by one
+            return self.surfaces.bounds()
         if len(self.surfaces) == 1 and self.surfaces[0] is not None:  # a mesh
             return self.surfaces[0].lo, self.surfaces[0].hi
         lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
@@ -132,13 +134,12 @@ def _read_item(item: BakeItem, frame: Frame, uv: str | None) -> ItemGeometry:
         case ItemKind.POINT_INSTANCER:
             matrices, proto_indices, shown, parts = instancer_placements(
                 prim, frame.code, frame.xforms, frame.prototypes)
-            surfaces = tuple(
-                place(parts[k], f"{path}[{i}]", matrices[i]) if shown[i] and parts[k] else None
-                for i, k in enumerate(proto_indices.tolist()))
             inputs = [matrices, proto_indices, shown, np.array([len(parts)])]
             for proto in parts:
                 inputs.extend(_part_inputs(proto))
-            return ItemGeometry(item, surfaces, None, tuple(inputs))
+            # Placed one at a time as they are weighed: none held (a million would be ~1 GB).
+            return ItemGeometry(item, PlacedInstances(path, matrices, proto_indices, shown, parts),
+                                None, tuple(inputs))
         case _:
             assert_never(item.kind)
 
