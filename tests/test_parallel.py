@@ -150,8 +150,9 @@ def test_packed_results_round_trip_every_field():
         np.testing.assert_array_equal(f.hi, f0.hi)
 
 
-@pytest.mark.parametrize("options", [BakeOptions(), BakeOptions(frames=(1.0, 2.0), primvars="both"),
-                                     BakeOptions(rule="urp-forward-plus", rotation="honor", primvars="slots")])
+@pytest.mark.parametrize("options", [
+    BakeOptions(), BakeOptions(frames=(1.0, 2.0), primvars="both"),
+    BakeOptions(rule="urp-forward-plus", rotation="honor", primvars="slots")])
 def test_a_shard_a_helper_writes_merges_into_what_the_bake_writes(options):
     """With ``--jobs``, a helper authors its shard into a layer of its own and the bake copies
     the specs (`write_shard`, `merge_shard`): the output layer, the report and the fingerprints

@@ -19,7 +19,7 @@ from ..core.selection import ProbeSet
 from ..core.surface import Surface
 from ..core.volumes import VolumeIssue
 from ..errors import UnreadablePrimError
-from .instances import PrototypeCache, PrototypePart, instancer_placements, place
+from .instances import PlacedInstances, PrototypeCache, PrototypePart, instancer_placements, place
 from .kinds import BakeItem, ItemKind
 from .meshes import EmptyPoints, MeshArrays, point_count, read_mesh_surface
 from .probes import read_probes
@@ -73,13 +73,15 @@ class ItemGeometry:
     """
 
     item: BakeItem
-    surfaces: tuple[Surface | None, ...]
+    surfaces: Sequence[Surface | None]  # a PointInstancer's: `PlacedInstances`, placed on use
     arrays: MeshArrays | None
     inputs: tuple[Array, ...]
 
     @property
     def bounds(self) -> tuple[FloatingArray, FloatingArray]:
         """World AABB of every surface together (empty bounds: lo = +inf, hi = -inf)."""
+        if isinstance(self.surfaces, PlacedInstances):  # without placing them one by one
+            return self.surfaces.bounds()
         if len(self.surfaces) == 1 and self.surfaces[0] is not None:  # a mesh
             return self.surfaces[0].lo, self.surfaces[0].hi
         lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
@@ -142,13 +144,12 @@ def _read_item(item: BakeItem, frame: Frame, uv: str | None) -> ItemGeometry:
         case ItemKind.POINT_INSTANCER:
             matrices, proto_indices, shown, per_proto = instancer_placements(
                 prim, frame.code, frame.xforms, frame.prototypes)
-            surfaces = tuple(
-                place(per_proto[k], f"{path}[{i}]", matrices[i]) if shown[i] and per_proto[k] else None
-                for i, k in enumerate(proto_indices.tolist()))
             inputs = [matrices, proto_indices, shown, np.array([len(per_proto)])]
             for proto in per_proto:
                 inputs.extend(_part_inputs(proto))
-            return ItemGeometry(item, surfaces, None, tuple(inputs))
+            # Placed one at a time as they are weighed: none held (a million would be ~1 GB).
+            return ItemGeometry(item, PlacedInstances(path, matrices, proto_indices, shown, per_proto),
+                                None, tuple(inputs))
         case _:
             assert_never(item.kind)
 
