@@ -3,8 +3,9 @@
 usage: python benchmarks/bench_parallel.py [--repeat 3] [--case CASE|all]
 
 Issue 15's and 23's cases where parallelism should pay, each baked in fresh processes,
-alternating: one process, ``--jobs 2``, and ``--executor dask`` on a 2-worker LocalCluster
-(one thread each) started once by this script and warmed up by one untimed bake:
+alternating: one process, ``--jobs N`` for N from 2 to the machine's cores, and ``--executor
+dask`` on a real local cluster (``dask scheduler`` and ``dask worker --nworkers 2 --nthreads
+1`` as their own commands) started once by this script and warmed up by one untimed bake:
 
 * ``1000x10000`` and ``10000x1000``: `harness.generate`'s scenes (meshes × points, 8
   probes), ``urp``;
@@ -16,7 +17,8 @@ alternating: one process, ``--jobs 2``, and ``--executor dask`` on a 2-worker Lo
 Reported: wall-time medians [min–max] (dask's workers are not this script's children, so
 only wall time compares; the CPU is the command's own, without its workers); every
 output is checked equal to the one-process bake's (the layers' text, with the texture
-folder's name made the same).
+folder's name made the same). Writes benchmarks/parallel.json and the speed-up plot
+benchmarks/parallel.png (against workers; `--jobs N` is the bake's process and N − 1 helpers).
 """
 
 from __future__ import annotations
@@ -80,33 +82,96 @@ def layer_text(path: Path) -> str:
     return text.replace(path.stem + ".textures", "TEXTURES")
 
 
+def dask_cluster(workers: int):
+    """A real local dask cluster: ``dask scheduler`` and ``dask worker`` (one thread each) as
+    commands of their own, as a user starts them; yields the scheduler's address."""
+    import contextlib
+    import json
+    import subprocess
+    import time
+
+    @contextlib.contextmanager
+    def cluster():
+        file = WORK / "parallel_scheduler.json"
+        file.unlink(missing_ok=True)
+        quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+        dask = str(Path(sys.executable).parent / "dask")  # the command distributed installs
+        started = [subprocess.Popen([dask, "scheduler", "--port", "0", "--dashboard-address", ":0",
+                                     "--scheduler-file", str(file)], **quiet)]
+        try:
+            while not file.exists():
+                time.sleep(0.1)
+            started.append(subprocess.Popen(
+                [dask, "worker", "--scheduler-file", str(file),
+                 "--nworkers", str(workers), "--nthreads", "1", "--no-dashboard"], **quiet))
+            address = json.loads(file.read_text())["address"]
+            import distributed
+
+            with distributed.Client(address, timeout=60) as client:
+                client.wait_for_workers(workers, timeout=120)
+            yield address
+        finally:
+            for proc in reversed(started):
+                proc.terminate()
+                proc.wait(30)
+
+    return cluster()
+
+
+def plot(rows: list[dict], path: Path) -> None:
+    """Speed-up (one process's wall / the run's) against workers, one line a case."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=110)
+    for k, case in enumerate(dict.fromkeys(r["case"] for r in rows)):
+        sel = [r for r in rows if r["case"] == case and r["executor"] == "process"]
+        ax.plot([r["workers"] for r in sel], [r["speedup"] for r in sel], "o-", color=f"C{k}",
+                label=f"{case}: --jobs")
+        for r in rows:
+            if r["case"] == case and r["executor"] == "dask":
+                ax.plot([r["workers"]], [r["speedup"]], "s", color=f"C{k}", mfc="none",
+                        label=f"{case}: dask")
+    top = max(r["workers"] for r in rows)
+    ax.plot([1, top], [1, top], ":", color="grey", label="linear")
+    ax.set_xlabel("workers (1: one process)")
+    ax.set_ylabel("speed-up of wall time")
+    ax.set_xticks(range(1, top + 1))
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title(f"usdprobe bake on {os.cpu_count()} cores")
+    fig.tight_layout()
+    fig.savefig(path)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--case", choices=(*CASES, "all"), default="all")
+    ap.add_argument("--json", type=Path, default=HERE / "parallel.json")
+    ap.add_argument("--plot", type=Path, default=HERE / "parallel.png",
+                    help="the speed-up plot (needs matplotlib: pip install 'usdprobe[bench]')")
     a = ap.parse_args()
-    import distributed
+    import json
 
     harness.byte_compile_usdprobe()
     cases = CASES if a.case == "all" else (a.case,)
-    before = dict(os.environ)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:
-        # Starting its nannies, distributed puts its worker environment (MALLOC_TRIM_THRESHOLD_
-        # = 65536, OMP_NUM_THREADS = 1, …) into this process's: the bakes run here must not
-        # inherit it (under that trim threshold the one-process texture bake took 5.7 s, not 3).
-        os.environ.clear()
-        os.environ.update(before)
+    cores = os.cpu_count() or 2
+    rows: list[dict] = []
+    with dask_cluster(2) as address:
         for case in cases:
             path, args = scene(case)
-            modes = {"one process": [], "--jobs 2": ["--jobs", "2"],
-                     "dask, 2 workers": ["--executor", "dask", "--scheduler",
-                                         cluster.scheduler_address]}
+            modes = {"one process": ("process", 1, [])}
+            for n in range(2, max(cores, 2) + 1):
+                modes[f"--jobs {n}"] = ("process", n, ["--jobs", str(n)])
+            modes["dask, 2 workers"] = ("dask", 2, ["--executor", "dask", "--scheduler", address])
 
             def command(mode, case=case, modes=modes, path=path, args=args):
                 out = WORK / f"parallel_{case}_{list(modes).index(mode)}.usdc"
                 return out, ["-m", "usdprobe", "bake", str(path), "-o", str(out), "--quiet",
-                             *args, *modes[mode]]
+                             *args, *modes[mode][2]]
 
             harness.run_child(command("dask, 2 workers")[1])  # the workers open the stage once
             runs: dict[str, list] = {mode: [] for mode in modes}
@@ -114,13 +179,21 @@ def main() -> None:
                 for mode in modes:
                     runs[mode].append(harness.run_child(command(mode)[1]))
             reference = layer_text(command("one process")[0])
+            one = harness._stats(runs["one process"], 0)[0]
             print(f"\n{case}: {path.name} {' '.join(args)} (medians of {a.repeat}, [min–max])")
-            print("| run | wall s | CPU s (the command alone) | same output |\n|---|---|---|---|")
-            for mode in modes:
+            print("| run | wall s | × one process | CPU s (the command alone) | same output |\n"
+                  "|---|---|---|---|---|")
+            for mode, (executor, workers, _) in modes.items():
                 wall = harness._stats(runs[mode], 0)
                 cpu = statistics.median(r[2] for r in runs[mode])
                 same = layer_text(command(mode)[0]) == reference
-                print(f"| {mode} | {wall[0]:.2f} [{wall[1]:.2f}–{wall[2]:.2f}] | {cpu:.2f} | {same} |")
+                print(f"| {mode} | {wall[0]:.2f} [{wall[1]:.2f}–{wall[2]:.2f}] | {wall[0] / one:.2f} "
+                      f"| {cpu:.2f} | {same} |", flush=True)
+                rows.append({"case": case, "run": mode, "executor": executor, "workers": workers,
+                             "wall_s": wall[0], "wall_range": wall[1:], "cpu_s": cpu,
+                             "speedup": one / wall[0], "same": same})
+    a.json.write_text(json.dumps(rows, indent=1) + "\n")
+    plot(rows, a.plot)
 
 
 if __name__ == "__main__":
