@@ -191,3 +191,74 @@ def test_shards_are_not_written_apart_into_an_input_baked_in_place(tmp_path):
 
     shutil.copytree(SAMPLES, tmp_path / "s")
     assert not writes_apart(Usd.Stage.Open(str(tmp_path / "s" / "room.usda")))
+
+
+class _AtOnce:
+    """Helpers that run each call as it is submitted (in this process): every shard handed
+    to them is finished before the bake weighs its next one."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def submit(self, function, *args):
+        from concurrent.futures import Future
+
+        future = Future()
+        future.set_result(function(*args))
+        self.calls += 1
+        return future
+
+    def resolve(self, future):
+        return future
+
+    def result(self, future):
+        return future.result()
+
+    def close(self):
+        pass
+
+
+def test_helpers_that_finish_their_shards_get_more_at_once():
+    """The bake keeps its helpers ``2 × helpers`` shards ahead, counting only shards not done:
+    helpers that finish at once take every shard but the bake's first (counting finished
+    ones too, they took two until the bake itself reached them, and the bake weighed nearly
+    all); the batches still come in stage order."""
+    from usdprobe.bake.executors import _Weighing
+    from usdprobe.bake.plan import plan_bake
+
+    out = Sdf.Layer.CreateAnonymous(".usda")
+    out.subLayerPaths.append(str(SAMPLES / "room.usda"))
+    stage = Usd.Stage.Open(out)
+    helpers = _AtOnce()
+    weighing = _Weighing(helpers, StageSource.of(stage), 2, True, "test")
+    plan = plan_bake(stage, BakeOptions())
+    work = shards([(i.path, str(i.kind)) for i in plan.items], 2)
+    batches = list(weighing(plan))
+    written = [b for b in batches if b.written is not None]
+    assert len(work) > 3 and len(written) == len(work) - 1 == helpers.calls - 1  # one warm-up
+    order = [r.binding.path for b in batches if b.written is None for r in b.results]
+    order += [p.path for b in written for p in b.written.baked]
+    assert order == [i.path for i in plan.items]
+
+
+def test_helpers_started_ahead_end_with_a_bake_refused_before_weighing(tmp_path, capsys):
+    """`--jobs` starts its helpers before the bake checks and opens the input
+    (`executors.head_start`); a bake refused by those checks ends them too."""
+    psutil = pytest.importorskip("psutil")
+    import os
+    import time
+
+    shutil.copytree(SAMPLES, tmp_path / "s")
+    top = tmp_path / "s" / "top.usda"
+    top.write_text('#usda 1.0\n(\n    subLayers = [@room.usda@]\n)\n')
+
+    def helpers() -> set[int]:  # the fork server's children (it and the resource tracker stay)
+        return {p.pid for p in psutil.Process().children(recursive=True) if p.ppid() != os.getpid()}
+
+    assert main(["bake", str(top), "-o", str(tmp_path / "s" / "room.usda"), "--jobs", "2",
+                 "--quiet"]) == 2
+    assert "room.usda" in capsys.readouterr().err
+    deadline = time.time() + 10
+    while helpers() and time.time() < deadline:
+        time.sleep(0.1)
+    assert not helpers()

@@ -19,8 +19,10 @@ cannot open the input, does not answer within ``RunOptions.timeout``) fails the 
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
+import threading
 import time
 import uuid
 from collections.abc import Callable, Iterator, Sequence
@@ -171,11 +173,24 @@ class Shard:
 _opened: dict[str, Any] = {}
 
 
+# The input layer a helper opened before the bake sent its stage (`preopen`): held until a
+# stage composes it, so that opening that stage does not read the file again.
+_held: dict[str, Sdf.Layer] = {}
+
+
+def preopen(path: str) -> int:
+    """Open the input layer ``path`` in this helper while the bake still checks, opens and
+    plans its stage; its pid."""
+    _held[path] = Sdf.Layer.FindOrOpen(path)
+    return os.getpid()
+
+
 def _stage_of(source: StageSource) -> Usd.Stage:
     if _opened.get("source") != source:
         _opened.clear()
         try:
             stage = source.open()
+            _held.clear()  # the stage holds its layers now
         except WorkerError:
             raise
         except Exception as exc:  # the input as this helper sees it: its reason, not a prim's
@@ -314,7 +329,9 @@ class LocalHelpers:
         self._start()
 
     def _start(self) -> None:
-        self._context = pools.process_pool(self.count, preload=["usdprobe.bake.executors"])
+        # Nothing preloaded: the fork server answers at once and each helper imports usdprobe
+        # itself, in parallel with the bake (preloaded, the bake waited 0.2 s on the server).
+        self._context = pools.process_pool(self.count)
         self._pool = self._context.__enter__()
 
     def submit(self, function: Callable, *args: Any) -> Future:
@@ -475,9 +492,14 @@ class _Weighing:
             f"process(es){', this one among them' if self.local else ''}; process "
             f"{os.getpid()} wrote the results)")
         started = time.perf_counter()
-        for future in self.warming:  # a helper that cannot open the input fails here
-            self.helpers.result(future)
-        plan.report.timings["helpersReady"] = time.perf_counter() - started
+
+        def ready() -> None:  # a helper that cannot open the input fails here
+            while self.warming:
+                self.helpers.result(self.warming.pop())
+            plan.report.timings.setdefault("helpersReady", time.perf_counter() - started)
+
+        if not self.local:  # else this process weighs while its helpers start
+            ready()
 
         apart = writes_apart(plan.stage)  # helpers author their shards, the bake copies them
 
@@ -495,10 +517,12 @@ class _Weighing:
         ahead = 2 * (self.processes - 1)  # shards queued for the helpers at a time
         at = 0
         for i in range(len(work)):
-            while self.local and back > i and sum(1 for j in submitted if j > i) < ahead:
+            while self.local and back > i and sum(
+                    1 for j, f in submitted.items() if j > i and not self.helpers.resolve(f).done()) < ahead:
                 submitted[back] = self.helpers.submit(weigh_shard, shard(back))
                 back -= 1
             if i in submitted:
+                ready()
                 future = self.helpers.resolve(submitted.pop(i))
                 done, problems = self.helpers.result(future)
                 if isinstance(done, WrittenShard):
@@ -519,6 +543,7 @@ class Workers:
     them), or the dask scheduler ``run.scheduler``'s workers."""
 
     run: RunOptions
+    early: LocalHelpers | None = field(default=None, compare=False)
 
     def __call__(self, stage: Usd.Stage) -> Weighing:
         # Before the bake's own edits (uninstancing): a helper reads the items the parent
@@ -529,7 +554,30 @@ class Workers:
             assert run.scheduler is not None  # RunOptions checks it
             return _Weighing(DaskHelpers(run.scheduler, run.timeout), source, max(run.jobs, 2),
                              False, "dask")
-        return _Weighing(LocalHelpers(run.jobs - 1, run.timeout), source, run.jobs, True, "process")
+        helpers = self.early or LocalHelpers(run.jobs - 1, run.timeout)
+        return _Weighing(helpers, source, run.jobs, True, "process")
+
+
+@contextlib.contextmanager
+def head_start(executor: Executor, path: str) -> Iterator[Executor]:
+    """``executor`` with its local helpers started now, each opening the input layer ``path``
+    (`preopen`), on a thread: started when the bake weighs, a helper spent the first second
+    starting its fork server, importing and reading the file while the bake weighed alone
+    (the fork server's start held the bake itself for 0.25 s). The helpers end with the
+    block, if the bake has not ended them."""
+    if not isinstance(executor, Workers) or executor.run.executor == "dask":
+        yield executor
+        return
+    helpers = LocalHelpers(executor.run.jobs - 1, executor.run.timeout)
+    starting = threading.Thread(target=lambda: [helpers.submit(preopen, path)
+                                                for _ in range(helpers.count)],
+                                name="usdprobe-head-start", daemon=True)
+    starting.start()
+    try:
+        yield Workers(executor.run, helpers)
+    finally:
+        starting.join()
+        helpers.close()
 
 
 def executor_for(run: RunOptions) -> Executor:

@@ -6,6 +6,7 @@ atomically.
 from __future__ import annotations
 
 import dataclasses
+import os
 from pathlib import Path
 
 from pxr import Sdf
@@ -26,7 +27,7 @@ from ..sink.layers import (
     texture_assets,
     write_layer_data,
 )
-from .executors import executor_for
+from .executors import Executor, executor_for, head_start
 from .incremental import bake_with_fingerprints
 from .options import BakeOptions, RunOptions, stage_frames
 from .plan import Progress, TexturePlace
@@ -57,6 +58,15 @@ def bake_file(input: str, output: str | None = None, *, in_place: bool = False,
         raise UsageError("give either --time or --frames, not both")
     if output:
         check_output_path(output, input)
+    with head_start(executor_for(run), os.path.abspath(input)) as executor:
+        return _bake_file(input, output, options, previous, fingerprints, frames_from_stage,
+                          progress, run, executor)
+
+
+def _bake_file(input: str, output: str | None, options: BakeOptions, previous: str | Sdf.Layer | None,
+               fingerprints: bool, frames_from_stage: bool, progress: Progress | None,
+               run: RunOptions, executor: Executor) -> BakeReport:
+    in_place = output is None
     layer = open_layer(input)
     if output is None:
         check_in_place(layer, input)
@@ -71,7 +81,7 @@ def bake_file(input: str, output: str | None = None, *, in_place: bool = False,
         textures = TexturePlace(str(layer_file), str(staging))
     try:
         report = _bake_layer(target, options, input if frames_from_stage else None, previous,
-                             fingerprints, progress, run, textures)
+                             fingerprints, progress, run, executor, textures)
         if output is None:
             save_in_place(layer, staging)
         else:
@@ -93,7 +103,7 @@ def bake_file(input: str, output: str | None = None, *, in_place: bool = False,
 
 def _bake_layer(layer: Sdf.Layer, options: BakeOptions, frames_of: str | None, previous,
                 fingerprints: bool, progress: Progress | None, run: RunOptions,
-                textures: TexturePlace | None) -> BakeReport:
+                executor: Executor, textures: TexturePlace | None) -> BakeReport:
     """Bake a stage on ``layer``; the stage is gone on return, so the layer can be re-pointed
     (relative sublayer path) without USD recomposing it."""
     stage = open_stage(layer)
@@ -102,7 +112,6 @@ def _bake_layer(layer: Sdf.Layer, options: BakeOptions, frames_of: str | None, p
         frames, warning = stage_frames(stage, frames_of)
         options = dataclasses.replace(options, frames=frames)
         warnings += [Note(frames_of, warning)] if warning else []
-    executor = executor_for(run)
     record = {OPTIONS_KEY: options_record(options)}
     if fingerprints:  # the options go into the same customLayerData set as the fingerprints
         report = bake_with_fingerprints(stage, options, progress=progress, previous=previous,

@@ -37,9 +37,15 @@ def process_pool(workers: int, preload: Sequence[str] = ()) -> Iterator[ProcessP
     `usdprobe.runtime.worker` (each worker dies with the server, the server with us), then
     ``preload``; `stop_all` may kill it at any moment until the block ends."""
     import multiprocessing
+    from multiprocessing import forkserver
 
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload(["usdprobe.runtime.worker", *preload])
+    # Started here, in the caller's thread (without waiting for its imports): Linux ties the
+    # server's `die_with_parent` to the thread that forks it, and a pool's first processes
+    # may be started from another thread (`usdprobe.bake.executors.head_start`), whose end
+    # would kill the server and every worker.
+    forkserver.ensure_running()
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=context)
     _running.append(pool)
     try:
