@@ -126,6 +126,19 @@ def test_one_mesh_edit_reads_only_what_it_reaches(baked, tmp_path, capsys, edit,
     assert inc["reused"] == len(ALL) - len(expected) - inc["removed"]
 
 
+def test_without_usds_private_composition_cache_an_edit_reads_every_user(baked, tmp_path, capsys,
+                                                                          monkeypatch):
+    """`Usd.Stage._GetPcpCache` is private to USD's bindings: were it gone, an edited
+    layer's every user is read again (here the root layer stack: every item), and the
+    result is still a full bake's."""
+    from usdprobe.source import changes
+
+    monkeypatch.setattr(changes, "_pcp_cache", lambda stage: None)
+    _edit(tmp_path / "asset.usda", lambda stage: _move_points(stage, "/World/Body"))
+    inc = _incremental_equals_full(capsys, tmp_path, baked)
+    assert inc["read"] == len(ALL) and inc["rebaked"] == len(REFS) + len(INSTANCES)
+
+
 def test_a_referenced_asset_edit_reads_its_references_and_instances_only(baked, tmp_path, capsys):
     _edit(tmp_path / "asset.usda", lambda stage: _move_points(stage, "/World/Body"))
     inc = _incremental_equals_full(capsys, tmp_path, baked)

@@ -11,12 +11,14 @@ from .parsing import SCALE_HELP
 
 def add_parser(commands, selection) -> None:
     validate = commands.add_parser(
-        "validate", help="check probes, cubemaps and baked bindings (codes RP001–RP021, see the README)",
+        "validate", help="check probes, cubemaps and baked bindings (codes RP001–RP021)",
         description="Report every problem of the probe setup and baked bindings of each INPUT "
                     "(codes RP001–RP021), plus the stock USD validators that apply. Exit 0: no "
                     "errors; 1: errors (or warnings with --strict); 2: a usage error or a file "
                     "that cannot be opened.",
-        epilog="example: usdprobe validate samples/room.usda --json")
+        epilog="example: usdprobe validate samples/room.usda --json — every code is explained "
+               "in the docs' validation page (docs/validation.md, "
+               "https://usdprobe.readthedocs.io/en/latest/validation.html)")
     validate.add_argument("inputs", nargs="+", metavar="INPUT", help="stages to validate")
     validate.add_argument("--json", action="store_true",
                           help='print {"findings": [...], "summary": {...}} on stdout')

@@ -65,11 +65,21 @@ def changed_prims(stage: Usd.Stage, old: Mapping[str, LayerPrint],
     return found
 
 
+def _pcp_cache(stage: Usd.Stage) -> Pcp.Cache | None:
+    """The stage's composition cache: `Usd.Stage._GetPcpCache` is the one USD API that says
+    which composed prims a spec reaches (usdview's change processing asks it too); it is
+    private to USD's Python bindings, so without it (None) an incremental bake reads every
+    item, as it would without any record."""
+    get = getattr(stage, "_GetPcpCache", None)
+    return get() if get is not None else None
+
+
 def _users(stage: Usd.Stage, layer: Sdf.Layer) -> set[Sdf.Path] | None:
     """Every composed prim with an opinion from ``layer``, or None when that is every prim (a
     layer of the root layer stack) or cannot be told (`dependent_prims`)."""
-    if any(s.identifier.rootLayer == stage.GetRootLayer()
-           for s in stage._GetPcpCache().FindAllLayerStacksUsingLayer(layer)):
+    cache = _pcp_cache(stage)
+    if cache is None or any(s.identifier.rootLayer == stage.GetRootLayer()
+                            for s in cache.FindAllLayerStacksUsingLayer(layer)):
         return None
     return dependent_prims(stage, layer, [spec.path for spec in layer.rootPrims])
 
@@ -81,13 +91,11 @@ def dependent_prims(stage: Usd.Stage, layer: Sdf.Layer, specs: Iterable[Sdf.Path
     stage uses ``layer`` (a value clip) or a root spec of a referenced layer was removed.
 
     A spec with no prim index (``removed`` ones, whose prims are gone) is found through its
-    parent: the prims composing the parent, with the child's name. `Usd.Stage._GetPcpCache`
-    is the one USD API that answers this (usdview's change processing asks it too); it is
-    private to USD's Python bindings, and used only here.
+    parent: the prims composing the parent, with the child's name (`_pcp_cache`).
     """
-    cache = stage._GetPcpCache()
-    stacks = cache.FindAllLayerStacksUsingLayer(layer)
-    if not stacks:
+    cache = _pcp_cache(stage)
+    stacks = cache.FindAllLayerStacksUsingLayer(layer) if cache is not None else ()
+    if cache is None or not stacks:
         return None
     gone = set(removed)
     every = Pcp.DependencyTypeAnyIncludingVirtual
