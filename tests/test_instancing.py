@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import SAMPLES
 from pxr import Gf, Usd, UsdGeom
 from scenes import add_grid, add_probe, new_stage, weights_of
 
@@ -182,3 +183,38 @@ def test_placed_instances_are_placed_on_use_and_bound_exactly():
     lo, hi = placed.bounds()
     assert np.array_equal(lo, np.min([s.lo for s in each], axis=0))
     assert np.array_equal(hi, np.max([s.hi for s in each], axis=0))
+
+
+def test_one_tuple_per_surface_is_the_mean_in_the_union_of_first_use():
+    """`weigh._weigh_means` (a PointInstancer's instances, an instance root's meshes) keeps
+    the tuples in flat arrays: each row is its surface's area-weighted mean of the rule's
+    weights and sky, in the union of the surfaces' probes in order of first use (0 where a
+    surface does not bind a probe); a surface not drawn (None) is sky only."""
+    from usdprobe.bake.plan import plan_bake
+    from usdprobe.bake.weigh import _weigh_means
+    from usdprobe.source.items import read_item
+
+    stage = Usd.Stage.Open(str(SAMPLES / "room.usda"))
+    plan = plan_bake(stage, BakeOptions())
+    frame = plan.frames[0]
+    meshes = [read_item(item, frame).surfaces[0] for item in plan.items if item.kind.per_point]
+    surfaces = [meshes[2], None, *meshes, None, meshes[0]]
+    got = _weigh_means(plan, surfaces, frame.probes)
+    union: list[str] = []
+    want_rows = []
+    for surface in surfaces:
+        if surface is None:
+            want_rows.append(({}, 1.0))
+            continue
+        selection = plan.rule.select(surface, frame.probes, None)
+        mean = area_weighted_mean(np.column_stack([selection.weights, selection.sky]),
+                                  surface.points, surface.triangles)
+        paths = [frame.probes.volumes[j].path for j in selection.chosen]
+        union += [p for p in paths if p not in union]
+        want_rows.append((dict(zip(paths, mean[:-1], strict=True)), mean[-1]))
+    assert got.probes == tuple(union) and len(union) > 1
+    assert got.weights.shape == (len(surfaces), len(union))
+    for row, (weights, sky) in enumerate(want_rows):
+        assert got.sky[row] == sky
+        for slot, probe in enumerate(union):
+            assert got.weights[row, slot] == weights.get(probe, 0.0)

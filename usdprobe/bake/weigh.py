@@ -11,6 +11,7 @@ worker writes its own); the binding is written by `usdprobe.bake.write`.
 from __future__ import annotations
 
 import dataclasses
+from array import array
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -168,23 +169,39 @@ def _bind(plan: BakePlan, geometry: ItemGeometry, frame: Frame) -> Bound:
         if plan.textures is not None and chosen:
             texture = _bake_texture(plan, geometry, frame, surface, chosen)
         return bound, texture
-    rows = []
-    for surface in geometry.surfaces:
-        if surface is None:
-            rows.append(FrameWeights((), np.zeros((1, 0)), np.ones(1)))  # not drawn: sky only
+    return _weigh_means(plan, geometry.surfaces, probes), None
+
+
+def _weigh_means(plan: BakePlan, surfaces: Sequence[Surface | None], probes) -> FrameWeights:
+    """One tuple per surface (the area-weighted mean over its points; a surface not drawn,
+    None, is sky only), in the union of their probes in order of first use. A tuple is kept
+    as its mean values and their union slots in flat arrays until the end: a million
+    PointInstancer instances held as one small record each cost ~1 KB an instance."""
+    union: dict[str, int] = {}
+    slots_of: dict[tuple[int, ...], tuple[int, ...]] = {}  # chosen probes → their union slots
+    counts, columns = array("q"), array("q")
+    values, sky = array("d"), array("d")
+    for surface in surfaces:
+        if surface is None:  # not drawn: sky only
+            counts.append(0)
+            sky.append(1.0)
             continue
-        rows.append(_weigh_mean(plan, surface, probes))
-    union, weights = _union_slots([(row.probes, row.weights) for row in rows])
-    stacked = np.concatenate(weights) if rows else np.zeros((0, len(union)))
-    return FrameWeights(union, stacked, np.array([row.sky[0] for row in rows])), None
-
-
-def _weigh_mean(plan: BakePlan, surface: Surface, probes) -> FrameWeights:
-    selection = plan.rule.select(surface, probes, plan.options.max_probes)
-    mean = area_weighted_mean(np.column_stack([selection.weights, selection.sky]), surface.points,
-                              surface.triangles)
-    return FrameWeights(tuple(probes.volumes[j].path for j in selection.chosen), mean[None, :-1],
-                        mean[-1:])
+        selection = plan.rule.select(surface, probes, plan.options.max_probes)
+        mean = area_weighted_mean(np.column_stack([selection.weights, selection.sky]),
+                                  surface.points, surface.triangles)
+        slots = slots_of.get(selection.chosen)
+        if slots is None:
+            slots = slots_of[selection.chosen] = tuple(
+                union.setdefault(probes.volumes[j].path, len(union)) for j in selection.chosen)
+        counts.append(len(slots))
+        columns.extend(slots)
+        values.extend(mean[:-1].tolist())
+        sky.append(float(mean[-1]))
+    n = len(counts)
+    weights = np.zeros((n, len(union)))
+    rows = np.repeat(np.arange(n), np.frombuffer(counts, np.int64)) if n else np.zeros(0, int)
+    weights[rows, np.frombuffer(columns, np.int64)] = np.frombuffer(values, np.float64)
+    return FrameWeights(tuple(union), weights, np.frombuffer(sky, np.float64).copy())
 
 
 def _bake_texture(plan: BakePlan, geometry: ItemGeometry, frame: Frame, surface: Surface,
