@@ -231,6 +231,7 @@ def test_helpers_that_finish_their_shards_get_more_at_once():
     stage = Usd.Stage.Open(out)
     helpers = _AtOnce()
     weighing = _Weighing(helpers, StageSource.of(stage), 2, True, "test")
+    weighing._join()  # the warm-ups are submitted on a thread: shards go to helpers once warm
     plan = plan_bake(stage, BakeOptions())
     work = shards([(i.path, str(i.kind)) for i in plan.items], 2)
     batches = list(weighing(plan))

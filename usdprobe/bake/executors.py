@@ -482,7 +482,25 @@ class _Weighing:
                  name: str):
         self.helpers, self.source, self.processes, self.local, self.name = \
             helpers, source, processes, local, name
-        self.warming = [helpers.submit(warm, source) for _ in range(processes - int(local))]
+        self.warming: list[Any] = []
+        count = processes - int(local)
+        # Local warm-ups are submitted on a thread: a pool still starting its first helper
+        # holds every submit until the fork server answers (0.1 s of a 0.8 s bake).
+        self._submitting: threading.Thread | None = threading.Thread(
+            target=lambda: self.warming.extend(helpers.submit(warm, source) for _ in range(count)),
+            name="usdprobe-warm", daemon=True) if local else None
+        if self._submitting is not None:
+            self._submitting.start()
+        else:
+            self.warming = [helpers.submit(warm, source) for _ in range(count)]
+
+    def _submitted(self) -> bool:
+        """Whether the warm-ups are all submitted."""
+        return self._submitting is None or not self._submitting.is_alive()
+
+    def _join(self) -> None:
+        if self._submitting is not None:
+            self._submitting.join()
 
     def __call__(self, plan: BakePlan) -> Iterator[Batch]:
         entries = [(i.path, str(i.kind)) for i in plan.items]
@@ -494,6 +512,7 @@ class _Weighing:
         started = time.perf_counter()
 
         def ready() -> None:  # a helper that cannot open the input fails here
+            self._join()
             while self.warming:
                 self.helpers.result(self.warming.pop())
             plan.report.timings.setdefault("helpersReady", time.perf_counter() - started)
@@ -512,12 +531,18 @@ class _Weighing:
         else:
             submitted = {}
         # Local helpers take shards from the end, this process from the front: they meet
-        # where their speeds say, and the output is still written in stage order.
+        # where their speeds say, and the output is still written in stage order. Shards go
+        # to the helpers once they have opened the stage: a shard queued earlier would hold
+        # this process at the meeting point when the bake is short (a helper starts in ~0.4 s).
         back = len(work) - 1
-        ahead = 2 * (self.processes - 1)  # shards queued for the helpers at a time
+        ahead = 2 * (self.processes - 1)  # unfinished shards queued for the helpers at a time
         at = 0
+
+        def warmed() -> bool:
+            return self._submitted() and all(self.helpers.resolve(f).done() for f in self.warming)
+
         for i in range(len(work)):
-            while self.local and back > i and sum(
+            while self.local and back > i and warmed() and sum(
                     1 for j, f in submitted.items() if j > i and not self.helpers.resolve(f).done()) < ahead:
                 submitted[back] = self.helpers.submit(weigh_shard, shard(back))
                 back -= 1
@@ -534,6 +559,7 @@ class _Weighing:
             at += len(work[i])
 
     def close(self) -> None:
+        self._join()
         self.helpers.close()
 
 
