@@ -566,44 +566,69 @@ class _Weighing:
 @dataclass(frozen=True, slots=True)
 class Workers:
     """An executor that weighs with helpers: ``run.jobs`` local processes (this one among
-    them), or the dask scheduler ``run.scheduler``'s workers."""
+    them), or the dask scheduler ``run.scheduler``'s workers; ``early``, the helpers
+    `head_start` started."""
 
     run: RunOptions
-    early: LocalHelpers | None = field(default=None, compare=False)
+    early: Callable[[], Helpers] | None = field(default=None, compare=False)
 
     def __call__(self, stage: Usd.Stage) -> Weighing:
         # Before the bake's own edits (uninstancing): a helper reads the items the parent
         # de-instanced through instance proxies, which read alike.
         source = StageSource.of(stage)
         run = self.run
+        helpers = self.early() if self.early is not None else None
         if run.executor == "dask":
             assert run.scheduler is not None  # RunOptions checks it
-            return _Weighing(DaskHelpers(run.scheduler, run.timeout), source, max(run.jobs, 2),
-                             False, "dask")
-        helpers = self.early or LocalHelpers(run.jobs - 1, run.timeout)
-        return _Weighing(helpers, source, run.jobs, True, "process")
+            return _Weighing(helpers or DaskHelpers(run.scheduler, run.timeout), source,
+                             max(run.jobs, 2), False, "dask")
+        return _Weighing(helpers or LocalHelpers(run.jobs - 1, run.timeout), source, run.jobs,
+                         True, "process")
 
 
 @contextlib.contextmanager
 def head_start(executor: Executor, path: str) -> Iterator[Executor]:
-    """``executor`` with its local helpers started now, each opening the input layer ``path``
-    (`preopen`), on a thread: started when the bake weighs, a helper spent the first second
-    starting its fork server, importing and reading the file while the bake weighed alone
-    (the fork server's start held the bake itself for 0.25 s). The helpers end with the
-    block, if the bake has not ended them."""
-    if not isinstance(executor, Workers) or executor.run.executor == "dask":
+    """``executor`` with its helpers started now, on a thread, while the bake checks, opens
+    and plans its stage: local helpers each open the input layer ``path`` (`preopen`; started
+    when the bake weighed, a helper spent its first 0.4 s importing and reading the file while
+    the bake weighed alone), a dask client imports distributed and connects (0.3 s). The
+    helpers end with the block, if the bake has not ended them."""
+    if not isinstance(executor, Workers):
         yield executor
         return
-    helpers = LocalHelpers(executor.run.jobs - 1, executor.run.timeout)
-    starting = threading.Thread(target=lambda: [helpers.submit(preopen, path)
-                                                for _ in range(helpers.count)],
-                                name="usdprobe-head-start", daemon=True)
+    run = executor.run
+    made: dict[str, Any] = {}
+
+    def start() -> None:
+        try:
+            if run.executor == "dask":
+                assert run.scheduler is not None  # RunOptions checks it
+                made["helpers"] = DaskHelpers(run.scheduler, run.timeout)
+            else:
+                for _ in range(made["helpers"].count):
+                    made["helpers"].submit(preopen, path)
+        except BaseException as exc:  # raised where the bake takes its helpers
+            made["error"] = exc
+
+    if run.executor != "dask":  # made here: its fork server starts in this thread (pools.py)
+        made["helpers"] = LocalHelpers(run.jobs - 1, run.timeout)
+    starting = threading.Thread(target=start, name="usdprobe-head-start", daemon=True)
     starting.start()
+
+    def helpers() -> Helpers:
+        if run.executor == "dask":  # local helpers take submits while the thread's still run
+            starting.join()
+        if "error" in made:
+            raise made["error"]
+        helpers: Helpers = made["helpers"]
+        return helpers
+
     try:
-        yield Workers(executor.run, helpers)
+        yield Workers(run, helpers)
     finally:
         starting.join()
-        helpers.close()
+        if "helpers" in made:
+            made["helpers"].close()
 
 
 def executor_for(run: RunOptions) -> Executor:
