@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
-# The whole measurement round (issues 15 and 23), by hand (~45 minutes on the project's 2-core
+# The whole measurement round (issues 15 and 23), by hand (~20 minutes on the project's 2-core
 # machine): every harness case against its floor (faces read and checked), the direct
 # fingerprint A/B, frames, texture against the EXR alone, the parallel executors (speed-up plot),
-# incremental edits, tiles and the scaling sweep. (The growth sweep, 10³–10⁶ items, takes hours
-# at 10⁶: run benchmarks/bench_growth.py on its own.) Output: benchmarks/_work/round.log (the printed
+# incremental edits, tiles and the scaling sweep. (The growth sweep, 10³–10⁶ items, takes
+# ~25 minutes and 7 GiB: run benchmarks/bench_growth.py on its own.) Output: benchmarks/_work/round.log (the printed
 # tables) and round.jsonl (the harness's figures, one JSON line a case).
 # usage: bash benchmarks/round.sh   (with usdprobe and its [bench,dask] extras installed)
 set -euo pipefail
