@@ -26,5 +26,7 @@ def test_mypy_is_clean_on_the_package(tmp_path):
 
 
 def test_mypy_strict_is_clean_on_core_source_and_sink(tmp_path):
-    proc = _mypy("--strict", "--cache-dir", str(tmp_path), *STRICT)
+    # The layers above are followed (imports) but not judged by --strict: silent. (An editable
+    # install hid their errors, a plain `pip install .` in a fresh clone showed them.)
+    proc = _mypy("--strict", "--follow-imports=silent", "--cache-dir", str(tmp_path), *STRICT)
     assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-2000:]
