@@ -482,21 +482,24 @@ class _Weighing:
                  name: str):
         self.helpers, self.source, self.processes, self.local, self.name = \
             helpers, source, processes, local, name
-        self.warming: list[Any] = []
+        self.warming: list[Any] = []  # one warm-up call per helper
+        self._submitting: threading.Thread | None = None
         count = processes - int(local)
-        # Local warm-ups are submitted on a thread: a pool still starting its first helper
-        # holds every submit until the fork server answers (0.1 s of a 0.8 s bake).
-        self._submitting: threading.Thread | None = threading.Thread(
-            target=lambda: self.warming.extend(helpers.submit(warm, source) for _ in range(count)),
-            name="usdprobe-warm", daemon=True) if local else None
-        if self._submitting is not None:
+        if local:  # on a thread: a pool still starting its first helper holds every submit
+            # until the fork server answers (0.1 s of a 0.8 s bake)
+            self._submitting = threading.Thread(target=self._warm, args=(count,),
+                                                name="usdprobe-warm", daemon=True)
             self._submitting.start()
         else:
-            self.warming = [helpers.submit(warm, source) for _ in range(count)]
+            self._warm(count)
 
-    def _submitted(self) -> bool:
-        """Whether the warm-ups are all submitted."""
-        return self._submitting is None or not self._submitting.is_alive()
+    def _warm(self, count: int) -> None:
+        self.warming.extend(self.helpers.submit(warm, self.source) for _ in range(count))
+
+    def _warmed(self) -> bool:
+        """Whether every helper has opened the stage (or failed to)."""
+        return (self._submitting is None or not self._submitting.is_alive()) and \
+            all(self.helpers.resolve(f).done() for f in self.warming)
 
     def _join(self) -> None:
         if self._submitting is not None:
@@ -538,12 +541,11 @@ class _Weighing:
         ahead = 2 * (self.processes - 1)  # unfinished shards queued for the helpers at a time
         at = 0
 
-        def warmed() -> bool:
-            return self._submitted() and all(self.helpers.resolve(f).done() for f in self.warming)
+        def queued(i: int) -> int:  # the helpers' shards beyond shard i not finished yet
+            return sum(1 for j, f in submitted.items() if j > i and not self.helpers.resolve(f).done())
 
         for i in range(len(work)):
-            while self.local and back > i and warmed() and sum(
-                    1 for j, f in submitted.items() if j > i and not self.helpers.resolve(f).done()) < ahead:
+            while self.local and back > i and self._warmed() and queued(i) < ahead:
                 submitted[back] = self.helpers.submit(weigh_shard, shard(back))
                 back -= 1
             if i in submitted:
@@ -615,16 +617,16 @@ def head_start(executor: Executor, path: str) -> Iterator[Executor]:
     starting = threading.Thread(target=start, name="usdprobe-head-start", daemon=True)
     starting.start()
 
-    def helpers() -> Helpers:
-        if run.executor == "dask":  # local helpers take submits while the thread's still run
+    def take() -> Helpers:
+        if run.executor == "dask":  # local helpers take submits while the thread still runs
             starting.join()
         if "error" in made:
             raise made["error"]
-        helpers: Helpers = made["helpers"]
-        return helpers
+        taken: Helpers = made["helpers"]
+        return taken
 
     try:
-        yield Workers(run, helpers)
+        yield Workers(run, take)
     finally:
         starting.join()
         if "helpers" in made:
