@@ -192,17 +192,7 @@ def face_fan_areas(polygons: FloatArray) -> FloatArray:
         return column_areas(polygons)[None]
     e = polygons[:, 1:] - polygons[:, :1]  # (3, c − 1, F): the very differences column_areas takes
     u, v = e[:, :-1], e[:, 1:]  # triangle i's two edges, (3, c − 2, F)
-    x: FloatArray = u[1] * v[2] - u[2] * v[1]
-    y: FloatArray = u[2] * v[0] - u[0] * v[2]
-    z: FloatArray = u[0] * v[1] - u[1] * v[0]
-    x *= x
-    y *= y
-    z *= z
-    x += y
-    x += z
-    np.sqrt(x, out=x)
-    x *= 0.5
-    return x
+    return _half_norms(u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
 
 
 def fan_areas(face_areas: FloatArray) -> FloatArray:
@@ -283,14 +273,10 @@ class AreaBeyond:
         return [area >= _LEAVES_OUT * ceiling for area in self.areas(volumes)]
 
 
-def column_areas(c: FloatArray) -> FloatArray:
-    """`triangle_areas` of triangles given as corner columns (3, 3, m), bit for bit."""
-    ax, ay, az = c[0, 0], c[1, 0], c[2, 0]
-    ux, uy, uz = c[0, 1] - ax, c[1, 1] - ay, c[2, 1] - az
-    vx, vy, vz = c[0, 2] - ax, c[1, 2] - ay, c[2, 2] - az
-    x: FloatArray = uy * vz - uz * vy
-    y: FloatArray = uz * vx - ux * vz
-    z: FloatArray = ux * vy - uy * vx
+def _half_norms(x: FloatArray, y: FloatArray, z: FloatArray) -> FloatArray:
+    """|(x, y, z)| / 2 per element, computed in ``x`` (the cross products' own temporaries):
+    the one order of operations every triangle area here is taken in, so they agree bit for
+    bit."""
     x *= x
     y *= y
     z *= z
@@ -299,6 +285,14 @@ def column_areas(c: FloatArray) -> FloatArray:
     np.sqrt(x, out=x)
     x *= 0.5
     return x
+
+
+def column_areas(c: FloatArray) -> FloatArray:
+    """`triangle_areas` of triangles given as corner columns (3, 3, m), bit for bit."""
+    ax, ay, az = c[0, 0], c[1, 0], c[2, 0]
+    ux, uy, uz = c[0, 1] - ax, c[1, 1] - ay, c[2, 1] - az
+    vx, vy, vz = c[0, 2] - ax, c[1, 2] - ay, c[2, 2] - az
+    return _half_norms(uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx)
 
 
 class BoxAreas:
