@@ -11,14 +11,12 @@ write leaves no partial file. Values are linear, tagged with their colour space.
 from __future__ import annotations
 
 import os
-import secrets
 from pathlib import Path
 
 import numpy as np
 
 from ..core.arrays import Array
-from ..errors import InputError
-from .texture_file import oiio, texture_file_name
+from .texture_file import ExrFile, exr_spec, oiio, texture_file_name
 
 
 def latlong_path(folder: str | os.PathLike[str], probe_path: str) -> Path:
@@ -38,29 +36,8 @@ def write_latlong_exr(path: str | os.PathLike[str], pixels: Array, colour_space:
     if values.ndim != 3 or values.shape[2] != 3 or values.shape[1] != 2 * values.shape[0]:
         raise ValueError(f"a lat-long image is (H, 2H, 3), not {values.shape}")
     height, width, _ = values.shape
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"{path.parent}: cannot create the folder: {exc.strerror}") from None
     spec = oiio.ImageSpec(width, height, 3, oiio.HALF if half else oiio.FLOAT)
-    spec.attribute("oiio:ColorSpace", colour_space)
-    spec.attribute("colorInteropID", colour_space)  # OpenImageIO 3.0 writes no tag by itself
     spec.attribute("textureformat", "LatLong Environment")  # OpenEXR envmap = latlong
-    spec.attribute("compression", "zip")
-    spec.attribute("DateTime", "")  # no time stamp: equal pixels, equal bytes
-    tmp = path.with_name(f".{os.getpid()}-{secrets.token_hex(3)}.tmp.exr")
-    try:
-        out = oiio.ImageOutput.create(str(tmp))
-        if out is None:
-            raise InputError(f"{path}: OpenImageIO cannot write EXR: {oiio.geterror()}")
-        ok = out.open(str(tmp), spec) and out.write_image(values)
-        error = out.geterror()
-        ok = out.close() and ok
-        if not ok:
-            raise InputError(f"{path}: could not be written: {error or out.geterror()}")
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise InputError(f"{path}: could not be written: {exc.strerror}") from None
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    with ExrFile(path, exr_spec(spec, colour_space)) as output:
+        output.write_rows(0, values)
+        output.finish()

@@ -199,7 +199,7 @@ def write_weights_textures(output_layer: str | os.PathLike[str], prim_path: str,
     values = np.asarray(channels)
     height = values.shape[0]
     with contextlib.ExitStack() as stack:
-        outputs = [stack.enter_context(_ExrFile(path, values.shape[1], height, held))
+        outputs = [stack.enter_context(ExrFile(path, _weights_spec(values.shape[1], height, held)))
                    for path, (_, held) in zip(paths, files, strict=True)]
         for y0 in range(0, height, _SCANLINE_ROWS):
             half = to_half(values[y0:y0 + _SCANLINE_ROWS])
@@ -323,37 +323,49 @@ def write_weights_exr(path: str | os.PathLike[str], channels: Array,
     if values.ndim != 3 or values.shape[2] != len(names) or len(names) > len(FILE_CHANNELS):
         raise ValueError(f"channels of shape {values.shape} do not match the {len(names)} "
                          f"names {list(names)} (at most {len(FILE_CHANNELS)} a file)")
-    with _ExrFile(Path(path), values.shape[1], values.shape[0], names) as output:
+    with ExrFile(Path(path), _weights_spec(values.shape[1], values.shape[0], names)) as output:
         for y0 in range(0, len(values), _SCANLINE_ROWS):
             band = values[y0:y0 + _SCANLINE_ROWS]
             output.write_rows(y0, band if band.dtype == np.float16 else to_half(band))
         output.finish()
 
 
-class _ExrFile:
-    """One weights EXR being written, scanlines in order (`write_rows`), into a temporary file
-    beside ``path`` that `finish` renames over it; leaving the block without `finish` (an
-    error) removes the temporary. Errors are InputErrors naming the file."""
+def _weights_spec(width: int, height: int, names: Sequence[str]) -> OpenImageIO.ImageSpec:
+    """The header of a weights EXR holding ``names``: half float, raw data, zip."""
+    spec = oiio.ImageSpec(width, height, len(names), oiio.HALF)
+    spec.channelnames = FILE_CHANNELS[:len(names)]
+    spec.attribute(TEXTURE_CHANNELS_ATTRIBUTE, ",".join(names))
+    return exr_spec(spec, RAW_COLOR_SPACE)
 
-    def __init__(self, path: Path, width: int, height: int, names: Sequence[str]) -> None:
-        self.path, self.names = path, tuple(names)
-        self.spec = oiio.ImageSpec(width, height, len(names), oiio.HALF)
-        self.spec.channelnames = FILE_CHANNELS[:len(names)]
-        self.spec.attribute(TEXTURE_CHANNELS_ATTRIBUTE, ",".join(names))
-        self.spec.attribute("oiio:ColorSpace", RAW_COLOR_SPACE)
-        # The EXR header field itself: OpenImageIO 3.0 (the one numpy < 2 gets, e.g. beside
-        # bpy) writes no colour tag for "data" on its own; 3.1+ write it from the line above.
-        self.spec.attribute("colorInteropID", RAW_COLOR_SPACE)
-        self.spec.attribute("compression", "zip")
-        self.spec.attribute("DateTime", "")  # no time stamp: equal weights, equal bytes (folder_digest)
+
+def exr_spec(spec: OpenImageIO.ImageSpec, colour_space: str) -> OpenImageIO.ImageSpec:
+    """``spec`` tagged as every EXR usdprobe writes is: its colour space (an interop ID;
+    ``data`` for weights), zip (lossless), no time stamp (equal pixels, equal bytes:
+    `folder_digest`)."""
+    spec.attribute("oiio:ColorSpace", colour_space)
+    # The EXR header field itself: OpenImageIO 3.0 (the one numpy < 2 gets, e.g. beside
+    # bpy) writes no colour tag for "data" on its own; 3.1+ write it from the line above.
+    spec.attribute("colorInteropID", colour_space)
+    spec.attribute("compression", "zip")
+    spec.attribute("DateTime", "")
+    return spec
+
+
+class ExrFile:
+    """One EXR of header ``spec`` being written, scanlines in order (`write_rows`), into a
+    temporary file beside ``path`` that `finish` renames over it; leaving the block without
+    `finish` (an error) removes the temporary. Errors are InputErrors naming the file."""
+
+    def __init__(self, path: Path, spec: OpenImageIO.ImageSpec) -> None:
+        self.path, self.spec = path, spec
         self.tmp = path.with_name(f".{os.getpid()}-{secrets.token_hex(3)}.tmp.exr")
         self.out: OpenImageIO.ImageOutput | None = None
 
-    def __enter__(self) -> _ExrFile:
+    def __enter__(self) -> ExrFile:
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise InputError(f"{self.path.parent}: cannot create the texture folder: "
+            raise InputError(f"{self.path.parent}: cannot create the folder: "
                              f"{exc.strerror}") from None
         self.out = oiio.ImageOutput.create(str(self.tmp))
         if self.out is None:
@@ -362,10 +374,11 @@ class _ExrFile:
             self._fail()
         return self
 
-    def write_rows(self, y0: int, half: Float16Array) -> None:
-        """Scanlines ``y0`` … of (rows, M, C) float16 values."""
+    def write_rows(self, y0: int, rows: Array) -> None:
+        """Scanlines ``y0`` … of (rows, M, C) values (float16 as they are, float32 converted
+        to the file's format by OpenImageIO)."""
         assert self.out is not None
-        if not self.out.write_scanlines(y0, y0 + len(half), 0, np.ascontiguousarray(half)):
+        if not self.out.write_scanlines(y0, y0 + len(rows), 0, np.ascontiguousarray(rows)):
             self._fail()
 
     def finish(self) -> None:
