@@ -238,6 +238,8 @@ def plot(rows: list[dict], path: Path) -> None:
         ax_mem.plot(items, [r["floor_mib"] for r in sel], "x--", color=colour, alpha=0.6,
                     label=f"{family}: stage + output")
     span = np.array([min(r["items"] for r in rows), max(r["items"] for r in rows)], float)
+    base = min(r["bake_cpu_s"] for r in rows if r["items"] == span[0])
+    ax_time.plot(span, base * span / span[0], ":", color="grey", label="linear")  # in the legend
     for ax, unit in ((ax_time, "CPU s (user + sys)"), (ax_mem, "peak RSS MiB")):
         ax.set_xscale("log")
         ax.set_yscale("log")
@@ -245,8 +247,6 @@ def plot(rows: list[dict], path: Path) -> None:
         ax.set_ylabel(unit)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
-    base = min(r["bake_cpu_s"] for r in rows if r["items"] == span[0])
-    ax_time.plot(span, base * span / span[0], ":", color="grey", label="linear")
     ax_time.set_title("bake time per fresh process")
     ax_mem.set_title("peak memory per fresh process")
     fig.tight_layout()

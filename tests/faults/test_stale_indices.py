@@ -124,3 +124,14 @@ def test_the_reader_refuses_an_indexed_binding(tmp_path):
         UsdGeom.Primvar(prim.GetAttribute(name)).BlockIndices()
     stored = read_binding(prim, count=4, exact=True)
     assert stored is not None and np.array_equal(stored.weights[:, 0], [1, 0, 0, 1])
+
+
+def test_jobs_block_stale_indices_as_one_process_does(tmp_path):
+    """With ``--jobs`` the helpers author their shards apart and the bake copies them
+    (`write.merge_shard`): the blocks of stale ``:indices`` come along."""
+    stale = _scene(tmp_path / "stale.usda", STALE, meshes=40)
+    outs = [tmp_path / f"out{jobs}.usda" for jobs in (1, 2)]
+    for jobs, out in zip((1, 2), outs, strict=True):
+        assert main(["bake", str(stale), "-o", str(out), "--jobs", str(jobs), "--quiet"]) == 0
+    assert outs[0].read_text() == outs[1].read_text()
+    assert _flattened(outs[1], "/World/Q39", WEIGHTS) == [1, 0, 0, 1]

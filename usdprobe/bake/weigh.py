@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.area import area_weighted_mean
+from ..core.selection import ProbeSet
 from ..core.surface import Surface
 from ..core.texels import TextureResult, texture_weights
 from ..errors import UnreadablePrimError
@@ -172,7 +173,7 @@ def _bind(plan: BakePlan, geometry: ItemGeometry, frame: Frame) -> Bound:
     return _weigh_means(plan, geometry.surfaces, probes), None
 
 
-def _weigh_means(plan: BakePlan, surfaces: Sequence[Surface | None], probes) -> FrameWeights:
+def _weigh_means(plan: BakePlan, surfaces: Sequence[Surface | None], probes: ProbeSet) -> FrameWeights:
     """One tuple per surface (the area-weighted mean over its points; a surface not drawn,
     None, is sky only), in the union of their probes in order of first use. A tuple is kept
     as its mean values and their union slots in flat arrays until the end: a million
