@@ -24,9 +24,13 @@ benchmarks/parallel.png (against workers; `--jobs N` is the bake's process and N
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import statistics
+import subprocess
 import sys
+import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -82,40 +86,35 @@ def layer_text(path: Path) -> str:
     return text.replace(path.stem + ".textures", "TEXTURES")
 
 
-def dask_cluster(workers: int):
+@contextlib.contextmanager
+def dask_cluster(workers: int) -> Iterator[str]:
     """A real local dask cluster: ``dask scheduler`` and ``dask worker`` (one thread each) as
     commands of their own, as a user starts them; yields the scheduler's address."""
-    import contextlib
-    import json
-    import subprocess
-    import time
+    import distributed
 
-    @contextlib.contextmanager
-    def cluster():
-        file = WORK / "parallel_scheduler.json"
-        file.unlink(missing_ok=True)
-        quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
-        dask = str(Path(sys.executable).parent / "dask")  # the command distributed installs
-        started = [subprocess.Popen([dask, "scheduler", "--port", "0", "--dashboard-address", ":0",
-                                     "--scheduler-file", str(file)], **quiet)]
-        try:
-            while not file.exists():
-                time.sleep(0.1)
-            started.append(subprocess.Popen(
-                [dask, "worker", "--scheduler-file", str(file),
-                 "--nworkers", str(workers), "--nthreads", "1", "--no-dashboard"], **quiet))
-            address = json.loads(file.read_text())["address"]
-            import distributed
-
-            with distributed.Client(address, timeout=60) as client:
-                client.wait_for_workers(workers, timeout=120)
-            yield address
-        finally:
-            for proc in reversed(started):
-                proc.terminate()
-                proc.wait(30)
-
-    return cluster()
+    file = WORK / "parallel_scheduler.json"
+    file.unlink(missing_ok=True)
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    dask = str(Path(sys.executable).parent / "dask")  # the command distributed installs
+    started = [subprocess.Popen([dask, "scheduler", "--port", "0", "--dashboard-address", ":0",
+                                 "--scheduler-file", str(file)], **quiet)]
+    try:
+        deadline = time.time() + 60
+        while not file.exists() or not file.read_text().strip():
+            if time.time() > deadline or started[0].poll() is not None:
+                raise RuntimeError("the dask scheduler did not start")
+            time.sleep(0.1)
+        started.append(subprocess.Popen(
+            [dask, "worker", "--scheduler-file", str(file), "--nworkers", str(workers),
+             "--nthreads", "1", "--no-dashboard"], **quiet))
+        with distributed.Client(scheduler_file=str(file), timeout=60) as client:
+            client.wait_for_workers(workers, timeout=120)
+            address = client.scheduler.address
+        yield address
+    finally:
+        for proc in reversed(started):
+            proc.terminate()
+            proc.wait(30)
 
 
 def plot(rows: list[dict], path: Path) -> None:
